@@ -1,0 +1,1 @@
+//! Model loading and code generation (host only).

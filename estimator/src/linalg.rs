@@ -1,0 +1,116 @@
+//! Dense in-place kernels on row-major slices: Cholesky factorization and solves.
+//!
+//! Written for small `n` (up to a few dozen) without heap or temporaries.
+
+use crate::scalar::Real;
+
+/// Why a factorization failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum FactorError {
+    /// The matrix is not (numerically) positive definite at this pivot.
+    NotPositiveDefinite {
+        /// Pivot index.
+        pivot: usize,
+    },
+    /// A non-finite value was found.
+    NotFinite,
+}
+
+/// In-place Cholesky `A = L L^T` of the `n x n` row-major matrix `a`; the lower triangle
+/// receives `L`, the strict upper triangle is zeroed. Fails on a pivot `<= tol * max|diag|`.
+pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), FactorError> {
+    let zero = R::from_f64(0.0);
+    let mut dmax = zero;
+    for i in 0..n {
+        let d = a[i * n + i];
+        if !d.is_finite() {
+            return Err(FactorError::NotFinite);
+        }
+        if d.abs() > dmax {
+            dmax = d.abs();
+        }
+    }
+    let tol = dmax * R::EPSILON * R::from_f64(n as f64);
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        if !(d > tol) {
+            return Err(if d.is_finite() { FactorError::NotPositiveDefinite { pivot: j } } else { FactorError::NotFinite });
+        }
+        let ljj = d.sqrt();
+        a[j * n + j] = ljj;
+        let inv = R::from_f64(1.0) / ljj;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = s * inv;
+        }
+        for k in j + 1..n {
+            a[j * n + k] = zero;
+        }
+    }
+    Ok(())
+}
+
+/// Solves `L L^T x = b` in place (`b` becomes `x`) with the factor of [`cholesky_in_place`].
+pub fn cholesky_solve<R: Real>(l: &[R], n: usize, b: &mut [R]) {
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i * n + k] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+}
+
+/// Solves `L L^T X = B` for the `n x m` row-major `B` in place, column by column, using
+/// `col` (length `>= n`) as scratch.
+pub fn cholesky_solve_columns<R: Real>(l: &[R], n: usize, b: &mut [R], m: usize, col: &mut [R]) {
+    for c in 0..m {
+        for i in 0..n {
+            col[i] = b[i * m + c];
+        }
+        cholesky_solve(l, n, &mut col[..n]);
+        for i in 0..n {
+            b[i * m + c] = col[i];
+        }
+    }
+}
+
+/// Writes `(L L^T)^-1` into `inv` (`n x n`), using `col` (length `>= n`) as scratch.
+pub fn cholesky_inverse<R: Real>(l: &[R], n: usize, inv: &mut [R], col: &mut [R]) {
+    for c in 0..n {
+        for (i, x) in col[..n].iter_mut().enumerate() {
+            *x = R::from_f64(if i == c { 1.0 } else { 0.0 });
+        }
+        cholesky_solve(l, n, &mut col[..n]);
+        for i in 0..n {
+            inv[i * n + c] = col[i];
+        }
+    }
+    symmetrize(inv, n);
+}
+
+/// `A = (A + A^T) / 2` in place.
+pub fn symmetrize<R: Real>(a: &mut [R], n: usize) {
+    let half = R::from_f64(0.5);
+    for i in 0..n {
+        for j in i + 1..n {
+            let v = (a[i * n + j] + a[j * n + i]) * half;
+            a[i * n + j] = v;
+            a[j * n + i] = v;
+        }
+    }
+}

@@ -1,0 +1,2 @@
+//! Firmware library.
+#![cfg_attr(not(test), no_std)]

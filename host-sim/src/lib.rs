@@ -1,0 +1,1 @@
+//! dynamocap host library.

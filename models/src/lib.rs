@@ -1,0 +1,2 @@
+//! Shipped models.
+#![no_std]
