@@ -1,1 +1,12 @@
-//! Model loading and code generation (host only).
+//! dynamocap codegen (host only): loads and validates a model directory (URDF +
+//! `model.toml`), owns run-time models for the host, and emits straight-line Rust
+//! dynamics code with the model's constants folded in.
+#![warn(missing_docs)]
+
+pub mod load;
+pub mod runtime;
+
+pub use load::{
+    load_from_text, load_model_dir, LoadError, LoadErrorKind, LoadOptions, LoadedModel,
+};
+pub use runtime::{DerivativeBuffers, HostModel};

@@ -38,7 +38,11 @@ pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), FactorErr
             d -= a[j * n + k] * a[j * n + k];
         }
         if !(d > tol) {
-            return Err(if d.is_finite() { FactorError::NotPositiveDefinite { pivot: j } } else { FactorError::NotFinite });
+            return Err(if d.is_finite() {
+                FactorError::NotPositiveDefinite { pivot: j }
+            } else {
+                FactorError::NotFinite
+            });
         }
         let ljj = d.sqrt();
         a[j * n + j] = ljj;

@@ -123,7 +123,9 @@ impl<R: Real> Multibody<'_, R> {
         }
         for (k, s) in self.markers.iter().enumerate() {
             if !in_range(s.body, n) {
-                return Err(ModelError::SensorBody { sensor: self.imus.len() + k });
+                return Err(ModelError::SensorBody {
+                    sensor: self.imus.len() + k,
+                });
             }
         }
         Ok(())
@@ -159,10 +161,18 @@ pub enum ModelError {
 impl core::fmt::Display for ModelError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            ModelError::ParentOrder { joint } => write!(f, "joint {joint}: parent body does not precede it"),
-            ModelError::AxisNotUnit { joint } => write!(f, "joint {joint}: axis is not a unit vector"),
-            ModelError::BadMass { joint } => write!(f, "joint {joint}: mass is negative or not finite"),
-            ModelError::SensorBody { sensor } => write!(f, "sensor {sensor}: body index out of range"),
+            ModelError::ParentOrder { joint } => {
+                write!(f, "joint {joint}: parent body does not precede it")
+            }
+            ModelError::AxisNotUnit { joint } => {
+                write!(f, "joint {joint}: axis is not a unit vector")
+            }
+            ModelError::BadMass { joint } => {
+                write!(f, "joint {joint}: mass is negative or not finite")
+            }
+            ModelError::SensorBody { sensor } => {
+                write!(f, "sensor {sensor}: body index out of range")
+            }
         }
     }
 }

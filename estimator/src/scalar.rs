@@ -8,9 +8,7 @@ use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// A real floating-point type (`f32` or `f64`): the primal type of a model.
-pub trait Real:
-    Scalar<Real = Self> + PartialOrd + Debug + Default + Send + Sync + 'static
-{
+pub trait Real: Scalar<Real = Self> + PartialOrd + Debug + Default + Send + Sync + 'static {
     /// Converts from `f64` (rounding to nearest for `f32`).
     fn from_f64(x: f64) -> Self;
     /// Converts to `f64` exactly.
@@ -132,8 +130,26 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f64, libm::sin, libm::cos, libm::sqrt, libm::atan2, libm::asin, libm::exp, libm::fabs);
-impl_real!(f32, libm::sinf, libm::cosf, libm::sqrtf, libm::atan2f, libm::asinf, libm::expf, libm::fabsf);
+impl_real!(
+    f64,
+    libm::sin,
+    libm::cos,
+    libm::sqrt,
+    libm::atan2,
+    libm::asin,
+    libm::exp,
+    libm::fabs
+);
+impl_real!(
+    f32,
+    libm::sinf,
+    libm::cosf,
+    libm::sqrtf,
+    libm::atan2f,
+    libm::asinf,
+    libm::expf,
+    libm::fabsf
+);
 
 /// Forward-mode dual number with `N` directional derivatives: `re + sum_k eps[k] e_k`.
 ///
@@ -196,7 +212,10 @@ impl<R: Real, const N: usize> Mul for Dual<R, N> {
         for k in 0..N {
             eps[k] = self.eps[k] * o.re + self.re * o.eps[k];
         }
-        Dual { re: self.re * o.re, eps }
+        Dual {
+            re: self.re * o.re,
+            eps,
+        }
     }
 }
 impl<R: Real, const N: usize> Div for Dual<R, N> {
@@ -246,7 +265,10 @@ impl<R: Real, const N: usize> Scalar for Dual<R, N> {
     type Real = R;
     #[inline(always)]
     fn cst(r: R) -> Self {
-        Dual { re: r, eps: [R::from_f64(0.0); N] }
+        Dual {
+            re: r,
+            eps: [R::from_f64(0.0); N],
+        }
     }
     #[inline(always)]
     fn re(self) -> R {
@@ -274,7 +296,11 @@ impl<R: Real, const N: usize> Scalar for Dual<R, N> {
     }
     fn sqrt(self) -> Self {
         let r = self.re.sqrt();
-        let d = if r > R::from_f64(0.0) { R::from_f64(0.5) / r } else { R::from_f64(0.0) };
+        let d = if r > R::from_f64(0.0) {
+            R::from_f64(0.5) / r
+        } else {
+            R::from_f64(0.0)
+        };
         self.chain(r, d)
     }
 }

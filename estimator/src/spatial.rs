@@ -309,7 +309,11 @@ impl<R: Real> Mat3<R> {
             let mut a = Vec3([R::from_f64(0.0); 3]);
             let d = ((m[best][best] + one) * half).sqrt();
             for i in 0..3 {
-                a.0[i] = if i == best { d } else { (m[i][best] + m[best][i]) * R::from_f64(0.25) / d };
+                a.0[i] = if i == best {
+                    d
+                } else {
+                    (m[i][best] + m[best][i]) * R::from_f64(0.25) / d
+                };
             }
             return a.scale(th);
         }
@@ -323,7 +327,12 @@ mod tests {
 
     #[test]
     fn rotation_vector_round_trip() {
-        for w in [[0.1, -0.2, 0.3], [1.0, 2.0, -0.5], [0.0, 0.0, 3.1], [1e-14, 0.0, 0.0]] {
+        for w in [
+            [0.1, -0.2, 0.3],
+            [1.0, 2.0, -0.5],
+            [0.0, 0.0, 3.1],
+            [1e-14, 0.0, 0.0],
+        ] {
             let w = Vec3(w);
             let r = Mat3::<f64>::from_rotation_vector(&w);
             let back = r.to_rotation_vector();

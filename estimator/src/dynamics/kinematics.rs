@@ -66,8 +66,18 @@ pub fn body_motion<S: Scalar>(
 ) -> (Mat3<S>, Vec3<S>, Vec3<S>, Vec3<S>, Vec3<S>) {
     match body {
         BodyRef::Root => {
-            let acc = if with_gravity { -Vec3::cst(model.gravity) } else { Vec3::zero() };
-            (Mat3::identity(), Vec3::zero(), Vec3::zero(), Vec3::zero(), acc)
+            let acc = if with_gravity {
+                -Vec3::cst(model.gravity)
+            } else {
+                Vec3::zero()
+            };
+            (
+                Mat3::identity(),
+                Vec3::zero(),
+                Vec3::zero(),
+                Vec3::zero(),
+                acc,
+            )
         }
         BodyRef::Joint(i) => {
             let l = &links[i];
@@ -85,18 +95,27 @@ pub fn positions<S: Scalar>(model: &Multibody<'_, S::Real>, q: &[S], links: &mut
             JointKind::Revolute => {
                 let (s, c) = q[i].sin_cos();
                 let rj = Mat3::axis_angle(&j.axis, s, c);
-                (j.rot_parent_joint.mul_mat_s(&rj), Vec3::cst(j.r_parent_joint))
+                (
+                    j.rot_parent_joint.mul_mat_s(&rj),
+                    Vec3::cst(j.r_parent_joint),
+                )
             }
             JointKind::Prismatic => {
                 let d = j.rot_parent_joint.apply(&j.axis.times(q[i]));
-                (Mat3::cst(&j.rot_parent_joint), d.add_real(&j.r_parent_joint))
+                (
+                    Mat3::cst(&j.rot_parent_joint),
+                    d.add_real(&j.r_parent_joint),
+                )
             }
         };
         let (rw, pw) = match j.parent {
             BodyRef::Root => (rot_parent, r_parent),
             BodyRef::Joint(p) => {
                 let lp = &links[p];
-                (lp.rot_world.mul_mat(&rot_parent), lp.p_world + lp.rot_world.mul_vec(&r_parent))
+                (
+                    lp.rot_world.mul_mat(&rot_parent),
+                    lp.p_world + lp.rot_world.mul_vec(&r_parent),
+                )
             }
         };
         let l = &mut links[i];
@@ -145,7 +164,10 @@ pub fn motion<S: Scalar>(
                 let mut acc = a_c + j.axis.times(qdd[i]);
                 if let Some(v) = qdi {
                     let vj = j.axis.times(v);
-                    acc = acc + w_c.cross(&vj).scale(<S::Real as crate::scalar::Real>::from_f64(2.0));
+                    acc = acc
+                        + w_c
+                            .cross(&vj)
+                            .scale(<S::Real as crate::scalar::Real>::from_f64(2.0));
                 }
                 (w_c, al_c, acc)
             }
@@ -156,4 +178,3 @@ pub fn motion<S: Scalar>(
         l.acc = acc;
     }
 }
-

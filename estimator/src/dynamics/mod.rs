@@ -36,10 +36,16 @@ pub enum DynamicsError {
 impl core::fmt::Display for DynamicsError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            DynamicsError::Dimension { what, expected, actual } => {
+            DynamicsError::Dimension {
+                what,
+                expected,
+                actual,
+            } => {
                 write!(f, "{what}: expected length {expected}, got {actual}")
             }
-            DynamicsError::SingularMassMatrix(e) => write!(f, "mass matrix not positive definite ({e:?})"),
+            DynamicsError::SingularMassMatrix(e) => {
+                write!(f, "mass matrix not positive definite ({e:?})")
+            }
             DynamicsError::Scratch => write!(f, "scratch storage too small for the model"),
         }
     }
@@ -51,7 +57,11 @@ pub fn check_len<T>(what: &'static str, s: &[T], expected: usize) -> Result<(), 
     if s.len() == expected {
         Ok(())
     } else {
-        Err(DynamicsError::Dimension { what, expected, actual: s.len() })
+        Err(DynamicsError::Dimension {
+            what,
+            expected,
+            actual: s.len(),
+        })
     }
 }
 
@@ -112,14 +122,32 @@ pub trait DynamicsModel<R: Real> {
     /// Joint-space mass matrix `M(q)`, n x n row-major.
     fn mass_matrix(&mut self, q: &[R], m: &mut [R]) -> Result<(), DynamicsError>;
     /// Inverse dynamics `tau = RNEA(q, qd, qdd)`.
-    fn inverse_dynamics(&mut self, q: &[R], qd: &[R], qdd: &[R], tau: &mut [R]) -> Result<(), DynamicsError>;
+    fn inverse_dynamics(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        qdd: &[R],
+        tau: &mut [R],
+    ) -> Result<(), DynamicsError>;
     /// Forward dynamics `qdd = M^-1 (tau - bias(q, qd))`.
-    fn forward_dynamics(&mut self, q: &[R], qd: &[R], tau: &[R], qdd: &mut [R]) -> Result<(), DynamicsError>;
+    fn forward_dynamics(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        qdd: &mut [R],
+    ) -> Result<(), DynamicsError>;
     /// Sensor readings at `(q, qd, qdd)`.
     fn sensors(&mut self, q: &[R], qd: &[R], qdd: &[R], y: &mut [R]) -> Result<(), DynamicsError>;
     /// Forward dynamics, sensor readings (at the forward-dynamics `qdd`) and their exact
     /// first derivatives with respect to `(q, qd, tau)`.
-    fn derivatives(&mut self, q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>) -> Result<(), DynamicsError>;
+    fn derivatives(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        out: &mut Derivatives<'_, R>,
+    ) -> Result<(), DynamicsError>;
 }
 
 /// Scratch storage of [`GenericModel`], borrowed so it can live in a static array on the
@@ -149,7 +177,10 @@ pub struct GenericModel<'a, R, const W: usize> {
 impl<'a, R: Real, const W: usize> GenericModel<'a, R, W> {
     /// Wraps a description with scratch storage; fails if the scratch is too small or the
     /// description is inconsistent.
-    pub fn new(model: Multibody<'a, R>, scratch: GenericScratch<'a, R, W>) -> Result<Self, DynamicsError> {
+    pub fn new(
+        model: Multibody<'a, R>,
+        scratch: GenericScratch<'a, R, W>,
+    ) -> Result<Self, DynamicsError> {
         let n = model.dof();
         let ny = model.sensor_len();
         if model.check().is_err()
@@ -186,7 +217,14 @@ impl<'a, R: Real, const W: usize> GenericModel<'a, R, W> {
     }
 
     /// Forward dynamics with the factor of `M` left in `chol`.
-    fn forward_unchecked(&mut self, q: &[R], qd: &[R], tau: &[R], qdd: &mut [R], chol: &mut [R]) -> Result<(), DynamicsError> {
+    fn forward_unchecked(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        qdd: &mut [R],
+        chol: &mut [R],
+    ) -> Result<(), DynamicsError> {
         let n = self.model.dof();
         self.mass_matrix_unchecked(q, chol);
         cholesky_in_place(chol, n).map_err(DynamicsError::SingularMassMatrix)?;
@@ -225,7 +263,13 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
         Ok(())
     }
 
-    fn inverse_dynamics(&mut self, q: &[R], qd: &[R], qdd: &[R], tau: &mut [R]) -> Result<(), DynamicsError> {
+    fn inverse_dynamics(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        qdd: &[R],
+        tau: &mut [R],
+    ) -> Result<(), DynamicsError> {
         let n = self.model.dof();
         check_len("q", q, n)?;
         check_len("qd", qd, n)?;
@@ -238,7 +282,13 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
         Ok(())
     }
 
-    fn forward_dynamics(&mut self, q: &[R], qd: &[R], tau: &[R], qdd: &mut [R]) -> Result<(), DynamicsError> {
+    fn forward_dynamics(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        qdd: &mut [R],
+    ) -> Result<(), DynamicsError> {
         let n = self.model.dof();
         check_len("q", q, n)?;
         check_len("qd", qd, n)?;
@@ -263,7 +313,13 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
         Ok(())
     }
 
-    fn derivatives(&mut self, q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>) -> Result<(), DynamicsError> {
+    fn derivatives(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        out: &mut Derivatives<'_, R>,
+    ) -> Result<(), DynamicsError> {
         let n = self.model.dof();
         let ny = self.model.sensor_len();
         check_len("q", q, n)?;
@@ -350,7 +406,8 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
                 continue; // gyro and marker rows do not depend on qdd
             }
             for c in 0..n {
-                let (mut sq, mut sqd, mut st) = (R::from_f64(0.0), R::from_f64(0.0), R::from_f64(0.0));
+                let (mut sq, mut sqd, mut st) =
+                    (R::from_f64(0.0), R::from_f64(0.0), R::from_f64(0.0));
                 for k in 0..n {
                     sq += row[k] * out.dqdd_dq[k * n + c];
                     sqd += row[k] * out.dqdd_dqd[k * n + c];

@@ -8,7 +8,11 @@ use crate::spatial::Vec3;
 
 /// Backward pass: joint forces `tau[i]` from link motion already in `links` (positions and
 /// motion computed). Writes `force`/`moment` of every link.
-pub fn backward<S: Scalar>(model: &Multibody<'_, S::Real>, links: &mut [LinkState<S>], tau: &mut [S]) {
+pub fn backward<S: Scalar>(
+    model: &Multibody<'_, S::Real>,
+    links: &mut [LinkState<S>],
+    tau: &mut [S],
+) {
     let n = model.dof();
     for l in links[..n].iter_mut() {
         l.force = Vec3::zero();

@@ -1,0 +1,234 @@
+//! Host-side owner of a model description and the scratch storage of the generic
+//! algorithms, for models loaded at run time (any number of joints, no rebuild).
+
+use crate::load::LoadedModel;
+use dynamocap_estimator::dynamics::kinematics::LinkState;
+use dynamocap_estimator::Scalar;
+use dynamocap_estimator::{
+    Derivatives, Dual, DynamicsError, DynamicsModel, GenericModel, GenericScratch, ImuMount, Joint,
+    MarkerMount, Mat3, Multibody, Real, Vec3,
+};
+
+/// Directions per dual pass on the host.
+pub const HOST_DUAL_WIDTH: usize = 8;
+
+/// A model description in scalar `R` with owned scratch; implements [`DynamicsModel`].
+pub struct HostModel<R: Real> {
+    /// Joints.
+    pub joints: Vec<Joint<R>>,
+    /// IMUs.
+    pub imus: Vec<ImuMount<R>>,
+    /// Markers.
+    pub markers: Vec<MarkerMount<R>>,
+    /// Gravity.
+    pub gravity: Vec3<R>,
+    links: Vec<LinkState<R>>,
+    dual_links: Vec<LinkState<Dual<R, HOST_DUAL_WIDTH>>>,
+    dual_vec: Vec<Dual<R, HOST_DUAL_WIDTH>>,
+    vec: Vec<R>,
+    mat: Vec<R>,
+}
+
+fn cv3<R: Real>(v: &Vec3<f64>) -> Vec3<R> {
+    Vec3([
+        R::from_f64(v.0[0]),
+        R::from_f64(v.0[1]),
+        R::from_f64(v.0[2]),
+    ])
+}
+fn cm3<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
+    let mut r = [[R::from_f64(0.0); 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] = R::from_f64(m.0[i][j]);
+        }
+    }
+    Mat3(r)
+}
+
+impl<R: Real> HostModel<R> {
+    /// Converts a loaded (f64) model to scalar `R` and allocates scratch.
+    pub fn from_loaded(m: &LoadedModel) -> Self {
+        let joints = m
+            .joints
+            .iter()
+            .map(|j| Joint {
+                parent: j.parent,
+                kind: j.kind,
+                rot_parent_joint: cm3(&j.rot_parent_joint),
+                r_parent_joint: cv3(&j.r_parent_joint),
+                axis: cv3(&j.axis),
+                mass: R::from_f64(j.mass),
+                com: cv3(&j.com),
+                inertia_com: cm3(&j.inertia_com),
+            })
+            .collect();
+        let imus = m
+            .imus
+            .iter()
+            .map(|s| ImuMount {
+                body: s.body,
+                r_link_sensor: cv3(&s.r_link_sensor),
+                rot_link_sensor: cm3(&s.rot_link_sensor),
+            })
+            .collect();
+        let markers = m
+            .markers
+            .iter()
+            .map(|s| MarkerMount {
+                body: s.body,
+                r_link_marker: cv3(&s.r_link_marker),
+            })
+            .collect();
+        Self::new(joints, imus, markers, cv3(&Vec3(m.gravity)))
+    }
+
+    /// Builds from description parts.
+    pub fn new(
+        joints: Vec<Joint<R>>,
+        imus: Vec<ImuMount<R>>,
+        markers: Vec<MarkerMount<R>>,
+        gravity: Vec3<R>,
+    ) -> Self {
+        let n = joints.len();
+        let ny = 6 * imus.len() + 3 * markers.len();
+        HostModel {
+            joints,
+            imus,
+            markers,
+            gravity,
+            links: vec![LinkState::new(); n],
+            dual_links: vec![LinkState::new(); n],
+            dual_vec: vec![Dual::cst(R::from_f64(0.0)); 4 * n + ny],
+            vec: vec![R::from_f64(0.0); 3 * n],
+            mat: vec![R::from_f64(0.0); n * n],
+        }
+    }
+
+    /// The borrowed description.
+    pub fn multibody(&self) -> Multibody<'_, R> {
+        Multibody {
+            joints: &self.joints,
+            imus: &self.imus,
+            markers: &self.markers,
+            gravity: self.gravity,
+        }
+    }
+
+    fn generic(&mut self) -> GenericModel<'_, R, HOST_DUAL_WIDTH> {
+        let mb = Multibody {
+            joints: &self.joints,
+            imus: &self.imus,
+            markers: &self.markers,
+            gravity: self.gravity,
+        };
+        let scratch = GenericScratch {
+            links: &mut self.links,
+            dual_links: &mut self.dual_links,
+            dual_vec: &mut self.dual_vec,
+            vec: &mut self.vec,
+            mat: &mut self.mat,
+        };
+        GenericModel::new(mb, scratch).expect("HostModel scratch is sized for its description")
+    }
+}
+
+impl<R: Real> DynamicsModel<R> for HostModel<R> {
+    fn dof(&self) -> usize {
+        self.joints.len()
+    }
+    fn imu_count(&self) -> usize {
+        self.imus.len()
+    }
+    fn marker_count(&self) -> usize {
+        self.markers.len()
+    }
+    fn mass_matrix(&mut self, q: &[R], m: &mut [R]) -> Result<(), DynamicsError> {
+        self.generic().mass_matrix(q, m)
+    }
+    fn inverse_dynamics(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        qdd: &[R],
+        tau: &mut [R],
+    ) -> Result<(), DynamicsError> {
+        self.generic().inverse_dynamics(q, qd, qdd, tau)
+    }
+    fn forward_dynamics(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        qdd: &mut [R],
+    ) -> Result<(), DynamicsError> {
+        self.generic().forward_dynamics(q, qd, tau, qdd)
+    }
+    fn sensors(&mut self, q: &[R], qd: &[R], qdd: &[R], y: &mut [R]) -> Result<(), DynamicsError> {
+        self.generic().sensors(q, qd, qdd, y)
+    }
+    fn derivatives(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        out: &mut Derivatives<'_, R>,
+    ) -> Result<(), DynamicsError> {
+        self.generic().derivatives(q, qd, tau, out)
+    }
+}
+
+/// Owned buffers for [`Derivatives`].
+#[derive(Clone, Debug)]
+pub struct DerivativeBuffers<R> {
+    /// See [`Derivatives::qdd`].
+    pub qdd: Vec<R>,
+    /// See [`Derivatives::mass_chol`].
+    pub mass_chol: Vec<R>,
+    /// See [`Derivatives::dqdd_dq`].
+    pub dqdd_dq: Vec<R>,
+    /// See [`Derivatives::dqdd_dqd`].
+    pub dqdd_dqd: Vec<R>,
+    /// See [`Derivatives::dqdd_dtau`].
+    pub dqdd_dtau: Vec<R>,
+    /// See [`Derivatives::y`].
+    pub y: Vec<R>,
+    /// See [`Derivatives::dy_dq`].
+    pub dy_dq: Vec<R>,
+    /// See [`Derivatives::dy_dqd`].
+    pub dy_dqd: Vec<R>,
+    /// See [`Derivatives::dy_dtau`].
+    pub dy_dtau: Vec<R>,
+}
+
+impl<R: Real> DerivativeBuffers<R> {
+    /// Zeroed buffers for `n` joints and `ny` sensor outputs.
+    pub fn new(n: usize, ny: usize) -> Self {
+        let z = R::from_f64(0.0);
+        DerivativeBuffers {
+            qdd: vec![z; n],
+            mass_chol: vec![z; n * n],
+            dqdd_dq: vec![z; n * n],
+            dqdd_dqd: vec![z; n * n],
+            dqdd_dtau: vec![z; n * n],
+            y: vec![z; ny],
+            dy_dq: vec![z; ny * n],
+            dy_dqd: vec![z; ny * n],
+            dy_dtau: vec![z; ny * n],
+        }
+    }
+    /// The borrowed view the algorithms write into.
+    pub fn view(&mut self) -> Derivatives<'_, R> {
+        Derivatives {
+            qdd: &mut self.qdd,
+            mass_chol: &mut self.mass_chol,
+            dqdd_dq: &mut self.dqdd_dq,
+            dqdd_dqd: &mut self.dqdd_dqd,
+            dqdd_dtau: &mut self.dqdd_dtau,
+            y: &mut self.y,
+            dy_dq: &mut self.dy_dq,
+            dy_dqd: &mut self.dy_dqd,
+            dy_dtau: &mut self.dy_dtau,
+        }
+    }
+}
