@@ -13,7 +13,7 @@
 use std::env;
 use std::fmt::Write as _;
 use std::fs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 const MAX_IMUS: usize = 8;
 
@@ -156,7 +156,7 @@ fn from_csv(path: &str, max_steps: usize) -> Result<Trial, String> {
     })
 }
 
-fn write_trial(t: &Trial, out: &PathBuf) {
+fn write_trial(t: &Trial, out: &Path) {
     let n = t.data.len();
     let k = t.names.len();
     let t0 = t.times_s.first().copied().unwrap_or(0.0);

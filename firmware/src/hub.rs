@@ -297,10 +297,12 @@ impl<'a, C: Clock, D: DelayNs, const N: usize> Hub<'a, C, D, N> {
         // A raw count of +32767 converts to exactly `fs`; -32768 to slightly more.
         let lim_g = fs.gyro * 0.9999;
         let lim_a = fs.acc * 0.9999;
-        if raw.gyro.iter().any(|v| !(v.abs() < lim_g)) {
+        // NaN counts as saturated (not a usable reading).
+        let saturated = |v: &f32, lim: f32| v.is_nan() || v.abs() >= lim;
+        if raw.gyro.iter().any(|v| saturated(v, lim_g)) {
             f |= flags::GYRO_SATURATED;
         }
-        if raw.acc.iter().any(|v| !(v.abs() < lim_a)) {
+        if raw.acc.iter().any(|v| saturated(v, lim_a)) {
             f |= flags::ACC_SATURATED;
         }
         Ok((self.calibration[i].apply(&raw), f))

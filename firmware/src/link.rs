@@ -128,7 +128,7 @@ pub fn decode_frame_in_place(encoded: &mut [u8]) -> Result<EstimateFrame, LinkEr
         return Err(LinkError::Version(body[0]));
     }
     match postcard::take_from_bytes::<EstimateFrame>(&body[1..]) {
-        Ok((f, rest)) if rest.is_empty() => Ok(f),
+        Ok((f, [])) => Ok(f),
         _ => Err(LinkError::Deserialize),
     }
 }

@@ -105,11 +105,11 @@ impl<'d> SimBus<'d> {
 
     /// Number of samples available.
     pub fn len(&self) -> usize {
-        if self.parts == 0 {
-            0
-        } else {
-            (self.data.len() / self.parts).min(self.times_us.len())
-        }
+        self.data
+            .len()
+            .checked_div(self.parts)
+            .unwrap_or(0)
+            .min(self.times_us.len())
     }
 
     /// Whether there are no samples.
