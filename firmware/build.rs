@@ -1,6 +1,7 @@
 //! Build script of the firmware crate.
 //!
-//! 1. Linker: copies `memory/$FW_BOARD.x` (default `mps2-an386`) to OUT_DIR as `memory.x`
+//! 1. Linker: copies `memory/$FW_BOARD.x` (default `mps2-an386`, or `stm32f405` when the
+//!    `board-stm32f405` feature is on) to OUT_DIR as `memory.x`
 //!    and, only when building for a bare-metal target (`target_os = "none"`), passes
 //!    `-Tlink.x` to the binaries. Host builds and tests are unaffected.
 //! 2. Replay trial: writes `OUT_DIR/trial.rs` with the IMU data the `qemu_replay` binary
@@ -216,7 +217,12 @@ fn write_trial(t: &Trial, out: &Path) {
 fn main() {
     let out = PathBuf::from(env::var("OUT_DIR").unwrap());
 
-    let board = env::var("FW_BOARD").unwrap_or_else(|_| "mps2-an386".into());
+    let default_board = if env::var_os("CARGO_FEATURE_BOARD_STM32F405").is_some() {
+        "stm32f405"
+    } else {
+        "mps2-an386"
+    };
+    let board = env::var("FW_BOARD").unwrap_or_else(|_| default_board.into());
     let mem = format!("memory/{board}.x");
     fs::copy(&mem, out.join("memory.x"))
         .unwrap_or_else(|e| panic!("FW_BOARD={board}: cannot copy {mem}: {e}"));
