@@ -1,1 +1,4 @@
 //! dynamocap host library.
+
+pub mod io;
+pub mod plot;
