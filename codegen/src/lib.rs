@@ -5,8 +5,10 @@
 
 pub mod load;
 pub mod runtime;
+pub mod show;
 
 pub use load::{
     load_from_text, load_model_dir, LoadError, LoadErrorKind, LoadOptions, LoadedModel,
 };
 pub use runtime::{DerivativeBuffers, HostModel};
+pub use show::describe;

@@ -122,7 +122,7 @@ impl fmt::Display for LoadError {
                 f,
                 "mimic joints are not supported: {}; fix them with a [locked] table in model.toml, e.g. `{} = 0.0`",
                 joints.join(", "),
-                joints[0]
+                joints.first().map_or("joint_name", String::as_str)
             ),
             UnknownName { context, name } => write!(f, "{context} refers to unknown name \"{name}\""),
             BadRotation { sensor, detail } => write!(f, "rotation of \"{sensor}\" is not a rotation matrix: {detail}"),
@@ -535,6 +535,12 @@ fn load_from_strings(
         parent_joint[c] = Some(ji);
         children[p].push(ji);
     }
+    if robot.links.is_empty() {
+        return Err(err(
+            up,
+            LoadErrorKind::NotATree("the URDF has no links".into()),
+        ));
+    }
     let roots: Vec<usize> = (0..robot.links.len())
         .filter(|&i| parent_joint[i].is_none())
         .collect();
@@ -655,6 +661,26 @@ fn load_from_strings(
             _ => JointKind::Revolute,
         };
         let lock = mt.locked.get(&j.name).copied();
+        if lock.is_some() && !is_moving {
+            return Err(err(
+                toml_path,
+                LoadErrorKind::BadValue(format!(
+                    "[locked] {}: joint is {}, only moving joints can be locked",
+                    j.name,
+                    joint_type_name(jt)
+                )),
+            ));
+        }
+        let o = [j.origin.xyz.0, j.origin.rpy.0, j.axis.xyz.0];
+        if o.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(err(
+                up,
+                LoadErrorKind::BadValue(format!(
+                    "joint \"{}\": origin or axis values are not finite",
+                    j.name
+                )),
+            ));
+        }
         let placement = ppose.then(&origin);
         if is_moving && lock.is_none() {
             let idx = joints.len();
@@ -670,7 +696,8 @@ fn load_from_strings(
             });
             let limits = match jt {
                 urdf_rs::JointType::Continuous => None,
-                _ => Some((j.limit.lower, j.limit.upper)).filter(|(l, u)| u > l),
+                _ => Some((j.limit.lower, j.limit.upper))
+                    .filter(|(l, u)| u > l && l.is_finite() && u.is_finite()),
             };
             joint_info.push(JointInfo {
                 name: j.name.clone(),
@@ -715,19 +742,21 @@ fn load_from_strings(
 
     // inertia lumping
     for (li, l) in robot.links.iter().enumerate() {
-        if let Some(w) = inertia_warnings(l) {
-            if opts.strict {
-                return Err(err(up, LoadErrorKind::Strict(w)));
-            }
-            warnings.push(w);
-        }
+        let (i, o) = (&l.inertial.inertia, &l.inertial.origin);
         let v = [
             l.inertial.mass.value,
-            l.inertial.inertia.ixx,
-            l.inertial.inertia.iyy,
-            l.inertial.inertia.izz,
+            i.ixx,
+            i.iyy,
+            i.izz,
+            i.ixy,
+            i.ixz,
+            i.iyz,
         ];
-        if v.iter().any(|x| !x.is_finite()) {
+        if v.iter()
+            .chain(&o.xyz.0)
+            .chain(&o.rpy.0)
+            .any(|x| !x.is_finite())
+        {
             return Err(err(
                 up,
                 LoadErrorKind::BadValue(format!(
@@ -735,6 +764,21 @@ fn load_from_strings(
                     l.name
                 )),
             ));
+        }
+        if l.inertial.mass.value < 0.0 {
+            return Err(err(
+                up,
+                LoadErrorKind::BadValue(format!(
+                    "link \"{}\": negative mass {}",
+                    l.name, l.inertial.mass.value
+                )),
+            ));
+        }
+        if let Some(w) = inertia_warnings(l) {
+            if opts.strict {
+                return Err(err(up, LoadErrorKind::Strict(w)));
+            }
+            warnings.push(w);
         }
         let (body, pose) = link_place[li].ok_or_else(|| {
             err(
@@ -897,6 +941,15 @@ fn load_from_strings(
 }
 
 fn check_rotation(file: &Path, sensor: &str, m: &Mat3<f64>) -> Result<(), LoadError> {
+    if m.0.iter().flatten().any(|x| !x.is_finite()) {
+        return Err(err(
+            file,
+            LoadErrorKind::BadRotation {
+                sensor: sensor.into(),
+                detail: "entries are not finite".into(),
+            },
+        ));
+    }
     let p = m.transpose().mul_mat(m);
     let mut dev = 0.0f64;
     for i in 0..3 {
@@ -909,7 +962,7 @@ fn check_rotation(file: &Path, sensor: &str, m: &Mat3<f64>) -> Result<(), LoadEr
     let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
         - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
         + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
-    if !(dev < 1e-6) {
+    if dev >= 1e-6 || !dev.is_finite() {
         return Err(err(
             file,
             LoadErrorKind::BadRotation {

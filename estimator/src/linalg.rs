@@ -118,3 +118,43 @@ pub fn symmetrize<R: Real>(a: &mut [R], n: usize) {
         }
     }
 }
+
+/// A symmetric positive-definite system factored with diagonal equilibration:
+/// `A = D^-1 (L L^T) D^-1` with `D = diag(1/sqrt(A_ii))`. The scaling keeps `f32`
+/// factorizations of badly scaled covariances (rad^2 next to (N m)^2) accurate.
+pub fn factor_equilibrated<R: Real>(a: &mut [R], n: usize, scale: &mut [R]) -> Result<(), FactorError> {
+    for i in 0..n {
+        let d = a[i * n + i];
+        if !(d > R::from_f64(0.0)) || !d.is_finite() {
+            return Err(if d.is_finite() { FactorError::NotPositiveDefinite { pivot: i } } else { FactorError::NotFinite });
+        }
+        scale[i] = R::from_f64(1.0) / d.sqrt();
+    }
+    for i in 0..n {
+        for j in 0..n {
+            a[i * n + j] = a[i * n + j] * scale[i] * scale[j];
+        }
+    }
+    cholesky_in_place(a, n)
+}
+
+/// Solves `A x = b` in place with the factor of [`factor_equilibrated`].
+pub fn solve_equilibrated<R: Real>(l: &[R], n: usize, scale: &[R], b: &mut [R]) {
+    for i in 0..n {
+        b[i] = b[i] * scale[i];
+    }
+    cholesky_solve(l, n, b);
+    for i in 0..n {
+        b[i] = b[i] * scale[i];
+    }
+}
+
+/// Writes `A^-1` into `inv` with the factor of [`factor_equilibrated`]; `col` is scratch.
+pub fn inverse_equilibrated<R: Real>(l: &[R], n: usize, scale: &[R], inv: &mut [R], col: &mut [R]) {
+    cholesky_inverse(l, n, inv, col);
+    for i in 0..n {
+        for j in 0..n {
+            inv[i * n + j] = inv[i * n + j] * scale[i] * scale[j];
+        }
+    }
+}

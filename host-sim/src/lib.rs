@@ -1,4 +1,9 @@
-//! dynamocap host library.
+//! dynamocap host library: trial input/output, the filter configuration, the run
+//! pipeline, scoring, plots and the command-line front end.
+#![warn(missing_docs)]
 
+pub mod config;
+pub mod init;
 pub mod io;
+pub mod pipeline;
 pub mod plot;

@@ -1,0 +1,1301 @@
+//! The tightly coupled iterated extended Kalman filter.
+//!
+//! State `x = [q, qd, tau, b_1..b_K, d_1..d_K]`: joint angles, velocities and torques, and
+//! optionally a gyroscope bias `b_k` and a small rotation `d_k` of each IMU's registration
+//! (sensor frame; the filter folds it into its registration after every step and resets it).
+//!
+//! - **Prediction**: the forward dynamics integrated over the sample interval with the
+//!   acceleration held constant, `q+ = q + dt qd + dt^2/2 qdd`, `qd+ = qd + dt qdd`
+//!   (second-order Taylor), with the exact Jacobian of that discrete step. It costs one
+//!   forward-dynamics evaluation with derivatives, and is exact for constant acceleration;
+//!   semi-implicit Euler (`q+ = q + dt qd+`) was measured to bias the angles by about
+//!   `dt/2 qdd dt` per step, 0.5 deg on a simulated KUKA trial at 100 Hz against 0.03 deg
+//!   here. Long intervals are split into sub-steps of at most `max_substep`. The torque,
+//!   biases and registration errors are random walks.
+//! - **Update**: Gauss-Newton iterations on `J(x) = |x - xbar|^2_{Pbar^-1} + sum_b |y_b -
+//!   h_b(x)|^2_{R_b^-1}` in information form (only `nx x nx` factorizations, whatever the
+//!   number of measurements), with a backtracking step length so that no iteration increases
+//!   `J`, stopping on convergence or after `max_iterations`.
+//! - **Blocks**: gyroscope (3) and accelerometer (3) per IMU, marker (3), joint encoder (1)
+//!   and zero-torque pseudo-measurement (1) per joint. A block with a NaN, an out-of-range
+//!   (saturated) value or that is absent is skipped and counted; one whose normalized
+//!   innovation fails the chi-square gate is rejected and counted.
+//! - **Numerics**: equilibrated Cholesky factorizations, symmetrized covariances, a floor
+//!   on the variances, and recovery (flagged) instead of NaN.
+//!
+//! All storage is one caller-provided slice ([`FilterDims::buffer_len`] elements), so the
+//! filter runs without heap on the MCU (a static array) and for any model on the host.
+
+use crate::dynamics::{Derivatives, DynamicsError, DynamicsModel};
+use crate::linalg::{factor_equilibrated, inverse_equilibrated, solve_equilibrated, symmetrize};
+use crate::scalar::Real;
+use crate::spatial::{Mat3, Vec3};
+
+/// Sizes of a filter: model dimensions and which optional states are estimated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FilterDims {
+    /// Degrees of freedom.
+    pub dof: usize,
+    /// Number of IMUs.
+    pub imus: usize,
+    /// Number of markers.
+    pub markers: usize,
+    /// Estimate a gyroscope bias per IMU (3 states each).
+    pub gyro_bias: bool,
+    /// Estimate a registration rotation error per IMU (3 states each).
+    pub imu_rotation: bool,
+}
+
+impl FilterDims {
+    /// Length of the state vector.
+    pub const fn state_len(&self) -> usize {
+        3 * self.dof + if self.gyro_bias { 3 * self.imus } else { 0 } + if self.imu_rotation { 3 * self.imus } else { 0 }
+    }
+    /// Length of the model's sensor vector.
+    pub const fn sensor_len(&self) -> usize {
+        6 * self.imus + 3 * self.markers
+    }
+    /// Number of measurement blocks.
+    pub const fn block_count(&self) -> usize {
+        2 * self.imus + self.markers + 2 * self.dof
+    }
+    /// Index of the first gyro-bias state.
+    pub const fn bias_offset(&self) -> usize {
+        3 * self.dof
+    }
+    /// Index of the first registration state.
+    pub const fn rotation_offset(&self) -> usize {
+        3 * self.dof + if self.gyro_bias { 3 * self.imus } else { 0 }
+    }
+    /// Number of scalars of the storage the filter needs.
+    pub const fn buffer_len(&self) -> usize {
+        let nx = self.state_len();
+        let n = self.dof;
+        let ny = self.sensor_len();
+        let nb = self.block_count();
+        8 * nx + 5 * nx * nx + 2 * n * nx + (2 * n + 4 * n * n + 2 * ny + 3 * ny * n) + 3 * nx + 3 + 9 * self.imus
+            + 2 * self.imus
+            + 2 * nb
+    }
+}
+
+/// Process noise, as standard deviations of white noise per square root of a second
+/// (the variance added over an interval `dt` is `std^2 dt`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProcessNoise<R> {
+    /// On joint angles, rad/sqrt(s).
+    pub q: R,
+    /// On joint velocities, rad/s/sqrt(s) (unmodelled accelerations).
+    pub qd: R,
+    /// On torques (the random walk), N m/sqrt(s).
+    pub tau: R,
+    /// On gyroscope biases, rad/s/sqrt(s).
+    pub gyro_bias: R,
+    /// On registration errors, rad/sqrt(s).
+    pub imu_rotation: R,
+}
+
+/// Initial standard deviations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InitialStd<R> {
+    /// Joint angles, rad.
+    pub q: R,
+    /// Joint velocities, rad/s.
+    pub qd: R,
+    /// Torques, N m.
+    pub tau: R,
+    /// Gyroscope biases, rad/s.
+    pub gyro_bias: R,
+    /// Registration errors, rad.
+    pub imu_rotation: R,
+}
+
+/// Filter settings. Per-IMU noise overrides are set with [`Iekf::set_imu_noise`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilterConfig<R> {
+    /// Maximum Gauss-Newton iterations per update (the paper uses 2-3).
+    pub max_iterations: usize,
+    /// Convergence: stop when the step's squared information norm is below this.
+    pub convergence: R,
+    /// Gyroscope noise std, rad/s (default for all IMUs).
+    pub gyro_std: R,
+    /// Accelerometer noise std, m/s^2 (default for all IMUs).
+    pub acc_std: R,
+    /// Marker noise std, m.
+    pub marker_std: R,
+    /// Encoder noise std, rad (or m).
+    pub encoder_std: R,
+    /// Zero-torque pseudo-measurement std, N m.
+    pub zero_torque_std: R,
+    /// Process noise.
+    pub process: ProcessNoise<R>,
+    /// Initial standard deviations.
+    pub initial: InitialStd<R>,
+    /// Chi-square gate for 3-dimensional blocks (gyro, acc, marker); `<= 0` disables.
+    pub gate_chi2_3: R,
+    /// Chi-square gate for 1-dimensional blocks (encoder); `<= 0` disables.
+    pub gate_chi2_1: R,
+    /// Gyroscope range, rad/s: a reading at or beyond it is treated as saturated (skipped).
+    pub gyro_range: R,
+    /// Accelerometer range, m/s^2 (same treatment).
+    pub acc_range: R,
+    /// Longest integration sub-step, s.
+    pub max_substep: R,
+    /// Most sub-steps in one interval; longer gaps are integrated with this many and flagged.
+    pub max_substeps: usize,
+    /// Floor on every variance of the posterior.
+    pub variance_floor: R,
+}
+
+impl<R: Real> FilterConfig<R> {
+    /// A reasonable starting point for an IMU-only system at 100 Hz.
+    pub fn default_imu() -> Self {
+        let f = R::from_f64;
+        FilterConfig {
+            max_iterations: 2,
+            convergence: f(1e-6),
+            gyro_std: f(0.01),
+            acc_std: f(0.1),
+            marker_std: f(0.002),
+            encoder_std: f(0.001),
+            zero_torque_std: f(0.1),
+            process: ProcessNoise { q: f(0.0), qd: f(0.05), tau: f(5.0), gyro_bias: f(1e-4), imu_rotation: f(0.0) },
+            initial: InitialStd { q: f(0.05), qd: f(0.5), tau: f(10.0), gyro_bias: f(0.02), imu_rotation: f(0.3) },
+            gate_chi2_3: f(0.0),
+            gate_chi2_1: f(0.0),
+            gyro_range: f(34.9),
+            acc_range: f(156.9),
+            max_substep: f(0.011),
+            max_substeps: 50,
+            variance_floor: f(1e-12),
+        }
+    }
+}
+
+/// The measurements of one sample. An empty slice means the sensor type is absent;
+/// a NaN anywhere in a block means that block is missing.
+#[derive(Clone, Copy, Debug)]
+pub struct Measurements<'a, R> {
+    /// Gyroscope readings per IMU (sensor frame, rad/s): empty or one per IMU.
+    pub gyro: &'a [[R; 3]],
+    /// Accelerometer readings per IMU (sensor frame, m/s^2): empty or one per IMU.
+    pub acc: &'a [[R; 3]],
+    /// Marker positions (world frame, m): empty or one per marker.
+    pub markers: &'a [[R; 3]],
+    /// Joint encoder readings: empty or one per joint.
+    pub encoders: &'a [R],
+    /// Joints on which to apply the zero-torque pseudo-measurement: empty or one per joint.
+    pub zero_torque: &'a [bool],
+}
+
+impl<R> Measurements<'_, R> {
+    /// No measurements at all (prediction only).
+    pub fn none() -> Self {
+        Measurements { gyro: &[], acc: &[], markers: &[], encoders: &[], zero_torque: &[] }
+    }
+}
+
+/// Health flags of a step (bit set).
+pub mod health {
+    /// The prior covariance needed a diagonal boost to factor.
+    pub const PRIOR_REPAIRED: u16 = 1 << 0;
+    /// The information matrix failed to factor; the update was abandoned (prior kept).
+    pub const UPDATE_FAILED: u16 = 1 << 1;
+    /// The dynamics failed (singular mass matrix or non-finite state); prediction held.
+    pub const DYNAMICS_FAILED: u16 = 1 << 2;
+    /// The timestamp did not increase; no prediction was made.
+    pub const TIME_NOT_INCREASING: u16 = 1 << 3;
+    /// The interval exceeded `max_substeps * max_substep`.
+    pub const LONG_GAP: u16 = 1 << 4;
+    /// The state went non-finite and was restored from the prior.
+    pub const STATE_RESTORED: u16 = 1 << 5;
+    /// The line search could not decrease the cost; the last good iterate was kept.
+    pub const LINE_SEARCH_STALLED: u16 = 1 << 6;
+    /// At least one block was rejected by the gate.
+    pub const BLOCK_REJECTED: u16 = 1 << 7;
+}
+
+/// What happened in one step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepDiagnostics<R> {
+    /// Gauss-Newton iterations used.
+    pub iterations: u8,
+    /// Cost `J` at the prior.
+    pub cost_before: R,
+    /// Cost `J` at the posterior.
+    pub cost_after: R,
+    /// Blocks used in the update.
+    pub blocks_used: u16,
+    /// Blocks skipped (absent, NaN, saturated).
+    pub blocks_skipped: u16,
+    /// Blocks rejected by the gate.
+    pub blocks_rejected: u16,
+    /// Health flags ([`health`]).
+    pub health: u16,
+    /// The interval integrated, s.
+    pub dt: R,
+}
+
+/// Totals over the filter's life.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FilterCounters {
+    /// Steps taken.
+    pub steps: u64,
+    /// Blocks skipped.
+    pub skipped_blocks: u64,
+    /// Blocks rejected by the gate.
+    pub rejected_blocks: u64,
+    /// Steps whose time did not increase.
+    pub time_anomalies: u64,
+    /// Steps with any recovery flag (repaired prior, failed update, failed dynamics, restored state).
+    pub recoveries: u64,
+}
+
+/// Kind of a measurement block.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BlockKind {
+    /// Gyroscope of an IMU.
+    Gyro,
+    /// Accelerometer of an IMU.
+    Acc,
+    /// Marker position.
+    Marker,
+    /// Joint encoder.
+    Encoder,
+    /// Zero-torque pseudo-measurement.
+    ZeroTorque,
+}
+
+/// State of a block in the last step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BlockStatus {
+    /// Used.
+    Used,
+    /// Not given this step.
+    Absent,
+    /// NaN or saturated: skipped.
+    Skipped,
+    /// Failed the gate.
+    Rejected,
+}
+
+/// Errors of filter construction and stepping (dimension problems; data problems are
+/// never errors, they are skipped and counted).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FilterError {
+    /// The storage slice is too short: needed, given.
+    Storage {
+        /// Needed length.
+        needed: usize,
+        /// Given length.
+        given: usize,
+    },
+    /// The dims do not match the model.
+    ModelMismatch,
+    /// A measurement slice has the wrong length.
+    Dimension {
+        /// Which argument.
+        what: &'static str,
+        /// Expected length (or 0 for absent).
+        expected: usize,
+        /// Given length.
+        actual: usize,
+    },
+    /// An initial state that is not finite or has the wrong length.
+    BadInitialState,
+}
+
+impl core::fmt::Display for FilterError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            FilterError::Storage { needed, given } => write!(f, "filter storage too small: need {needed}, got {given}"),
+            FilterError::ModelMismatch => write!(f, "filter dimensions do not match the model"),
+            FilterError::Dimension { what, expected, actual } => {
+                write!(f, "{what}: expected 0 or {expected} entries, got {actual}")
+            }
+            FilterError::BadInitialState => write!(f, "initial state has the wrong length or is not finite"),
+        }
+    }
+}
+
+struct Bufs<'a, R> {
+    x: &'a mut [R],
+    xbar: &'a mut [R],
+    xtrial: &'a mut [R],
+    step: &'a mut [R],
+    grad: &'a mut [R],
+    tmpx: &'a mut [R],
+    scale: &'a mut [R],
+    colx: &'a mut [R],
+    p: &'a mut [R],
+    pbar: &'a mut [R],
+    pinv: &'a mut [R],
+    lam: &'a mut [R],
+    lam_f: &'a mut [R],
+    ap: &'a mut [R],
+    qdd: &'a mut [R],
+    mass_chol: &'a mut [R],
+    dqdd_dq: &'a mut [R],
+    dqdd_dqd: &'a mut [R],
+    dqdd_dtau: &'a mut [R],
+    y: &'a mut [R],
+    dy_dq: &'a mut [R],
+    dy_dqd: &'a mut [R],
+    dy_dtau: &'a mut [R],
+    y_eval: &'a mut [R],
+    qdd_eval: &'a mut [R],
+    hb: &'a mut [R],
+    rb: &'a mut [R],
+    reg: &'a mut [R],
+    noise_imu: &'a mut [R],
+    nis: &'a mut [R],
+    status: &'a mut [R],
+}
+
+fn carve<'a, R>(buf: &mut &'a mut [R], len: usize) -> &'a mut [R] {
+    let b = core::mem::take(buf);
+    let (head, tail) = b.split_at_mut(len);
+    *buf = tail;
+    head
+}
+
+/// The iterated EKF over a [`DynamicsModel`].
+pub struct Iekf<'a, R: Real, M: DynamicsModel<R>> {
+    model: M,
+    dims: FilterDims,
+    cfg: FilterConfig<R>,
+    b: Bufs<'a, R>,
+    t_prev: Option<f64>,
+    counters: FilterCounters,
+    last: StepDiagnostics<R>,
+}
+
+const STATUS_USED: f64 = 0.0;
+const STATUS_ABSENT: f64 = 1.0;
+const STATUS_SKIPPED: f64 = 2.0;
+const STATUS_REJECTED: f64 = 3.0;
+
+impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
+    /// Builds a filter over `model` with storage `buf` (at least `dims.buffer_len()`),
+    /// initial state `x0 = [q0, qd0, tau0]` (length 3n; optional states start at zero) and
+    /// the configured initial covariance.
+    pub fn new(model: M, dims: FilterDims, cfg: FilterConfig<R>, buf: &'a mut [R], x0: &[R]) -> Result<Self, FilterError> {
+        if model.dof() != dims.dof || model.imu_count() != dims.imus || model.marker_count() != dims.markers {
+            return Err(FilterError::ModelMismatch);
+        }
+        let needed = dims.buffer_len();
+        if buf.len() < needed {
+            return Err(FilterError::Storage { needed, given: buf.len() });
+        }
+        let nx = dims.state_len();
+        let n = dims.dof;
+        let ny = dims.sensor_len();
+        let nb = dims.block_count();
+        let mut rest: &mut [R] = buf;
+        let b = Bufs {
+            x: carve(&mut rest, nx),
+            xbar: carve(&mut rest, nx),
+            xtrial: carve(&mut rest, nx),
+            step: carve(&mut rest, nx),
+            grad: carve(&mut rest, nx),
+            tmpx: carve(&mut rest, nx),
+            scale: carve(&mut rest, nx),
+            colx: carve(&mut rest, nx),
+            p: carve(&mut rest, nx * nx),
+            pbar: carve(&mut rest, nx * nx),
+            pinv: carve(&mut rest, nx * nx),
+            lam: carve(&mut rest, nx * nx),
+            lam_f: carve(&mut rest, nx * nx),
+            ap: carve(&mut rest, 2 * n * nx),
+            qdd: carve(&mut rest, n),
+            mass_chol: carve(&mut rest, n * n),
+            dqdd_dq: carve(&mut rest, n * n),
+            dqdd_dqd: carve(&mut rest, n * n),
+            dqdd_dtau: carve(&mut rest, n * n),
+            y: carve(&mut rest, ny),
+            dy_dq: carve(&mut rest, ny * n),
+            dy_dqd: carve(&mut rest, ny * n),
+            dy_dtau: carve(&mut rest, ny * n),
+            y_eval: carve(&mut rest, ny),
+            qdd_eval: carve(&mut rest, n),
+            hb: carve(&mut rest, 3 * nx),
+            rb: carve(&mut rest, 3),
+            reg: carve(&mut rest, 9 * dims.imus),
+            noise_imu: carve(&mut rest, 2 * dims.imus),
+            nis: carve(&mut rest, nb),
+            status: carve(&mut rest, nb),
+        };
+        let mut f = Iekf { model, dims, cfg, b, t_prev: None, counters: FilterCounters::default(), last: StepDiagnostics::default() };
+        for k in 0..dims.imus {
+            f.set_imu_registration(k, &Mat3::identity());
+            f.b.noise_imu[2 * k] = cfg.gyro_std;
+            f.b.noise_imu[2 * k + 1] = cfg.acc_std;
+        }
+        f.reset(x0)?;
+        Ok(f)
+    }
+
+    /// Restarts from `x0 = [q, qd, tau]` with the configured initial covariance (optional
+    /// states: zero mean; registrations are kept).
+    pub fn reset(&mut self, x0: &[R]) -> Result<(), FilterError> {
+        let n = self.dims.dof;
+        let nx = self.dims.state_len();
+        if x0.len() != 3 * n || x0.iter().any(|v| !v.is_finite()) {
+            return Err(FilterError::BadInitialState);
+        }
+        let zero = R::from_f64(0.0);
+        self.b.x.fill(zero);
+        self.b.x[..3 * n].copy_from_slice(x0);
+        self.b.p.fill(zero);
+        let ini = self.cfg.initial;
+        for i in 0..nx {
+            let s = self.group_value(i, ini.q, ini.qd, ini.tau, ini.gyro_bias, ini.imu_rotation);
+            self.b.p[i * nx + i] = s * s;
+        }
+        self.t_prev = None;
+        self.counters = FilterCounters::default();
+        for s in self.b.status.iter_mut() {
+            *s = R::from_f64(STATUS_ABSENT);
+        }
+        Ok(())
+    }
+
+    fn group_value(&self, i: usize, q: R, qd: R, tau: R, bias: R, rot: R) -> R {
+        let n = self.dims.dof;
+        if i < n {
+            q
+        } else if i < 2 * n {
+            qd
+        } else if i < 3 * n {
+            tau
+        } else if i < self.dims.rotation_offset() {
+            bias
+        } else {
+            rot
+        }
+    }
+
+    /// Sets the noise of one IMU (rad/s, m/s^2), overriding the configured defaults.
+    pub fn set_imu_noise(&mut self, imu: usize, gyro_std: R, acc_std: R) {
+        if imu < self.dims.imus {
+            self.b.noise_imu[2 * imu] = gyro_std;
+            self.b.noise_imu[2 * imu + 1] = acc_std;
+        }
+    }
+
+    /// Sets the registration correction of an IMU: the filter predicts its readings as if
+    /// its rotation on the link were `R_link_sensor(model) * corr`.
+    pub fn set_imu_registration(&mut self, imu: usize, corr: &Mat3<R>) {
+        if imu < self.dims.imus {
+            for i in 0..3 {
+                for j in 0..3 {
+                    self.b.reg[9 * imu + 3 * i + j] = corr.0[i][j];
+                }
+            }
+        }
+    }
+
+    /// The registration correction of an IMU (identity unless set or estimated).
+    pub fn imu_registration(&self, imu: usize) -> Mat3<R> {
+        let mut m = Mat3::identity();
+        if imu < self.dims.imus {
+            for i in 0..3 {
+                for j in 0..3 {
+                    m.0[i][j] = self.b.reg[9 * imu + 3 * i + j];
+                }
+            }
+        }
+        m
+    }
+
+    /// The state estimate.
+    pub fn state(&self) -> &[R] {
+        self.b.x
+    }
+
+    /// The state covariance, `nx x nx` row-major.
+    pub fn covariance(&self) -> &[R] {
+        self.b.p
+    }
+
+    /// Overwrites the covariance (e.g. to restore a saved filter); it is symmetrized.
+    pub fn set_covariance(&mut self, p: &[R]) -> Result<(), FilterError> {
+        let nx = self.dims.state_len();
+        if p.len() != nx * nx || p.iter().any(|v| !v.is_finite()) {
+            return Err(FilterError::Dimension { what: "covariance", expected: nx * nx, actual: p.len() });
+        }
+        self.b.p.copy_from_slice(p);
+        symmetrize(self.b.p, nx);
+        Ok(())
+    }
+
+    /// Standard deviation of state `i`.
+    pub fn std(&self, i: usize) -> R {
+        let nx = self.dims.state_len();
+        if i < nx {
+            self.b.p[i * nx + i].sqrt()
+        } else {
+            R::from_f64(0.0)
+        }
+    }
+
+    /// The filter's dimensions.
+    pub fn dims(&self) -> FilterDims {
+        self.dims
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &FilterConfig<R> {
+        &self.cfg
+    }
+
+    /// Changes the configuration (takes effect at the next step).
+    pub fn set_config(&mut self, cfg: FilterConfig<R>) {
+        self.cfg = cfg;
+    }
+
+    /// Totals so far.
+    pub fn counters(&self) -> FilterCounters {
+        self.counters
+    }
+
+    /// Diagnostics of the last step.
+    pub fn last_diagnostics(&self) -> StepDiagnostics<R> {
+        self.last
+    }
+
+    /// The model.
+    pub fn model_mut(&mut self) -> &mut M {
+        &mut self.model
+    }
+
+    /// Kind and sensor/joint index of block `b`.
+    pub fn block_info(&self, b: usize) -> (BlockKind, usize) {
+        let d = self.dims;
+        if b < 2 * d.imus {
+            (if b % 2 == 0 { BlockKind::Gyro } else { BlockKind::Acc }, b / 2)
+        } else if b < 2 * d.imus + d.markers {
+            (BlockKind::Marker, b - 2 * d.imus)
+        } else if b < 2 * d.imus + d.markers + d.dof {
+            (BlockKind::Encoder, b - 2 * d.imus - d.markers)
+        } else {
+            (BlockKind::ZeroTorque, b - 2 * d.imus - d.markers - d.dof)
+        }
+    }
+
+    /// Status and normalized innovation squared (at the prior) of block `b` in the last step.
+    pub fn block_status(&self, b: usize) -> (BlockStatus, R) {
+        if b >= self.dims.block_count() {
+            return (BlockStatus::Absent, R::from_f64(0.0));
+        }
+        let s = self.b.status[b].to_f64();
+        let st = if s == STATUS_USED {
+            BlockStatus::Used
+        } else if s == STATUS_SKIPPED {
+            BlockStatus::Skipped
+        } else if s == STATUS_REJECTED {
+            BlockStatus::Rejected
+        } else {
+            BlockStatus::Absent
+        };
+        (st, self.b.nis[b])
+    }
+
+    fn check_measurements(&self, m: &Measurements<'_, R>) -> Result<(), FilterError> {
+        let d = self.dims;
+        let chk = |what: &'static str, len: usize, exp: usize| {
+            if len == 0 || len == exp {
+                Ok(())
+            } else {
+                Err(FilterError::Dimension { what, expected: exp, actual: len })
+            }
+        };
+        chk("gyro", m.gyro.len(), d.imus)?;
+        chk("acc", m.acc.len(), d.imus)?;
+        chk("markers", m.markers.len(), d.markers)?;
+        chk("encoders", m.encoders.len(), d.dof)?;
+        chk("zero_torque", m.zero_torque.len(), d.dof)
+    }
+
+    /// One filter step: predict from the previous sample time to `t` (s), then update with
+    /// the measurements. The first step only updates. Data problems never fail a step;
+    /// they are skipped, counted and flagged in the returned diagnostics.
+    pub fn step(&mut self, t: f64, meas: &Measurements<'_, R>) -> Result<StepDiagnostics<R>, FilterError> {
+        self.check_measurements(meas)?;
+        let mut diag = StepDiagnostics::default();
+        let dt = match self.t_prev {
+            None => 0.0,
+            Some(tp) => t - tp,
+        };
+        if !(t.is_finite()) || (self.t_prev.is_some() && !(dt > 0.0)) {
+            diag.health |= health::TIME_NOT_INCREASING;
+            self.counters.time_anomalies += 1;
+        } else {
+            self.t_prev = Some(t);
+            if dt > 0.0 {
+                diag.dt = R::from_f64(dt);
+                self.predict(dt, &mut diag);
+            }
+        }
+        if self.t_prev.is_none() && t.is_finite() {
+            self.t_prev = Some(t);
+        }
+        self.update(meas, &mut diag);
+        self.counters.steps += 1;
+        self.counters.skipped_blocks += diag.blocks_skipped as u64;
+        self.counters.rejected_blocks += diag.blocks_rejected as u64;
+        let rec = health::PRIOR_REPAIRED | health::UPDATE_FAILED | health::DYNAMICS_FAILED | health::STATE_RESTORED;
+        if diag.health & rec != 0 {
+            self.counters.recoveries += 1;
+        }
+        self.last = diag;
+        Ok(diag)
+    }
+
+    fn derivatives_at(&mut self, x: XSel) -> Result<(), DynamicsError> {
+        let n = self.dims.dof;
+        let b = &mut self.b;
+        let xs: &[R] = match x {
+            XSel::X => b.x,
+            XSel::Trial => b.xtrial,
+        };
+        let mut out = Derivatives {
+            qdd: b.qdd,
+            mass_chol: b.mass_chol,
+            dqdd_dq: b.dqdd_dq,
+            dqdd_dqd: b.dqdd_dqd,
+            dqdd_dtau: b.dqdd_dtau,
+            y: b.y,
+            dy_dq: b.dy_dq,
+            dy_dqd: b.dy_dqd,
+            dy_dtau: b.dy_dtau,
+        };
+        self.model.derivatives(&xs[..n], &xs[n..2 * n], &xs[2 * n..3 * n], &mut out)
+    }
+
+    fn predict(&mut self, dt: f64, diag: &mut StepDiagnostics<R>) {
+        let max_sub = self.cfg.max_substep.to_f64();
+        let mut nsub = if max_sub > 0.0 { libm::ceil(dt / max_sub) as usize } else { 1 };
+        if nsub == 0 {
+            nsub = 1;
+        }
+        if nsub > self.cfg.max_substeps.max(1) {
+            nsub = self.cfg.max_substeps.max(1);
+            diag.health |= health::LONG_GAP;
+        }
+        let h = R::from_f64(dt / nsub as f64);
+        for _ in 0..nsub {
+            if self.predict_once(h).is_err() {
+                diag.health |= health::DYNAMICS_FAILED;
+                // hold the state, grow the uncertainty as if the interval had passed
+                self.add_process_noise(h);
+            }
+        }
+    }
+
+    fn add_process_noise(&mut self, h: R) {
+        let nx = self.dims.state_len();
+        let pn = self.cfg.process;
+        for i in 0..nx {
+            let s = self.group_value(i, pn.q, pn.qd, pn.tau, pn.gyro_bias, pn.imu_rotation);
+            self.b.p[i * nx + i] += s * s * h;
+        }
+    }
+
+    /// One constant-acceleration step of length `h` with covariance propagation.
+    fn predict_once(&mut self, h: R) -> Result<(), DynamicsError> {
+        let n = self.dims.dof;
+        let nx = self.dims.state_len();
+        self.derivatives_at(XSel::X)?;
+        let b = &mut self.b;
+        if b.qdd.iter().any(|v| !v.is_finite()) {
+            return Err(DynamicsError::SingularMassMatrix(crate::linalg::FactorError::NotFinite));
+        }
+        let h2 = h * h;
+        let h2h = h2 * R::from_f64(0.5);
+        let zero = R::from_f64(0.0);
+        // A: the first 2n rows of the discrete-step Jacobian F (the rest of F is identity).
+        //   q+  = q + h qd + h^2/2 qdd -> [I + h^2/2 Aq, h I + h^2/2 Aqd, h^2/2 Minv, 0]
+        //   qd+ = qd + h qdd           -> [h Aq, I + h Aqd, h Minv, 0]
+        // ap = A P computed row by row without forming A.
+        for r in 0..2 * n {
+            let (i, c) = if r < n { (r, h2h) } else { (r - n, h) };
+            for col in 0..nx {
+                let mut s = zero;
+                for k in 0..n {
+                    s += (b.dqdd_dq[i * n + k] * b.p[k * nx + col]
+                        + b.dqdd_dqd[i * n + k] * b.p[(n + k) * nx + col]
+                        + b.dqdd_dtau[i * n + k] * b.p[(2 * n + k) * nx + col])
+                        * c;
+                }
+                if r < n {
+                    s += b.p[i * nx + col] + h * b.p[(n + i) * nx + col];
+                } else {
+                    s += b.p[(n + i) * nx + col];
+                }
+                b.ap[r * nx + col] = s;
+            }
+        }
+        // P+ = [A P A^T, A P_rest; ., P_rest,rest]
+        for r in 0..2 * n {
+            // (A P) A^T row r: columns c < 2n
+            for cc in 0..2 * n {
+                let (i, c) = if cc < n { (cc, h2h) } else { (cc - n, h) };
+                let row = &b.ap[r * nx..(r + 1) * nx];
+                let mut s = zero;
+                for k in 0..n {
+                    s += (row[k] * b.dqdd_dq[i * n + k] + row[n + k] * b.dqdd_dqd[i * n + k] + row[2 * n + k] * b.dqdd_dtau[i * n + k])
+                        * c;
+                }
+                if cc < n {
+                    s += row[i] + h * row[n + i];
+                } else {
+                    s += row[n + i];
+                }
+                b.pbar[r * nx + cc] = s;
+            }
+            for cc in 2 * n..nx {
+                b.pbar[r * nx + cc] = b.ap[r * nx + cc];
+            }
+        }
+        for r in 2 * n..nx {
+            for cc in 0..2 * n {
+                b.pbar[r * nx + cc] = b.pbar[cc * nx + r];
+            }
+            for cc in 2 * n..nx {
+                b.pbar[r * nx + cc] = b.p[r * nx + cc];
+            }
+        }
+        b.p.copy_from_slice(b.pbar);
+        symmetrize(b.p, nx);
+        // state
+        let half = R::from_f64(0.5);
+        for i in 0..n {
+            let qd_old = b.x[n + i];
+            b.x[i] += h * qd_old + half * h2 * b.qdd[i];
+            b.x[n + i] = qd_old + h * b.qdd[i];
+        }
+        self.add_process_noise(h);
+        Ok(())
+    }
+
+    /// Predicted measurement of block `blk` at the state in `xs` given model output `y`,
+    /// written to `out` (length = block size). Returns the block size.
+    fn predict_block(dims: &FilterDims, reg: &[R], xs: &[R], y: &[R], blk: usize, out: &mut [R]) -> usize {
+        let d = dims;
+        let n = d.dof;
+        if blk < 2 * d.imus {
+            let k = blk / 2;
+            let is_acc = blk % 2 == 1;
+            let off = 6 * k + if is_acc { 3 } else { 0 };
+            let v = Vec3([y[off], y[off + 1], y[off + 2]]);
+            let v = rotated(reg, k, xs, d, &v);
+            let mut v = v.0;
+            if !is_acc && d.gyro_bias {
+                let bo = d.bias_offset() + 3 * k;
+                for i in 0..3 {
+                    v[i] += xs[bo + i];
+                }
+            }
+            out[..3].copy_from_slice(&v);
+            3
+        } else if blk < 2 * d.imus + d.markers {
+            let m = blk - 2 * d.imus;
+            let off = 6 * d.imus + 3 * m;
+            out[..3].copy_from_slice(&y[off..off + 3]);
+            3
+        } else if blk < 2 * d.imus + d.markers + n {
+            out[0] = xs[blk - 2 * d.imus - d.markers];
+            1
+        } else {
+            out[0] = xs[2 * n + blk - 2 * d.imus - d.markers - n];
+            1
+        }
+    }
+
+    /// The measured values of block `blk`, or `None` if absent; `Some(false)`-like
+    /// validity is returned separately: (size, valid).
+    fn measured_block(&self, meas: &Measurements<'_, R>, blk: usize, out: &mut [R; 3]) -> Option<bool> {
+        let d = self.dims;
+        let n = d.dof;
+        let vec_ok = |v: &[R; 3], range: R| v.iter().all(|x| x.is_finite() && (range <= R::from_f64(0.0) || x.abs() < range));
+        if blk < 2 * d.imus {
+            let k = blk / 2;
+            let (src, range) = if blk % 2 == 0 { (meas.gyro, self.cfg.gyro_range) } else { (meas.acc, self.cfg.acc_range) };
+            if src.is_empty() {
+                return None;
+            }
+            *out = src[k];
+            Some(vec_ok(out, range))
+        } else if blk < 2 * d.imus + d.markers {
+            if meas.markers.is_empty() {
+                return None;
+            }
+            *out = meas.markers[blk - 2 * d.imus];
+            Some(vec_ok(out, R::from_f64(0.0)))
+        } else if blk < 2 * d.imus + d.markers + n {
+            if meas.encoders.is_empty() {
+                return None;
+            }
+            out[0] = meas.encoders[blk - 2 * d.imus - d.markers];
+            Some(out[0].is_finite())
+        } else {
+            let j = blk - 2 * d.imus - d.markers - n;
+            if meas.zero_torque.is_empty() || !meas.zero_torque[j] {
+                return None;
+            }
+            out[0] = R::from_f64(0.0);
+            Some(true)
+        }
+    }
+
+    fn block_std(&self, blk: usize) -> R {
+        let d = self.dims;
+        if blk < 2 * d.imus {
+            self.b.noise_imu[blk]
+        } else if blk < 2 * d.imus + d.markers {
+            self.cfg.marker_std
+        } else if blk < 2 * d.imus + d.markers + d.dof {
+            self.cfg.encoder_std
+        } else {
+            self.cfg.zero_torque_std
+        }
+    }
+
+    /// Jacobian rows of block `blk` at the linearization in the derivative buffers,
+    /// written into `hb` (size x nx).
+    fn block_jacobian(&mut self, blk: usize, xs_is_x: bool) -> usize {
+        let d = self.dims;
+        let n = d.dof;
+        let nx = d.state_len();
+        let b = &mut self.b;
+        let xs: &[R] = if xs_is_x { b.x } else { b.xtrial };
+        let zero = R::from_f64(0.0);
+        b.hb.fill(zero);
+        if blk < 2 * d.imus + d.markers {
+            let (off, k) = if blk < 2 * d.imus { (6 * (blk / 2) + 3 * (blk % 2), Some(blk / 2)) } else { (6 * d.imus + 3 * (blk - 2 * d.imus), None) };
+            // model rows
+            for r in 0..3 {
+                for c in 0..n {
+                    b.hb[r * nx + c] = b.dy_dq[(off + r) * n + c];
+                    b.hb[r * nx + n + c] = b.dy_dqd[(off + r) * n + c];
+                    b.hb[r * nx + 2 * n + c] = b.dy_dtau[(off + r) * n + c];
+                }
+            }
+            if let Some(k) = k {
+                // rotate the model rows into the registered sensor frame: rows' = G^T rows
+                let g = registration_total(b.reg, k, xs, &d);
+                for c in 0..3 * n {
+                    let col = [b.hb[c], b.hb[nx + c], b.hb[2 * nx + c]];
+                    for r in 0..3 {
+                        b.hb[r * nx + c] = g.0[0][r] * col[0] + g.0[1][r] * col[1] + g.0[2][r] * col[2];
+                    }
+                }
+                if blk % 2 == 0 && d.gyro_bias {
+                    let bo = d.bias_offset() + 3 * k;
+                    for r in 0..3 {
+                        b.hb[r * nx + bo + r] = R::from_f64(1.0);
+                    }
+                }
+                if d.imu_rotation {
+                    // h = Exp(d)^T C^T y  ->  dh/dd ~ [h]x (first order about the current d)
+                    let v = Vec3([b.y[off], b.y[off + 1], b.y[off + 2]]);
+                    let hv = rotated(b.reg, k, xs, &d, &v).0;
+                    let ro = d.rotation_offset() + 3 * k;
+                    // [h]x
+                    b.hb[ro + 1] = -hv[2];
+                    b.hb[ro + 2] = hv[1];
+                    b.hb[nx + ro] = hv[2];
+                    b.hb[nx + ro + 2] = -hv[0];
+                    b.hb[2 * nx + ro] = -hv[1];
+                    b.hb[2 * nx + ro + 1] = hv[0];
+                }
+            }
+            3
+        } else if blk < 2 * d.imus + d.markers + n {
+            b.hb[blk - 2 * d.imus - d.markers] = R::from_f64(1.0);
+            1
+        } else {
+            b.hb[2 * n + blk - 2 * d.imus - d.markers - n] = R::from_f64(1.0);
+            1
+        }
+    }
+
+    /// Cheap evaluation of the cost at `xtrial` (forward dynamics + sensors).
+    fn cost_at_trial(&mut self, meas: &Measurements<'_, R>) -> Option<R> {
+        let n = self.dims.dof;
+        let nx = self.dims.state_len();
+        {
+            let b = &mut self.b;
+            let xs = &b.xtrial;
+            if self.model.forward_dynamics(&xs[..n], &xs[n..2 * n], &xs[2 * n..3 * n], b.qdd_eval).is_err() {
+                return None;
+            }
+            if self.model.sensors(&xs[..n], &xs[n..2 * n], b.qdd_eval, b.y_eval).is_err() {
+                return None;
+            }
+        }
+        let mut cost = R::from_f64(0.0);
+        // prior term
+        for i in 0..nx {
+            self.b.tmpx[i] = self.b.xtrial[i] - self.b.xbar[i];
+        }
+        for i in 0..nx {
+            let mut s = R::from_f64(0.0);
+            for j in 0..nx {
+                s += self.b.pinv[i * nx + j] * self.b.tmpx[j];
+            }
+            cost += s * self.b.tmpx[i];
+        }
+        let mut ym = [R::from_f64(0.0); 3];
+        let mut yp = [R::from_f64(0.0); 3];
+        for blk in 0..self.dims.block_count() {
+            if self.b.status[blk].to_f64() != STATUS_USED {
+                continue;
+            }
+            let _ = self.measured_block(meas, blk, &mut ym);
+            let sz = Self::predict_block(&self.dims, self.b.reg, self.b.xtrial, self.b.y_eval, blk, &mut yp);
+            let s = self.block_std(blk);
+            let w = R::from_f64(1.0) / (s * s);
+            for r in 0..sz {
+                let e = ym[r] - yp[r];
+                cost += e * e * w;
+            }
+        }
+        if cost.is_finite() {
+            Some(cost)
+        } else {
+            None
+        }
+    }
+
+    fn update(&mut self, meas: &Measurements<'_, R>, diag: &mut StepDiagnostics<R>) {
+        let nx = self.dims.state_len();
+        let nb = self.dims.block_count();
+        let zero = R::from_f64(0.0);
+        // prior
+        self.b.xbar.copy_from_slice(self.b.x);
+        self.b.pbar.copy_from_slice(self.b.p);
+        // Pbar^-1 (guarded: boost the diagonal until it factors)
+        let mut ok = false;
+        for attempt in 0..4 {
+            self.b.lam_f.copy_from_slice(self.b.pbar);
+            if attempt > 0 {
+                diag.health |= health::PRIOR_REPAIRED;
+                let boost = R::from_f64(libm::pow(10.0, attempt as f64 * 3.0 - 12.0));
+                for i in 0..nx {
+                    let v = self.b.pbar[i * nx + i].abs();
+                    let fl = self.cfg.variance_floor;
+                    self.b.pbar[i * nx + i] = (if v > fl { v } else { fl }) * (R::from_f64(1.0) + boost);
+                }
+                self.b.lam_f.copy_from_slice(self.b.pbar);
+            }
+            if factor_equilibrated(self.b.lam_f, nx, self.b.scale).is_ok() {
+                ok = true;
+                break;
+            }
+        }
+        if !ok {
+            // unusable prior: reset the covariance to the initial one, keep the state
+            diag.health |= health::UPDATE_FAILED;
+            self.reset_covariance();
+            return;
+        }
+        inverse_equilibrated(self.b.lam_f, nx, self.b.scale, self.b.pinv, self.b.colx);
+
+        // block selection (absent / skipped), measured values stay in `meas`
+        let mut ym = [zero; 3];
+        let mut any = false;
+        for blk in 0..nb {
+            self.b.nis[blk] = zero;
+            self.b.status[blk] = R::from_f64(match self.measured_block(meas, blk, &mut ym) {
+                None => STATUS_ABSENT,
+                Some(false) => {
+                    diag.blocks_skipped += 1;
+                    STATUS_SKIPPED
+                }
+                Some(true) => {
+                    any = true;
+                    STATUS_USED
+                }
+            });
+        }
+        if !any {
+            return;
+        }
+
+        let mut xi_is_x = true; // the current iterate lives in x (true) or xtrial (false)
+        let mut cost_i = zero;
+        let max_it = self.cfg.max_iterations.max(1);
+        let mut it = 0;
+        while it < max_it {
+            // linearize at the current iterate
+            let lin = if xi_is_x { self.derivatives_at(XSel::X) } else { self.derivatives_at(XSel::Trial) };
+            if lin.is_err() || self.b.y.iter().any(|v| !v.is_finite()) {
+                diag.health |= health::DYNAMICS_FAILED;
+                break;
+            }
+            if !xi_is_x {
+                self.b.x.copy_from_slice(self.b.xtrial);
+                xi_is_x = true;
+            }
+            // information matrix and gradient: lam = Pinv + sum H^T W H,
+            // grad = sum H^T W r - Pinv (x_i - xbar)
+            self.b.lam.copy_from_slice(self.b.pinv);
+            for i in 0..nx {
+                self.b.tmpx[i] = self.b.x[i] - self.b.xbar[i];
+            }
+            let mut prior_cost = zero;
+            for i in 0..nx {
+                let mut s = zero;
+                for j in 0..nx {
+                    s += self.b.pinv[i * nx + j] * self.b.tmpx[j];
+                }
+                self.b.grad[i] = -s;
+                prior_cost += s * self.b.tmpx[i];
+            }
+            let mut meas_cost = zero;
+            for blk in 0..nb {
+                if self.b.status[blk].to_f64() != STATUS_USED {
+                    continue;
+                }
+                let _ = self.measured_block(meas, blk, &mut ym);
+                let mut yp = [zero; 3];
+                let sz = Self::predict_block(&self.dims, self.b.reg, self.b.x, self.b.y, blk, &mut yp);
+                let _ = self.block_jacobian(blk, true);
+                let s = self.block_std(blk);
+                let w = R::from_f64(1.0) / (s * s);
+                for r in 0..sz {
+                    self.b.rb[r] = ym[r] - yp[r];
+                }
+                if it == 0 && self.gate(blk, sz, w) {
+                    self.b.status[blk] = R::from_f64(STATUS_REJECTED);
+                    diag.blocks_rejected += 1;
+                    diag.health |= health::BLOCK_REJECTED;
+                    continue;
+                }
+                for r in 0..sz {
+                    meas_cost += self.b.rb[r] * self.b.rb[r] * w;
+                }
+                let b = &mut self.b;
+                for r in 0..sz {
+                    let row = &b.hb[r * nx..(r + 1) * nx];
+                    let wr = w * b.rb[r];
+                    for i in 0..nx {
+                        let hi = row[i];
+                        if hi == zero {
+                            continue;
+                        }
+                        b.grad[i] += hi * wr;
+                        let whi = w * hi;
+                        for j in i..nx {
+                            b.lam[i * nx + j] += whi * row[j];
+                        }
+                    }
+                }
+            }
+            // mirror the upper triangle
+            for i in 0..nx {
+                for j in 0..i {
+                    self.b.lam[i * nx + j] = self.b.lam[j * nx + i];
+                }
+            }
+            cost_i = prior_cost + meas_cost;
+            if it == 0 {
+                diag.cost_before = cost_i;
+            }
+            self.b.lam_f.copy_from_slice(self.b.lam);
+            if factor_equilibrated(self.b.lam_f, nx, self.b.scale).is_err() {
+                diag.health |= health::UPDATE_FAILED;
+                break;
+            }
+            self.b.step.copy_from_slice(self.b.grad);
+            solve_equilibrated(self.b.lam_f, nx, self.b.scale, self.b.step);
+            it += 1;
+            // step length: halve until the cost does not increase
+            let mut alpha = R::from_f64(1.0);
+            let mut accepted = false;
+            for _ in 0..4 {
+                for i in 0..nx {
+                    self.b.xtrial[i] = self.b.x[i] + alpha * self.b.step[i];
+                }
+                if let Some(c) = self.cost_at_trial(meas) {
+                    if c <= cost_i {
+                        cost_i = c;
+                        accepted = true;
+                        break;
+                    }
+                }
+                alpha *= R::from_f64(0.5);
+            }
+            if !accepted {
+                diag.health |= health::LINE_SEARCH_STALLED;
+                break;
+            }
+            // convergence on the step's information norm
+            let mut dn = zero;
+            for i in 0..nx {
+                let mut s = zero;
+                for j in 0..nx {
+                    s += self.b.lam[i * nx + j] * self.b.step[j];
+                }
+                dn += s * self.b.step[i] * alpha * alpha;
+            }
+            xi_is_x = false;
+            if dn < self.cfg.convergence {
+                break;
+            }
+        }
+        if !xi_is_x {
+            self.b.x.copy_from_slice(self.b.xtrial);
+        }
+        diag.iterations = it as u8;
+        diag.cost_after = cost_i;
+        for blk in 0..nb {
+            if self.b.status[blk].to_f64() == STATUS_USED {
+                diag.blocks_used += 1;
+            }
+        }
+        if diag.health & health::UPDATE_FAILED != 0 || it == 0 {
+            // keep the prior
+            self.b.x.copy_from_slice(self.b.xbar);
+            self.b.p.copy_from_slice(self.b.pbar);
+            return;
+        }
+        // posterior covariance: the inverse of the last information matrix
+        inverse_equilibrated(self.b.lam_f, nx, self.b.scale, self.b.p, self.b.colx);
+        let fl = self.cfg.variance_floor;
+        let mut finite = true;
+        for i in 0..nx {
+            if self.b.p[i * nx + i] < fl {
+                self.b.p[i * nx + i] = fl;
+            }
+            if !self.b.x[i].is_finite() {
+                finite = false;
+            }
+        }
+        if !finite || self.b.p.iter().any(|v| !v.is_finite()) {
+            diag.health |= health::STATE_RESTORED;
+            self.b.x.copy_from_slice(self.b.xbar);
+            self.b.p.copy_from_slice(self.b.pbar);
+        }
+        self.fold_registration();
+    }
+
+    /// Chi-square gate on the innovation in `rb` of a block with Jacobian `hb`: true = reject.
+    fn gate(&mut self, blk: usize, sz: usize, w: R) -> bool {
+        let thr = if sz == 3 { self.cfg.gate_chi2_3 } else { self.cfg.gate_chi2_1 };
+        let (kind, _) = self.block_info(blk);
+        let nx = self.dims.state_len();
+        let zero = R::from_f64(0.0);
+        let b = &mut self.b;
+        // S = H Pbar H^T + R
+        let mut s = [[zero; 3]; 3];
+        for r in 0..sz {
+            for i in 0..nx {
+                let mut ph = zero;
+                for j in 0..nx {
+                    ph += b.pbar[i * nx + j] * b.hb[r * nx + j];
+                }
+                b.colx[i] = ph;
+            }
+            for (c, srow) in s.iter_mut().enumerate().take(sz) {
+                let mut v = zero;
+                for i in 0..nx {
+                    v += b.hb[c * nx + i] * b.colx[i];
+                }
+                srow[r] = v;
+            }
+            s[r][r] += R::from_f64(1.0) / w;
+        }
+        let mut sm = [zero; 9];
+        for i in 0..sz {
+            for j in 0..sz {
+                sm[i * sz + j] = s[i][j];
+            }
+        }
+        let mut rr = [zero; 3];
+        rr[..sz].copy_from_slice(&b.rb[..sz]);
+        let nis = if crate::linalg::cholesky_in_place(&mut sm[..sz * sz], sz).is_ok() {
+            let mut v = rr;
+            crate::linalg::cholesky_solve(&sm[..sz * sz], sz, &mut v[..sz]);
+            let mut q = zero;
+            for i in 0..sz {
+                q += v[i] * rr[i];
+            }
+            q
+        } else {
+            R::from_f64(f64::INFINITY)
+        };
+        b.nis[blk] = nis;
+        let gated = matches!(kind, BlockKind::Gyro | BlockKind::Acc | BlockKind::Marker | BlockKind::Encoder);
+        gated && thr > zero && !(nis <= thr)
+    }
+
+    fn reset_covariance(&mut self) {
+        let nx = self.dims.state_len();
+        let ini = self.cfg.initial;
+        self.b.p.fill(R::from_f64(0.0));
+        for i in 0..nx {
+            let s = self.group_value(i, ini.q, ini.qd, ini.tau, ini.gyro_bias, ini.imu_rotation);
+            self.b.p[i * nx + i] = s * s;
+        }
+    }
+
+    /// Folds the estimated registration errors into the registrations and zeroes them.
+    fn fold_registration(&mut self) {
+        let d = self.dims;
+        if !d.imu_rotation {
+            return;
+        }
+        for k in 0..d.imus {
+            let ro = d.rotation_offset() + 3 * k;
+            let dv = Vec3([self.b.x[ro], self.b.x[ro + 1], self.b.x[ro + 2]]);
+            let e = Mat3::from_rotation_vector(&dv);
+            let c = self.imu_registration(k).mul_mat(&e);
+            self.set_imu_registration(k, &orthonormalize(&c));
+            for i in 0..3 {
+                self.b.x[ro + i] = R::from_f64(0.0);
+            }
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum XSel {
+    X,
+    Trial,
+}
+
+/// `G = C Exp(d)`: the full registration of IMU `k` at state `xs`.
+fn registration_total<R: Real>(reg: &[R], k: usize, xs: &[R], d: &FilterDims) -> Mat3<R> {
+    let mut c = Mat3::identity();
+    for i in 0..3 {
+        for j in 0..3 {
+            c.0[i][j] = reg[9 * k + 3 * i + j];
+        }
+    }
+    if d.imu_rotation {
+        let ro = d.rotation_offset() + 3 * k;
+        let e = Mat3::from_rotation_vector(&Vec3([xs[ro], xs[ro + 1], xs[ro + 2]]));
+        c = c.mul_mat(&e);
+    }
+    c
+}
+
+/// A model reading `v` (in the model's sensor frame) expressed in the registered sensor
+/// frame: `G^T v`.
+fn rotated<R: Real>(reg: &[R], k: usize, xs: &[R], d: &FilterDims, v: &Vec3<R>) -> Vec3<R> {
+    registration_total(reg, k, xs, d).tr_mul_vec(v)
+}
+
+/// Nearest rotation by one Gram-Schmidt pass (keeps a folded registration orthonormal).
+fn orthonormalize<R: Real>(m: &Mat3<R>) -> Mat3<R> {
+    let c0 = Vec3([m.0[0][0], m.0[1][0], m.0[2][0]]);
+    let c1 = Vec3([m.0[0][1], m.0[1][1], m.0[2][1]]);
+    let x = c0.scale(R::from_f64(1.0) / c0.norm());
+    let y = c1 - x.scale(x.dot(&c1));
+    let y = y.scale(R::from_f64(1.0) / y.norm());
+    let z = x.cross(&y);
+    Mat3([[x.0[0], y.0[0], z.0[0]], [x.0[1], y.0[1], z.0[1]], [x.0[2], y.0[2], z.0[2]]])
+}

@@ -1,0 +1,375 @@
+//! The filter configuration file (TOML): noise per sensor type or per sensor, process
+//! noise, initial covariance and pose, iterations, gating, which measurements to use and
+//! when, and which optional states to estimate. Every key has a default.
+
+use dynamocap_estimator::filter::{InitialStd, ProcessNoise};
+use dynamocap_estimator::FilterConfig;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The whole configuration file.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Iterations, convergence, gating, integration.
+    pub filter: FilterSection,
+    /// Measurement noise.
+    pub noise: NoiseSection,
+    /// Process noise.
+    pub process: ProcessSection,
+    /// Initial state and covariance.
+    pub initial: InitialSection,
+    /// Which measurements to use.
+    pub measurements: MeasurementSection,
+    /// Optional states.
+    pub estimate: EstimateSection,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            filter: FilterSection::default(),
+            noise: NoiseSection::default(),
+            process: ProcessSection::default(),
+            initial: InitialSection::default(),
+            measurements: MeasurementSection::default(),
+            estimate: EstimateSection::default(),
+        }
+    }
+}
+
+/// `[filter]`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilterSection {
+    /// Maximum Gauss-Newton iterations per update.
+    pub iterations: usize,
+    /// Convergence threshold on the squared information norm of a step.
+    pub convergence: f64,
+    /// Chi-square gate for 3-D blocks (gyro, acc, marker); 0 disables.
+    pub gate_chi2_3: f64,
+    /// Chi-square gate for 1-D blocks (encoders); 0 disables.
+    pub gate_chi2_1: f64,
+    /// Longest integration sub-step, s.
+    pub max_substep: f64,
+    /// Most sub-steps per interval.
+    pub max_substeps: usize,
+    /// Gyroscope full-scale range, rad/s (readings at or beyond it are skipped).
+    pub gyro_range: f64,
+    /// Accelerometer full-scale range, m/s^2.
+    pub acc_range: f64,
+}
+
+impl Default for FilterSection {
+    fn default() -> Self {
+        FilterSection {
+            iterations: 2,
+            convergence: 1e-6,
+            gate_chi2_3: 0.0,
+            gate_chi2_1: 0.0,
+            max_substep: 0.011,
+            max_substeps: 50,
+            gyro_range: 34.9,
+            acc_range: 156.9,
+        }
+    }
+}
+
+/// `[noise]`: standard deviations.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseSection {
+    /// Gyroscope, rad/s.
+    pub gyro: f64,
+    /// Accelerometer, m/s^2.
+    pub acc: f64,
+    /// Marker, m.
+    pub marker: f64,
+    /// Encoder, rad.
+    pub encoder: f64,
+    /// Zero-torque pseudo-measurement, N m.
+    pub zero_torque: f64,
+    /// Per-IMU overrides by name.
+    pub imu: BTreeMap<String, ImuNoise>,
+}
+
+impl Default for NoiseSection {
+    fn default() -> Self {
+        NoiseSection { gyro: 0.01, acc: 0.1, marker: 0.002, encoder: 0.001, zero_torque: 0.1, imu: BTreeMap::new() }
+    }
+}
+
+/// `[noise.imu.<name>]`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ImuNoise {
+    /// Gyroscope, rad/s.
+    pub gyro: Option<f64>,
+    /// Accelerometer, m/s^2.
+    pub acc: Option<f64>,
+}
+
+/// `[process]`: white-noise std per sqrt(s).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProcessSection {
+    /// Joint angles, rad/sqrt(s).
+    pub q: f64,
+    /// Joint velocities, rad/s/sqrt(s).
+    pub qd: f64,
+    /// Torque random walk, N m/sqrt(s).
+    pub tau: f64,
+    /// Gyro bias random walk, rad/s/sqrt(s).
+    pub gyro_bias: f64,
+    /// Registration random walk, rad/sqrt(s).
+    pub imu_rotation: f64,
+}
+
+impl Default for ProcessSection {
+    fn default() -> Self {
+        ProcessSection { q: 0.0, qd: 0.05, tau: 5.0, gyro_bias: 1e-4, imu_rotation: 0.0 }
+    }
+}
+
+/// How the initial pose is chosen.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum InitialPose {
+    /// `"first_sample"` (the trial's `<joint>.q` at its first row, as the paper does),
+    /// `"zero"`, or `"static"` (fit to the accelerometers of the first samples).
+    Named(String),
+    /// Explicit joint values, rad, tool joint order.
+    Values(Vec<f64>),
+}
+
+/// `[initial]`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitialSection {
+    /// The pose.
+    pub pose: InitialPose,
+    /// Std of q, rad.
+    pub q_std: f64,
+    /// Std of qd, rad/s.
+    pub qd_std: f64,
+    /// Std of tau, N m.
+    pub tau_std: f64,
+    /// Std of the gyro biases, rad/s.
+    pub gyro_bias_std: f64,
+    /// Std of the registration errors, rad.
+    pub imu_rotation_std: f64,
+}
+
+impl Default for InitialSection {
+    fn default() -> Self {
+        InitialSection {
+            pose: InitialPose::Named("first_sample".into()),
+            q_std: 0.03,
+            qd_std: 0.3,
+            tau_std: 10.0,
+            gyro_bias_std: 0.02,
+            imu_rotation_std: 0.3,
+        }
+    }
+}
+
+/// `[measurements]`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MeasurementSection {
+    /// Use gyroscopes.
+    pub gyro: bool,
+    /// Use accelerometers.
+    pub acc: bool,
+    /// Use markers (when the trial has them).
+    pub markers: bool,
+    /// Use encoders (`<joint>.q` columns as encoder readings).
+    pub encoders: bool,
+    /// Zero-torque pseudo-measurements: `"none"`, `"always"`, `"flag:<column>"` (where the
+    /// 0/1 column is 1), or `"window:<from>:<to>"` in seconds.
+    pub zero_torque: String,
+}
+
+impl Default for MeasurementSection {
+    fn default() -> Self {
+        MeasurementSection { gyro: true, acc: true, markers: false, encoders: false, zero_torque: "none".into() }
+    }
+}
+
+/// `[estimate]`: optional states.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimateSection {
+    /// A gyroscope bias per IMU.
+    pub gyro_bias: bool,
+    /// A registration rotation per IMU.
+    pub imu_rotation: bool,
+}
+
+/// A configuration problem.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError(pub String);
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+impl RunConfig {
+    /// Reads a configuration file.
+    pub fn read(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError(format!("{}: {e}", path.display())))?;
+        Self::parse(&text).map_err(|e| ConfigError(format!("{}: {}", path.display(), e.0)))
+    }
+
+    /// Parses configuration text and checks its values.
+    pub fn parse(text: &str) -> Result<Self, ConfigError> {
+        let c: RunConfig = toml::from_str(text).map_err(|e| ConfigError(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks ranges: positive noise, at least one iteration, a known zero-torque mode.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let pos = [
+            ("noise.gyro", self.noise.gyro),
+            ("noise.acc", self.noise.acc),
+            ("noise.marker", self.noise.marker),
+            ("noise.encoder", self.noise.encoder),
+            ("noise.zero_torque", self.noise.zero_torque),
+            ("filter.max_substep", self.filter.max_substep),
+            ("initial.q_std", self.initial.q_std),
+            ("initial.qd_std", self.initial.qd_std),
+            ("initial.tau_std", self.initial.tau_std),
+            ("initial.gyro_bias_std", self.initial.gyro_bias_std),
+            ("initial.imu_rotation_std", self.initial.imu_rotation_std),
+        ];
+        for (k, v) in pos {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(ConfigError(format!("{k} must be a positive number, got {v}")));
+            }
+        }
+        let nonneg = [
+            ("process.q", self.process.q),
+            ("process.qd", self.process.qd),
+            ("process.tau", self.process.tau),
+            ("process.gyro_bias", self.process.gyro_bias),
+            ("process.imu_rotation", self.process.imu_rotation),
+            ("filter.gate_chi2_3", self.filter.gate_chi2_3),
+            ("filter.gate_chi2_1", self.filter.gate_chi2_1),
+        ];
+        for (k, v) in nonneg {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(ConfigError(format!("{k} must be a non-negative number, got {v}")));
+            }
+        }
+        if self.filter.iterations == 0 || self.filter.iterations > 20 {
+            return Err(ConfigError(format!("filter.iterations must be 1..=20, got {}", self.filter.iterations)));
+        }
+        for (name, n) in &self.noise.imu {
+            for v in [n.gyro, n.acc].into_iter().flatten() {
+                if !(v > 0.0 && v.is_finite()) {
+                    return Err(ConfigError(format!("noise.imu.{name}: noise must be positive, got {v}")));
+                }
+            }
+        }
+        ZeroTorqueMode::parse(&self.measurements.zero_torque)?;
+        if let InitialPose::Named(s) = &self.initial.pose {
+            if !matches!(s.as_str(), "first_sample" | "zero" | "static") {
+                return Err(ConfigError(format!(
+                    "initial.pose must be \"first_sample\", \"zero\", \"static\" or a list of joint values, got \"{s}\""
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The estimator's configuration.
+    pub fn filter_config(&self) -> FilterConfig<f64> {
+        FilterConfig {
+            max_iterations: self.filter.iterations,
+            convergence: self.filter.convergence,
+            gyro_std: self.noise.gyro,
+            acc_std: self.noise.acc,
+            marker_std: self.noise.marker,
+            encoder_std: self.noise.encoder,
+            zero_torque_std: self.noise.zero_torque,
+            process: ProcessNoise {
+                q: self.process.q,
+                qd: self.process.qd,
+                tau: self.process.tau,
+                gyro_bias: self.process.gyro_bias,
+                imu_rotation: self.process.imu_rotation,
+            },
+            initial: InitialStd {
+                q: self.initial.q_std,
+                qd: self.initial.qd_std,
+                tau: self.initial.tau_std,
+                gyro_bias: self.initial.gyro_bias_std,
+                imu_rotation: self.initial.imu_rotation_std,
+            },
+            gate_chi2_3: self.filter.gate_chi2_3,
+            gate_chi2_1: self.filter.gate_chi2_1,
+            gyro_range: self.filter.gyro_range,
+            acc_range: self.filter.acc_range,
+            max_substep: self.filter.max_substep,
+            max_substeps: self.filter.max_substeps,
+            variance_floor: 1e-14,
+        }
+    }
+
+    /// The configuration as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+}
+
+/// When to apply the zero-torque pseudo-measurements.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ZeroTorqueMode {
+    /// Never.
+    None,
+    /// At every sample.
+    Always,
+    /// Where the named 0/1 column of the trial is 1.
+    Flag(String),
+    /// Within `[from, to]` seconds.
+    Window(f64, f64),
+}
+
+impl ZeroTorqueMode {
+    /// Parses `none`, `always`, `flag:<column>`, `window:<from>:<to>`.
+    pub fn parse(s: &str) -> Result<Self, ConfigError> {
+        let bad = || {
+            ConfigError(format!(
+                "measurements.zero_torque must be \"none\", \"always\", \"flag:<column>\" or \"window:<from>:<to>\", got \"{s}\""
+            ))
+        };
+        if s == "none" {
+            return Ok(ZeroTorqueMode::None);
+        }
+        if s == "always" {
+            return Ok(ZeroTorqueMode::Always);
+        }
+        if let Some(c) = s.strip_prefix("flag:") {
+            if c.is_empty() {
+                return Err(bad());
+            }
+            return Ok(ZeroTorqueMode::Flag(c.to_string()));
+        }
+        if let Some(w) = s.strip_prefix("window:") {
+            let mut it = w.split(':');
+            let a = it.next().and_then(|v| v.parse::<f64>().ok()).ok_or_else(bad)?;
+            let b = it.next().and_then(|v| v.parse::<f64>().ok()).ok_or_else(bad)?;
+            if it.next().is_some() || !(b >= a) {
+                return Err(bad());
+            }
+            return Ok(ZeroTorqueMode::Window(a, b));
+        }
+        Err(bad())
+    }
+}

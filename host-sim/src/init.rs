@@ -1,0 +1,154 @@
+//! Initial pose from a static interval: the joint angles whose predicted gravity
+//! directions best match the mean accelerometer readings of the first samples.
+//!
+//! Damped Gauss-Newton (Levenberg-Marquardt) with a weak prior towards zero, so that
+//! directions gravity does not observe (a vertical first joint) stay at zero instead of
+//! wandering.
+
+use crate::config::RunConfig;
+use crate::io::Trial;
+use dynamocap_codegen::{DerivativeBuffers, HostModel, LoadedModel};
+use dynamocap_estimator::DynamicsModel;
+
+/// Longest static interval used, s.
+const STATIC_WINDOW_S: f64 = 0.5;
+/// Gyro norm above which the system is taken to be moving, rad/s.
+const MOVING_GYRO: f64 = 0.1;
+
+/// Estimates the start pose from the accelerometers of the first samples (at rest).
+pub fn static_pose(model: &LoadedModel, trial: &Trial, _cfg: &RunConfig) -> Result<Vec<f64>, String> {
+    let n = model.dof();
+    let nimu = model.imus.len();
+    if nimu == 0 {
+        return Err("initial.pose = \"static\" needs IMUs".into());
+    }
+    let t = trial.t();
+    let mut mean = vec![[0.0f64; 3]; nimu];
+    let mut count = vec![0usize; nimu];
+    let t0 = t.first().copied().unwrap_or(0.0);
+    for k in 0..t.len() {
+        if t[k] - t0 > STATIC_WINDOW_S {
+            break;
+        }
+        let mut moving = false;
+        for (i, s) in model.imu_info.iter().enumerate() {
+            let g: Vec<f64> = ["gyr_x", "gyr_y", "gyr_z"]
+                .iter()
+                .map(|a| trial.column(&format!("{}.{a}", s.name)).map(|c| c[k]).unwrap_or(f64::NAN))
+                .collect();
+            let a: Vec<f64> = ["acc_x", "acc_y", "acc_z"]
+                .iter()
+                .map(|a| trial.column(&format!("{}.{a}", s.name)).map(|c| c[k]).unwrap_or(f64::NAN))
+                .collect();
+            let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            if gn > MOVING_GYRO {
+                moving = true;
+            }
+            if a.iter().all(|v| v.is_finite()) && !moving {
+                for ax in 0..3 {
+                    mean[i][ax] += a[ax];
+                }
+                count[i] += 1;
+            }
+        }
+        if moving && k > 0 {
+            break;
+        }
+    }
+    if count.iter().all(|&c| c == 0) {
+        return Err("no static samples at the start of the trial for initial.pose = \"static\"".into());
+    }
+    for i in 0..nimu {
+        if count[i] > 0 {
+            for ax in 0..3 {
+                mean[i][ax] /= count[i] as f64;
+            }
+        }
+    }
+    let ny = model.imus.len() * 6 + model.markers.len() * 3;
+    let mut hm = HostModel::<f64>::from_loaded(model);
+    let mut buf = DerivativeBuffers::<f64>::new(n, ny);
+    let mut q = vec![0.0; n];
+    let zero = vec![0.0; n];
+    let mut lambda = 1e-3;
+    let prior_w = 1e-4;
+    let mut mm = vec![0.0; n * n];
+    let cost = |hm: &mut HostModel<f64>, q: &[f64]| -> f64 {
+        let mut y = vec![0.0; ny];
+        if hm.sensors(q, &vec![0.0; q.len()], &vec![0.0; q.len()], &mut y).is_err() {
+            return f64::INFINITY;
+        }
+        let mut c = 0.0;
+        for i in 0..nimu {
+            if count[i] == 0 {
+                continue;
+            }
+            for ax in 0..3 {
+                let e = mean[i][ax] - y[6 * i + 3 + ax];
+                c += e * e;
+            }
+        }
+        c + prior_w * q.iter().map(|v| v * v).sum::<f64>()
+    };
+    let mut c_cur = cost(&mut hm, &q);
+    for _ in 0..50 {
+        let mut tau = vec![0.0; n];
+        hm.inverse_dynamics(&q, &zero, &zero, &mut tau).map_err(|e| e.to_string())?;
+        hm.derivatives(&q, &zero, &tau, &mut buf.view()).map_err(|e| e.to_string())?;
+        hm.mass_matrix(&q, &mut mm).map_err(|e| e.to_string())?;
+        // d y / d q at fixed qdd = total - (dy/dtau M) dqdd/dq
+        let mut jac = vec![0.0; 3 * nimu * n];
+        let mut res = vec![0.0; 3 * nimu];
+        for i in 0..nimu {
+            for ax in 0..3 {
+                let r = 6 * i + 3 + ax;
+                let row = 3 * i + ax;
+                if count[i] == 0 {
+                    continue;
+                }
+                res[row] = mean[i][ax] - buf.y[r];
+                for c in 0..n {
+                    let mut dyqdd_dqdd = 0.0;
+                    for k in 0..n {
+                        let mut dyqdd_k = 0.0;
+                        for l in 0..n {
+                            dyqdd_k += buf.dy_dtau[r * n + l] * mm[l * n + k];
+                        }
+                        dyqdd_dqdd += dyqdd_k * buf.dqdd_dq[k * n + c];
+                    }
+                    jac[row * n + c] = buf.dy_dq[r * n + c] - dyqdd_dqdd;
+                }
+            }
+        }
+        let mut a = vec![0.0; n * n];
+        let mut g = vec![0.0; n];
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] = (0..3 * nimu).map(|r| jac[r * n + i] * jac[r * n + j]).sum::<f64>();
+            }
+            a[i * n + i] += prior_w + lambda * (1.0 + a[i * n + i]);
+            g[i] = (0..3 * nimu).map(|r| jac[r * n + i] * res[r]).sum::<f64>() - prior_w * q[i];
+        }
+        if dynamocap_estimator::linalg::cholesky_in_place(&mut a, n).is_err() {
+            return Err("static pose fit: singular normal equations".into());
+        }
+        dynamocap_estimator::linalg::cholesky_solve(&a, n, &mut g);
+        let trial_q: Vec<f64> = q.iter().zip(&g).map(|(a, b)| a + b).collect();
+        let c_new = cost(&mut hm, &trial_q);
+        if c_new < c_cur {
+            let done = (c_cur - c_new) < 1e-12 * (1.0 + c_cur);
+            q = trial_q;
+            c_cur = c_new;
+            lambda = (lambda * 0.3).max(1e-9);
+            if done {
+                break;
+            }
+        } else {
+            lambda *= 10.0;
+            if lambda > 1e6 {
+                break;
+            }
+        }
+    }
+    Ok(q)
+}

@@ -1,0 +1,407 @@
+//! Running a recorded or simulated trial through the estimator: trial columns to
+//! measurements, the filter loop in f32 or f64, and the estimates with their standard
+//! deviations and per-step diagnostics.
+
+use crate::config::{InitialPose, RunConfig, ZeroTorqueMode};
+use crate::io::Trial;
+use dynamocap_codegen::{HostModel, LoadedModel};
+use dynamocap_estimator::filter::{FilterCounters, StepDiagnostics};
+use dynamocap_estimator::{DynamicsModel, FilterDims, Iekf, Mat3, Measurements, Real};
+
+/// Arithmetic of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    /// Single precision, as on the MCU.
+    F32,
+    /// Double precision.
+    F64,
+}
+
+/// What a run produced, per sample (row-major `[sample][joint]`), in f64.
+#[derive(Clone, Debug)]
+pub struct RunOutput {
+    /// Sample times, s.
+    pub t: Vec<f64>,
+    /// Joint angle estimates, rad.
+    pub q: Vec<Vec<f64>>,
+    /// Joint velocity estimates, rad/s.
+    pub qd: Vec<Vec<f64>>,
+    /// Torque estimates, N m.
+    pub tau: Vec<Vec<f64>>,
+    /// Standard deviations of q.
+    pub q_std: Vec<Vec<f64>>,
+    /// Standard deviations of qd.
+    pub qd_std: Vec<Vec<f64>>,
+    /// Standard deviations of tau.
+    pub tau_std: Vec<Vec<f64>>,
+    /// Per-step diagnostics.
+    pub diagnostics: Vec<StepDiagnostics<f64>>,
+    /// Totals.
+    pub counters: FilterCounters,
+    /// Cells of the trial that were NaN in the measurement columns used.
+    pub nan_cells: usize,
+    /// Registration corrections at the end (per IMU), when estimated.
+    pub registration: Vec<Mat3<f64>>,
+    /// Estimated gyro biases at the end (per IMU), when estimated.
+    pub gyro_bias: Vec<[f64; 3]>,
+    /// Wall-clock seconds spent in the filter loop.
+    pub filter_seconds: f64,
+}
+
+/// A problem that stops a run (bad inputs; data problems inside a trial are not errors).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunError(pub String);
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// The measurement columns of a trial for a model, resolved once.
+pub struct TrialColumns<'a> {
+    gyro: Vec<[&'a [f64]; 3]>,
+    acc: Vec<[&'a [f64]; 3]>,
+    markers: Vec<[&'a [f64]; 3]>,
+    encoders: Vec<&'a [f64]>,
+    zero_torque: Vec<bool>,
+    /// NaN cells in the used measurement columns.
+    pub nan_cells: usize,
+}
+
+fn col<'a>(trial: &'a Trial, name: &str) -> Result<&'a [f64], RunError> {
+    trial.column(name).ok_or_else(|| RunError(format!("trial has no column \"{name}\" (required by the model)")))
+}
+
+impl<'a> TrialColumns<'a> {
+    /// Resolves the columns the model and configuration need; a missing IMU column is an
+    /// error naming it; markers and encoders are used only if configured and present.
+    pub fn resolve(model: &LoadedModel, trial: &'a Trial, cfg: &RunConfig) -> Result<Self, RunError> {
+        let mut gyro = Vec::new();
+        let mut acc = Vec::new();
+        let mut nan_cells = 0;
+        let count = |c: &[f64]| c.iter().filter(|v| v.is_nan()).count();
+        for s in &model.imu_info {
+            let g = [col(trial, &format!("{}.gyr_x", s.name))?, col(trial, &format!("{}.gyr_y", s.name))?, col(trial, &format!("{}.gyr_z", s.name))?];
+            let a = [col(trial, &format!("{}.acc_x", s.name))?, col(trial, &format!("{}.acc_y", s.name))?, col(trial, &format!("{}.acc_z", s.name))?];
+            nan_cells += g.iter().chain(a.iter()).map(|c| count(c)).sum::<usize>();
+            gyro.push(g);
+            acc.push(a);
+        }
+        let mut markers = Vec::new();
+        if cfg.measurements.markers {
+            for s in &model.marker_info {
+                let m = [col(trial, &format!("{}.x", s.name))?, col(trial, &format!("{}.y", s.name))?, col(trial, &format!("{}.z", s.name))?];
+                nan_cells += m.iter().map(|c| count(c)).sum::<usize>();
+                markers.push(m);
+            }
+        }
+        let mut encoders = Vec::new();
+        if cfg.measurements.encoders {
+            for j in &model.joint_info {
+                encoders.push(col(trial, &format!("{}.q", j.name))?);
+            }
+        }
+        let mode = ZeroTorqueMode::parse(&cfg.measurements.zero_torque).map_err(|e| RunError(e.0))?;
+        let n = trial.t().len();
+        let zero_torque: Vec<bool> = match mode {
+            ZeroTorqueMode::None => Vec::new(),
+            ZeroTorqueMode::Always => vec![true; n],
+            ZeroTorqueMode::Window(a, b) => trial.t().iter().map(|&t| t >= a && t <= b).collect(),
+            ZeroTorqueMode::Flag(c) => col(trial, &c)?.iter().map(|v| *v > 0.5).collect(),
+        };
+        Ok(TrialColumns { gyro, acc, markers, encoders, zero_torque, nan_cells })
+    }
+}
+
+/// The initial joint angles the configuration asks for.
+pub fn initial_pose(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> Result<Vec<f64>, RunError> {
+    let n = model.dof();
+    match &cfg.initial.pose {
+        InitialPose::Values(v) => {
+            if v.len() != n {
+                return Err(RunError(format!("initial.pose has {} values, the model has {n} joints", v.len())));
+            }
+            Ok(v.clone())
+        }
+        InitialPose::Named(s) if s == "zero" => Ok(vec![0.0; n]),
+        InitialPose::Named(s) if s == "static" => crate::init::static_pose(model, trial, cfg).map_err(RunError),
+        InitialPose::Named(_) => {
+            let mut q = Vec::with_capacity(n);
+            for j in &model.joint_info {
+                let c = col(trial, &format!("{}.q", j.name)).map_err(|_| {
+                    RunError(format!(
+                        "initial.pose = \"first_sample\" needs the column \"{}.q\"; give initial.pose as values or \"static\"",
+                        j.name
+                    ))
+                })?;
+                let v = c.first().copied().unwrap_or(f64::NAN);
+                if !v.is_finite() {
+                    return Err(RunError(format!("{}.q is not finite in the first row", j.name)));
+                }
+                q.push(v);
+            }
+            Ok(q)
+        }
+    }
+}
+
+/// Options of one run beyond the configuration file.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// f32 or f64.
+    pub precision: Precision,
+    /// Initial joint angles (rad); `None`: from the configuration.
+    pub q0: Option<Vec<f64>>,
+    /// Registration corrections per IMU applied from the start.
+    pub registration: Option<Vec<Mat3<f64>>>,
+}
+
+/// Runs the trial through the filter.
+pub fn run_trial(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opts: &RunOptions) -> Result<RunOutput, RunError> {
+    match opts.precision {
+        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts),
+        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts),
+    }
+}
+
+fn to_r<R: Real>(v: f64) -> R {
+    R::from_f64(v)
+}
+
+fn run_generic<R: Real>(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opts: &RunOptions) -> Result<RunOutput, RunError> {
+    cfg.validate().map_err(|e| RunError(e.0))?;
+    let cols = TrialColumns::resolve(model, trial, cfg)?;
+    let n = model.dof();
+    let dims = FilterDims {
+        dof: n,
+        imus: model.imus.len(),
+        markers: model.markers.len(),
+        gyro_bias: cfg.estimate.gyro_bias,
+        imu_rotation: cfg.estimate.imu_rotation,
+    };
+    let q0 = match &opts.q0 {
+        Some(q) => {
+            if q.len() != n {
+                return Err(RunError(format!("--q0 has {} values, the model has {n} joints", q.len())));
+            }
+            q.clone()
+        }
+        None => initial_pose(model, trial, cfg)?,
+    };
+    // start at rest, holding the pose: tau0 = gravity torque
+    let mut hm = HostModel::<f64>::from_loaded(model);
+    let mut g0 = vec![0.0; n];
+    hm.inverse_dynamics(&q0, &vec![0.0; n], &vec![0.0; n], &mut g0).map_err(|e| RunError(e.to_string()))?;
+    let x0: Vec<R> = q0.iter().chain(vec![0.0; n].iter()).chain(g0.iter()).map(|v| to_r(*v)).collect();
+
+    let fc = cfg.filter_config();
+    let fcr = convert_config::<R>(&fc);
+    let mut storage = vec![R::from_f64(0.0); dims.buffer_len()];
+    let rm = HostModel::<R>::from_loaded(model);
+    let mut f = Iekf::new(rm, dims, fcr, &mut storage, &x0).map_err(|e| RunError(e.to_string()))?;
+    for (k, s) in model.imu_info.iter().enumerate() {
+        if let Some(ov) = cfg.noise.imu.get(&s.name) {
+            f.set_imu_noise(k, to_r(ov.gyro.unwrap_or(cfg.noise.gyro)), to_r(ov.acc.unwrap_or(cfg.noise.acc)));
+        }
+    }
+    for name in cfg.noise.imu.keys() {
+        if !model.imu_info.iter().any(|s| &s.name == name) {
+            return Err(RunError(format!("noise.imu.{name}: the model has no IMU \"{name}\"")));
+        }
+    }
+    if let Some(reg) = &opts.registration {
+        for (k, r) in reg.iter().enumerate() {
+            f.set_imu_registration(k, &convert_mat(r));
+        }
+    }
+    let t = trial.t();
+    let steps = t.len();
+    let nimu = dims.imus;
+    let nm = cols.markers.len();
+    let mut gyro = vec![[R::from_f64(0.0); 3]; nimu];
+    let mut acc = vec![[R::from_f64(0.0); 3]; nimu];
+    let mut mk = vec![[R::from_f64(0.0); 3]; nm];
+    let mut enc = vec![R::from_f64(0.0); cols.encoders.len()];
+    let mut zt = vec![false; if cols.zero_torque.is_empty() { 0 } else { n }];
+    let mut out = RunOutput {
+        t: Vec::with_capacity(steps),
+        q: Vec::with_capacity(steps),
+        qd: Vec::with_capacity(steps),
+        tau: Vec::with_capacity(steps),
+        q_std: Vec::with_capacity(steps),
+        qd_std: Vec::with_capacity(steps),
+        tau_std: Vec::with_capacity(steps),
+        diagnostics: Vec::with_capacity(steps),
+        counters: FilterCounters::default(),
+        nan_cells: cols.nan_cells,
+        registration: Vec::new(),
+        gyro_bias: Vec::new(),
+        filter_seconds: 0.0,
+    };
+    let start = std::time::Instant::now();
+    for k in 0..steps {
+        for i in 0..nimu {
+            for a in 0..3 {
+                gyro[i][a] = to_r(cols.gyro[i][a][k]);
+                acc[i][a] = to_r(cols.acc[i][a][k]);
+            }
+        }
+        for (i, m) in cols.markers.iter().enumerate() {
+            for a in 0..3 {
+                mk[i][a] = to_r(m[a][k]);
+            }
+        }
+        for (i, e) in cols.encoders.iter().enumerate() {
+            enc[i] = to_r(e[k]);
+        }
+        if !zt.is_empty() {
+            zt.fill(cols.zero_torque[k]);
+        }
+        let meas = Measurements {
+            gyro: if cfg.measurements.gyro { &gyro } else { &[] },
+            acc: if cfg.measurements.acc { &acc } else { &[] },
+            markers: &mk,
+            encoders: &enc,
+            zero_torque: &zt,
+        };
+        let d = f.step(t[k], &meas).map_err(|e| RunError(e.to_string()))?;
+        let x = f.state();
+        out.t.push(t[k]);
+        out.q.push(x[..n].iter().map(|v| v.to_f64()).collect());
+        out.qd.push(x[n..2 * n].iter().map(|v| v.to_f64()).collect());
+        out.tau.push(x[2 * n..3 * n].iter().map(|v| v.to_f64()).collect());
+        out.q_std.push((0..n).map(|i| f.std(i).to_f64()).collect());
+        out.qd_std.push((n..2 * n).map(|i| f.std(i).to_f64()).collect());
+        out.tau_std.push((2 * n..3 * n).map(|i| f.std(i).to_f64()).collect());
+        out.diagnostics.push(StepDiagnostics {
+            iterations: d.iterations,
+            cost_before: d.cost_before.to_f64(),
+            cost_after: d.cost_after.to_f64(),
+            blocks_used: d.blocks_used,
+            blocks_skipped: d.blocks_skipped,
+            blocks_rejected: d.blocks_rejected,
+            health: d.health,
+            dt: d.dt.to_f64(),
+        });
+    }
+    out.filter_seconds = start.elapsed().as_secs_f64();
+    out.counters = f.counters();
+    for k in 0..nimu {
+        let r = f.imu_registration(k);
+        let mut m = Mat3::<f64>::identity();
+        for i in 0..3 {
+            for j in 0..3 {
+                m.0[i][j] = r.0[i][j].to_f64();
+            }
+        }
+        out.registration.push(m);
+        if dims.gyro_bias {
+            let bo = dims.bias_offset() + 3 * k;
+            let x = f.state();
+            out.gyro_bias.push([x[bo].to_f64(), x[bo + 1].to_f64(), x[bo + 2].to_f64()]);
+        }
+    }
+    Ok(out)
+}
+
+fn convert_mat<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
+    let mut r = Mat3::<R>::identity();
+    for i in 0..3 {
+        for j in 0..3 {
+            r.0[i][j] = R::from_f64(m.0[i][j]);
+        }
+    }
+    r
+}
+
+/// The f64 configuration in scalar `R`.
+pub fn convert_config<R: Real>(c: &dynamocap_estimator::FilterConfig<f64>) -> dynamocap_estimator::FilterConfig<R> {
+    use dynamocap_estimator::filter::{InitialStd, ProcessNoise};
+    let f = R::from_f64;
+    dynamocap_estimator::FilterConfig {
+        max_iterations: c.max_iterations,
+        convergence: f(c.convergence),
+        gyro_std: f(c.gyro_std),
+        acc_std: f(c.acc_std),
+        marker_std: f(c.marker_std),
+        encoder_std: f(c.encoder_std),
+        zero_torque_std: f(c.zero_torque_std),
+        process: ProcessNoise {
+            q: f(c.process.q),
+            qd: f(c.process.qd),
+            tau: f(c.process.tau),
+            gyro_bias: f(c.process.gyro_bias),
+            imu_rotation: f(c.process.imu_rotation),
+        },
+        initial: InitialStd {
+            q: f(c.initial.q),
+            qd: f(c.initial.qd),
+            tau: f(c.initial.tau),
+            gyro_bias: f(c.initial.gyro_bias),
+            imu_rotation: f(c.initial.imu_rotation),
+        },
+        gate_chi2_3: f(c.gate_chi2_3),
+        gate_chi2_1: f(c.gate_chi2_1),
+        gyro_range: f(c.gyro_range),
+        acc_range: f(c.acc_range),
+        max_substep: f(c.max_substep),
+        max_substeps: c.max_substeps,
+        variance_floor: f(if std::mem::size_of::<R>() == 4 { 1e-10 } else { c.variance_floor }),
+    }
+}
+
+/// Root-mean-square differences per joint between estimates and truth columns
+/// (`<joint>.q`, `.qd`, `.tau`) over the samples with `t >= t_from` and `mask` true.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointRmsd {
+    /// Joint name.
+    pub joint: String,
+    /// Angle RMSD, degrees.
+    pub q_deg: f64,
+    /// Velocity RMSD, rad/s.
+    pub qd_rad_s: f64,
+    /// Torque RMSD, N m.
+    pub tau_nm: f64,
+}
+
+/// RMSD per joint of a run against the truth columns of its trial; `None` if the trial has
+/// no truth.
+pub fn rmsd(model: &LoadedModel, trial: &Trial, out: &RunOutput, t_from: f64, mask: Option<&[f64]>) -> Option<Vec<JointRmsd>> {
+    let mut res = Vec::new();
+    for (j, info) in model.joint_info.iter().enumerate() {
+        let q = trial.column(&format!("{}.q", info.name))?;
+        let qd = trial.column(&format!("{}.qd", info.name));
+        let tau = trial.column(&format!("{}.tau", info.name));
+        let mut acc = [0.0f64; 3];
+        let mut cnt = [0usize; 3];
+        for k in 0..out.t.len() {
+            if out.t[k] < t_from {
+                continue;
+            }
+            if let Some(m) = mask {
+                if !(m[k] > 0.5) {
+                    continue;
+                }
+            }
+            let add = |a: &mut f64, c: &mut usize, e: f64| {
+                if e.is_finite() {
+                    *a += e * e;
+                    *c += 1;
+                }
+            };
+            add(&mut acc[0], &mut cnt[0], out.q[k][j] - q[k]);
+            if let Some(c) = qd {
+                add(&mut acc[1], &mut cnt[1], out.qd[k][j] - c[k]);
+            }
+            if let Some(c) = tau {
+                add(&mut acc[2], &mut cnt[2], out.tau[k][j] - c[k]);
+            }
+        }
+        let r = |i: usize| if cnt[i] > 0 { (acc[i] / cnt[i] as f64).sqrt() } else { f64::NAN };
+        res.push(JointRmsd { joint: info.name.clone(), q_deg: r(0).to_degrees(), qd_rad_s: r(1), tau_nm: r(2) });
+    }
+    Some(res)
+}
