@@ -651,10 +651,11 @@ fn load_from_strings(
         }
         let axis = Vec3([axis_raw[0] / an, axis_raw[1] / an, axis_raw[2] / an]);
         if is_moving && (an - 1.0).abs() > 1e-9 {
-            warnings.push(format!(
-                "joint \"{}\": axis {:?} normalized",
-                j.name, axis_raw
-            ));
+            let w = format!("joint \"{}\": axis {:?} normalized", j.name, axis_raw);
+            if opts.strict {
+                return Err(err(up, LoadErrorKind::Strict(w)));
+            }
+            warnings.push(w);
         }
         let kind = match jt {
             urdf_rs::JointType::Prismatic => JointKind::Prismatic,
@@ -915,7 +916,11 @@ fn load_from_strings(
     let gravity = match &mt.gravity {
         Some(g) => vec3(toml_path, "gravity", g)?,
         None => {
-            warnings.push("model.toml has no gravity; using [0, 0, -9.81]".into());
+            let w = "model.toml has no gravity; using [0, 0, -9.81]".to_string();
+            if opts.strict {
+                return Err(err(toml_path, LoadErrorKind::Strict(w)));
+            }
+            warnings.push(w);
             [0.0, 0.0, -9.81]
         }
     };

@@ -1112,3 +1112,30 @@ fn describe_test_arm3_from_shared() {
         ],
     );
 }
+
+#[test]
+fn shared_models_load_and_warn_as_expected() {
+    let Some(shared) = shared_dir() else {
+        return;
+    };
+    for dir in ["reference/test_arm3", "data/kuka_iiwa7"] {
+        let m = load_model_dir(&shared.join(dir), LoadOptions { strict: true })
+            .unwrap_or_else(|e| panic!("{dir}: {e}"));
+        assert!(m.warnings.is_empty(), "{dir}: {:?}", m.warnings);
+        let s = describe(&m);
+        assert!(s.contains("warnings: none"), "{s}");
+        let (q, qd, tau) = state(m.dof(), 5);
+        check_identities(&m, &q, &qd, &tau);
+    }
+    // the pendulum's fixed root link "static" (from OpenSim) has an unphysical inertia:
+    // a warning (its inertia never enters the dynamics), an error under --strict
+    let dir = shared.join("data/pendulum3");
+    let m = load_model_dir(&dir, LoadOptions::default()).unwrap();
+    assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+    assert_mentions(&m.warnings[0], &["link \"static\"", "triangle inequality"]);
+    assert!(describe(&m).contains("warnings (1):"));
+    let (q, qd, tau) = state(m.dof(), 5);
+    check_identities(&m, &q, &qd, &tau);
+    let e = load_model_dir(&dir, LoadOptions { strict: true }).unwrap_err();
+    assert_mentions(&e.to_string(), &["static", "--strict"]);
+}

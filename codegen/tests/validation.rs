@@ -190,7 +190,7 @@ fn unknown_joint_type_is_rejected() {
 }
 
 #[test]
-fn non_unit_axis_is_normalized_with_a_warning() {
+fn non_unit_axis_is_normalized_with_a_warning_and_strict_error() {
     let u = arm().replace("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"0 3 4\"/>");
     let m = load_ok(&toml(""), &u);
     let a = m.joints[1].axis.0;
@@ -198,6 +198,8 @@ fn non_unit_axis_is_normalized_with_a_warning() {
     assert_eq!(m.joint_info[1].axis_urdf, [0.0, 3.0, 4.0]);
     assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
     assert_mentions(&m.warnings[0], &["joint \"j2\"", "normalized"]);
+    let msg = load_strict(&toml(""), &u).unwrap_err().to_string();
+    assert_mentions(&msg, &["joint \"j2\"", "normalized", "--strict"]);
 }
 
 #[test]
@@ -491,11 +493,17 @@ fn non_finite_urdf_numbers_are_rejected() {
 }
 
 #[test]
-fn missing_gravity_is_a_warning() {
+fn missing_gravity_is_a_warning_and_strict_error() {
     let m = load_ok("urdf = \"model.urdf\"\n", &arm());
     assert_eq!(m.gravity, [0.0, 0.0, -9.81]);
     assert_eq!(m.warnings.len(), 1);
     assert_mentions(&m.warnings[0], &["gravity"]);
+    let msg = load_strict("urdf = \"model.urdf\"\n", &arm())
+        .unwrap_err()
+        .to_string();
+    assert_mentions(&msg, &["model.toml", "gravity", "--strict"]);
+    // a clean model passes --strict
+    load_strict(&toml(""), &arm()).unwrap();
 }
 
 // ---------------------------------------------------------------- degenerate models
