@@ -3,6 +3,7 @@
 //! dynamics code with the model's constants folded in.
 #![warn(missing_docs)]
 
+pub mod emit;
 pub mod load;
 pub mod runtime;
 pub mod show;

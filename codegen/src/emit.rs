@@ -1,0 +1,1593 @@
+//! Emits straight-line Rust dynamics code for one validated model (RobCoGen style).
+//!
+//! The generator runs the estimator's own generic algorithms (kinematics, RNEA, sensors) on
+//! a *symbolic* scalar [`Sym`]: every arithmetic operation records a node in a hash-consed
+//! expression graph instead of computing a number. Constants of the model are folded,
+//! structural zeros and ones are pruned (exact comparisons only), common subexpressions are
+//! shared, and only what the outputs need is emitted. The symbolic scalar also carries
+//! sparse forward-mode derivatives, so the exact Jacobians are emitted as plain code too
+//! (no dual numbers at run time, and directions that are structurally zero cost nothing).
+//!
+//! The emitted module is `no_std`, heap-free, generic over the scalar (`S: Scalar`, so
+//! `f32`, `f64` or a dual number), and implements [`dynamocap_estimator::DynamicsModel`]
+//! for a unit struct:
+//! - `mass_matrix`: the generic core's unit-acceleration RNEA columns, folded; the lower
+//!   triangle is emitted and mirrored;
+//! - `forward_dynamics`: `M`, the bias `RNEA(q, qd, 0)`, an unrolled Cholesky factor and the
+//!   two triangular solves, fused into one function;
+//! - `derivatives`: the forward dynamics above, then one pass of RNEA and the sensor models
+//!   with symbolic forward-mode derivatives in the `3n` directions `(q, qd, qdd)` (the
+//!   RNEA-derivative route: `d qdd/dx = -M^-1 d tau/dx`, `d tau/d qdd = M` is never formed,
+//!   dead code elimination drops it), then the same assembly as `GenericModel::derivatives`
+//!   (`d y/dx += d y/d qdd d qdd/dx`, `d y/d tau = d y/d qdd M^-1`) with `M^-1 = L^-T L^-1`,
+//!   all unrolled.
+
+use crate::load::LoadedModel;
+use dynamocap_estimator::dynamics::kinematics::{self, LinkState};
+use dynamocap_estimator::dynamics::{rnea, sensors};
+use dynamocap_estimator::{BodyRef, Multibody, Scalar};
+use std::cell::RefCell;
+use std::collections::{HashMap, HashSet};
+use std::fmt::Write as _;
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+use std::path::Path;
+
+// ---------------------------------------------------------------------------------------
+// Expression graph
+// ---------------------------------------------------------------------------------------
+
+/// A scalar expression: structural zero, a folded constant (never 0.0; `-0.0` counts as
+/// zero) or a node of the graph.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
+enum Ex {
+    Zero,
+    C(u64),
+    N(u32),
+}
+
+impl Ex {
+    fn c(x: f64) -> Ex {
+        if x == 0.0 {
+            Ex::Zero
+        } else {
+            Ex::C(x.to_bits())
+        }
+    }
+    fn val(self) -> Option<f64> {
+        match self {
+            Ex::Zero => Some(0.0),
+            Ex::C(b) => Some(f64::from_bits(b)),
+            Ex::N(_) => None,
+        }
+    }
+}
+
+#[derive(Clone, PartialEq, Eq, Hash, Debug)]
+enum Op {
+    In(String),
+    Add(Ex, Ex),
+    Sub(Ex, Ex),
+    Mul(Ex, Ex),
+    Neg(Ex),
+    Div(Ex, Ex),
+    Sin(Ex),
+    Cos(Ex),
+    Sqrt(Ex),
+}
+
+impl Op {
+    fn args(&self) -> [Option<Ex>; 2] {
+        match *self {
+            Op::In(_) => [None, None],
+            Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) => [Some(a), Some(b)],
+            Op::Neg(a) | Op::Sin(a) | Op::Cos(a) | Op::Sqrt(a) => [Some(a), None],
+        }
+    }
+}
+
+#[derive(Default)]
+struct Graph {
+    ops: Vec<Op>,
+    map: HashMap<Op, u32>,
+    hint: Vec<Option<String>>,
+}
+
+impl Graph {
+    fn node(&mut self, op: Op) -> Ex {
+        if let Some(&i) = self.map.get(&op) {
+            return Ex::N(i);
+        }
+        let i = self.ops.len() as u32;
+        self.ops.push(op.clone());
+        self.hint.push(None);
+        self.map.insert(op, i);
+        Ex::N(i)
+    }
+    fn op(&self, e: Ex) -> Option<&Op> {
+        match e {
+            Ex::N(i) => Some(&self.ops[i as usize]),
+            _ => None,
+        }
+    }
+    fn neg_of(&self, e: Ex) -> Option<Ex> {
+        match self.op(e) {
+            Some(Op::Neg(x)) => Some(*x),
+            _ => None,
+        }
+    }
+    fn input(&mut self, name: &str, hint: String) -> Ex {
+        let e = self.node(Op::In(name.to_string()));
+        self.set_hint(e, hint);
+        e
+    }
+    fn set_hint(&mut self, e: Ex, h: String) {
+        if let Ex::N(i) = e {
+            let slot = &mut self.hint[i as usize];
+            if slot.is_none() {
+                *slot = Some(h);
+            }
+        }
+    }
+    fn add(&mut self, a: Ex, b: Ex) -> Ex {
+        match (a.val(), b.val()) {
+            (Some(x), Some(y)) => return Ex::c(x + y),
+            (Some(x), _) if x == 0.0 => return b,
+            (_, Some(y)) if y == 0.0 => return a,
+            _ => {}
+        }
+        if let Some(y) = self.neg_of(b) {
+            return self.sub(a, y);
+        }
+        if let Some(x) = self.neg_of(a) {
+            return self.sub(b, x);
+        }
+        // Rodrigues' diagonal on a coordinate axis: c + (1 - c) = 1 (to rounding)
+        for (x, y) in [(a, b), (b, a)] {
+            if let Some(Op::Sub(one, z)) = self.op(y) {
+                if one.val() == Some(1.0) && *z == x {
+                    return Ex::c(1.0);
+                }
+            }
+        }
+        let (a, b) = if a <= b { (a, b) } else { (b, a) };
+        self.node(Op::Add(a, b))
+    }
+    fn sub(&mut self, a: Ex, b: Ex) -> Ex {
+        match (a.val(), b.val()) {
+            (Some(x), Some(y)) => return Ex::c(x - y),
+            (_, Some(y)) if y == 0.0 => return a,
+            (Some(x), _) if x == 0.0 => return self.neg(b),
+            _ => {}
+        }
+        if let Some(y) = self.neg_of(b) {
+            return self.add(a, y);
+        }
+        if let Some(x) = self.neg_of(a) {
+            // -x - b = -(x + b)
+            let s = self.add(x, b);
+            return self.neg(s);
+        }
+        self.node(Op::Sub(a, b))
+    }
+    fn neg(&mut self, a: Ex) -> Ex {
+        if let Some(x) = a.val() {
+            return Ex::c(-x);
+        }
+        match self.op(a) {
+            Some(Op::Neg(x)) => *x,
+            Some(Op::Sub(x, y)) => {
+                let (x, y) = (*x, *y);
+                self.sub(y, x)
+            }
+            _ => self.node(Op::Neg(a)),
+        }
+    }
+    fn mul(&mut self, a: Ex, b: Ex) -> Ex {
+        // constants first
+        let (a, b) = if b.val().is_some() && a.val().is_none() {
+            (b, a)
+        } else {
+            (a, b)
+        };
+        match (a.val(), b.val()) {
+            (Some(x), Some(y)) => return Ex::c(x * y),
+            (Some(x), _) if x == 0.0 => return Ex::Zero,
+            (Some(x), _) if x == 1.0 => return b,
+            (Some(x), _) if x == -1.0 => return self.neg(b),
+            _ => {}
+        }
+        // pull negations out, fold constant chains
+        if let Some(y) = self.neg_of(b) {
+            let p = self.mul(a, y);
+            return self.neg(p);
+        }
+        if let Some(x) = self.neg_of(a) {
+            let p = self.mul(x, b);
+            return self.neg(p);
+        }
+        if let Some(k) = a.val() {
+            if let Some(Op::Mul(c2, y)) = self.op(b) {
+                if let Some(k2) = c2.val() {
+                    let y = *y;
+                    return self.mul(Ex::c(k * k2), y);
+                }
+            }
+            return self.node(Op::Mul(a, b));
+        }
+        let (a, b) = if a <= b { (a, b) } else { (b, a) };
+        self.node(Op::Mul(a, b))
+    }
+    fn div(&mut self, a: Ex, b: Ex) -> Ex {
+        match (a.val(), b.val()) {
+            (Some(x), Some(y)) => return Ex::c(x / y),
+            (Some(x), _) if x == 0.0 => return Ex::Zero,
+            (_, Some(y)) if y == 1.0 => return a,
+            _ => {}
+        }
+        self.node(Op::Div(a, b))
+    }
+    fn sin(&mut self, a: Ex) -> Ex {
+        match a.val() {
+            Some(x) => Ex::c(x.sin()),
+            None => self.node(Op::Sin(a)),
+        }
+    }
+    fn cos(&mut self, a: Ex) -> Ex {
+        match a.val() {
+            Some(x) => Ex::c(x.cos()),
+            None => self.node(Op::Cos(a)),
+        }
+    }
+    fn sqrt(&mut self, a: Ex) -> Ex {
+        match a.val() {
+            Some(x) => Ex::c(x.sqrt()),
+            None => self.node(Op::Sqrt(a)),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Symbolic scalar with sparse forward-mode derivatives
+// ---------------------------------------------------------------------------------------
+
+struct Entry {
+    v: Ex,
+    d: Option<Box<[Ex]>>,
+}
+
+struct Ctx {
+    g: Graph,
+    ndir: usize,
+    entries: Vec<Entry>,
+}
+
+thread_local! {
+    static CTX: RefCell<Option<Ctx>> = const { RefCell::new(None) };
+}
+
+fn with<T>(f: impl FnOnce(&mut Ctx) -> T) -> T {
+    CTX.with(|c| {
+        f(c.borrow_mut()
+            .as_mut()
+            .expect("symbolic context not active"))
+    })
+}
+
+/// The symbolic scalar the generator runs the estimator's algorithms on: a handle to a
+/// value expression and its derivatives in the active emission context.
+///
+/// Only meaningful inside the generator; `re()` has no numeric value and panics.
+#[derive(Clone, Copy, Debug)]
+pub struct Sym(u32);
+
+impl Ctx {
+    fn push(&mut self, v: Ex, d: Option<Box<[Ex]>>) -> Sym {
+        let d = d.filter(|d| d.iter().any(|e| *e != Ex::Zero));
+        self.entries.push(Entry { v, d });
+        Sym(self.entries.len() as u32 - 1)
+    }
+    fn get(&self, s: Sym) -> (Ex, Option<Box<[Ex]>>) {
+        let e = &self.entries[s.0 as usize];
+        (e.v, e.d.clone())
+    }
+    fn value(&self, s: Sym) -> Ex {
+        self.entries[s.0 as usize].v
+    }
+    fn deriv(&self, s: Sym, k: usize) -> Ex {
+        match &self.entries[s.0 as usize].d {
+            Some(d) => d[k],
+            None => Ex::Zero,
+        }
+    }
+    fn lin(&mut self, a: Sym, b: Sym, sign: f64) -> Sym {
+        let (av, ad) = self.get(a);
+        let (bv, bd) = self.get(b);
+        let g = &mut self.g;
+        let v = if sign > 0.0 {
+            g.add(av, bv)
+        } else {
+            g.sub(av, bv)
+        };
+        let d = match (ad, bd) {
+            (None, None) => None,
+            (Some(x), None) => Some(x),
+            (None, Some(y)) => Some(if sign > 0.0 {
+                y
+            } else {
+                y.iter().map(|e| g.neg(*e)).collect()
+            }),
+            (Some(x), Some(y)) => Some(
+                x.iter()
+                    .zip(y.iter())
+                    .map(|(p, q)| {
+                        if sign > 0.0 {
+                            g.add(*p, *q)
+                        } else {
+                            g.sub(*p, *q)
+                        }
+                    })
+                    .collect(),
+            ),
+        };
+        self.push(v, d)
+    }
+    fn mul(&mut self, a: Sym, b: Sym) -> Sym {
+        let (av, ad) = self.get(a);
+        let (bv, bd) = self.get(b);
+        let g = &mut self.g;
+        let v = g.mul(av, bv);
+        let d = match (ad, bd) {
+            (None, None) => None,
+            (Some(x), None) => Some(x.iter().map(|e| g.mul(*e, bv)).collect()),
+            (None, Some(y)) => Some(y.iter().map(|e| g.mul(av, *e)).collect()),
+            (Some(x), Some(y)) => Some(
+                x.iter()
+                    .zip(y.iter())
+                    .map(|(p, q)| {
+                        let l = g.mul(*p, bv);
+                        let r = g.mul(av, *q);
+                        g.add(l, r)
+                    })
+                    .collect(),
+            ),
+        };
+        self.push(v, d)
+    }
+    fn div(&mut self, a: Sym, b: Sym) -> Sym {
+        let (av, ad) = self.get(a);
+        let (bv, bd) = self.get(b);
+        let g = &mut self.g;
+        let v = g.div(av, bv);
+        let n = self.ndir;
+        let d = if ad.is_none() && bd.is_none() {
+            None
+        } else {
+            let z = vec![Ex::Zero; n].into_boxed_slice();
+            let (x, y) = (ad.unwrap_or_else(|| z.clone()), bd.unwrap_or(z));
+            Some(
+                x.iter()
+                    .zip(y.iter())
+                    .map(|(p, q)| {
+                        let t = g.mul(v, *q);
+                        let num = g.sub(*p, t);
+                        g.div(num, bv)
+                    })
+                    .collect(),
+            )
+        };
+        self.push(v, d)
+    }
+    /// `f(a)` with derivative factor `df` (an expression) applied to `a`'s derivatives.
+    fn chain(&mut self, a: Sym, v: Ex, df: Ex) -> Sym {
+        let (_, ad) = self.get(a);
+        let g = &mut self.g;
+        let d = ad.map(|x| x.iter().map(|e| g.mul(*e, df)).collect());
+        self.push(v, d)
+    }
+}
+
+fn cst(x: f64) -> Sym {
+    with(|c| c.push(Ex::c(x), None))
+}
+
+impl Add for Sym {
+    type Output = Sym;
+    fn add(self, o: Sym) -> Sym {
+        with(|c| c.lin(self, o, 1.0))
+    }
+}
+impl Sub for Sym {
+    type Output = Sym;
+    fn sub(self, o: Sym) -> Sym {
+        with(|c| c.lin(self, o, -1.0))
+    }
+}
+impl Mul for Sym {
+    type Output = Sym;
+    fn mul(self, o: Sym) -> Sym {
+        with(|c| c.mul(self, o))
+    }
+}
+impl Div for Sym {
+    type Output = Sym;
+    fn div(self, o: Sym) -> Sym {
+        with(|c| c.div(self, o))
+    }
+}
+impl Neg for Sym {
+    type Output = Sym;
+    fn neg(self) -> Sym {
+        cst(0.0) - self
+    }
+}
+impl AddAssign for Sym {
+    fn add_assign(&mut self, o: Sym) {
+        *self = *self + o;
+    }
+}
+impl SubAssign for Sym {
+    fn sub_assign(&mut self, o: Sym) {
+        *self = *self - o;
+    }
+}
+impl MulAssign for Sym {
+    fn mul_assign(&mut self, o: Sym) {
+        *self = *self * o;
+    }
+}
+
+impl Scalar for Sym {
+    type Real = f64;
+    fn cst(r: f64) -> Sym {
+        cst(r)
+    }
+    fn re(self) -> f64 {
+        panic!("Sym has no numeric value")
+    }
+    fn scale(self, r: f64) -> Sym {
+        self * cst(r)
+    }
+    fn sin(self) -> Sym {
+        with(|c| {
+            let v = c.value(self);
+            let s = c.g.sin(v);
+            let co = c.g.cos(v);
+            c.chain(self, s, co)
+        })
+    }
+    fn cos(self) -> Sym {
+        with(|c| {
+            let v = c.value(self);
+            let s = c.g.sin(v);
+            let co = c.g.cos(v);
+            let ms = c.g.neg(s);
+            c.chain(self, co, ms)
+        })
+    }
+    fn sqrt(self) -> Sym {
+        with(|c| {
+            let v = c.value(self);
+            let r = c.g.sqrt(v);
+            let d = c.g.div(Ex::c(0.5), r);
+            c.chain(self, r, d)
+        })
+    }
+}
+
+/// A symbolic input variable `name` (e.g. `q[3]`), seeded in derivative direction `dir`.
+fn var(name: &str, hint: String, dir: Option<usize>) -> Sym {
+    with(|c| {
+        let v = c.g.input(name, hint);
+        let d = dir.map(|k| {
+            let mut d = vec![Ex::Zero; c.ndir];
+            d[k] = Ex::c(1.0);
+            d.into_boxed_slice()
+        });
+        c.push(v, d)
+    })
+}
+
+/// A symbolic variable whose value is an existing expression, seeded in direction `dir`.
+fn seeded(value: Sym, dir: usize) -> Sym {
+    with(|c| {
+        let v = c.value(value);
+        let mut d = vec![Ex::Zero; c.ndir];
+        d[dir] = Ex::c(1.0);
+        c.push(v, Some(d.into_boxed_slice()))
+    })
+}
+
+fn val(s: Sym) -> Ex {
+    with(|c| c.value(s))
+}
+fn hint(s: Sym, h: String) {
+    with(|c| {
+        let v = c.value(s);
+        c.g.set_hint(v, h)
+    })
+}
+
+// ---------------------------------------------------------------------------------------
+// Emission of one function body
+// ---------------------------------------------------------------------------------------
+
+/// One generated function: its outputs (target place expressions and their values).
+struct Body {
+    outputs: Vec<(String, Ex)>,
+}
+
+fn lit(x: f64) -> String {
+    format!("r({x:?})")
+}
+
+fn sanitize(s: &str) -> String {
+    let mut o: String = s
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if o.is_empty() || o.starts_with(|c: char| c.is_ascii_digit()) {
+        o.insert(0, '_');
+    }
+    o
+}
+
+/// Runs `f` in a fresh symbolic context with `ndir` derivative directions and renders the
+/// statements that compute its outputs. Returns the body text and the number of emitted
+/// arithmetic statements.
+fn build(ndir: usize, f: impl FnOnce() -> Body) -> (String, usize) {
+    CTX.with(|c| {
+        *c.borrow_mut() = Some(Ctx {
+            g: Graph::default(),
+            ndir,
+            entries: Vec::new(),
+        })
+    });
+    let body = f();
+    let ctx = CTX.with(|c| c.borrow_mut().take()).expect("context");
+    render(&ctx.g, &body)
+}
+
+fn render(g: &Graph, body: &Body) -> (String, usize) {
+    let n = g.ops.len();
+    let mut live = vec![false; n];
+    let mut stack: Vec<u32> = body
+        .outputs
+        .iter()
+        .filter_map(|(_, e)| match e {
+            Ex::N(i) => Some(*i),
+            _ => None,
+        })
+        .collect();
+    while let Some(i) = stack.pop() {
+        if live[i as usize] {
+            continue;
+        }
+        live[i as usize] = true;
+        for a in g.ops[i as usize].args().into_iter().flatten() {
+            if let Ex::N(j) = a {
+                if !live[j as usize] {
+                    stack.push(j);
+                }
+            }
+        }
+    }
+    let mut names: Vec<String> = vec![String::new(); n];
+    let mut used = HashSet::new();
+    for i in 0..n {
+        if !live[i] {
+            continue;
+        }
+        let base = match &g.hint[i] {
+            Some(h) => sanitize(h),
+            None => format!("t{i}"),
+        };
+        let mut name = base.clone();
+        if used.contains(&name) {
+            name = format!("{base}_{i}");
+        }
+        used.insert(name.clone());
+        names[i] = name;
+    }
+    let arg = |e: Ex| -> String {
+        match e {
+            Ex::Zero => "S::zero()".to_string(),
+            Ex::C(b) => format!("S::cst({})", lit(f64::from_bits(b))),
+            Ex::N(i) => names[i as usize].clone(),
+        }
+    };
+    // Rendered statements of the live nodes, in creation (= topological) order.
+    let mut stmts: Vec<(usize, String)> = Vec::new();
+    let mut count = 0;
+    for i in 0..n {
+        if !live[i] {
+            continue;
+        }
+        let rhs = match &g.ops[i] {
+            Op::In(s) => s.clone(),
+            Op::Add(a, b) => match (a.val(), b.val()) {
+                (Some(_), None) => format!("{} + {}", arg(*b), arg(*a)),
+                _ => format!("{} + {}", arg(*a), arg(*b)),
+            },
+            Op::Sub(a, b) => format!("{} - {}", arg(*a), arg(*b)),
+            Op::Mul(a, b) => match (a.val(), b.val()) {
+                (Some(k), None) => format!("{}.scale({})", arg(*b), lit(k)),
+                (None, Some(k)) => format!("{}.scale({})", arg(*a), lit(k)),
+                _ => format!("{} * {}", arg(*a), arg(*b)),
+            },
+            Op::Neg(a) => format!("-{}", arg(*a)),
+            Op::Div(a, b) => format!("{} / {}", arg(*a), arg(*b)),
+            Op::Sin(a) => format!("{}.sin()", arg(*a)),
+            Op::Cos(a) => format!("{}.cos()", arg(*a)),
+            Op::Sqrt(a) => format!("{}.sqrt()", arg(*a)),
+        };
+        if !matches!(g.ops[i], Op::In(_)) {
+            count += 1;
+        }
+        stmts.push((i, format!("let {} = {};", names[i], rhs)));
+    }
+    // Straight-line code in blocks of CHUNK statements, each returning the values used after
+    // it: a flat sequence of thousands of `let`s nests as many lexical scopes, which
+    // overflows the stack of LLVM's debug-info writer; blocks keep the nesting shallow.
+    const CHUNK: usize = 256;
+    let mut last_use = vec![0usize; n];
+    for (pos, (i, _)) in stmts.iter().enumerate() {
+        for a in g.ops[*i].args().into_iter().flatten() {
+            if let Ex::N(j) = a {
+                last_use[j as usize] = pos;
+            }
+        }
+    }
+    for (_, e) in &body.outputs {
+        if let Ex::N(j) = e {
+            last_use[*j as usize] = usize::MAX;
+        }
+    }
+    let mut out = String::new();
+    if stmts.len() <= CHUNK {
+        for (_, st) in &stmts {
+            let _ = writeln!(out, "    {st}");
+        }
+    } else {
+        for (c, chunk) in stmts.chunks(CHUNK).enumerate() {
+            let end = (c + 1) * CHUNK;
+            let exported: Vec<&str> = chunk
+                .iter()
+                .filter(|(i, _)| last_use[*i] >= end)
+                .map(|(i, _)| names[*i].as_str())
+                .collect();
+            let list = exported.join(", ");
+            if exported.is_empty() {
+                let _ = writeln!(out, "    {{");
+            } else {
+                let _ = writeln!(out, "    let [{list}] = {{");
+            }
+            for (_, st) in chunk {
+                let _ = writeln!(out, "        {st}");
+            }
+            if exported.is_empty() {
+                let _ = writeln!(out, "    }}");
+            } else {
+                let _ = writeln!(out, "        [{list}]\n    }};");
+            }
+        }
+    }
+    for (place, e) in &body.outputs {
+        let _ = writeln!(out, "    {place} = {};", arg(*e));
+    }
+    (out, count)
+}
+
+// ---------------------------------------------------------------------------------------
+// The algorithms, run symbolically
+// ---------------------------------------------------------------------------------------
+
+struct Names {
+    joints: Vec<String>,
+    links: Vec<String>,
+}
+
+fn mb(m: &LoadedModel) -> Multibody<'_, f64> {
+    m.multibody()
+}
+
+fn hint_links(links: &[LinkState<Sym>], names: &Names, what: &[&str]) {
+    const AX: [&str; 3] = ["x", "y", "z"];
+    for (i, l) in links.iter().enumerate() {
+        let ln = &names.links[i];
+        for (k, ax) in AX.iter().enumerate() {
+            for w in what {
+                let (s, p) = match *w {
+                    "p" => (l.p_world.0[k], "p_world"),
+                    "w" => (l.omega.0[k], "omega"),
+                    "al" => (l.alpha.0[k], "alpha"),
+                    "a" => (l.acc.0[k], "acc"),
+                    "f" => (l.force.0[k], "force"),
+                    "m" => (l.moment.0[k], "moment"),
+                    _ => continue,
+                };
+                hint(s, format!("{p}_{ln}_{ax}"));
+            }
+        }
+        for r in 0..3 {
+            for c in 0..3 {
+                hint(l.rot_world.0[r][c], format!("rot_world_{ln}_{r}{c}"));
+                hint(l.rot_parent.0[r][c], format!("rot_{ln}_{r}{c}"));
+            }
+        }
+    }
+}
+
+fn inputs(n: usize, arr: &str, names: &Names, dir0: Option<usize>) -> Vec<Sym> {
+    (0..n)
+        .map(|i| {
+            var(
+                &format!("{arr}[{i}]"),
+                format!("{arr}_{}", names.joints[i]),
+                dir0.map(|d| d + i),
+            )
+        })
+        .collect()
+}
+
+fn hint_trig(q: &[Sym], names: &Names) {
+    with(|c| {
+        for (i, s) in q.iter().enumerate() {
+            let v = c.value(*s);
+            if let Some(&si) = c.g.map.get(&Op::Sin(v)) {
+                c.g.set_hint(Ex::N(si), format!("s_{}", names.joints[i]));
+            }
+            if let Some(&ci) = c.g.map.get(&Op::Cos(v)) {
+                c.g.set_hint(Ex::N(ci), format!("c_{}", names.joints[i]));
+            }
+        }
+    });
+}
+
+/// Lower triangle of `M(q)` (`m[i][j]`, `i >= j`), from unit-acceleration RNEA columns.
+fn sym_mass_matrix(
+    model: &Multibody<'_, f64>,
+    q: &[Sym],
+    links: &mut [LinkState<Sym>],
+) -> Vec<Vec<Sym>> {
+    let n = q.len();
+    kinematics::positions(model, q, links);
+    let mut m = vec![vec![cst(0.0); n]; n];
+    let mut tau = vec![cst(0.0); n];
+    for c in 0..n {
+        let qdd: Vec<Sym> = (0..n)
+            .map(|i| cst(if i == c { 1.0 } else { 0.0 }))
+            .collect();
+        kinematics::motion(model, None, &qdd, false, links);
+        rnea::backward(model, links, &mut tau);
+        for i in c..n {
+            m[i][c] = tau[i];
+            m[c][i] = tau[i];
+        }
+    }
+    m
+}
+
+struct Factor {
+    /// Lower factor, full n x n (upper entries zero).
+    l: Vec<Vec<Sym>>,
+    inv_diag: Vec<Sym>,
+    pivots: Vec<Sym>,
+}
+
+fn sym_cholesky(m: &[Vec<Sym>]) -> Factor {
+    let n = m.len();
+    let mut l = vec![vec![cst(0.0); n]; n];
+    let mut inv_diag = Vec::with_capacity(n);
+    let mut pivots = Vec::with_capacity(n);
+    for j in 0..n {
+        let mut d = m[j][j];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        pivots.push(d);
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        let inv = cst(1.0) / ljj;
+        inv_diag.push(inv);
+        for i in j + 1..n {
+            let mut s = m[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s * inv;
+        }
+    }
+    Factor {
+        l,
+        inv_diag,
+        pivots,
+    }
+}
+
+fn sym_solve(f: &Factor, b: &[Sym]) -> Vec<Sym> {
+    let n = b.len();
+    let mut x = b.to_vec();
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= f.l[i][k] * x[k];
+        }
+        x[i] = s * f.inv_diag[i];
+    }
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in i + 1..n {
+            s -= f.l[k][i] * x[k];
+        }
+        x[i] = s * f.inv_diag[i];
+    }
+    x
+}
+
+/// `M^-1 = L^-T L^-1` (symmetric, both triangles).
+fn sym_inverse(f: &Factor) -> Vec<Vec<Sym>> {
+    let n = f.l.len();
+    // X = L^-1, lower triangular, column by column
+    let mut x = vec![vec![cst(0.0); n]; n];
+    for c in 0..n {
+        for i in c..n {
+            let mut s = cst(if i == c { 1.0 } else { 0.0 });
+            for k in c..i {
+                s -= f.l[i][k] * x[k][c];
+            }
+            x[i][c] = s * f.inv_diag[i];
+        }
+    }
+    let mut inv = vec![vec![cst(0.0); n]; n];
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = cst(0.0);
+            for row in x.iter().skip(i) {
+                s += row[i] * row[j];
+            }
+            inv[i][j] = s;
+            inv[j][i] = s;
+        }
+    }
+    inv
+}
+
+/// The forward dynamics of `(q, qd, tau)`: factor and `qdd`.
+fn sym_forward(
+    model: &Multibody<'_, f64>,
+    q: &[Sym],
+    qd: &[Sym],
+    tau: &[Sym],
+    links: &mut [LinkState<Sym>],
+) -> (Vec<Vec<Sym>>, Factor, Vec<Sym>) {
+    let n = q.len();
+    let m = sym_mass_matrix(model, q, links);
+    let f = sym_cholesky(&m);
+    let zero: Vec<Sym> = (0..n).map(|_| cst(0.0)).collect();
+    kinematics::motion(model, Some(qd), &zero, true, links);
+    let mut b = zero.clone();
+    rnea::backward(model, links, &mut b);
+    let rhs: Vec<Sym> = (0..n).map(|i| tau[i] - b[i]).collect();
+    let qdd = sym_solve(&f, &rhs);
+    (m, f, qdd)
+}
+
+fn factor_outputs(o: &mut Vec<(String, Ex)>, m: &[Vec<Sym>], f: &Factor, prefix: &str) {
+    for (i, row) in m.iter().enumerate() {
+        o.push((format!("diag[{i}]"), val(row[i])));
+    }
+    for (j, p) in f.pivots.iter().enumerate() {
+        o.push((format!("pivots[{j}]"), val(*p)));
+    }
+    if !prefix.is_empty() {
+        let n = m.len();
+        for i in 0..n {
+            for j in 0..n {
+                o.push((format!("{prefix}[{}]", i * n + j), val(f.l[i][j])));
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The generated module
+// ---------------------------------------------------------------------------------------
+
+fn camel_to_snake(s: &str) -> String {
+    let mut o = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if c.is_ascii_uppercase() {
+            if i > 0 {
+                o.push('_');
+            }
+            o.push(c.to_ascii_lowercase());
+        } else {
+            o.push(c);
+        }
+    }
+    o
+}
+
+/// The Rust type name the generator uses for a model directory name: `kuka_iiwa7` ->
+/// `KukaIiwa7`.
+pub fn type_name_for(dir_name: &str) -> String {
+    let mut o = String::new();
+    let mut up = true;
+    for c in dir_name.chars() {
+        if c.is_ascii_alphanumeric() {
+            if up {
+                o.push(c.to_ascii_uppercase());
+            } else {
+                o.push(c);
+            }
+            up = false;
+        } else {
+            up = true;
+        }
+    }
+    if o.is_empty() || o.starts_with(|c: char| c.is_ascii_digit()) {
+        o.insert(0, 'M');
+    }
+    o
+}
+
+/// The module name the generated code is wrapped in for a type name: `KukaIiwa7` ->
+/// `kuka_iiwa7`.
+pub fn module_name_for(type_name: &str) -> String {
+    camel_to_snake(type_name)
+}
+
+fn str_array(v: &[String]) -> String {
+    let items: Vec<String> = v.iter().map(|s| format!("{s:?}")).collect();
+    format!("[{}]", items.join(", "))
+}
+
+fn input_files(model: &LoadedModel) -> Vec<(String, String)> {
+    let dirname = model
+        .dir
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut files = vec![model.urdf_path.clone()];
+    let toml = model.dir.join("model.toml");
+    if toml.is_file() {
+        files.push(toml);
+    }
+    files
+        .iter()
+        .map(|p| {
+            let name = p
+                .file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let hash = std::fs::read(p)
+                .map(|b| sha256_hex(&b))
+                .unwrap_or_else(|_| "unreadable".into());
+            (format!("{dirname}/{name}"), hash)
+        })
+        .collect()
+}
+
+/// Emits the Rust source of a `no_std` module `<snake(type_name)>` implementing
+/// [`dynamocap_estimator::DynamicsModel`] for `pub struct <type_name>;` with the model's
+/// constants folded in. The result is meant for `include!` (or as a module file) in a
+/// crate that depends on `dynamocap-estimator`.
+pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
+    let mbody = mb(model);
+    let n = model.dof();
+    let ny = mbody.sensor_len();
+    let nn = n * n;
+    let link_of = |b: BodyRef| match b {
+        BodyRef::Root => model.root_link.clone(),
+        BodyRef::Joint(i) => model.joint_info[i].child_link.clone(),
+    };
+    let names = Names {
+        joints: model.joint_info.iter().map(|j| sanitize(&j.name)).collect(),
+        links: model
+            .joint_info
+            .iter()
+            .map(|j| sanitize(&j.child_link))
+            .collect(),
+    };
+    let fresh_links = || vec![LinkState::<Sym>::new(); n];
+
+    // mass matrix
+    let (mass_body, mass_ops) = build(0, || {
+        let q = inputs(n, "q", &names, None);
+        let mut links = fresh_links();
+        let m = sym_mass_matrix(&mbody, &q, &mut links);
+        hint_trig(&q, &names);
+        let mut o = Vec::new();
+        for (i, row) in m.iter().enumerate() {
+            for (j, x) in row.iter().enumerate() {
+                if j <= i {
+                    hint(*x, format!("m_{i}_{j}"));
+                }
+                o.push((format!("m[{}]", i * n + j), val(*x)));
+            }
+        }
+        Body { outputs: o }
+    });
+
+    // inverse dynamics
+    let (id_body, id_ops) = build(0, || {
+        let q = inputs(n, "q", &names, None);
+        let qd = inputs(n, "qd", &names, None);
+        let qdd = inputs(n, "qdd", &names, None);
+        let mut links = fresh_links();
+        kinematics::positions(&mbody, &q, &mut links);
+        kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
+        let mut tau = vec![cst(0.0); n];
+        rnea::backward(&mbody, &mut links, &mut tau);
+        hint_trig(&q, &names);
+        hint_links(&links, &names, &["w", "al", "a", "f", "m"]);
+        let o = tau
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (format!("tau[{i}]"), val(*t)))
+            .collect();
+        Body { outputs: o }
+    });
+
+    // sensors
+    let (sens_body, sens_ops) = build(0, || {
+        let q = inputs(n, "q", &names, None);
+        let qd = inputs(n, "qd", &names, None);
+        let qdd = inputs(n, "qdd", &names, None);
+        let mut links = fresh_links();
+        kinematics::positions(&mbody, &q, &mut links);
+        kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
+        let mut y = vec![cst(0.0); ny];
+        sensors::readings(&mbody, &links, &mut y);
+        hint_trig(&q, &names);
+        hint_links(&links, &names, &["p", "w", "al", "a"]);
+        let o = y
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (format!("y[{i}]"), val(*t)))
+            .collect();
+        Body { outputs: o }
+    });
+
+    // forward dynamics
+    let (fd_body, fd_ops) = build(0, || {
+        let q = inputs(n, "q", &names, None);
+        let qd = inputs(n, "qd", &names, None);
+        let tau = inputs(n, "tau", &names, None);
+        let mut links = fresh_links();
+        let (m, f, qdd) = sym_forward(&mbody, &q, &qd, &tau, &mut links);
+        hint_trig(&q, &names);
+        let mut o = Vec::new();
+        for (i, x) in qdd.iter().enumerate() {
+            hint(*x, format!("qdd_{}", names.joints[i]));
+            o.push((format!("qdd[{i}]"), val(*x)));
+        }
+        factor_outputs(&mut o, &m, &f, "");
+        Body { outputs: o }
+    });
+
+    // derivatives: directions q (0..n), qd (n..2n), qdd (2n..3n)
+    let (der_body, der_ops) = build(3 * n, || {
+        let q0 = inputs(n, "q", &names, None);
+        let qd0 = inputs(n, "qd", &names, None);
+        let tau = inputs(n, "tau", &names, None);
+        let mut links = fresh_links();
+        // forward dynamics on the primal values (no directions); the derivative pass below
+        // shares every value subexpression with it through hash-consing
+        let (m, f, qdd0) = sym_forward(&mbody, &q0, &qd0, &tau, &mut links);
+        let q = inputs(n, "q", &names, Some(0));
+        let qd = inputs(n, "qd", &names, Some(n));
+        let qdd: Vec<Sym> = (0..n).map(|i| seeded(qdd0[i], 2 * n + i)).collect();
+        kinematics::positions(&mbody, &q, &mut links);
+        kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
+        let mut tau_d = vec![cst(0.0); n];
+        rnea::backward(&mbody, &mut links, &mut tau_d);
+        let mut y = vec![cst(0.0); ny];
+        sensors::readings(&mbody, &links, &mut y);
+        hint_trig(&q, &names);
+        hint_links(&links, &names, &["p", "w", "al", "a", "f", "m"]);
+        let minv = sym_inverse(&f);
+        // plain (value-only) symbols of the partials
+        let part = |s: Sym, k: usize| with(|c| c.push(c.deriv(s, k), None));
+        let mut dqdd = [vec![vec![cst(0.0); n]; n], vec![vec![cst(0.0); n]; n]];
+        for (g, mat) in dqdd.iter_mut().enumerate() {
+            let dt: Vec<Vec<Sym>> = (0..n)
+                .map(|i| (0..n).map(|c| part(tau_d[i], g * n + c)).collect())
+                .collect();
+            for i in 0..n {
+                for c in 0..n {
+                    let mut s = cst(0.0);
+                    for k in 0..n {
+                        s -= minv[i][k] * dt[k][c];
+                    }
+                    mat[i][c] = s;
+                }
+            }
+        }
+        let mut o = Vec::new();
+        for (i, x) in qdd0.iter().enumerate() {
+            hint(*x, format!("qdd_{}", names.joints[i]));
+            o.push((format!("o.qdd[{i}]"), val(*x)));
+        }
+        factor_outputs(&mut o, &m, &f, "o.mass_chol");
+        for i in 0..n {
+            for c in 0..n {
+                o.push((format!("o.dqdd_dq[{}]", i * n + c), val(dqdd[0][i][c])));
+                o.push((format!("o.dqdd_dqd[{}]", i * n + c), val(dqdd[1][i][c])));
+                o.push((format!("o.dqdd_dtau[{}]", i * n + c), val(minv[i][c])));
+            }
+        }
+        for r in 0..ny {
+            o.push((format!("o.y[{r}]"), val(y[r])));
+            let dyqdd: Vec<Sym> = (0..n).map(|k| part(y[r], 2 * n + k)).collect();
+            for c in 0..n {
+                let mut sq = part(y[r], c);
+                let mut sqd = part(y[r], n + c);
+                let mut st = cst(0.0);
+                for k in 0..n {
+                    sq += dyqdd[k] * dqdd[0][k][c];
+                    sqd += dyqdd[k] * dqdd[1][k][c];
+                    st += dyqdd[k] * minv[k][c];
+                }
+                o.push((format!("o.dy_dq[{}]", r * n + c), val(sq)));
+                o.push((format!("o.dy_dqd[{}]", r * n + c), val(sqd)));
+                o.push((format!("o.dy_dtau[{}]", r * n + c), val(st)));
+            }
+        }
+        Body { outputs: o }
+    });
+
+    // ----- assemble the module text -----
+    let module = module_name_for(type_name);
+    let files = input_files(model);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "// @generated by dynamocap-codegen {} (codegen::emit::emit_rust). Do not edit by hand:",
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(
+        s,
+        "// regenerate with `dynamocap codegen --model-dir DIR --out FILE.rs` or the build script."
+    );
+    let _ = writeln!(
+        s,
+        "// Model: {:?} (URDF robot name), type {type_name}",
+        model.name
+    );
+    let _ = writeln!(s, "// Inputs (sha256):");
+    for (f, h) in &files {
+        let _ = writeln!(s, "//   {f}  {h}");
+    }
+    let _ = writeln!(s, "// Root link: {}", model.root_link);
+    let _ = writeln!(
+        s,
+        "// Joints (tool order): index, URDF joint, type, parent link -> child link [merged links]"
+    );
+    for (i, j) in model.joint_info.iter().enumerate() {
+        let merged = if j.merged_links.is_empty() {
+            String::new()
+        } else {
+            format!(" [{}]", j.merged_links.join(", "))
+        };
+        let _ = writeln!(
+            s,
+            "//   {i}: {} ({}) {} -> {}{merged}",
+            j.name, j.urdf_type, j.parent_link, j.child_link
+        );
+    }
+    for (k, imu) in model.imu_info.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "//   imu {k}: {} on {} (body {}), y[{}..{}] = gyro, accelerometer",
+            imu.name,
+            imu.link,
+            imu.body_link,
+            6 * k,
+            6 * k + 6
+        );
+    }
+    let off = 6 * model.imus.len();
+    for (k, mk) in model.marker_info.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "//   marker {k}: {} on {} (body {}), y[{}..{}]",
+            mk.name,
+            mk.link,
+            mk.body_link,
+            off + 3 * k,
+            off + 3 * k + 3
+        );
+    }
+    let _ = writeln!(
+        s,
+        "// Emitted arithmetic statements: mass matrix {mass_ops}, inverse dynamics {id_ops}, \
+         sensors {sens_ops}, forward dynamics {fd_ops}, derivatives {der_ops}."
+    );
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "/// Generated dynamics of the model `{}` ({n} DoF, {} IMUs, {} markers): see [`{module}::{type_name}`].",
+        model.name,
+        model.imus.len(),
+        model.markers.len()
+    );
+    // Lints inherent to generated straight-line code: literals are printed with f64's
+    // shortest round-trip representation (clippy::excessive_precision,
+    // clippy::approx_constant: folded model constants may look like pi fractions) and the
+    // kernels are long (clippy::too_many_lines).
+    let _ = writeln!(
+        s,
+        "#[allow(clippy::excessive_precision, clippy::approx_constant, clippy::too_many_lines)]"
+    );
+    let _ = writeln!(s, "pub mod {module} {{");
+    let _ = writeln!(
+        s,
+        "    use dynamocap_estimator::dynamics::{{check_len, Derivatives, DynamicsError, DynamicsModel}};"
+    );
+    let _ = writeln!(s, "    use dynamocap_estimator::linalg::FactorError;");
+    let _ = writeln!(s, "    use dynamocap_estimator::{{Real, Scalar}};");
+    let _ = writeln!(s);
+    let _ = writeln!(s, "    /// Degrees of freedom.");
+    let _ = writeln!(s, "    pub const DOF: usize = {n};");
+    let _ = writeln!(s, "    /// Length of the sensor vector.");
+    let _ = writeln!(s, "    pub const NY: usize = {ny};");
+    let _ = writeln!(s, "    /// URDF joint names, tool order.");
+    let _ = writeln!(
+        s,
+        "    pub const JOINT_NAMES: [&str; {n}] = {};",
+        str_array(&model.joint_names())
+    );
+    let _ = writeln!(s, "    /// URDF link moved by each joint (its child link).");
+    let child: Vec<String> = model
+        .joint_info
+        .iter()
+        .map(|j| j.child_link.clone())
+        .collect();
+    let _ = writeln!(
+        s,
+        "    pub const LINK_NAMES: [&str; {n}] = {};",
+        str_array(&child)
+    );
+    let _ = writeln!(s, "    /// The root link (world frame).");
+    let _ = writeln!(s, "    pub const ROOT_LINK: &str = {:?};", model.root_link);
+    let _ = writeln!(s, "    /// IMU names, model.toml order.");
+    let _ = writeln!(
+        s,
+        "    pub const IMU_NAMES: [&str; {}] = {};",
+        model.imus.len(),
+        str_array(&model.imu_names())
+    );
+    let imu_links: Vec<String> = model.imus.iter().map(|i| link_of(i.body)).collect();
+    let _ = writeln!(s, "    /// Body link of each IMU.");
+    let _ = writeln!(
+        s,
+        "    pub const IMU_LINKS: [&str; {}] = {};",
+        model.imus.len(),
+        str_array(&imu_links)
+    );
+    let _ = writeln!(s, "    /// Marker names, model.toml order.");
+    let _ = writeln!(
+        s,
+        "    pub const MARKER_NAMES: [&str; {}] = {};",
+        model.markers.len(),
+        str_array(&model.marker_names())
+    );
+    let _ = writeln!(s, "    /// Gravity in the world frame, m/s^2.");
+    let _ = writeln!(s, "    pub const GRAVITY: [f64; 3] = {:?};", model.gravity);
+    let _ = writeln!(s);
+    let _ = write!(
+        s,
+        r#"    /// The model `{name}` with its constants folded in; implements [`DynamicsModel`]
+    /// for `f32` and `f64` without heap or scratch storage.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+    pub struct {ty};
+
+    #[inline(always)]
+    fn r<R: Real>(x: f64) -> R {{
+        R::from_f64(x)
+    }}
+
+    fn arr<'a, T, const K: usize>(what: &'static str, s: &'a [T]) -> Result<&'a [T; K], DynamicsError> {{
+        check_len(what, s, K)?;
+        s.try_into().map_err(|_| DynamicsError::Dimension {{ what, expected: K, actual: s.len() }})
+    }}
+
+    fn arr_mut<'a, T, const K: usize>(what: &'static str, s: &'a mut [T]) -> Result<&'a mut [T; K], DynamicsError> {{
+        check_len(what, s, K)?;
+        let actual = s.len();
+        s.try_into().map_err(|_| DynamicsError::Dimension {{ what, expected: K, actual }})
+    }}
+
+    /// The generic core's pivot test: fails on a non-finite diagonal or a pivot
+    /// `<= n eps max|diag|`.
+    fn check_factor<R: Real>(diag: &[R; {n}], pivots: &[R; {n}]) -> Result<(), DynamicsError> {{
+        let mut dmax = R::from_f64(0.0);
+        for d in diag {{
+            if !d.is_finite() {{
+                return Err(DynamicsError::SingularMassMatrix(FactorError::NotFinite));
+            }}
+            if d.abs() > dmax {{
+                dmax = d.abs();
+            }}
+        }}
+        let tol = dmax * R::EPSILON * R::from_f64({n}.0);
+        for (pivot, d) in pivots.iter().enumerate() {{
+            if !(*d > tol) {{
+                return Err(DynamicsError::SingularMassMatrix(if d.is_finite() {{
+                    FactorError::NotPositiveDefinite {{ pivot }}
+                }} else {{
+                    FactorError::NotFinite
+                }}));
+            }}
+        }}
+        Ok(())
+    }}
+
+    /// Output arrays of [`derivatives_kernel`] (see [`Derivatives`] for their meaning).
+    pub struct DerivativeArrays<'a, S> {{
+        /// Forward dynamics.
+        pub qdd: &'a mut [S; {n}],
+        /// Lower Cholesky factor of `M`.
+        pub mass_chol: &'a mut [S; {nn}],
+        /// `d qdd / d q`.
+        pub dqdd_dq: &'a mut [S; {nn}],
+        /// `d qdd / d qd`.
+        pub dqdd_dqd: &'a mut [S; {nn}],
+        /// `M^-1`.
+        pub dqdd_dtau: &'a mut [S; {nn}],
+        /// Sensor readings.
+        pub y: &'a mut [S; {ny}],
+        /// `d y / d q`.
+        pub dy_dq: &'a mut [S; {nyn}],
+        /// `d y / d qd`.
+        pub dy_dqd: &'a mut [S; {nyn}],
+        /// `d y / d tau`.
+        pub dy_dtau: &'a mut [S; {nyn}],
+    }}
+
+"#,
+        name = model.name,
+        ty = type_name,
+        nyn = ny * n,
+    );
+    let kernels = [
+        (
+            "Joint-space mass matrix `M(q)`, row-major (lower triangle computed, mirrored).",
+            format!("pub fn mass_matrix_kernel<S: Scalar>(q: &[S; {n}], m: &mut [S; {nn}])"),
+            mass_body,
+        ),
+        (
+            "Inverse dynamics `tau = RNEA(q, qd, qdd)`.",
+            format!("pub fn inverse_dynamics_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], qdd: &[S; {n}], tau: &mut [S; {n}])"),
+            id_body,
+        ),
+        (
+            "Sensor readings at `(q, qd, qdd)`: per IMU gyro then accelerometer, then marker positions.",
+            format!("pub fn sensors_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], qdd: &[S; {n}], y: &mut [S; {ny}])"),
+            sens_body,
+        ),
+        (
+            "Forward dynamics through an unrolled Cholesky factor of `M`; writes `M`'s diagonal and the\n    /// pivots to `diag` and `pivots` for [`check_factor`].",
+            format!("pub fn forward_dynamics_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], tau: &[S; {n}], qdd: &mut [S; {n}], diag: &mut [S; {n}], pivots: &mut [S; {n}])"),
+            fd_body,
+        ),
+        (
+            "Forward dynamics, sensor readings and their exact first derivatives (symbolic forward\n    /// mode on RNEA and the sensors, then `d qdd/dx = -M^-1 d tau/dx`); writes `M`'s diagonal\n    /// and the pivots to `diag` and `pivots` for [`check_factor`].",
+            format!("pub fn derivatives_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], tau: &[S; {n}], o: &mut DerivativeArrays<'_, S>, diag: &mut [S; {n}], pivots: &mut [S; {n}])"),
+            der_body,
+        ),
+    ];
+    for (doc, sig, body) in kernels {
+        let _ = writeln!(s, "    /// {doc}");
+        let _ = writeln!(s, "    #[inline(never)]");
+        let _ = writeln!(s, "    {sig} {{");
+        for line in body.lines() {
+            let _ = writeln!(s, "    {line}");
+        }
+        let _ = writeln!(s, "    }}\n");
+    }
+    let _ = write!(
+        s,
+        r#"    impl<R: Real> DynamicsModel<R> for {ty} {{
+        fn dof(&self) -> usize {{
+            DOF
+        }}
+        fn imu_count(&self) -> usize {{
+            {nimu}
+        }}
+        fn marker_count(&self) -> usize {{
+            {nmk}
+        }}
+        fn mass_matrix(&mut self, q: &[R], m: &mut [R]) -> Result<(), DynamicsError> {{
+            let q = arr("q", q)?;
+            let m = arr_mut("M", m)?;
+            mass_matrix_kernel(q, m);
+            Ok(())
+        }}
+        fn inverse_dynamics(&mut self, q: &[R], qd: &[R], qdd: &[R], tau: &mut [R]) -> Result<(), DynamicsError> {{
+            let (q, qd, qdd) = (arr("q", q)?, arr("qd", qd)?, arr("qdd", qdd)?);
+            inverse_dynamics_kernel(q, qd, qdd, arr_mut("tau", tau)?);
+            Ok(())
+        }}
+        fn forward_dynamics(&mut self, q: &[R], qd: &[R], tau: &[R], qdd: &mut [R]) -> Result<(), DynamicsError> {{
+            let (q, qd, tau) = (arr("q", q)?, arr("qd", qd)?, arr("tau", tau)?);
+            let qdd = arr_mut("qdd", qdd)?;
+            let mut diag = [R::from_f64(0.0); {n}];
+            let mut pivots = [R::from_f64(0.0); {n}];
+            forward_dynamics_kernel(q, qd, tau, qdd, &mut diag, &mut pivots);
+            check_factor(&diag, &pivots)
+        }}
+        fn sensors(&mut self, q: &[R], qd: &[R], qdd: &[R], y: &mut [R]) -> Result<(), DynamicsError> {{
+            let (q, qd, qdd) = (arr("q", q)?, arr("qd", qd)?, arr("qdd", qdd)?);
+            sensors_kernel(q, qd, qdd, arr_mut("y", y)?);
+            Ok(())
+        }}
+        fn derivatives(&mut self, q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>) -> Result<(), DynamicsError> {{
+            let (q, qd, tau) = (arr("q", q)?, arr("qd", qd)?, arr("tau", tau)?);
+            out.check(DOF, NY)?;
+            let mut o = DerivativeArrays {{
+                qdd: arr_mut("qdd", out.qdd)?,
+                mass_chol: arr_mut("mass_chol", out.mass_chol)?,
+                dqdd_dq: arr_mut("dqdd_dq", out.dqdd_dq)?,
+                dqdd_dqd: arr_mut("dqdd_dqd", out.dqdd_dqd)?,
+                dqdd_dtau: arr_mut("dqdd_dtau", out.dqdd_dtau)?,
+                y: arr_mut("y", out.y)?,
+                dy_dq: arr_mut("dy_dq", out.dy_dq)?,
+                dy_dqd: arr_mut("dy_dqd", out.dy_dqd)?,
+                dy_dtau: arr_mut("dy_dtau", out.dy_dtau)?,
+            }};
+            let mut diag = [R::from_f64(0.0); {n}];
+            let mut pivots = [R::from_f64(0.0); {n}];
+            derivatives_kernel(q, qd, tau, &mut o, &mut diag, &mut pivots);
+            check_factor(&diag, &pivots)
+        }}
+    }}
+}}
+"#,
+        ty = type_name,
+        nimu = model.imus.len(),
+        nmk = model.markers.len(),
+    );
+    s
+}
+
+/// Loads `model_dir` and writes the generated module for it to `out` (type name from the
+/// directory name, see [`type_name_for`]). Returns the type name.
+pub fn generate_file(
+    model_dir: &Path,
+    out: &Path,
+    type_name: Option<&str>,
+) -> Result<String, Box<dyn std::error::Error>> {
+    let model = crate::load::load_model_dir(model_dir, crate::load::LoadOptions::default())?;
+    let ty = match type_name {
+        Some(t) => t.to_string(),
+        None => type_name_for(
+            &model_dir
+                .canonicalize()?
+                .file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| model.name.clone()),
+        ),
+    };
+    let code = emit_rust(&model, &ty);
+    if std::fs::read_to_string(out).ok().as_deref() != Some(code.as_str()) {
+        std::fs::write(out, code)?;
+    }
+    Ok(ty)
+}
+
+// ---------------------------------------------------------------------------------------
+// SHA-256 (input file hashes in the header)
+// ---------------------------------------------------------------------------------------
+
+/// Lower-case hex SHA-256 of `data`.
+pub fn sha256_hex(data: &[u8]) -> String {
+    const K: [u32; 64] = [
+        0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4,
+        0xab1c5ed5, 0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe,
+        0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f,
+        0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7,
+        0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc,
+        0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b,
+        0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116,
+        0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
+        0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
+        0xc67178f2,
+    ];
+    let mut h: [u32; 8] = [
+        0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab,
+        0x5be0cd19,
+    ];
+    let mut msg = data.to_vec();
+    let bits = (data.len() as u64).wrapping_mul(8);
+    msg.push(0x80);
+    while msg.len() % 64 != 56 {
+        msg.push(0);
+    }
+    msg.extend_from_slice(&bits.to_be_bytes());
+    for chunk in msg.chunks(64) {
+        let mut w = [0u32; 64];
+        for (i, b) in chunk.chunks(4).enumerate() {
+            w[i] = u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+        }
+        for i in 16..64 {
+            let s0 = w[i - 15].rotate_right(7) ^ w[i - 15].rotate_right(18) ^ (w[i - 15] >> 3);
+            let s1 = w[i - 2].rotate_right(17) ^ w[i - 2].rotate_right(19) ^ (w[i - 2] >> 10);
+            w[i] = w[i - 16]
+                .wrapping_add(s0)
+                .wrapping_add(w[i - 7])
+                .wrapping_add(s1);
+        }
+        let mut v = h;
+        for i in 0..64 {
+            let s1 = v[4].rotate_right(6) ^ v[4].rotate_right(11) ^ v[4].rotate_right(25);
+            let ch = (v[4] & v[5]) ^ (!v[4] & v[6]);
+            let t1 = v[7]
+                .wrapping_add(s1)
+                .wrapping_add(ch)
+                .wrapping_add(K[i])
+                .wrapping_add(w[i]);
+            let s0 = v[0].rotate_right(2) ^ v[0].rotate_right(13) ^ v[0].rotate_right(22);
+            let maj = (v[0] & v[1]) ^ (v[0] & v[2]) ^ (v[1] & v[2]);
+            let t2 = s0.wrapping_add(maj);
+            v = [
+                t1.wrapping_add(t2),
+                v[0],
+                v[1],
+                v[2],
+                v[3].wrapping_add(t1),
+                v[4],
+                v[5],
+                v[6],
+            ];
+        }
+        for (a, b) in h.iter_mut().zip(v) {
+            *a = a.wrapping_add(b);
+        }
+    }
+    h.iter().map(|x| format!("{x:08x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sha256_known_values() {
+        assert_eq!(
+            sha256_hex(b""),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+        assert_eq!(
+            sha256_hex(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+    }
+
+    #[test]
+    fn folding_prunes_zeros_and_ones() {
+        let (text, ops) = build(0, || {
+            let x = var("q[0]", "q_a".into(), None);
+            let y = (x * cst(1.0) + cst(0.0)) * cst(2.0) * cst(3.0) - cst(0.0) * x;
+            Body {
+                outputs: vec![("out[0]".into(), val(y))],
+            }
+        });
+        assert_eq!(ops, 1, "{text}");
+        assert!(text.contains("q_a.scale(r(6.0))"), "{text}");
+    }
+
+    #[test]
+    fn names_are_identifiers() {
+        assert_eq!(type_name_for("kuka_iiwa7"), "KukaIiwa7");
+        assert_eq!(module_name_for("KukaIiwa7"), "kuka_iiwa7");
+        assert_eq!(sanitize("Link-1"), "link_1");
+    }
+}
