@@ -2,6 +2,7 @@
 //! pipeline, scoring, plots and the command-line front end.
 #![warn(missing_docs)]
 
+pub mod calibrate;
 pub mod config;
 pub mod init;
 pub mod io;

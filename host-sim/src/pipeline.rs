@@ -44,6 +44,9 @@ pub struct RunOutput {
     pub registration: Vec<Mat3<f64>>,
     /// Estimated gyro biases at the end (per IMU), when estimated.
     pub gyro_bias: Vec<[f64; 3]>,
+    /// Posterior covariance of each IMU's registration error at the end (rad^2, sensor
+    /// frame), when estimated.
+    pub rotation_cov: Vec<[[f64; 3]; 3]>,
     /// Wall-clock seconds spent in the filter loop.
     pub filter_seconds: f64,
 }
@@ -239,6 +242,7 @@ fn run_generic<R: Real>(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opt
         nan_cells: cols.nan_cells,
         registration: Vec::new(),
         gyro_bias: Vec::new(),
+        rotation_cov: Vec::new(),
         filter_seconds: 0.0,
     };
     let start = std::time::Instant::now();
@@ -298,6 +302,18 @@ fn run_generic<R: Real>(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opt
             }
         }
         out.registration.push(m);
+        if dims.imu_rotation {
+            let ro = dims.rotation_offset() + 3 * k;
+            let nx = dims.state_len();
+            let p = f.covariance();
+            let mut c = [[0.0; 3]; 3];
+            for (i, row) in c.iter_mut().enumerate() {
+                for (j, v) in row.iter_mut().enumerate() {
+                    *v = p[(ro + i) * nx + ro + j].to_f64();
+                }
+            }
+            out.rotation_cov.push(c);
+        }
         if dims.gyro_bias {
             let bo = dims.bias_offset() + 3 * k;
             let x = f.state();

@@ -1,0 +1,417 @@
+//! Self-calibrating sensor registration: each IMU's rotation on its link, estimated from
+//! the trial's IMU data and the model alone (no ground-truth, encoder or marker column).
+//!
+//! Method (chosen by measurement on the KUKA trials, see BENCHMARKS.md): the filter state is
+//! augmented with a small rotation error per IMU (prior `initial.imu_rotation_std`, about
+//! 17 deg), the trial is run once, and the estimated rotations are kept. Directions the data
+//! do not determine are detected structurally and from the posterior covariance, and are
+//! kept from model.toml (or taken from the start pose, when it is known), and said so.
+//! Gyroscope-only hinge-axis fitting was not used: on recordings where all joints follow one
+//! velocity profile it is ill-posed.
+
+use crate::config::{InitialPose, RunConfig};
+use crate::io::Trial;
+use crate::pipeline::{run_trial, Precision, RunError, RunOptions};
+use dynamocap_codegen::LoadedModel;
+use dynamocap_estimator::{BodyRef, Mat3, Vec3};
+use std::path::Path;
+
+/// The least gyroscope activity (peak norm over the trial, rad/s) for a registration to be
+/// observable at all.
+pub const MIN_PEAK_GYRO: f64 = 0.2;
+/// A posterior std above this fraction of the prior marks a direction as undetermined.
+pub const UNDETERMINED_RATIO: f64 = 0.5;
+
+/// Why a direction was not taken from the data.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Undetermined {
+    /// Rotation about the IMU's own joint axis trades one-for-one with that joint's angle
+    /// offset (no sensor further out observes the joint). Taken from the start pose when
+    /// known, else kept from model.toml.
+    JointAxisTwist {
+        /// The joint.
+        joint: String,
+        /// Whether the start pose fixed it.
+        from_start_pose: bool,
+    },
+    /// Rotation about a vertical first joint at a fixed base (its absolute angle is not
+    /// observed by gravity). Kept from model.toml.
+    VerticalAxisTwist {
+        /// The joint.
+        joint: String,
+    },
+    /// The posterior uncertainty stayed close to the prior in this direction (sensor frame).
+    Unobserved {
+        /// Unit direction in the sensor frame.
+        axis: [f64; 3],
+    },
+}
+
+impl std::fmt::Display for Undetermined {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Undetermined::JointAxisTwist { joint, from_start_pose: true } => {
+                write!(f, "rotation about the axis of {joint}: trades with {joint}'s angle offset; taken from the start pose")
+            }
+            Undetermined::JointAxisTwist { joint, from_start_pose: false } => write!(
+                f,
+                "rotation about the axis of {joint}: trades with {joint}'s angle offset; kept from model.toml (give --q0 to determine it)"
+            ),
+            Undetermined::VerticalAxisTwist { joint } => {
+                write!(f, "rotation about the vertical axis of {joint}: not observed by gravity; kept from model.toml")
+            }
+            Undetermined::Unobserved { axis } => write!(
+                f,
+                "rotation about sensor axis [{:.3}, {:.3}, {:.3}]: not observed in this trial; kept from model.toml",
+                axis[0], axis[1], axis[2]
+            ),
+        }
+    }
+}
+
+/// The result for one IMU.
+#[derive(Clone, Debug)]
+pub struct ImuCalibration {
+    /// IMU name.
+    pub name: String,
+    /// The correction `C` (sensor frame): the new `R_link_sensor = R_link_sensor(model.toml) * C`.
+    pub correction: Mat3<f64>,
+    /// Correction angle, degrees.
+    pub correction_deg: f64,
+    /// Posterior standard deviation (largest over the determined directions), degrees.
+    pub std_deg: f64,
+    /// Directions not taken from the data.
+    pub undetermined: Vec<Undetermined>,
+}
+
+/// The result of [`calibrate`].
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    /// Per IMU, model.toml order.
+    pub imus: Vec<ImuCalibration>,
+    /// The start pose used, rad.
+    pub q0: Vec<f64>,
+}
+
+impl Calibration {
+    /// The corrections in IMU order, for [`RunOptions::registration`].
+    pub fn corrections(&self) -> Vec<Mat3<f64>> {
+        self.imus.iter().map(|c| c.correction).collect()
+    }
+}
+
+/// A configuration for the calibration pass: only IMU measurements, registration states on.
+fn calibration_config(cfg: &RunConfig, q0_known: bool) -> RunConfig {
+    let mut c = cfg.clone();
+    c.estimate.imu_rotation = true;
+    c.measurements.markers = false;
+    c.measurements.encoders = false;
+    c.measurements.zero_torque = "none".into();
+    if q0_known {
+        // a known start pose pins the angle offsets that trade with registrations
+        c.initial.q_std = c.initial.q_std.min(0.002);
+    }
+    c
+}
+
+/// Estimates the IMU registration from the trial's IMU columns only.
+///
+/// `q0`: a known start pose (rad, tool joint order). Without it the start pose comes from
+/// the configuration (explicit values, `zero`, or `static`; `first_sample` would read
+/// ground truth and is replaced by `static`).
+pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option<&[f64]>) -> Result<Calibration, RunError> {
+    let n = model.dof();
+    if model.imus.is_empty() {
+        return Err(RunError("the model has no IMUs to calibrate".into()));
+    }
+    // observability: the registration is seen only through motion
+    let mut peak = 0.0f64;
+    for s in &model.imu_info {
+        let cols: Vec<&[f64]> = ["gyr_x", "gyr_y", "gyr_z"]
+            .iter()
+            .map(|a| trial.column(&format!("{}.{a}", s.name)).ok_or_else(|| RunError(format!("trial has no column \"{}.{a}\"", s.name))))
+            .collect::<Result<_, _>>()?;
+        for k in 0..trial.t().len() {
+            let v = (cols[0][k].powi(2) + cols[1][k].powi(2) + cols[2][k].powi(2)).sqrt();
+            if v.is_finite() {
+                peak = peak.max(v);
+            }
+        }
+    }
+    if peak < MIN_PEAK_GYRO {
+        return Err(RunError(format!(
+            "too little motion to calibrate the registration: the gyroscopes peak at {peak:.3} rad/s (need at least {MIN_PEAK_GYRO} rad/s of rotation about several axes)"
+        )));
+    }
+    let mut c1 = calibration_config(cfg, q0.is_some());
+    let q0v: Vec<f64> = match q0 {
+        Some(q) => {
+            if q.len() != n {
+                return Err(RunError(format!("--q0 has {} values, the model has {n} joints", q.len())));
+            }
+            q.to_vec()
+        }
+        None => {
+            if matches!(&c1.initial.pose, InitialPose::Named(s) if s == "first_sample") {
+                c1.initial.pose = InitialPose::Named("static".into());
+            }
+            crate::pipeline::initial_pose(model, trial, &c1)?
+        }
+    };
+    let out = run_trial(model, trial, &c1, &RunOptions { precision: Precision::F64, q0: Some(q0v.clone()), registration: None })?;
+    let prior = cfg.initial.imu_rotation_std;
+    let mut imus = Vec::new();
+    let mut weakly_observed = 0;
+    for (k, info) in model.imu_info.iter().enumerate() {
+        let mut corr = out.registration[k];
+        let mut undetermined = Vec::new();
+        let mount = &model.imus[k];
+        let cov = out.rotation_cov[k];
+        // structural directions, as unit axes in the sensor frame
+        let mut removed: Vec<[f64; 3]> = Vec::new();
+        if let BodyRef::Joint(j) = mount.body {
+            let axis_s = mount.rot_link_sensor.tr_mul_vec(&model.joints[j].axis);
+            let has_distal = (0..model.imus.len()).any(|o| o != k && is_descendant_or_self(model, model.imus[o].body, j) && model.imus[o].body != mount.body);
+            if !has_distal {
+                undetermined.push(Undetermined::JointAxisTwist { joint: model.joint_info[j].name.clone(), from_start_pose: q0.is_some() });
+                if q0.is_none() {
+                    removed.push(axis_s.0);
+                }
+            }
+            if model.joints[j].parent == BodyRef::Root {
+                let a_w = model.joints[j].rot_parent_joint.mul_vec(&model.joints[j].axis);
+                let g = Vec3(model.gravity);
+                let cosang = (a_w.dot(&g) / g.norm()).abs();
+                if cosang > 0.999 {
+                    undetermined.push(Undetermined::VerticalAxisTwist { joint: model.joint_info[j].name.clone() });
+                    removed.push(axis_s.0);
+                }
+            }
+        }
+        // posterior covariance: directions still near the prior
+        let (evals, evecs) = symmetric_eigen3(&cov);
+        let mut std_det = 0.0f64;
+        let mut determined = 0;
+        for i in 0..3 {
+            let sd = evals[i].max(0.0).sqrt();
+            let u = evecs[i];
+            let along_removed = removed.iter().any(|r| (r[0] * u[0] + r[1] * u[1] + r[2] * u[2]).abs() > 0.9);
+            if along_removed {
+                continue;
+            }
+            if sd > UNDETERMINED_RATIO * prior {
+                undetermined.push(Undetermined::Unobserved { axis: u });
+                removed.push(u);
+            } else {
+                determined += 1;
+                std_det = std_det.max(sd);
+            }
+        }
+        if determined < 2 {
+            weakly_observed += 1;
+        }
+        for r in &removed {
+            corr = remove_twist(&corr, r);
+        }
+        let angle = corr.to_rotation_vector().norm();
+        imus.push(ImuCalibration {
+            name: info.name.clone(),
+            correction: corr,
+            correction_deg: angle.to_degrees(),
+            std_deg: std_det.to_degrees(),
+            undetermined,
+        });
+    }
+    if weakly_observed == model.imus.len() {
+        return Err(RunError(
+            "too little motion to calibrate the registration: no IMU has two observed rotation directions in this trial".into(),
+        ));
+    }
+    Ok(Calibration { imus, q0: q0v })
+}
+
+fn is_descendant_or_self(model: &LoadedModel, body: BodyRef, j: usize) -> bool {
+    let mut b = body;
+    loop {
+        match b {
+            BodyRef::Root => return false,
+            BodyRef::Joint(i) if i == j => return true,
+            BodyRef::Joint(i) => b = model.joints[i].parent,
+        }
+    }
+}
+
+/// Removes from rotation `c` its twist about the unit axis `u` (swing-twist decomposition,
+/// `c = swing * twist`): keeps the swing.
+pub fn remove_twist(c: &Mat3<f64>, u: &[f64; 3]) -> Mat3<f64> {
+    let q = quat_from_mat(c);
+    let p = q[1] * u[0] + q[2] * u[1] + q[3] * u[2];
+    let mut tw = [q[0], p * u[0], p * u[1], p * u[2]];
+    let nrm = (tw[0] * tw[0] + tw[1] * tw[1] + tw[2] * tw[2] + tw[3] * tw[3]).sqrt();
+    if nrm < 1e-12 {
+        return *c; // 180-degree swing: twist undefined, keep as is
+    }
+    for v in tw.iter_mut() {
+        *v /= nrm;
+    }
+    // swing = q * twist^-1
+    let ti = [tw[0], -tw[1], -tw[2], -tw[3]];
+    mat_from_quat(&quat_mul(&q, &ti))
+}
+
+fn quat_mul(a: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+fn quat_from_mat(m: &Mat3<f64>) -> [f64; 4] {
+    let v = m.to_rotation_vector();
+    let th = v.norm();
+    if th < 1e-15 {
+        return [1.0, 0.0, 0.0, 0.0];
+    }
+    let s = (th / 2.0).sin() / th;
+    [(th / 2.0).cos(), v.0[0] * s, v.0[1] * s, v.0[2] * s]
+}
+
+fn mat_from_quat(q: &[f64; 4]) -> Mat3<f64> {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    Mat3([
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+    ])
+}
+
+/// Eigen-decomposition of a symmetric 3x3 matrix by Jacobi rotations: eigenvalues and unit
+/// eigenvectors.
+pub fn symmetric_eigen3(a: &[[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
+    let mut m = *a;
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _ in 0..50 {
+        let off = m[0][1].abs() + m[0][2].abs() + m[1][2].abs();
+        if off < 1e-300 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if m[p][q].abs() < 1e-300 {
+                continue;
+            }
+            let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for row in m.iter_mut() {
+                let (x, y) = (row[p], row[q]);
+                row[p] = c * x - s * y;
+                row[q] = s * x + c * y;
+            }
+            for k in 0..3 {
+                let (x, y) = (m[p][k], m[q][k]);
+                m[p][k] = c * x - s * y;
+                m[q][k] = s * x + c * y;
+            }
+            for row in v.iter_mut() {
+                let (x, y) = (row[p], row[q]);
+                row[p] = c * x - s * y;
+                row[q] = s * x + c * y;
+            }
+        }
+    }
+    let evals = [m[0][0], m[1][1], m[2][2]];
+    let evecs = [[v[0][0], v[1][0], v[2][0]], [v[0][1], v[1][1], v[2][1]], [v[0][2], v[1][2], v[2][2]]];
+    (evals, evecs)
+}
+
+/// Writes `out_dir/model.toml` (and a copy of the URDF) with the calibrated rotations.
+pub fn write_calibrated_model(model: &LoadedModel, cal: &Calibration, out_dir: &Path) -> Result<(), RunError> {
+    let src = model.dir.join("model.toml");
+    let text = std::fs::read_to_string(&src).map_err(|e| RunError(format!("{}: {e}", src.display())))?;
+    let mut doc: toml::Value = toml::from_str(&text).map_err(|e| RunError(format!("{}: {e}", src.display())))?;
+    std::fs::create_dir_all(out_dir).map_err(|e| RunError(format!("{}: {e}", out_dir.display())))?;
+    let urdf_name = model.urdf_path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "model.urdf".into());
+    let urdf_out = out_dir.join(&urdf_name);
+    if urdf_out != model.urdf_path {
+        std::fs::copy(&model.urdf_path, &urdf_out).map_err(|e| RunError(format!("{}: {e}", urdf_out.display())))?;
+    }
+    let table = doc.as_table_mut().ok_or_else(|| RunError("model.toml is not a table".into()))?;
+    table.insert("urdf".into(), toml::Value::String(urdf_name));
+    if let Some(toml::Value::Array(imus)) = table.get_mut("imu") {
+        for entry in imus.iter_mut() {
+            let Some(t) = entry.as_table_mut() else { continue };
+            let Some(name) = t.get("name").and_then(|v| v.as_str()).map(|s| s.to_string()) else { continue };
+            let Some(c) = cal.imus.iter().find(|c| c.name == name) else { continue };
+            let r = rotation_of_entry(t);
+            let new = r.mul_mat(&c.correction);
+            t.remove("rpy");
+            let rows: Vec<toml::Value> =
+                new.0.iter().map(|row| toml::Value::Array(row.iter().map(|v| toml::Value::Float(*v)).collect())).collect();
+            t.insert("rotation".into(), toml::Value::Array(rows));
+        }
+    }
+    let header = format!(
+        "# Calibrated by `dynamocap calibrate` from {}.\n# IMU rotations re-estimated from IMU data; everything else as in the original.\n",
+        src.display()
+    );
+    let body = toml::to_string_pretty(&doc).map_err(|e| RunError(e.to_string()))?;
+    let dst = out_dir.join("model.toml");
+    std::fs::write(&dst, header + &body).map_err(|e| RunError(format!("{}: {e}", dst.display())))?;
+    Ok(())
+}
+
+fn rotation_of_entry(t: &toml::map::Map<String, toml::Value>) -> Mat3<f64> {
+    let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).unwrap_or(0.0);
+    if let Some(toml::Value::Array(rows)) = t.get("rotation") {
+        let mut m = Mat3::identity();
+        for (i, row) in rows.iter().take(3).enumerate() {
+            if let toml::Value::Array(r) = row {
+                for (j, v) in r.iter().take(3).enumerate() {
+                    m.0[i][j] = num(v);
+                }
+            }
+        }
+        return m;
+    }
+    if let Some(toml::Value::Array(rpy)) = t.get("rpy") {
+        if rpy.len() == 3 {
+            return Mat3::from_rpy(num(&rpy[0]), num(&rpy[1]), num(&rpy[2]));
+        }
+    }
+    Mat3::identity()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn twist_removal_keeps_swing() {
+        let u = [0.0, 0.0, 1.0];
+        let swing = Mat3::from_rotation_vector(&Vec3([0.2, -0.1, 0.0]));
+        let twist = Mat3::from_rotation_vector(&Vec3([0.0, 0.0, 0.7]));
+        let c = swing.mul_mat(&twist);
+        let r = remove_twist(&c, &u);
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((r.0[i][j] - swing.0[i][j]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn eigen3_reconstructs() {
+        let a = [[2.0, 0.3, -0.1], [0.3, 1.0, 0.2], [-0.1, 0.2, 0.5]];
+        let (e, v) = symmetric_eigen3(&a);
+        for k in 0..3 {
+            for i in 0..3 {
+                let av: f64 = (0..3).map(|j| a[i][j] * v[k][j]).sum();
+                assert!((av - e[k] * v[k][i]).abs() < 1e-10);
+            }
+        }
+    }
+}
