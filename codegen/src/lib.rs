@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod emit;
+pub mod config;
 pub mod load;
 pub mod runtime;
 pub mod show;

@@ -3,7 +3,7 @@
 #![warn(missing_docs)]
 
 pub mod calibrate;
-pub mod config;
+pub use dynamocap_codegen::config;
 pub mod init;
 pub mod io;
 pub mod pipeline;
