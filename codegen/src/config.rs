@@ -96,7 +96,14 @@ pub struct NoiseSection {
 
 impl Default for NoiseSection {
     fn default() -> Self {
-        NoiseSection { gyro: 0.01, acc: 0.1, marker: 0.002, encoder: 0.001, zero_torque: 0.1, imu: BTreeMap::new() }
+        NoiseSection {
+            gyro: 0.01,
+            acc: 0.1,
+            marker: 0.002,
+            encoder: 0.001,
+            zero_torque: 0.1,
+            imu: BTreeMap::new(),
+        }
     }
 }
 
@@ -124,11 +131,21 @@ pub struct ProcessSection {
     pub gyro_bias: f64,
     /// Registration random walk, rad/sqrt(s).
     pub imu_rotation: f64,
+    /// Inertia-shaped torque random walk, rad/s^2/sqrt(s) (adds `dt sigma^2 M M^T` to the
+    /// torque covariance: the torque changes an acceleration random walk needs).
+    pub tau_accel: f64,
 }
 
 impl Default for ProcessSection {
     fn default() -> Self {
-        ProcessSection { q: 0.0, qd: 0.05, tau: 5.0, gyro_bias: 1e-4, imu_rotation: 0.0 }
+        ProcessSection {
+            q: 0.0,
+            qd: 0.05,
+            tau: 5.0,
+            gyro_bias: 1e-4,
+            imu_rotation: 0.0,
+            tau_accel: 0.0,
+        }
     }
 }
 
@@ -193,7 +210,13 @@ pub struct MeasurementSection {
 
 impl Default for MeasurementSection {
     fn default() -> Self {
-        MeasurementSection { gyro: true, acc: true, markers: false, encoders: false, zero_torque: "none".into() }
+        MeasurementSection {
+            gyro: true,
+            acc: true,
+            markers: false,
+            encoders: false,
+            zero_torque: "none".into(),
+        }
     }
 }
 
@@ -222,7 +245,8 @@ impl std::error::Error for ConfigError {}
 impl RunConfig {
     /// Reads a configuration file.
     pub fn read(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError(format!("{}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError(format!("{}: {e}", path.display())))?;
         Self::parse(&text).map_err(|e| ConfigError(format!("{}: {}", path.display(), e.0)))
     }
 
@@ -250,7 +274,9 @@ impl RunConfig {
         ];
         for (k, v) in pos {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(ConfigError(format!("{k} must be a positive number, got {v}")));
+                return Err(ConfigError(format!(
+                    "{k} must be a positive number, got {v}"
+                )));
             }
         }
         let nonneg = [
@@ -259,21 +285,29 @@ impl RunConfig {
             ("process.tau", self.process.tau),
             ("process.gyro_bias", self.process.gyro_bias),
             ("process.imu_rotation", self.process.imu_rotation),
+            ("process.tau_accel", self.process.tau_accel),
             ("filter.gate_chi2_3", self.filter.gate_chi2_3),
             ("filter.gate_chi2_1", self.filter.gate_chi2_1),
         ];
         for (k, v) in nonneg {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(ConfigError(format!("{k} must be a non-negative number, got {v}")));
+                return Err(ConfigError(format!(
+                    "{k} must be a non-negative number, got {v}"
+                )));
             }
         }
         if self.filter.iterations == 0 || self.filter.iterations > 20 {
-            return Err(ConfigError(format!("filter.iterations must be 1..=20, got {}", self.filter.iterations)));
+            return Err(ConfigError(format!(
+                "filter.iterations must be 1..=20, got {}",
+                self.filter.iterations
+            )));
         }
         for (name, n) in &self.noise.imu {
             for v in [n.gyro, n.acc].into_iter().flatten() {
                 if !(v > 0.0 && v.is_finite()) {
-                    return Err(ConfigError(format!("noise.imu.{name}: noise must be positive, got {v}")));
+                    return Err(ConfigError(format!(
+                        "noise.imu.{name}: noise must be positive, got {v}"
+                    )));
                 }
             }
         }
@@ -304,6 +338,7 @@ impl RunConfig {
                 tau: self.process.tau,
                 gyro_bias: self.process.gyro_bias,
                 imu_rotation: self.process.imu_rotation,
+                tau_accel: self.process.tau_accel,
             },
             initial: InitialStd {
                 q: self.initial.q_std,
@@ -363,8 +398,14 @@ impl ZeroTorqueMode {
         }
         if let Some(w) = s.strip_prefix("window:") {
             let mut it = w.split(':');
-            let a = it.next().and_then(|v| v.parse::<f64>().ok()).ok_or_else(bad)?;
-            let b = it.next().and_then(|v| v.parse::<f64>().ok()).ok_or_else(bad)?;
+            let a = it
+                .next()
+                .and_then(|v| v.parse::<f64>().ok())
+                .ok_or_else(bad)?;
+            let b = it
+                .next()
+                .and_then(|v| v.parse::<f64>().ok())
+                .ok_or_else(bad)?;
             if it.next().is_some() || !(b >= a) {
                 return Err(bad());
             }

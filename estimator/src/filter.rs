@@ -93,6 +93,11 @@ pub struct ProcessNoise<R> {
     pub gyro_bias: R,
     /// On registration errors, rad/sqrt(s).
     pub imu_rotation: R,
+    /// Inertia-shaped torque random walk, rad/s^2/sqrt(s): adds `h sigma^2 M M^T` to the
+    /// torque block, i.e. the torque changes that an acceleration random walk of this
+    /// intensity needs. Light distal joints get small torque noise, heavy proximal ones
+    /// large, without tuning per joint. 0 disables.
+    pub tau_accel: R,
 }
 
 /// Initial standard deviations.
@@ -159,7 +164,7 @@ impl<R: Real> FilterConfig<R> {
             marker_std: f(0.002),
             encoder_std: f(0.001),
             zero_torque_std: f(0.1),
-            process: ProcessNoise { q: f(0.0), qd: f(0.05), tau: f(5.0), gyro_bias: f(1e-4), imu_rotation: f(0.0) },
+            process: ProcessNoise { q: f(0.0), qd: f(0.05), tau: f(5.0), gyro_bias: f(1e-4), imu_rotation: f(0.0), tau_accel: f(0.0) },
             initial: InitialStd { q: f(0.05), qd: f(0.5), tau: f(10.0), gyro_bias: f(0.02), imu_rotation: f(0.3) },
             gate_chi2_3: f(0.0),
             gate_chi2_1: f(0.0),
@@ -776,7 +781,41 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             b.x[n + i] = qd_old + h * b.qdd[i];
         }
         self.add_process_noise(h);
+        self.add_inertia_shaped_torque_noise(h);
         Ok(())
+    }
+
+    /// `P_tau,tau += h sigma^2 M M^T` with `M = L L^T` from the last forward dynamics.
+    fn add_inertia_shaped_torque_noise(&mut self, h: R) {
+        let sig = self.cfg.process.tau_accel;
+        if !(sig > R::from_f64(0.0)) {
+            return;
+        }
+        let n = self.dims.dof;
+        let nx = self.dims.state_len();
+        let b = &mut self.b;
+        let (m, rest) = b.ap.split_at_mut(n * n);
+        let l = &*b.mass_chol;
+        for i in 0..n {
+            for j in 0..n {
+                let mut s = R::from_f64(0.0);
+                for k in 0..=i.min(j) {
+                    s += l[i * n + k] * l[j * n + k];
+                }
+                m[i * n + j] = s;
+            }
+        }
+        let w = sig * sig * h;
+        let _ = rest;
+        for i in 0..n {
+            for j in 0..n {
+                let mut s = R::from_f64(0.0);
+                for k in 0..n {
+                    s += m[i * n + k] * m[j * n + k];
+                }
+                b.p[(2 * n + i) * nx + 2 * n + j] += w * s;
+            }
+        }
     }
 
     /// Predicted measurement of block `blk` at the state in `xs` given model output `y`,

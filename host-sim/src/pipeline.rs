@@ -49,6 +49,9 @@ pub struct RunOutput {
     pub rotation_cov: Vec<[[f64; 3]; 3]>,
     /// Wall-clock seconds spent in the filter loop.
     pub filter_seconds: f64,
+    /// Per measurement block (filter block order): its name, the number of steps it was
+    /// used, and the mean normalized innovation squared over those steps.
+    pub block_nis: Vec<(String, usize, f64)>,
 }
 
 /// A problem that stops a run (bad inputs; data problems inside a trial are not errors).
@@ -164,9 +167,21 @@ pub struct RunOptions {
 
 /// Runs the trial through the filter.
 pub fn run_trial(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opts: &RunOptions) -> Result<RunOutput, RunError> {
+    run_trial_with_progress(model, trial, cfg, opts, &mut |_, _| {})
+}
+
+/// [`run_trial`], calling `progress(steps_done, steps_total)` every 256 steps and at the end
+/// (for the command line's progress bar).
+pub fn run_trial_with_progress(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunOutput, RunError> {
     match opts.precision {
-        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts),
-        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts),
+        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress),
+        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress),
     }
 }
 
@@ -174,7 +189,13 @@ fn to_r<R: Real>(v: f64) -> R {
     R::from_f64(v)
 }
 
-fn run_generic<R: Real>(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opts: &RunOptions) -> Result<RunOutput, RunError> {
+fn run_generic<R: Real>(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunOutput, RunError> {
     cfg.validate().map_err(|e| RunError(e.0))?;
     let cols = TrialColumns::resolve(model, trial, cfg)?;
     let n = model.dof();
@@ -244,9 +265,16 @@ fn run_generic<R: Real>(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opt
         gyro_bias: Vec::new(),
         rotation_cov: Vec::new(),
         filter_seconds: 0.0,
+        block_nis: Vec::new(),
     };
+    let nb = dims.block_count();
+    let mut nis_sum = vec![0.0f64; nb];
+    let mut nis_cnt = vec![0usize; nb];
     let start = std::time::Instant::now();
     for k in 0..steps {
+        if k % 256 == 0 {
+            progress(k, steps);
+        }
         for i in 0..nimu {
             for a in 0..3 {
                 gyro[i][a] = to_r(cols.gyro[i][a][k]);
@@ -272,6 +300,13 @@ fn run_generic<R: Real>(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opt
             zero_torque: &zt,
         };
         let d = f.step(t[k], &meas).map_err(|e| RunError(e.to_string()))?;
+        for b in 0..nb {
+            let (st, nis) = f.block_status(b);
+            if st == dynamocap_estimator::filter::BlockStatus::Used && k > 0 {
+                nis_sum[b] += nis.to_f64();
+                nis_cnt[b] += 1;
+            }
+        }
         let x = f.state();
         out.t.push(t[k]);
         out.q.push(x[..n].iter().map(|v| v.to_f64()).collect());
@@ -292,6 +327,20 @@ fn run_generic<R: Real>(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opt
         });
     }
     out.filter_seconds = start.elapsed().as_secs_f64();
+    progress(steps, steps);
+    for b in 0..nb {
+        let (kind, i) = f.block_info(b);
+        use dynamocap_estimator::filter::BlockKind;
+        let name = match kind {
+            BlockKind::Gyro => format!("{}.gyro", model.imu_info[i].name),
+            BlockKind::Acc => format!("{}.acc", model.imu_info[i].name),
+            BlockKind::Marker => format!("{}.marker", model.marker_info[i].name),
+            BlockKind::Encoder => format!("{}.encoder", model.joint_info[i].name),
+            BlockKind::ZeroTorque => format!("{}.zero_torque", model.joint_info[i].name),
+        };
+        let mean = if nis_cnt[b] > 0 { nis_sum[b] / nis_cnt[b] as f64 } else { f64::NAN };
+        out.block_nis.push((name, nis_cnt[b], mean));
+    }
     out.counters = f.counters();
     for k in 0..nimu {
         let r = f.imu_registration(k);
@@ -351,6 +400,7 @@ pub fn convert_config<R: Real>(c: &dynamocap_estimator::FilterConfig<f64>) -> dy
             tau: f(c.process.tau),
             gyro_bias: f(c.process.gyro_bias),
             imu_rotation: f(c.process.imu_rotation),
+            tau_accel: f(c.process.tau_accel),
         },
         initial: InitialStd {
             q: f(c.initial.q),

@@ -1,0 +1,308 @@
+//! Bad input never stops or corrupts the filter: NaN samples, an IMU dropping out and
+//! coming back, a saturated accelerometer, repeated and backwards timestamps, a
+//! zero-length interval, wrong dimensions. Runs on the project's own pendulum model with a
+//! prescribed (exact) motion, so it needs nothing from ../shared.
+
+use dynamocap_codegen::{load_from_text, HostModel, LoadedModel};
+use dynamocap_estimator::filter::{health, FilterCounters, FilterError};
+use dynamocap_estimator::{DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements};
+use std::path::Path;
+
+fn model() -> LoadedModel {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pendulum3");
+    let toml = std::fs::read_to_string(dir.join("model.toml")).unwrap();
+    let urdf = std::fs::read_to_string(dir.join("model.urdf")).unwrap();
+    load_from_text(&dir, &toml, &urdf, Default::default()).unwrap()
+}
+
+/// Exact readings of a smooth prescribed motion: (t, q, qd, tau, gyro, acc) per sample.
+struct Motion {
+    t: Vec<f64>,
+    q: Vec<Vec<f64>>,
+    tau: Vec<Vec<f64>>,
+    gyro: Vec<Vec<[f64; 3]>>,
+    acc: Vec<Vec<[f64; 3]>>,
+}
+
+fn motion(m: &LoadedModel, steps: usize, dt: f64) -> Motion {
+    let n = m.dof();
+    let mut hm = HostModel::<f64>::from_loaded(m);
+    let ny = 6 * m.imus.len() + 3 * m.markers.len();
+    let mut out = Motion {
+        t: vec![],
+        q: vec![],
+        tau: vec![],
+        gyro: vec![],
+        acc: vec![],
+    };
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for j in 0..n {
+            let w = 2.0 * std::f64::consts::PI * (0.4 + 0.15 * j as f64);
+            let a = 0.4 / (1.0 + j as f64);
+            q[j] = a * (w * t).sin();
+            qd[j] = a * w * (w * t).cos();
+            qdd[j] = -a * w * w * (w * t).sin();
+        }
+        let mut tau = vec![0.0; n];
+        hm.inverse_dynamics(&q, &qd, &qdd, &mut tau).unwrap();
+        let mut y = vec![0.0; ny];
+        hm.sensors(&q, &qd, &qdd, &mut y).unwrap();
+        out.t.push(t);
+        out.q.push(q);
+        out.tau.push(tau);
+        out.gyro.push(
+            (0..m.imus.len())
+                .map(|i| [y[6 * i], y[6 * i + 1], y[6 * i + 2]])
+                .collect(),
+        );
+        out.acc.push(
+            (0..m.imus.len())
+                .map(|i| [y[6 * i + 3], y[6 * i + 4], y[6 * i + 5]])
+                .collect(),
+        );
+    }
+    out
+}
+
+fn config() -> FilterConfig<f64> {
+    let mut c = FilterConfig::<f64>::default_imu();
+    c.gyro_std = 0.005;
+    c.acc_std = 0.05;
+    c.process.qd = 0.02;
+    c.process.tau = 2.0;
+    c.gate_chi2_3 = 30.0;
+    c.acc_range = 40.0;
+    c
+}
+
+/// Runs the filter over the motion with `edit` applied to each sample's readings (and time).
+fn run_with(
+    m: &LoadedModel,
+    mo: &Motion,
+    mut edit: impl FnMut(usize, &mut f64, &mut Vec<[f64; 3]>, &mut Vec<[f64; 3]>),
+) -> (f64, FilterCounters, Vec<u16>) {
+    let n = m.dof();
+    let dims = FilterDims {
+        dof: n,
+        imus: m.imus.len(),
+        markers: m.markers.len(),
+        gyro_bias: false,
+        imu_rotation: false,
+    };
+    let mut buf = vec![0.0; dims.buffer_len()];
+    let x0: Vec<f64> = mo.q[0]
+        .iter()
+        .copied()
+        .chain(vec![0.0; n])
+        .chain(mo.tau[0].iter().copied())
+        .collect();
+    let mut x0 = x0;
+    // true initial velocity is not zero: start from truth velocity to keep the test short
+    let w: Vec<f64> = (0..n)
+        .map(|j| 2.0 * std::f64::consts::PI * (0.4 + 0.15 * j as f64) * 0.4 / (1.0 + j as f64))
+        .collect();
+    x0[n..2 * n].copy_from_slice(&w);
+    let mut f = Iekf::new(
+        HostModel::<f64>::from_loaded(m),
+        dims,
+        config(),
+        &mut buf,
+        &x0,
+    )
+    .unwrap();
+    let mut err2 = 0.0;
+    let mut cnt = 0;
+    let mut flags = Vec::new();
+    for k in 0..mo.t.len() {
+        let mut t = mo.t[k];
+        let (mut g, mut a) = (mo.gyro[k].clone(), mo.acc[k].clone());
+        edit(k, &mut t, &mut g, &mut a);
+        let meas = Measurements {
+            gyro: &g,
+            acc: &a,
+            markers: &[],
+            encoders: &[],
+            zero_torque: &[],
+        };
+        let d = f.step(t, &meas).expect("step never fails on data");
+        flags.push(d.health);
+        let x = f.state();
+        assert!(
+            x.iter().all(|v| v.is_finite()),
+            "state not finite at step {k}"
+        );
+        if k > 50 {
+            for j in 0..n {
+                err2 += (x[j] - mo.q[k][j]).powi(2);
+                cnt += 1;
+            }
+        }
+    }
+    ((err2 / cnt as f64).sqrt().to_degrees(), f.counters(), flags)
+}
+
+#[test]
+fn clean_run_is_accurate() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let (rmsd, c, _) = run_with(&m, &mo, |_, _, _, _| {});
+    assert!(rmsd < 0.2, "clean RMSD {rmsd:.3} deg");
+    assert_eq!(c.skipped_blocks, 0);
+    assert_eq!(c.recoveries, 0);
+}
+
+#[test]
+fn nan_samples_are_skipped_and_counted() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let (rmsd, c, _) = run_with(&m, &mo, |k, _, g, a| {
+        if k % 37 == 5 {
+            g[0][1] = f64::NAN;
+        }
+        if k % 53 == 7 {
+            a[1] = [f64::NAN; 3];
+        }
+    });
+    let expected =
+        (0..600).filter(|k| k % 37 == 5).count() + (0..600).filter(|k| k % 53 == 7).count();
+    assert_eq!(
+        c.skipped_blocks as usize, expected,
+        "every NaN block counted once"
+    );
+    assert!(rmsd < 0.3, "RMSD with NaN blocks {rmsd:.3} deg");
+}
+
+#[test]
+fn imu_dropout_and_return() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let last = m.imus.len() - 1;
+    let (rmsd, c, _) = run_with(&m, &mo, |k, _, g, a| {
+        if (200..250).contains(&k) {
+            g[last] = [f64::NAN; 3];
+            a[last] = [f64::NAN; 3];
+        }
+    });
+    assert_eq!(c.skipped_blocks, 100, "50 samples x (gyro + acc)");
+    assert!(rmsd < 0.5, "RMSD with a 50-sample dropout {rmsd:.3} deg");
+}
+
+#[test]
+fn saturated_accelerometer_is_skipped() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let (rmsd, c, _) = run_with(&m, &mo, |k, _, _, a| {
+        if (300..320).contains(&k) {
+            a[0] = [40.0, -40.0, 40.0]; // pinned at the configured 40 m/s^2 range
+        }
+    });
+    assert_eq!(c.skipped_blocks, 20);
+    assert!(rmsd < 0.3, "RMSD with saturation {rmsd:.3} deg");
+}
+
+#[test]
+fn impact_spike_is_gated() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let (rmsd, c, _) = run_with(&m, &mo, |k, _, _, a| {
+        if k == 400 {
+            a[0][0] += 15.0; // an impact inside the range: gate, not saturation
+        }
+    });
+    assert!(c.rejected_blocks >= 1, "spike rejected by the gate: {c:?}");
+    assert!(rmsd < 0.3, "RMSD with a spike {rmsd:.3} deg");
+}
+
+#[test]
+fn repeated_backwards_and_zero_length_timestamps() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let (rmsd, c, flags) = run_with(&m, &mo, |k, t, _, _| {
+        if k == 100 || k == 101 {
+            *t = mo.t[99]; // repeated (zero-length interval) twice
+        }
+        if k == 300 {
+            *t = mo.t[290]; // backwards
+        }
+    });
+    assert_eq!(c.time_anomalies, 3, "{c:?}");
+    assert!(flags[100] & health::TIME_NOT_INCREASING != 0);
+    assert!(flags[300] & health::TIME_NOT_INCREASING != 0);
+    assert!(rmsd < 0.3, "RMSD with bad timestamps {rmsd:.3} deg");
+}
+
+#[test]
+fn long_gap_is_integrated_and_flagged() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let (rmsd, _c, flags) = run_with(&m, &mo, |k, _, g, a| {
+        if (200..230).contains(&k) {
+            *g = vec![[f64::NAN; 3]; g.len()];
+            *a = vec![[f64::NAN; 3]; a.len()];
+        }
+    });
+    assert!(flags.iter().all(|f| f & health::UPDATE_FAILED == 0));
+    assert!(rmsd < 1.0, "RMSD across a 0.3 s blackout {rmsd:.3} deg");
+}
+
+#[test]
+fn wrong_dimensions_are_errors_not_panics() {
+    let m = model();
+    let n = m.dof();
+    let dims = FilterDims {
+        dof: n,
+        imus: m.imus.len(),
+        markers: m.markers.len(),
+        gyro_bias: true,
+        imu_rotation: true,
+    };
+    let mut small = vec![0.0; dims.buffer_len() - 1];
+    let x0 = vec![0.0; 3 * n];
+    let r = Iekf::new(
+        HostModel::<f64>::from_loaded(&m),
+        dims,
+        config(),
+        &mut small,
+        &x0,
+    );
+    assert!(matches!(r, Err(FilterError::Storage { .. })));
+    let mut buf = vec![0.0; dims.buffer_len()];
+    let r = Iekf::new(
+        HostModel::<f64>::from_loaded(&m),
+        dims,
+        config(),
+        &mut buf,
+        &x0[..n],
+    );
+    assert!(matches!(r, Err(FilterError::BadInitialState)));
+    let mut f = Iekf::new(
+        HostModel::<f64>::from_loaded(&m),
+        dims,
+        config(),
+        &mut buf,
+        &x0,
+    )
+    .unwrap();
+    let g = vec![[0.0; 3]; m.imus.len() + 1];
+    let r = f.step(
+        0.0,
+        &Measurements {
+            gyro: &g,
+            acc: &[],
+            markers: &[],
+            encoders: &[],
+            zero_torque: &[],
+        },
+    );
+    assert!(matches!(
+        r,
+        Err(FilterError::Dimension { what: "gyro", .. })
+    ));
+    let bad = vec![f64::NAN; 3 * n];
+    assert!(f.reset(&bad).is_err());
+    // a NaN time is a data problem: flagged, not an error
+    let d = f.step(f64::NAN, &Measurements::none()).unwrap();
+    assert!(d.health & health::TIME_NOT_INCREASING != 0);
+}

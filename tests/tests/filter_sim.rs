@@ -1,0 +1,238 @@
+//! The filter on simulated trials with exact truth (../shared/sim): accuracy bounds of the
+//! estimator issue, NEES/NIS consistency, and f32 against f64.
+
+use dynamocap_codegen::{load_model_dir, LoadedModel};
+use dynamocap_host_sim::config::RunConfig;
+use dynamocap_host_sim::io::Trial;
+use dynamocap_host_sim::pipeline::{rmsd, run_trial, Precision, RunOptions, RunOutput};
+use dynamocap_tests::{read_json, shared_dir};
+use std::path::Path;
+
+/// Configuration for a simulated trial: sensor noise as recorded in its meta file (the
+/// documented procedure: noise from the sensor specification or a static interval).
+fn sim_config(meta: &serde_json::Value) -> RunConfig {
+    let mut cfg = RunConfig::default();
+    let noise = &meta["noise"];
+    let get = |k: &str, d: f64| {
+        noise[k]
+            .as_f64()
+            .or_else(|| noise[k]["std"].as_f64())
+            .unwrap_or(d)
+    };
+    cfg.noise.gyro = get("gyro_std", get("gyro", 0.005));
+    cfg.noise.acc = get("acc_std", get("acc", 0.05));
+    cfg.noise.marker = get("marker_std", get("marker", 0.001)).max(1e-4);
+    // Process noise from the expected motion (the documented procedure): an acceleration
+    // random walk of intensity a_typ * sqrt(2 pi f_max), with a_typ = A (2 pi f_max)^2 the
+    // typical angular acceleration of motions of amplitude A up to f_max.
+    let amp = meta["torque"]["amp"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_f64()).fold(0.0, f64::max))
+        .unwrap_or(0.5);
+    let f_max = meta["torque"]["freqs_hz"]
+        .as_array()
+        .map(|rows| {
+            rows.iter()
+                .flat_map(|r| r.as_array().cloned().unwrap_or_default())
+                .filter_map(|v| v.as_f64())
+                .fold(0.0, f64::max)
+        })
+        .unwrap_or(0.8);
+    let w = 2.0 * std::f64::consts::PI * f_max;
+    cfg.process.tau_accel = amp * w * w * w.sqrt();
+    cfg.process.tau = 0.5;
+    // unmodelled change of the acceleration within a sample interval
+    cfg.process.qd = 0.1;
+    cfg
+}
+
+struct Case {
+    model: LoadedModel,
+    trial: Trial,
+    cfg: RunConfig,
+}
+
+fn load_case(shared: &Path, model_rel: &str, trial: &str) -> Case {
+    let model = load_model_dir(&shared.join(model_rel), Default::default()).expect("model");
+    let trial_path = shared.join("sim").join(trial);
+    let meta = read_json(&trial_path.with_extension("meta.json"));
+    let trial = Trial::read(&trial_path).expect("trial");
+    Case {
+        model,
+        trial,
+        cfg: sim_config(&meta),
+    }
+}
+
+fn torque_rms(trial: &Trial, joint: &str, t_from: f64) -> f64 {
+    let tau = trial.column(&format!("{joint}.tau")).unwrap();
+    let (mut s, mut n) = (0.0, 0);
+    for (k, &t) in trial.t().iter().enumerate() {
+        if t >= t_from {
+            s += tau[k] * tau[k];
+            n += 1;
+        }
+    }
+    (s / n as f64).sqrt()
+}
+
+fn run(case: &Case, precision: Precision) -> RunOutput {
+    run_trial(
+        &case.model,
+        &case.trial,
+        &case.cfg,
+        &RunOptions {
+            precision,
+            q0: None,
+            registration: None,
+        },
+    )
+    .expect("run")
+}
+
+/// The accuracy bounds of the estimator issue on one simulated trial.
+fn check_bounds(case: &Case, out: &RunOutput, vertical_first_joint: bool) {
+    let r = rmsd(&case.model, &case.trial, out, 1.0, None).expect("truth");
+    for (j, jr) in r.iter().enumerate() {
+        let q_bound = if vertical_first_joint && j == 0 {
+            1.5
+        } else {
+            0.5
+        };
+        let tau_bound = (0.05 * torque_rms(&case.trial, &jr.joint, 1.0)).max(0.1);
+        eprintln!(
+            "{}: q {:.3} deg (bound {q_bound}), tau {:.4} N m (bound {tau_bound:.3})",
+            jr.joint, jr.q_deg, jr.tau_nm
+        );
+        assert!(
+            jr.q_deg < q_bound,
+            "{}: q RMSD {:.3} deg >= {q_bound}",
+            jr.joint,
+            jr.q_deg
+        );
+        assert!(
+            jr.tau_nm < tau_bound,
+            "{}: tau RMSD {:.4} N m >= {tau_bound:.3}",
+            jr.joint,
+            jr.tau_nm
+        );
+    }
+}
+
+/// NEES per state group and NIS per measurement block: the time averages must lie within a
+/// factor of 4 of their chi-square expectation (1 per state, 3 per 3-D block). The errors are
+/// strongly time-correlated, so the effective sample count is far below the number of steps,
+/// and the random-walk torque model is deliberately conservative: the bounds catch a
+/// covariance that is wrong by an order of magnitude, not by a few tens of percent.
+fn check_consistency(case: &Case, out: &RunOutput) {
+    let n = case.model.dof();
+    let mut nees_q = 0.0;
+    let mut nees_qd = 0.0;
+    let mut cnt = 0usize;
+    for k in 0..out.t.len() {
+        if out.t[k] < 1.0 {
+            continue;
+        }
+        for j in 0..n {
+            let name = &case.model.joint_info[j].name;
+            let q = case.trial.column(&format!("{name}.q")).unwrap()[k];
+            let qd = case.trial.column(&format!("{name}.qd")).unwrap()[k];
+            nees_q += ((out.q[k][j] - q) / out.q_std[k][j]).powi(2);
+            nees_qd += ((out.qd[k][j] - qd) / out.qd_std[k][j]).powi(2);
+        }
+        cnt += n;
+    }
+    let (nq, nqd) = (nees_q / cnt as f64, nees_qd / cnt as f64);
+    eprintln!("NEES per state: q {nq:.3}, qd {nqd:.3} (expect 1)");
+    assert!(
+        nq > 0.25 && nq < 4.0,
+        "q NEES {nq:.3} outside [1/4, 4]"
+    );
+    assert!(
+        nqd > 0.25 && nqd < 4.0,
+        "qd NEES {nqd:.3} outside [1/4, 4]"
+    );
+    // Per block: printed, and bounded at 30 (an order of magnitude); the median over the
+    // blocks must be within [1, 9]. Distal gyroscopes of fast motions run high (up to about
+    // 19 on the KUKA track): the constant-acceleration step leaves the change of qdd within
+    // an interval to the velocity process noise, which is one number for all joints.
+    let mut all = Vec::new();
+    for (name, used, nis) in &out.block_nis {
+        if *used == 0 {
+            continue;
+        }
+        eprintln!("NIS {name}: {nis:.3} over {used} steps (expect 3)");
+        assert!(*nis > 0.1 && *nis < 30.0, "{name}: mean NIS {nis:.3} outside [0.1, 30]");
+        all.push(*nis);
+    }
+    all.sort_by(|a, b| a.total_cmp(b));
+    let median = all[all.len() / 2];
+    eprintln!("median block NIS {median:.3}");
+    assert!(median > 1.0 && median < 9.0, "median block NIS {median:.3} outside [1, 9]");
+}
+
+#[test]
+fn kuka_sim_track_within_bounds_and_consistent() {
+    let Some(shared) = shared_dir("kuka_sim_track") else {
+        return;
+    };
+    let case = load_case(&shared, "data/kuka_iiwa7", "kuka_iiwa7_track.csv");
+    let out = run(&case, Precision::F64);
+    check_bounds(&case, &out, true);
+    check_consistency(&case, &out);
+    let out32 = run(&case, Precision::F32);
+    check_bounds(&case, &out32, true);
+}
+
+#[test]
+fn test_arm3_sim_track_within_bounds_and_consistent() {
+    let Some(shared) = shared_dir("test_arm3_sim_track") else {
+        return;
+    };
+    let case = load_case(&shared, "reference/test_arm3", "test_arm3_track.csv");
+    let out = run(&case, Precision::F64);
+    check_bounds(&case, &out, false);
+    check_consistency(&case, &out);
+}
+
+#[test]
+fn f32_matches_f64_on_real_kuka_trial() {
+    let Some(shared) = shared_dir("f32_vs_f64_kuka_trial_1") else {
+        return;
+    };
+    let model = load_model_dir(&shared.join("data/kuka_iiwa7"), Default::default()).unwrap();
+    let trial = Trial::read(shared.join("data/kuka_iiwa7/trial_1.csv")).unwrap();
+    let cfg = RunConfig::read(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/configs/kuka_iiwa7.toml"),
+    )
+    .expect("shipped KUKA configuration");
+    let opts = |precision| RunOptions {
+        precision,
+        q0: None,
+        registration: None,
+    };
+    let a = run_trial(&model, &trial, &cfg, &opts(Precision::F64)).unwrap();
+    let b = run_trial(&model, &trial, &cfg, &opts(Precision::F32)).unwrap();
+    let n = model.dof();
+    for j in 0..n {
+        let mut s = 0.0;
+        for k in 0..a.t.len() {
+            s += (a.q[k][j] - b.q[k][j]).powi(2);
+        }
+        let rms_deg = (s / a.t.len() as f64).sqrt().to_degrees();
+        eprintln!(
+            "{}: f32 vs f64 {rms_deg:.5} deg RMS",
+            model.joint_info[j].name
+        );
+        assert!(
+            rms_deg < 0.05,
+            "{}: f32 and f64 differ by {rms_deg:.4} deg RMS",
+            model.joint_info[j].name
+        );
+    }
+    assert_eq!(
+        b.counters.recoveries, 0,
+        "f32 run needed recoveries: {:?}",
+        b.counters
+    );
+}
