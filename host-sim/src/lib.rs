@@ -8,3 +8,4 @@ pub mod init;
 pub mod io;
 pub mod pipeline;
 pub mod plot;
+pub mod simulate;
