@@ -11,7 +11,10 @@
 //! * [`link`]: framed estimate messages to the host (postcard + CRC-32 + COBS);
 //! * [`sim`]: a simulated ICM-42688-P that answers the register protocol from recorded
 //!   data (used by the QEMU replay binary and by tests);
-//! * [`replay_step`]: the per-sample-set estimator step used by the replay binary;
+//! * `replay_step` (feature `replay`): the per-sample-set estimator step (the IEKF over
+//!   the model generated at build time) used by the binaries;
+//! * `replay` (feature `replay`): the replay loop (simulated parts -> drivers -> hub -> queue -> estimator
+//!   -> link) shared by the QEMU binary and the host test;
 //! * `rt` (target only): QEMU exit codes, icount markers, stack painting.
 #![cfg_attr(not(test), no_std)]
 #![warn(missing_docs)]
@@ -22,6 +25,9 @@ pub mod hub;
 pub mod imu;
 pub mod link;
 pub mod queue;
+#[cfg(feature = "replay")]
+pub mod replay;
+#[cfg(feature = "replay")]
 pub mod replay_step;
 pub mod sim;
 

@@ -1,83 +1,56 @@
-//! The per-sample-set estimator step of the replay binary.
+//! The per-sample-set estimator step: the iterated EKF of `dynamocap-estimator` over the
+//! model generated at build time (see `build.rs`: `DYNAMOCAP_REPLAY_MODEL_DIR`, default
+//! `models/arm6`), in f32.
 //!
-//! [`Stepper::step`] is the single entry point the replay loop calls for every sample
-//! set. For now its body is a stand-in workload of the right kind: forward dynamics and
-//! the IMU sensor model of a fixed 3-DoF leg model (hip, knee, ankle; one IMU per body)
-//! at a fixed state, plus the residual against the measured IMU blocks (NaN blocks of
-//! offline sensors are skipped, as the filter will). The IEKF
-//! (`dynamocap_estimator::filter`) will replace the body; the signature stays.
+//! [`Stepper::step`] is the single entry point the loops call for every sample set: the
+//! hub's gyro and accelerometer readings become the filter's measurement blocks (a block
+//! is NaN, so the filter skips it, when its sensor is offline or read at full scale), one
+//! [`Iekf::step`] runs, and the estimate comes back as a [`StepOutput`] with a checksum
+//! over the bits of the state, so host and target runs can be compared bit for bit.
+//!
+//! This is plain library code: the same inputs give the same f32 bits on the host (tests)
+//! and on the Cortex-M4F (Rust does not contract or reassociate float arithmetic, and
+//! `libm` is the same pure-Rust code on both).
 
 use crate::hub::{flags, SampleSet};
 use crate::link::EstimateFrame;
-use dynamocap_estimator::dynamics::kinematics::LinkState;
-use dynamocap_estimator::{
-    BodyRef, Dual, DynamicsError, DynamicsModel, GenericModel, GenericScratch, ImuMount, Joint,
-    JointKind, Mat3, Multibody, Vec3,
-};
+use dynamocap_estimator::filter::FilterError;
+use dynamocap_estimator::{DynamicsModel, Iekf, Measurements, StepDiagnostics};
 
-/// Degrees of freedom of the replay model.
-pub const DOF: usize = 3;
-/// IMUs of the replay model.
-pub const MODEL_IMUS: usize = 3;
-const NY: usize = 6 * MODEL_IMUS;
-/// Derivative directions per dual pass (only primal evaluations are used so far).
-const W: usize = 1;
-
-const I3: Mat3<f32> = Mat3([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
-
-const fn segment(parent: BodyRef, offset: f32, mass: f32, length: f32) -> Joint<f32> {
-    let i = mass * length * length / 12.0;
-    Joint {
-        parent,
-        kind: JointKind::Revolute,
-        rot_parent_joint: I3,
-        r_parent_joint: Vec3([0.0, -offset, 0.0]),
-        axis: Vec3([0.0, 0.0, 1.0]),
-        mass,
-        com: Vec3([0.0, -length / 2.0, 0.0]),
-        inertia_com: Mat3([[i, 0.0, 0.0], [0.0, i * 0.1, 0.0], [0.0, 0.0, i]]),
-    }
+/// The generated model code (`OUT_DIR/replay_model.rs`, module `replay_model`). Lints
+/// that straight-line generated code trips (`x - x` terms the generator does not fold,
+/// NaN-aware `!(a > b)` tests) are allowed here.
+#[allow(clippy::eq_op, clippy::neg_cmp_op_on_partial_ord)]
+pub mod model {
+    include!(concat!(env!("OUT_DIR"), "/replay_model.rs"));
 }
 
-static JOINTS: [Joint<f32>; DOF] = [
-    segment(BodyRef::Root, 0.0, 7.0, 0.42),
-    segment(BodyRef::Joint(0), 0.42, 3.5, 0.40),
-    segment(BodyRef::Joint(1), 0.40, 1.0, 0.20),
-];
-
-const fn imu(body: usize, down: f32) -> ImuMount<f32> {
-    ImuMount {
-        body: BodyRef::Joint(body),
-        r_link_sensor: Vec3([0.05, -down, 0.0]),
-        rot_link_sensor: I3,
-    }
+/// The build-time filter configuration and initial state (`OUT_DIR/replay_config.rs`).
+pub mod config {
+    use super::ZeroTorque;
+    use dynamocap_estimator::filter::{InitialStd, ProcessNoise};
+    use dynamocap_estimator::{FilterConfig, FilterDims};
+    include!(concat!(env!("OUT_DIR"), "/replay_config.rs"));
 }
 
-static IMUS: [ImuMount<f32>; MODEL_IMUS] = [imu(0, 0.2), imu(1, 0.2), imu(2, 0.05)];
+pub use config::{BUFFER_LEN, DIMS, DOF, MODEL_HASH};
+/// The estimator's model.
+pub use model::replay_model::ReplayModel;
 
-/// The replay model.
-pub fn model() -> Multibody<'static, f32> {
-    Multibody {
-        joints: &JOINTS,
-        imus: &IMUS,
-        markers: &[],
-        gravity: Vec3([0.0, -9.81, 0.0]),
-    }
+/// IMUs of the model.
+pub const MODEL_IMUS: usize = DIMS.imus;
+
+/// When the zero-torque pseudo-measurements apply (from the configuration's
+/// `measurements.zero_torque`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ZeroTorque {
+    /// Never.
+    Never,
+    /// At every sample.
+    Always,
+    /// Within `[from, to]` seconds of the trial.
+    Window(f64, f64),
 }
-
-const fn fnv1a(bytes: &[u8]) -> u32 {
-    let mut h: u32 = 0x811c_9dc5;
-    let mut i = 0;
-    while i < bytes.len() {
-        h ^= bytes[i] as u32;
-        h = h.wrapping_mul(0x0100_0193);
-        i += 1;
-    }
-    h
-}
-
-/// Identifies the replay model in [`EstimateFrame::model_hash`].
-pub const MODEL_HASH: u32 = fnv1a(b"dynamocap replay leg 3dof v1");
 
 /// FNV-1a accumulation of 32-bit words (the per-step checksum).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -105,8 +78,8 @@ pub struct StepOutput {
     /// Sequence number of the sample set.
     pub seq: u32,
     /// Time of the sample set, s.
-    pub t: f32,
-    /// Mask of IMUs that delivered data.
+    pub t: f64,
+    /// Mask of IMUs that delivered data (bit i = sensor i of the set).
     pub online: u8,
     /// Joint positions.
     pub q: [f32; DOF],
@@ -114,32 +87,30 @@ pub struct StepOutput {
     pub qd: [f32; DOF],
     /// Joint torques.
     pub tau: [f32; DOF],
-    /// Joint accelerations from the forward dynamics.
-    pub qdd: [f32; DOF],
-    /// RMS of the IMU residuals over the blocks used.
-    pub residual_rms: f32,
-    /// Number of 3-vector blocks used (offline sensors' NaN blocks are skipped).
-    pub blocks_used: u8,
-    /// Set if the model evaluation failed.
-    pub error: Option<DynamicsError>,
-    /// Checksum over qdd, the predicted and the measured sensor values.
+    /// The filter's diagnostics of this step (health bits in
+    /// `dynamocap_estimator::filter::health`).
+    pub diag: StepDiagnostics<f32>,
+    /// Set if the step was refused (a dimension error; never for data problems).
+    pub error: Option<FilterError>,
+    /// FNV-1a over the sequence number, the bits of the whole state after the step, the
+    /// health bits and the posterior cost.
     pub checksum: u32,
 }
 
 impl StepOutput {
-    /// The link frame for this step.
+    /// The link frame for this step (`health` = the mask of online IMUs).
     pub fn to_frame(&self) -> EstimateFrame {
         let v = |a: &[f32; DOF]| {
             let mut out = heapless::Vec::new();
             for &x in a {
-                let _ = out.push(x); // DOF <= MAX_DOF, never fails
+                let _ = out.push(x); // DOF <= MAX_DOF (checked by build.rs), never fails
             }
             out
         };
         EstimateFrame {
             model_hash: MODEL_HASH,
             seq: self.seq,
-            t: self.t,
+            t: self.t as f32,
             health: self.online,
             q: v(&self.q),
             qd: v(&self.qd),
@@ -148,96 +119,114 @@ impl StepOutput {
     }
 }
 
-/// The estimator state and the model's scratch storage (no heap, about 1 KB).
-pub struct Stepper {
-    links: [LinkState<f32>; DOF],
-    dual_links: [LinkState<Dual<f32, W>>; DOF],
-    dual_vec: [Dual<f32, W>; 4 * DOF + NY],
-    vec: [f32; 3 * DOF],
-    mat: [f32; DOF * DOF],
-    q: [f32; DOF],
-    qd: [f32; DOF],
-    tau: [f32; DOF],
+/// The estimator: the filter over the generated model plus the measurement arrays. All
+/// matrices live in the caller's storage ([`BUFFER_LEN`] f32, e.g. a static); the
+/// struct itself is small. `M` is the generated [`ReplayModel`] except in profiling
+/// builds, which wrap it.
+pub struct Stepper<'a, M: DynamicsModel<f32> = ReplayModel> {
+    filter: Iekf<'a, f32, M>,
+    gyro: [[f32; 3]; MODEL_IMUS],
+    acc: [[f32; 3]; MODEL_IMUS],
+    zero_torque: [bool; DOF],
 }
 
-impl Default for Stepper {
-    fn default() -> Self {
-        Self::new()
+impl<'a> Stepper<'a, ReplayModel> {
+    /// The filter at the build-time initial state ([`config::X0`]) with the build-time
+    /// configuration and per-IMU noise. `storage` needs [`BUFFER_LEN`] elements.
+    pub fn new(storage: &'a mut [f32]) -> Result<Self, FilterError> {
+        Self::with_model(ReplayModel, storage)
     }
 }
 
-impl Stepper {
-    /// The fixed state the stand-in workload evaluates.
-    pub fn new() -> Self {
-        let dz = Dual {
-            re: 0.0,
-            eps: [0.0; W],
-        };
-        Stepper {
-            links: [LinkState::new(); DOF],
-            dual_links: [LinkState::new(); DOF],
-            dual_vec: [dz; 4 * DOF + NY],
-            vec: [0.0; 3 * DOF],
-            mat: [0.0; DOF * DOF],
-            q: [0.3, -0.6, 0.2],
-            qd: [0.5, -0.2, 0.1],
-            tau: [10.0, 5.0, 1.0],
+impl<'a, M: DynamicsModel<f32>> Stepper<'a, M> {
+    /// As [`Stepper::new`] over another model of the same dimensions (e.g. the generated
+    /// model wrapped for profiling).
+    pub fn with_model(model: M, storage: &'a mut [f32]) -> Result<Self, FilterError> {
+        let mut filter = Iekf::new(model, DIMS, config::filter_config(), storage, &config::X0)?;
+        for (k, [g, a]) in config::IMU_NOISE.iter().enumerate() {
+            filter.set_imu_noise(k, *g, *a);
         }
+        Ok(Stepper {
+            filter,
+            gyro: [[f32::NAN; 3]; MODEL_IMUS],
+            acc: [[f32::NAN; 3]; MODEL_IMUS],
+            zero_torque: [false; DOF],
+        })
     }
 
-    /// One estimator step on one sample set.
+    /// The filter (state, covariance, counters).
+    pub fn filter(&self) -> &Iekf<'a, f32, M> {
+        &self.filter
+    }
+
+    /// One estimator step on one sample set. Sensor `i` of the set is model IMU `i`;
+    /// model IMUs beyond `N` are absent (NaN blocks).
     pub fn step<const N: usize>(&mut self, set: &SampleSet<N>) -> StepOutput {
+        for k in 0..MODEL_IMUS {
+            let (g, a) = match (set.samples.get(k), set.flags.get(k)) {
+                (Some(s), Some(&f)) if f & flags::OFFLINE == 0 => (
+                    if f & flags::GYRO_SATURATED == 0 {
+                        s.gyro
+                    } else {
+                        [f32::NAN; 3]
+                    },
+                    if f & flags::ACC_SATURATED == 0 {
+                        s.acc
+                    } else {
+                        [f32::NAN; 3]
+                    },
+                ),
+                _ => ([f32::NAN; 3], [f32::NAN; 3]),
+            };
+            self.gyro[k] = g;
+            self.acc[k] = a;
+        }
+        let t = set.t_us as f64 * 1e-6;
+        let zt: &[bool] = match config::ZERO_TORQUE {
+            ZeroTorque::Never => &[],
+            ZeroTorque::Always => {
+                self.zero_torque = [true; DOF];
+                &self.zero_torque
+            }
+            ZeroTorque::Window(from, to) => {
+                self.zero_torque = [t >= from && t <= to; DOF];
+                &self.zero_torque
+            }
+        };
+        let meas = Measurements {
+            gyro: if config::USE_GYRO { &self.gyro } else { &[] },
+            acc: if config::USE_ACC { &self.acc } else { &[] },
+            markers: &[],
+            encoders: &[],
+            zero_torque: zt,
+        };
+        let r = self.filter.step(t, &meas);
+        let x = self.filter.state();
         let mut out = StepOutput {
             seq: set.seq,
-            t: (set.t_us as f64 * 1e-6) as f32,
+            t,
             online: set.online_mask() as u8,
-            q: self.q,
-            qd: self.qd,
-            tau: self.tau,
-            qdd: [0.0; DOF],
-            residual_rms: 0.0,
-            blocks_used: 0,
+            q: [0.0; DOF],
+            qd: [0.0; DOF],
+            tau: [0.0; DOF],
+            diag: StepDiagnostics::default(),
             error: None,
             checksum: 0,
         };
-        let mut y = [0.0f32; NY];
-        let scratch = GenericScratch {
-            links: &mut self.links,
-            dual_links: &mut self.dual_links,
-            dual_vec: &mut self.dual_vec,
-            vec: &mut self.vec,
-            mat: &mut self.mat,
-        };
-        let r = GenericModel::<f32, W>::new(model(), scratch).and_then(|mut m| {
-            m.forward_dynamics(&self.q, &self.qd, &self.tau, &mut out.qdd)?;
-            m.sensors(&self.q, &self.qd, &out.qdd, &mut y)
-        });
-        out.error = r.err();
+        out.q.copy_from_slice(&x[..DOF]);
+        out.qd.copy_from_slice(&x[DOF..2 * DOF]);
+        out.tau.copy_from_slice(&x[2 * DOF..3 * DOF]);
+        match r {
+            Ok(d) => out.diag = d,
+            Err(e) => out.error = Some(e),
+        }
         let mut ck = Checksum::NEW;
         ck.word(set.seq);
-        let mut sum = 0.0f32;
-        for k in 0..N.min(MODEL_IMUS) {
-            let s = &set.samples[k];
-            ck.word(u32::from(set.flags[k]));
-            for (b, meas) in [s.gyro, s.acc].iter().enumerate() {
-                let pred = &y[6 * k + 3 * b..6 * k + 3 * b + 3];
-                if set.flags[k] & flags::OFFLINE != 0 || meas.iter().any(|v| v.is_nan()) {
-                    continue;
-                }
-                out.blocks_used += 1;
-                for i in 0..3 {
-                    let e = meas[i] - pred[i];
-                    sum += e * e;
-                    ck.f32(meas[i]);
-                }
-            }
-        }
-        for v in out.qdd.iter().chain(y.iter()) {
+        for v in x {
             ck.f32(*v);
         }
-        if out.blocks_used > 0 {
-            out.residual_rms = libm::sqrtf(sum / (3.0 * f32::from(out.blocks_used)));
-        }
+        ck.word(u32::from(out.diag.health));
+        ck.f32(out.diag.cost_after);
         out.checksum = ck.0;
         out
     }

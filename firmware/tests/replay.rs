@@ -1,88 +1,113 @@
-//! The QEMU replay loop on the host, over the same embedded trial. Prints
-//! `host total checksum XXXXXXXX`; `run-qemu-tests.sh` compares it with the firmware's
-//! `total checksum` line (host and Cortex-M4F must agree bit for bit). Keep the setup in
-//! step with `src/bin/qemu_replay.rs`.
+//! The replay loop on the host, over the same embedded trial, model and configuration as
+//! the `qemu_replay` binary (same library code: `dynamocap_firmware::replay::run`).
+//! Prints every `step` line and `host total checksum XXXXXXXX`; `run-qemu-tests.sh`
+//! compares them with the firmware's output (host and Cortex-M4F must agree bit for bit)
+//! and embeds the checksum in the firmware build as `DYNAMOCAP_REPLAY_EXPECT`.
 
-use dynamocap_firmware::drivers::icm42688::{Config, Icm42688};
-use dynamocap_firmware::drivers::Odr;
-use dynamocap_firmware::hub::{flags, Calibration, Hub, HubConfig, SampleSet};
-use dynamocap_firmware::imu::Imu;
-use dynamocap_firmware::link::{encode_frame, FrameDecoder, MAX_FRAME_LEN};
-use dynamocap_firmware::queue::SampleQueue;
-use dynamocap_firmware::replay_step::{Checksum, Stepper};
-use dynamocap_firmware::sim::{Fault, FaultKind, NoDelay, SimBus, SimClock, SimIcm42688};
-use std::cell::RefCell;
+use dynamocap_firmware::hub::{flags, SampleSet};
+use dynamocap_firmware::imu::ImuSample;
+use dynamocap_firmware::replay::{self, trial, Hooks, IMUS};
+use dynamocap_firmware::replay_step::{Stepper, BUFFER_LEN, DOF, MODEL_IMUS};
+use std::fmt::Arguments;
 
-#[allow(dead_code)]
-mod trial {
-    include!(concat!(env!("OUT_DIR"), "/trial.rs"));
+struct Host;
+
+impl Hooks for Host {
+    fn print(&mut self, line: Arguments<'_>) {
+        println!("{line}");
+    }
 }
-use trial::IMUS;
 
 #[test]
 fn host_replay_matches_firmware_loop() {
-    let faults = [Fault {
-        part: IMUS - 1,
-        from: 60,
-        until: 75,
-        kind: FaultKind::BusError,
-    }];
-    let bus = RefCell::new(SimBus::new(&trial::DATA, &trial::TIMES_US, IMUS, &faults));
-    let config = Config {
-        odr: Odr::Hz200,
-        ..Config::default()
-    };
-    let mut parts: Vec<Icm42688<SimIcm42688>> = (0..IMUS)
-        .map(|i| Icm42688::new(SimIcm42688::new(&bus, i), config))
-        .collect();
-    let hub_config = HubConfig {
-        period_us: 5000,
-        retry_every: 10,
-        check_data_ready: true,
-        drdy_polls: 1,
-    };
-    let mut calibration = [Calibration::IDENTITY; IMUS];
-    calibration[0].gyro.bias = [0.001, -0.002, 0.0005];
-    let mut it = parts.iter_mut();
-    let sensors: [&mut dyn Imu; IMUS] = std::array::from_fn(|_| it.next().unwrap() as &mut dyn Imu);
-    let mut hub = Hub::new(
-        sensors,
-        calibration,
-        hub_config,
-        SimClock::new(&bus),
-        NoDelay,
-    );
-    assert_eq!(hub.init_all(), (1 << IMUS) - 1);
-
-    let mut queue: SampleQueue<SampleSet<IMUS>, 8> = SampleQueue::new();
-    let (mut producer, mut consumer) = queue.split();
-    let mut stepper = Stepper::new();
-    let mut decoder = FrameDecoder::new();
-    let mut buf = [0u8; MAX_FRAME_LEN];
-    let mut total = Checksum::NEW;
-    let mut offline_sets = 0;
-    for k in 0..trial::STEPS {
-        bus.borrow_mut().advance(k);
-        assert!(producer.push(hub.sample()));
-        while let Some(set) = consumer.pop() {
-            if set.flags[IMUS - 1] & flags::OFFLINE != 0 {
-                offline_sets += 1;
-            }
-            let out = stepper.step(&set);
-            assert!(out.error.is_none());
-            total.word(out.checksum);
-            let frame = out.to_frame();
-            let n = encode_frame(&frame, &mut buf).unwrap();
-            assert_eq!(decoder.decode(&buf[..n]).collect::<Vec<_>>(), vec![frame]);
-        }
-    }
-    assert_eq!(consumer.overruns(), 0);
+    let mut storage = vec![0.0f32; BUFFER_LEN];
+    let sum = replay::run(&mut storage, &mut Host);
+    println!("host total checksum {:08x}", sum.total_checksum);
+    assert_eq!(sum.failures, 0, "self-check failures");
+    assert_eq!(sum.steps as usize, trial::STEPS);
     if trial::STEPS >= 80 {
         assert_eq!(
-            offline_sets, 20,
+            sum.offline_sets, 20,
             "offline from sample 60, retried at 70 (fails) and 80"
         );
-        assert_eq!(hub.status()[IMUS - 1].recoveries, 1);
     }
-    println!("host total checksum {:08x}", total.0);
+    if trial::SOURCE.starts_with("simulated") {
+        // The simulated trial starts at the true pose; the filter must track it.
+        assert!(
+            sum.rms_q_error < 0.02,
+            "rms joint-angle error {} rad on the simulated trial",
+            sum.rms_q_error
+        );
+    }
+}
+
+#[test]
+fn offline_and_saturated_sensors_become_skipped_blocks() {
+    let mut storage = vec![0.0f32; BUFFER_LEN];
+    let mut s = Stepper::new(&mut storage).unwrap();
+    let k = 0;
+    let mut set = SampleSet::<IMUS> {
+        seq: 0,
+        t_us: 0,
+        samples: [ImuSample {
+            gyro: trial::DATA[k][..3].try_into().unwrap(),
+            acc: trial::DATA[k][3..].try_into().unwrap(),
+        }; IMUS],
+        flags: [0; IMUS],
+    };
+    for i in 0..IMUS {
+        set.samples[i] = ImuSample {
+            gyro: trial::DATA[i][..3].try_into().unwrap(),
+            acc: trial::DATA[i][3..].try_into().unwrap(),
+        };
+    }
+    let all = s.step(&set);
+    assert_eq!(all.diag.blocks_used as usize, 2 * MODEL_IMUS);
+    set.seq = 1;
+    set.t_us = 10_000;
+    set.flags[0] = flags::OFFLINE;
+    set.samples[0] = ImuSample::NAN;
+    set.flags[IMUS - 1] = flags::GYRO_SATURATED;
+    let out = s.step(&set);
+    assert_eq!(out.diag.blocks_used as usize, 2 * MODEL_IMUS - 3);
+    assert!(out.q.iter().all(|v| v.is_finite()));
+    assert_eq!(out.to_frame().q.len(), DOF);
+}
+
+/// The estimator directly on the trial's f32 readings (no register quantization, no
+/// fault): prints its RMS joint-angle error for comparison with the replay's `truth:` line.
+#[test]
+fn estimator_on_unquantized_trial() {
+    let mut storage = vec![0.0f32; BUFFER_LEN];
+    let mut s = Stepper::new(&mut storage).unwrap();
+    let (mut e2, mut n) = (0.0f64, 0usize);
+    for k in 0..trial::STEPS {
+        let mut set = SampleSet::<IMUS> {
+            seq: k as u32,
+            t_us: u64::from(trial::TIMES_US[k]),
+            samples: [ImuSample::NAN; IMUS],
+            flags: [0; IMUS],
+        };
+        for i in 0..IMUS {
+            let d = &trial::DATA[k * IMUS + i];
+            set.samples[i] = ImuSample {
+                gyro: [d[0], d[1], d[2]],
+                acc: [d[3], d[4], d[5]],
+            };
+        }
+        let out = s.step(&set);
+        assert!(out.error.is_none());
+        if let Some(t) = trial::TRUTH_Q.get(k) {
+            for (a, b) in out.q.iter().zip(t) {
+                e2 += f64::from(a - b).powi(2);
+                n += 1;
+            }
+        }
+    }
+    if n > 0 {
+        println!(
+            "unquantized: rms q error {} rad over {n} values",
+            (e2 / n as f64).sqrt()
+        );
+    }
 }

@@ -17,12 +17,15 @@
 //!
 //! Clocks: HSE 8 MHz -> SYSCLK 168 MHz. The loop waits for the TIM2 update, samples all
 //! four IMUs through the hub (offline parts are retried every 50 sets), pushes the set
-//! through the SPSC queue, runs the estimator step and writes one `EstimateFrame` per set
-//! over USART2. Panics and faults reset the MCU.
+//! through the SPSC queue, runs the estimator step (the IEKF over the model generated at
+//! build time, `DYNAMOCAP_REPLAY_MODEL_DIR`; board sensor i feeds model IMU i, model IMUs
+//! without a board sensor are absent) and writes one `EstimateFrame` per set over USART2.
+//! Panics and faults reset the MCU.
 #![no_std]
 #![no_main]
 
 use core::cell::RefCell;
+use cortex_m::interrupt::{self, Mutex};
 use cortex_m::peripheral::{DWT, SCB};
 use cortex_m_rt::{entry, exception, ExceptionFrame};
 use dynamocap_firmware::drivers::{icm42688, lsm6dsox, Odr};
@@ -30,7 +33,7 @@ use dynamocap_firmware::hub::{Calibration, Clock, Hub, HubConfig, SampleSet};
 use dynamocap_firmware::imu::Imu;
 use dynamocap_firmware::link::{encode_frame, MAX_FRAME_LEN};
 use dynamocap_firmware::queue::SampleQueue;
-use dynamocap_firmware::replay_step::Stepper;
+use dynamocap_firmware::replay_step::{Stepper, BUFFER_LEN};
 use embedded_hal_bus::spi::RefCellDevice;
 use embedded_io::Write as _;
 use stm32f4xx_hal::{
@@ -40,6 +43,10 @@ use stm32f4xx_hal::{
     rcc::Config as RccConfig,
     spi::{Mode, Phase, Polarity, Spi},
 };
+
+/// The filter's storage, in .bss, borrowed once by the main loop (which runs with
+/// interrupts masked; it polls the timer and the UART).
+static STORAGE: Mutex<RefCell<[f32; BUFFER_LEN]>> = Mutex::new(RefCell::new([0.0; BUFFER_LEN]));
 
 /// Number of IMUs: three ICM-42688-P on SPI1 and one LSM6DSOX on I2C1.
 const IMUS: usize = 4;
@@ -150,19 +157,24 @@ fn main() -> ! {
 
     let mut queue: SampleQueue<SampleSet<IMUS>, 8> = SampleQueue::new();
     let (mut producer, mut consumer) = queue.split();
-    let mut stepper = Stepper::new();
     let mut buf = [0u8; MAX_FRAME_LEN];
-    loop {
-        while timer.wait().is_err() {}
-        producer.push(hub.sample());
-        while let Some(set) = consumer.pop() {
-            let out = stepper.step(&set);
-            if let Ok(n) = encode_frame(&out.to_frame(), &mut buf) {
-                // A failed write loses one frame; the host resynchronizes on the next 0x00.
-                let _ = tx.write_all(&buf[..n]);
+    interrupt::free(|cs| {
+        let mut storage = STORAGE.borrow(cs).borrow_mut();
+        let Ok(mut stepper) = Stepper::new(&mut storage[..]) else {
+            SCB::sys_reset();
+        };
+        loop {
+            while timer.wait().is_err() {}
+            producer.push(hub.sample());
+            while let Some(set) = consumer.pop() {
+                let out = stepper.step(&set);
+                if let Ok(n) = encode_frame(&out.to_frame(), &mut buf) {
+                    // A failed write loses one frame; the host resynchronizes on the next 0x00.
+                    let _ = tx.write_all(&buf[..n]);
+                }
             }
         }
-    }
+    })
 }
 
 #[exception]
