@@ -59,6 +59,9 @@ pub struct FilterSection {
     pub gyro_range: f64,
     /// Accelerometer full-scale range, m/s^2.
     pub acc_range: f64,
+    /// Adaptive IMU noise forgetting factor per step (0 disables); the `[noise]` values are
+    /// then the floors (the sensor noise from a static interval).
+    pub adaptive_noise: f64,
 }
 
 impl Default for FilterSection {
@@ -72,6 +75,7 @@ impl Default for FilterSection {
             max_substeps: 50,
             gyro_range: 34.9,
             acc_range: 156.9,
+            adaptive_noise: 0.0,
         }
     }
 }
@@ -176,6 +180,11 @@ pub struct InitialSection {
     pub gyro_bias_std: f64,
     /// Std of the registration errors, rad.
     pub imu_rotation_std: f64,
+    /// Std of a known start pose (`--q0`, or the first sample of a trial), rad: encoders
+    /// give about 0.002; marker-based poses about 0.02. Registration directions that only
+    /// the start pose determines are taken from it when this is at most 0.005 rad, and kept
+    /// from model.toml otherwise.
+    pub known_pose_std: f64,
 }
 
 impl Default for InitialSection {
@@ -187,6 +196,7 @@ impl Default for InitialSection {
             tau_std: 10.0,
             gyro_bias_std: 0.02,
             imu_rotation_std: 0.3,
+            known_pose_std: 0.002,
         }
     }
 }
@@ -271,6 +281,7 @@ impl RunConfig {
             ("initial.tau_std", self.initial.tau_std),
             ("initial.gyro_bias_std", self.initial.gyro_bias_std),
             ("initial.imu_rotation_std", self.initial.imu_rotation_std),
+            ("initial.known_pose_std", self.initial.known_pose_std),
         ];
         for (k, v) in pos {
             if !(v > 0.0 && v.is_finite()) {
@@ -288,6 +299,7 @@ impl RunConfig {
             ("process.tau_accel", self.process.tau_accel),
             ("filter.gate_chi2_3", self.filter.gate_chi2_3),
             ("filter.gate_chi2_1", self.filter.gate_chi2_1),
+            ("filter.adaptive_noise", self.filter.adaptive_noise),
         ];
         for (k, v) in nonneg {
             if !(v >= 0.0 && v.is_finite()) {
@@ -354,6 +366,7 @@ impl RunConfig {
             max_substep: self.filter.max_substep,
             max_substeps: self.filter.max_substeps,
             variance_floor: 1e-14,
+            adaptive_noise: self.filter.adaptive_noise,
         }
     }
 

@@ -74,7 +74,7 @@ impl FilterDims {
         let ny = self.sensor_len();
         let nb = self.block_count();
         8 * nx + 5 * nx * nx + 2 * n * nx + (2 * n + 4 * n * n + 2 * ny + 3 * ny * n) + 3 * nx + 3 + 9 * self.imus
-            + 2 * self.imus
+            + 4 * self.imus
             + 2 * nb
     }
 }
@@ -150,6 +150,12 @@ pub struct FilterConfig<R> {
     pub max_substeps: usize,
     /// Floor on every variance of the posterior.
     pub variance_floor: R,
+    /// Adaptive IMU noise: forgetting factor per step of a covariance-matching estimate of
+    /// each IMU block's noise variance, `s2 = (1 - a) s2 + a max(floor^2, (|r|^2 - tr(H Pbar
+    /// H^T)) / 3)` from the prior innovation `r`, with the configured noise as the floor and
+    /// 100 times it as the ceiling. It absorbs what the model cannot explain (wobble,
+    /// impacts, registration errors) without tuning per system. 0 disables.
+    pub adaptive_noise: R,
 }
 
 impl<R: Real> FilterConfig<R> {
@@ -173,6 +179,7 @@ impl<R: Real> FilterConfig<R> {
             max_substep: f(0.011),
             max_substeps: 50,
             variance_floor: f(1e-12),
+            adaptive_noise: f(0.0),
         }
     }
 }
@@ -353,6 +360,7 @@ struct Bufs<'a, R> {
     rb: &'a mut [R],
     reg: &'a mut [R],
     noise_imu: &'a mut [R],
+    noise_floor: &'a mut [R],
     nis: &'a mut [R],
     status: &'a mut [R],
 }
@@ -427,6 +435,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             rb: carve(&mut rest, 3),
             reg: carve(&mut rest, 9 * dims.imus),
             noise_imu: carve(&mut rest, 2 * dims.imus),
+            noise_floor: carve(&mut rest, 2 * dims.imus),
             nis: carve(&mut rest, nb),
             status: carve(&mut rest, nb),
         };
@@ -435,6 +444,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             f.set_imu_registration(k, &Mat3::identity());
             f.b.noise_imu[2 * k] = cfg.gyro_std;
             f.b.noise_imu[2 * k + 1] = cfg.acc_std;
+            f.b.noise_floor[2 * k] = cfg.gyro_std;
+            f.b.noise_floor[2 * k + 1] = cfg.acc_std;
         }
         f.reset(x0)?;
         Ok(f)
@@ -485,6 +496,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         if imu < self.dims.imus {
             self.b.noise_imu[2 * imu] = gyro_std;
             self.b.noise_imu[2 * imu + 1] = acc_std;
+            self.b.noise_floor[2 * imu] = gyro_std;
+            self.b.noise_floor[2 * imu + 1] = acc_std;
         }
     }
 
@@ -1268,7 +1281,43 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         };
         b.nis[blk] = nis;
         let gated = matches!(kind, BlockKind::Gyro | BlockKind::Acc | BlockKind::Marker | BlockKind::Encoder);
-        gated && thr > zero && !(nis <= thr)
+        let reject = gated && thr > zero && !(nis <= thr);
+        let alpha = self.cfg.adaptive_noise;
+        if !reject && alpha > zero && matches!(kind, BlockKind::Gyro | BlockKind::Acc) && nis.is_finite() {
+            let r_var = R::from_f64(1.0) / w;
+            let mut tr_hph = zero;
+            let mut r2 = zero;
+            for i in 0..sz {
+                tr_hph += s[i][i] - r_var;
+                r2 += rr[i] * rr[i];
+            }
+            let floor = b.noise_floor[blk];
+            let fl2 = floor * floor;
+            let ceil2 = fl2 * R::from_f64(1e4);
+            let mut sample = (r2 - tr_hph) / R::from_f64(sz as f64);
+            if sample < fl2 {
+                sample = fl2;
+            }
+            let mut v = (R::from_f64(1.0) - alpha) * r_var + alpha * sample;
+            if v > ceil2 {
+                v = ceil2;
+            }
+            if v < fl2 {
+                v = fl2;
+            }
+            b.noise_imu[blk] = v.sqrt();
+        }
+        reject
+    }
+
+    /// The current noise std of IMU block `blk` (gyro `2k`, acc `2k + 1`), which adaptive
+    /// noise changes over time.
+    pub fn imu_noise(&self, blk: usize) -> R {
+        if blk < 2 * self.dims.imus {
+            self.b.noise_imu[blk]
+        } else {
+            R::from_f64(0.0)
+        }
     }
 
     fn reset_covariance(&mut self) {

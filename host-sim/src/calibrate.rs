@@ -19,6 +19,8 @@ use std::path::Path;
 /// The least gyroscope activity (peak norm over the trial, rad/s) for a registration to be
 /// observable at all.
 pub const MIN_PEAK_GYRO: f64 = 0.2;
+/// The largest start-pose uncertainty (rad) from which registration directions are taken.
+pub const MAX_POSE_STD_FOR_REGISTRATION: f64 = 0.005;
 /// A posterior std above this fraction of the prior marks a direction as undetermined.
 pub const UNDETERMINED_RATIO: f64 = 0.5;
 
@@ -55,7 +57,7 @@ impl std::fmt::Display for Undetermined {
             }
             Undetermined::JointAxisTwist { joint, from_start_pose: false } => write!(
                 f,
-                "rotation about the axis of {joint}: trades with {joint}'s angle offset; kept from model.toml (give --q0 to determine it)"
+                "rotation about the axis of {joint}: trades with {joint}'s angle offset; kept from model.toml (a start pose known to 0.3 deg, --q0 with initial.known_pose_std <= 0.005, would determine it)"
             ),
             Undetermined::VerticalAxisTwist { joint } => {
                 write!(f, "rotation about the vertical axis of {joint}: not observed by gravity; kept from model.toml")
@@ -109,7 +111,7 @@ fn calibration_config(cfg: &RunConfig, q0_known: bool) -> RunConfig {
     c.measurements.zero_torque = "none".into();
     if q0_known {
         // a known start pose pins the angle offsets that trade with registrations
-        c.initial.q_std = c.initial.q_std.min(0.002);
+        c.initial.q_std = c.initial.known_pose_std;
     }
     c
 }
@@ -171,10 +173,32 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
         let mut removed: Vec<[f64; 3]> = Vec::new();
         if let BodyRef::Joint(j) = mount.body {
             let axis_s = mount.rot_link_sensor.tr_mul_vec(&model.joints[j].axis);
-            let has_distal = (0..model.imus.len()).any(|o| o != k && is_descendant_or_self(model, model.imus[o].body, j) && model.imus[o].body != mount.body);
-            if !has_distal {
-                undetermined.push(Undetermined::JointAxisTwist { joint: model.joint_info[j].name.clone(), from_start_pose: q0.is_some() });
-                if q0.is_none() {
+            // The twist about the own joint axis trades with that joint's angle offset unless
+            // a distal IMU sits behind a joint whose axis is not parallel to this one (in a
+            // planar chain, offsetting q_j and -q_(j+1) leaves every distal reading alone).
+            let axis_w = model.joints[j].axis;
+            let disambiguated = (0..model.imus.len()).any(|o| {
+                o != k && model.imus[o].body != mount.body && is_descendant_or_self(model, model.imus[o].body, j) && {
+                    let mut b = model.imus[o].body;
+                    let mut nonparallel = false;
+                    while let BodyRef::Joint(i) = b {
+                        if i == j {
+                            break;
+                        }
+                        // axis of joint i expressed in body j's frame
+                        let a = axis_in_body(model, i, j);
+                        if a.dot(&axis_w).abs() < 0.999 {
+                            nonparallel = true;
+                        }
+                        b = model.joints[i].parent;
+                    }
+                    nonparallel
+                }
+            });
+            if !disambiguated {
+                let from_pose = q0.is_some() && cfg.initial.known_pose_std <= MAX_POSE_STD_FOR_REGISTRATION;
+                undetermined.push(Undetermined::JointAxisTwist { joint: model.joint_info[j].name.clone(), from_start_pose: from_pose });
+                if !from_pose {
                     removed.push(axis_s.0);
                 }
             }
@@ -228,6 +252,21 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
         ));
     }
     Ok(Calibration { imus, q0: q0v })
+}
+
+/// Axis of joint `i` in the frame of body `j` (an ancestor of `i`), at the zero pose.
+fn axis_in_body(model: &LoadedModel, i: usize, j: usize) -> Vec3<f64> {
+    let mut v = model.joints[i].axis;
+    let mut b = i;
+    loop {
+        // joint frame of b in its parent body frame
+        v = model.joints[b].rot_parent_joint.mul_vec(&v);
+        match model.joints[b].parent {
+            BodyRef::Joint(p) if p == j => return v,
+            BodyRef::Joint(p) => b = p,
+            BodyRef::Root => return v,
+        }
+    }
 }
 
 fn is_descendant_or_self(model: &LoadedModel, body: BodyRef, j: usize) -> bool {

@@ -416,6 +416,7 @@ pub fn convert_config<R: Real>(c: &dynamocap_estimator::FilterConfig<f64>) -> dy
         max_substep: f(c.max_substep),
         max_substeps: c.max_substeps,
         variance_floor: f(if std::mem::size_of::<R>() == 4 { 1e-10 } else { c.variance_floor }),
+        adaptive_noise: f(c.adaptive_noise),
     }
 }
 
