@@ -591,7 +591,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     pub fn block_info(&self, b: usize) -> (BlockKind, usize) {
         let d = self.dims;
         if b < 2 * d.imus {
-            (if b % 2 == 0 { BlockKind::Gyro } else { BlockKind::Acc }, b / 2)
+            (if b.is_multiple_of(2) { BlockKind::Gyro } else { BlockKind::Acc }, b / 2)
         } else if b < 2 * d.imus + d.markers {
             (BlockKind::Marker, b - 2 * d.imus)
         } else if b < 2 * d.imus + d.markers + d.dof {
@@ -873,7 +873,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let vec_ok = |v: &[R; 3], range: R| v.iter().all(|x| x.is_finite() && (range <= R::from_f64(0.0) || x.abs() < range));
         if blk < 2 * d.imus {
             let k = blk / 2;
-            let (src, range) = if blk % 2 == 0 { (meas.gyro, self.cfg.gyro_range) } else { (meas.acc, self.cfg.acc_range) };
+            let (src, range) = if blk.is_multiple_of(2) { (meas.gyro, self.cfg.gyro_range) } else { (meas.acc, self.cfg.acc_range) };
             if src.is_empty() {
                 return None;
             }
@@ -943,7 +943,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                         b.hb[r * nx + c] = g.0[0][r] * col[0] + g.0[1][r] * col[1] + g.0[2][r] * col[2];
                     }
                 }
-                if blk % 2 == 0 && d.gyro_bias {
+                if blk.is_multiple_of(2) && d.gyro_bias {
                     let bo = d.bias_offset() + 3 * k;
                     for r in 0..3 {
                         b.hb[r * nx + bo + r] = R::from_f64(1.0);

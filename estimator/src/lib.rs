@@ -8,6 +8,9 @@
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
+// Index loops mirror the matrix algebra they implement (row/column subscripts), and the
+// negated comparisons are deliberate: `!(x > tol)` is also true for NaN, which is the point.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod dynamics;
 pub mod filter;

@@ -141,11 +141,11 @@ pub fn factor_equilibrated<R: Real>(a: &mut [R], n: usize, scale: &mut [R]) -> R
 /// Solves `A x = b` in place with the factor of [`factor_equilibrated`].
 pub fn solve_equilibrated<R: Real>(l: &[R], n: usize, scale: &[R], b: &mut [R]) {
     for i in 0..n {
-        b[i] = b[i] * scale[i];
+        b[i] *= scale[i];
     }
     cholesky_solve(l, n, b);
     for i in 0..n {
-        b[i] = b[i] * scale[i];
+        b[i] *= scale[i];
     }
 }
 

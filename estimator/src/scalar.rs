@@ -176,7 +176,7 @@ impl<R: Real, const N: usize> Dual<R, N> {
     fn chain(self, f: R, df: R) -> Self {
         let mut eps = self.eps;
         for e in eps.iter_mut() {
-            *e = *e * df;
+            *e *= df;
         }
         Dual { re: f, eps }
     }

@@ -55,33 +55,43 @@ impl<S: Scalar> Default for LinkState<S> {
     }
 }
 
-/// Motion of a body: `(R_world_body, p_world_body, omega, alpha, acc)`; the root is at rest
-/// with `acc = -g`.
+/// Pose and motion of one body (see [`LinkState`] for the frames).
+#[derive(Clone, Copy, Debug)]
+pub struct BodyMotion<S> {
+    /// `R_world_body`.
+    pub rot_world: Mat3<S>,
+    /// `p_world_body`.
+    pub p_world: Vec3<S>,
+    /// Angular velocity, body frame.
+    pub omega: Vec3<S>,
+    /// Angular acceleration, body frame.
+    pub alpha: Vec3<S>,
+    /// Acceleration of the origin minus gravity, body frame.
+    pub acc: Vec3<S>,
+}
+
+/// Motion of a body; the root is at rest with `acc = -g` (or zero without gravity).
 #[inline(always)]
 pub fn body_motion<S: Scalar>(
     model: &Multibody<'_, S::Real>,
     links: &[LinkState<S>],
     body: BodyRef,
     with_gravity: bool,
-) -> (Mat3<S>, Vec3<S>, Vec3<S>, Vec3<S>, Vec3<S>) {
+) -> BodyMotion<S> {
     match body {
         BodyRef::Root => {
-            let acc = if with_gravity {
-                -Vec3::cst(model.gravity)
-            } else {
-                Vec3::zero()
-            };
-            (
-                Mat3::identity(),
-                Vec3::zero(),
-                Vec3::zero(),
-                Vec3::zero(),
+            let acc = if with_gravity { -Vec3::cst(model.gravity) } else { Vec3::zero() };
+            BodyMotion {
+                rot_world: Mat3::identity(),
+                p_world: Vec3::zero(),
+                omega: Vec3::zero(),
+                alpha: Vec3::zero(),
                 acc,
-            )
+            }
         }
         BodyRef::Joint(i) => {
             let l = &links[i];
-            (l.rot_world, l.p_world, l.omega, l.alpha, l.acc)
+            BodyMotion { rot_world: l.rot_world, p_world: l.p_world, omega: l.omega, alpha: l.alpha, acc: l.acc }
         }
     }
 }
@@ -136,7 +146,8 @@ pub fn motion<S: Scalar>(
     links: &mut [LinkState<S>],
 ) {
     for (i, j) in model.joints.iter().enumerate() {
-        let (_, _, w_p, al_p, a_p) = body_motion(model, links, j.parent, with_gravity);
+        let pm = body_motion(model, links, j.parent, with_gravity);
+        let (w_p, al_p, a_p) = (pm.omega, pm.alpha, pm.acc);
         let l = &links[i];
         let r = l.r_parent;
         let rt = l.rot_parent;

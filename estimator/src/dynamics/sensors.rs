@@ -11,7 +11,8 @@ use crate::scalar::Scalar;
 /// positions and motion (with gravity) are computed.
 pub fn readings<S: Scalar>(model: &Multibody<'_, S::Real>, links: &[LinkState<S>], y: &mut [S]) {
     for (k, imu) in model.imus.iter().enumerate() {
-        let (_, _, w, al, a) = body_motion(model, links, imu.body, true);
+        let bm = body_motion(model, links, imu.body, true);
+        let (w, al, a) = (bm.omega, bm.alpha, bm.acc);
         let r = &imu.r_link_sensor;
         let a_s = a + al.cross_real(r) + w.cross(&w.cross_real(r));
         let g = imu.rot_link_sensor.apply_tr(&w);
@@ -21,7 +22,8 @@ pub fn readings<S: Scalar>(model: &Multibody<'_, S::Real>, links: &[LinkState<S>
     }
     let off = 6 * model.imus.len();
     for (k, mk) in model.markers.iter().enumerate() {
-        let (rw, pw, _, _, _) = body_motion(model, links, mk.body, true);
+        let bm = body_motion(model, links, mk.body, true);
+        let (rw, pw) = (bm.rot_world, bm.p_world);
         let p = pw + rw.mul_vec(&crate::spatial::Vec3::cst(mk.r_link_marker));
         y[off + 3 * k..off + 3 * k + 3].copy_from_slice(&p.0);
     }
