@@ -367,6 +367,7 @@ impl RunConfig {
             max_substeps: self.filter.max_substeps,
             variance_floor: 1e-14,
             adaptive_noise: self.filter.adaptive_noise,
+            record_transition: false,
         }
     }
 

@@ -75,6 +75,7 @@ impl FilterDims {
         let nb = self.block_count();
         8 * nx + 5 * nx * nx + 2 * n * nx + (2 * n + 4 * n * n + 2 * ny + 3 * ny * n) + 3 * nx + 3 + 9 * self.imus
             + 4 * self.imus
+            + 4 * n * nx
             + 2 * nb
     }
 }
@@ -156,6 +157,9 @@ pub struct FilterConfig<R> {
     /// 100 times it as the ceiling. It absorbs what the model cannot explain (wobble,
     /// impacts, registration errors) without tuning per system. 0 disables.
     pub adaptive_noise: R,
+    /// Keep the Jacobian of the last prediction ([`Iekf::transition`]) for a smoother.
+    /// Costs about `(2n)^2 nx` multiply-adds per sub-step.
+    pub record_transition: bool,
 }
 
 impl<R: Real> FilterConfig<R> {
@@ -180,6 +184,7 @@ impl<R: Real> FilterConfig<R> {
             max_substeps: 50,
             variance_floor: f(1e-12),
             adaptive_noise: f(0.0),
+            record_transition: false,
         }
     }
 }
@@ -357,6 +362,8 @@ struct Bufs<'a, R> {
     y_eval: &'a mut [R],
     qdd_eval: &'a mut [R],
     hb: &'a mut [R],
+    trans: &'a mut [R],
+    fsub: &'a mut [R],
     rb: &'a mut [R],
     reg: &'a mut [R],
     noise_imu: &'a mut [R],
@@ -432,6 +439,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             y_eval: carve(&mut rest, ny),
             qdd_eval: carve(&mut rest, n),
             hb: carve(&mut rest, 3 * nx),
+            trans: carve(&mut rest, 2 * n * nx),
+            fsub: carve(&mut rest, 2 * n * nx),
             rb: carve(&mut rest, 3),
             reg: carve(&mut rest, 9 * dims.imus),
             noise_imu: carve(&mut rest, 2 * dims.imus),
@@ -641,6 +650,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     pub fn step(&mut self, t: f64, meas: &Measurements<'_, R>) -> Result<StepDiagnostics<R>, FilterError> {
         self.check_measurements(meas)?;
         let mut diag = StepDiagnostics::default();
+        if self.cfg.record_transition {
+            self.reset_transition();
+        }
         let dt = match self.t_prev {
             None => 0.0,
             Some(tp) => t - tp,
@@ -702,6 +714,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             diag.health |= health::LONG_GAP;
         }
         let h = R::from_f64(dt / nsub as f64);
+        if self.cfg.record_transition {
+            self.reset_transition();
+        }
         for _ in 0..nsub {
             if self.predict_once(h).is_err() {
                 diag.health |= health::DYNAMICS_FAILED;
@@ -795,7 +810,69 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         }
         self.add_process_noise(h);
         self.add_inertia_shaped_torque_noise(h);
+        if self.cfg.record_transition {
+            self.accumulate_transition(h, h2h);
+        }
         Ok(())
+    }
+
+    /// `trans = [I_2n | 0]`: the first 2n rows of an identity transition.
+    fn reset_transition(&mut self) {
+        let n = self.dims.dof;
+        let nx = self.dims.state_len();
+        self.b.trans.fill(R::from_f64(0.0));
+        for r in 0..2 * n {
+            self.b.trans[r * nx + r] = R::from_f64(1.0);
+        }
+    }
+
+    /// `trans <- A_sub F_total` for the sub-step just taken (F = [trans; 0 I]).
+    fn accumulate_transition(&mut self, h: R, h2h: R) {
+        let n = self.dims.dof;
+        let nx = self.dims.state_len();
+        let zero = R::from_f64(0.0);
+        let one = R::from_f64(1.0);
+        let b = &mut self.b;
+        for r in 0..2 * n {
+            let (i, c) = if r < n { (r, h2h) } else { (r - n, h) };
+            for k in 0..n {
+                b.fsub[r * nx + k] = c * b.dqdd_dq[i * n + k];
+                b.fsub[r * nx + n + k] = c * b.dqdd_dqd[i * n + k];
+                b.fsub[r * nx + 2 * n + k] = c * b.dqdd_dtau[i * n + k];
+            }
+            for k in 3 * n..nx {
+                b.fsub[r * nx + k] = zero;
+            }
+            if r < n {
+                b.fsub[r * nx + i] += one;
+                b.fsub[r * nx + n + i] += h;
+            } else {
+                b.fsub[r * nx + n + i] += one;
+            }
+        }
+        // new = fsub[:, :2n] * trans + [0 | fsub[:, 2n:]]
+        for r in 0..2 * n {
+            for c in 0..nx {
+                let mut v = if c >= 2 * n { b.fsub[r * nx + c] } else { zero };
+                for k in 0..2 * n {
+                    v += b.fsub[r * nx + k] * b.trans[k * nx + c];
+                }
+                b.ap[r * nx + c] = v;
+            }
+        }
+        b.trans.copy_from_slice(&b.ap[..2 * n * nx]);
+    }
+
+    /// The first `2n` rows of the Jacobian of the last prediction (the rest is identity),
+    /// `2n x nx` row-major; `[I | 0]` when no prediction was made. Needs
+    /// `record_transition`.
+    pub fn transition(&self) -> &[R] {
+        self.b.trans
+    }
+
+    /// The prior (predicted) state and covariance of the last step.
+    pub fn prior(&self) -> (&[R], &[R]) {
+        (self.b.xbar, self.b.pbar)
     }
 
     /// `P_tau,tau += h sigma^2 M M^T` with `M = L L^T` from the last forward dynamics.

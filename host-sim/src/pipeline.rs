@@ -180,8 +180,131 @@ pub fn run_trial_with_progress(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunOutput, RunError> {
     match opts.precision {
-        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress),
-        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress),
+        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, None),
+        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, None),
+    }
+}
+
+/// Runs the trial through the filter and then a fixed-interval Rauch-Tung-Striebel smoother
+/// (offline analysis): every estimate then uses the whole trial. The smoother runs in f64
+/// on the filter's recorded posteriors, priors and transition Jacobians.
+pub fn run_trial_smoothed(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunOutput, RunError> {
+    let mut rec = SmootherRecord::default();
+    let mut out = match opts.precision {
+        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, Some(&mut rec))?,
+        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, Some(&mut rec))?,
+    };
+    rts_smooth(&mut rec);
+    let n = model.dof();
+    let nx = rec.nx;
+    for k in 0..out.t.len() {
+        let x = &rec.x[k];
+        let p = &rec.p[k];
+        out.q[k] = x[..n].to_vec();
+        out.qd[k] = x[n..2 * n].to_vec();
+        out.tau[k] = x[2 * n..3 * n].to_vec();
+        out.q_std[k] = (0..n).map(|i| p[i * nx + i].max(0.0).sqrt()).collect();
+        out.qd_std[k] = (n..2 * n).map(|i| p[i * nx + i].max(0.0).sqrt()).collect();
+        out.tau_std[k] = (2 * n..3 * n).map(|i| p[i * nx + i].max(0.0).sqrt()).collect();
+    }
+    Ok(out)
+}
+
+/// What the smoother needs per step, in f64.
+#[derive(Default)]
+struct SmootherRecord {
+    nx: usize,
+    n2: usize,
+    /// Posterior state (smoothed in place).
+    x: Vec<Vec<f64>>,
+    /// Posterior covariance (smoothed in place).
+    p: Vec<Vec<f64>>,
+    /// Prior state of the step.
+    xp: Vec<Vec<f64>>,
+    /// Prior covariance of the step.
+    pp: Vec<Vec<f64>>,
+    /// First 2n rows of the transition into this step.
+    tr: Vec<Vec<f64>>,
+}
+
+/// `x_k += C (xs_{k+1} - xp_{k+1})`, `P_k += C (Ps_{k+1} - Pp_{k+1}) C^T` with
+/// `C = P_k F^T Pp_{k+1}^-1`, backwards from the last step.
+fn rts_smooth(rec: &mut SmootherRecord) {
+    let nx = rec.nx;
+    let n2 = rec.n2;
+    let steps = rec.x.len();
+    if steps < 2 {
+        return;
+    }
+    let mut fp = vec![0.0; nx * nx];
+    let mut c = vec![0.0; nx * nx];
+    let mut col = vec![0.0; nx];
+    let mut scale = vec![0.0; nx];
+    let mut lf = vec![0.0; nx * nx];
+    let mut dp = vec![0.0; nx * nx];
+    let mut tmp = vec![0.0; nx * nx];
+    for k in (0..steps - 1).rev() {
+        let tr = &rec.tr[k + 1];
+        let pk = &rec.p[k];
+        // F P_k: rows < n2 from the transition, the rest identity
+        for r in 0..nx {
+            for j in 0..nx {
+                fp[r * nx + j] = if r < n2 { (0..nx).map(|m| tr[r * nx + m] * pk[m * nx + j]).sum() } else { pk[r * nx + j] };
+            }
+        }
+        lf.copy_from_slice(&rec.pp[k + 1]);
+        if dynamocap_estimator::linalg::factor_equilibrated(&mut lf, nx, &mut scale).is_err() {
+            continue; // keep the filtered estimate at this step
+        }
+        // Pp C^T = F P_k, solved column by column
+        for j in 0..nx {
+            for i in 0..nx {
+                col[i] = fp[i * nx + j];
+            }
+            dynamocap_estimator::linalg::solve_equilibrated(&lf, nx, &scale, &mut col);
+            for i in 0..nx {
+                c[j * nx + i] = col[i];
+            }
+        }
+        let (head, tail) = rec.x.split_at_mut(k + 1);
+        let xs_next = &tail[0];
+        let xk = &mut head[k];
+        let xp = &rec.xp[k + 1];
+        for i in 0..nx {
+            let v: f64 = (0..nx).map(|j| c[i * nx + j] * (xs_next[j] - xp[j])).sum();
+            xk[i] += v;
+        }
+        let (ph, pt) = rec.p.split_at_mut(k + 1);
+        let ps_next = &pt[0];
+        let pp = &rec.pp[k + 1];
+        for i in 0..nx * nx {
+            dp[i] = ps_next[i] - pp[i];
+        }
+        for i in 0..nx {
+            for j in 0..nx {
+                tmp[i * nx + j] = (0..nx).map(|m| c[i * nx + m] * dp[m * nx + j]).sum();
+            }
+        }
+        let pk = &mut ph[k];
+        for i in 0..nx {
+            for j in 0..nx {
+                let v: f64 = (0..nx).map(|m| tmp[i * nx + m] * c[j * nx + m]).sum();
+                pk[i * nx + j] += v;
+            }
+        }
+        for i in 0..nx {
+            for j in i + 1..nx {
+                let v = 0.5 * (pk[i * nx + j] + pk[j * nx + i]);
+                pk[i * nx + j] = v;
+                pk[j * nx + i] = v;
+            }
+        }
     }
 }
 
@@ -195,6 +318,7 @@ fn run_generic<R: Real>(
     cfg: &RunConfig,
     opts: &RunOptions,
     progress: &mut dyn FnMut(usize, usize),
+    mut record: Option<&mut SmootherRecord>,
 ) -> Result<RunOutput, RunError> {
     cfg.validate().map_err(|e| RunError(e.0))?;
     let cols = TrialColumns::resolve(model, trial, cfg)?;
@@ -221,7 +345,8 @@ fn run_generic<R: Real>(
     hm.inverse_dynamics(&q0, &vec![0.0; n], &vec![0.0; n], &mut g0).map_err(|e| RunError(e.to_string()))?;
     let x0: Vec<R> = q0.iter().chain(vec![0.0; n].iter()).chain(g0.iter()).map(|v| to_r(*v)).collect();
 
-    let fc = cfg.filter_config();
+    let mut fc = cfg.filter_config();
+    fc.record_transition = record.is_some();
     let fcr = convert_config::<R>(&fc);
     let mut storage = vec![R::from_f64(0.0); dims.buffer_len()];
     let rm = HostModel::<R>::from_loaded(model);
@@ -306,6 +431,17 @@ fn run_generic<R: Real>(
                 nis_sum[b] += nis.to_f64();
                 nis_cnt[b] += 1;
             }
+        }
+        if let Some(rec) = record.as_deref_mut() {
+            let to64 = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
+            rec.nx = dims.state_len();
+            rec.n2 = 2 * n;
+            rec.x.push(to64(f.state()));
+            rec.p.push(to64(f.covariance()));
+            let (xp, pp) = f.prior();
+            rec.xp.push(to64(xp));
+            rec.pp.push(to64(pp));
+            rec.tr.push(to64(f.transition()));
         }
         let x = f.state();
         out.t.push(t[k]);
@@ -417,6 +553,7 @@ pub fn convert_config<R: Real>(c: &dynamocap_estimator::FilterConfig<f64>) -> dy
         max_substeps: c.max_substeps,
         variance_floor: f(if std::mem::size_of::<R>() == 4 { 1e-10 } else { c.variance_floor }),
         adaptive_noise: f(c.adaptive_noise),
+        record_transition: c.record_transition,
     }
 }
 
