@@ -3,9 +3,11 @@
 #![warn(missing_docs)]
 
 pub mod calibrate;
+pub mod cli;
 pub use dynamocap_codegen::config;
 pub mod init;
 pub mod io;
 pub mod pipeline;
 pub mod plot;
+pub mod reference_numbers;
 pub mod simulate;

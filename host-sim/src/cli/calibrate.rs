@@ -1,0 +1,145 @@
+//! `dynamocap calibrate`: the IMU registration from a trial's IMU columns alone.
+
+use std::path::PathBuf;
+
+use super::{check_model_matches_trial, load_model, read_config, read_trial, CliError, CliResult};
+use crate::io::trial::IMU_FIELDS;
+use crate::io::Trial;
+
+/// Shown at the end of `dynamocap calibrate --help`.
+pub const AFTER_HELP: &str = "\
+Example:
+  dynamocap calibrate --model-dir ../shared/data/kuka_iiwa7 --trial trial_1.csv --out calibrated/ \\
+      --q0 0,0.1,0,-0.5,0,0.3
+  dynamocap run --model-dir calibrated/ --trial trial_1.csv
+
+Reads only `t` and the model's IMU columns (never ground truth, encoders or markers). Without
+--q0 the start pose comes from the configuration's initial.pose (\"first_sample\" is replaced by
+\"static\"). Writes OUT_DIR/model.toml (IMU rotations re-estimated, everything else as given)
+and a copy of the URDF.";
+
+/// Flags of `dynamocap calibrate`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CalibrateArgs {
+    /// Model directory (model.toml + URDF).
+    #[arg(long, value_name = "DIR")]
+    pub model_dir: PathBuf,
+    /// Trial CSV with the model's IMU columns.
+    #[arg(long, value_name = "TRIAL.csv")]
+    pub trial: PathBuf,
+    /// Output model directory (created if needed).
+    #[arg(long, value_name = "OUT_DIR")]
+    pub out: PathBuf,
+    /// Known start pose, rad, tool joint order (pins the rotations about joint axes).
+    #[arg(
+        long,
+        value_name = "Q1,Q2,..",
+        value_delimiter = ',',
+        allow_negative_numbers = true
+    )]
+    pub q0: Option<Vec<f64>>,
+    /// Filter configuration (TOML) [default: the shipped one for the model directory's name].
+    #[arg(long, value_name = "F")]
+    pub config: Option<PathBuf>,
+    /// Refuse a trial whose time stamps do not strictly increase.
+    #[arg(long)]
+    pub strict_time: bool,
+}
+
+/// The trial reduced to `t` and the IMU columns of `names`: nothing else can be read.
+pub fn imu_only(trial: &Trial, names: &[String]) -> CliResult<Trial> {
+    let mut cols = Vec::new();
+    for n in names {
+        for f in IMU_FIELDS {
+            let c = format!("{n}.{f}");
+            if let Some(v) = trial.column(&c) {
+                cols.push((c, v.to_vec()));
+            }
+        }
+    }
+    Trial::from_columns(trial.t().to_vec(), cols).map_err(|e| CliError::internal(e.to_string()))
+}
+
+/// `dynamocap calibrate`.
+pub fn calibrate(a: &CalibrateArgs) -> CliResult {
+    let model = load_model(&a.model_dir, false)?;
+    let full = read_trial(&a.trial, a.strict_time)?;
+    let mut cfg = match &a.config {
+        Some(p) => read_config(Some(p))?,
+        None => super::config_cmd::parse_shipped(&super::dir_name(&a.model_dir))?,
+    };
+    cfg.measurements.markers = false;
+    cfg.measurements.encoders = false;
+    cfg.measurements.zero_torque = "none".into();
+    check_model_matches_trial(&model, &full, &a.trial, &cfg, a.config.as_deref())?;
+    let trial = imu_only(&full, &model.imu_names())?;
+    drop(full);
+    if let Some(q) = &a.q0 {
+        if q.len() != model.dof() {
+            return Err(CliError::bad(format!(
+                "--q0 has {} values, the model has {} joints ({})",
+                q.len(),
+                model.dof(),
+                model.joint_names().join(", ")
+            )));
+        }
+    }
+    if a.out.exists() && !a.out.is_dir() {
+        return Err(CliError::bad(format!(
+            "--out {}: exists and is not a directory",
+            a.out.display()
+        )));
+    }
+    let cal = crate::calibrate::calibrate(&model, &trial, &cfg, a.q0.as_deref())
+        .map_err(|e| CliError::bad(format!("{}: {e}", a.trial.display())))?;
+    // write into a temporary directory inside OUT_DIR, then move the files into place
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| CliError::bad(format!("{}: {e}", a.out.display())))?;
+    let tmp = a.out.join(format!(".calibrate.{}.tmp", std::process::id()));
+    let result = (|| -> CliResult {
+        crate::calibrate::write_calibrated_model(&model, &cal, &tmp)
+            .map_err(|e| CliError::bad(e.to_string()))?;
+        let entries = std::fs::read_dir(&tmp)
+            .map_err(|e| CliError::internal(format!("{}: {e}", tmp.display())))?;
+        for e in entries.flatten() {
+            let dest = a.out.join(e.file_name());
+            std::fs::rename(e.path(), &dest)
+                .map_err(|err| CliError::bad(format!("{}: {err}", dest.display())))?;
+        }
+        Ok(())
+    })();
+    let _ = std::fs::remove_dir_all(&tmp);
+    result?;
+    println!(
+        "registration calibrated from {} ({} samples; IMU columns only)",
+        a.trial.display(),
+        trial.len()
+    );
+    println!(
+        "start pose (rad): [{}]",
+        cal.q0
+            .iter()
+            .map(|v| format!("{v:.4}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let w = cal
+        .imus
+        .iter()
+        .map(|c| c.name.len())
+        .max()
+        .unwrap_or(3)
+        .max(3);
+    println!("{:w$}  {:>14}  {:>14}", "IMU", "correction deg", "std deg");
+    for c in &cal.imus {
+        println!(
+            "{:w$}  {:>14.3}  {:>14.3}",
+            c.name, c.correction_deg, c.std_deg
+        );
+        for u in &c.undetermined {
+            println!("{:w$}    undetermined: {u}", "");
+        }
+    }
+    println!("wrote {}", a.out.join("model.toml").display());
+    Ok(())
+}

@@ -1,0 +1,280 @@
+//! `dynamocap config`: a starting filter configuration (commented TOML) for a model; and
+//! the configurations shipped in `host-sim/configs/`.
+
+use std::path::PathBuf;
+
+use super::{load_model, CliError, CliResult};
+use crate::config::{InitialPose, RunConfig};
+
+/// Shown at the end of `dynamocap config --help`.
+pub const AFTER_HELP: &str = "\
+Example:
+  dynamocap config --model-dir ../shared/data/kuka_iiwa7 > kuka.toml
+  dynamocap run --model-dir ../shared/data/kuka_iiwa7 --trial trial_1.csv --config kuka.toml";
+
+/// Flags of `dynamocap config`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ConfigArgs {
+    /// Model directory (model.toml + URDF).
+    #[arg(long, value_name = "DIR")]
+    pub model_dir: PathBuf,
+}
+
+/// The shipped configuration for the KUKA iiwa 7 trials (`host-sim/configs/kuka_iiwa7.toml`).
+pub const KUKA_IIWA7_TOML: &str = include_str!("../../configs/kuka_iiwa7.toml");
+/// The shipped configuration for the pendulum trials (`host-sim/configs/pendulum3.toml`).
+pub const PENDULUM3_TOML: &str = include_str!("../../configs/pendulum3.toml");
+/// The shipped configuration for any other model (`host-sim/configs/default.toml`).
+pub const DEFAULT_TOML: &str = include_str!("../../configs/default.toml");
+
+/// The shipped configuration text for a model directory name, and its file name.
+pub fn shipped_config(model_dir_name: &str) -> (&'static str, &'static str) {
+    match model_dir_name {
+        "kuka_iiwa7" => (KUKA_IIWA7_TOML, "host-sim/configs/kuka_iiwa7.toml"),
+        "pendulum3" => (PENDULUM3_TOML, "host-sim/configs/pendulum3.toml"),
+        _ => (DEFAULT_TOML, "host-sim/configs/default.toml"),
+    }
+}
+
+/// Parses a shipped configuration (a failure is a bug: they are tested).
+pub fn parse_shipped(model_dir_name: &str) -> CliResult<RunConfig> {
+    let (text, name) = shipped_config(model_dir_name);
+    RunConfig::parse(text).map_err(|e| CliError::internal(format!("{name} (built in): {e}")))
+}
+
+fn f(v: f64) -> String {
+    format!("{v:?}")
+}
+
+/// `cfg` as fully commented TOML, with a `[noise.imu.<name>]` entry per IMU name (keys
+/// commented out, so they follow the global noise until set).
+pub fn commented_config(cfg: &RunConfig, imu_names: &[String], header: &str) -> String {
+    let mut s = String::new();
+    for l in header.lines() {
+        s.push_str(&format!("# {l}\n").replace("# \n", "#\n"));
+    }
+    let fl = &cfg.filter;
+    let n = &cfg.noise;
+    let p = &cfg.process;
+    let i = &cfg.initial;
+    let m = &cfg.measurements;
+    let e = &cfg.estimate;
+    let pose = match &i.pose {
+        InitialPose::Named(x) => format!("\"{x}\""),
+        InitialPose::Values(v) => format!(
+            "[{}]",
+            v.iter().map(|x| f(*x)).collect::<Vec<_>>().join(", ")
+        ),
+    };
+    s.push_str(&format!(
+        r#"# Every key is optional; a missing key takes its built-in default.
+
+[filter]
+# Gauss-Newton iterations per measurement update (1..=20).
+iterations = {}
+# Stop iterating when the squared information norm of a step is below this.
+convergence = {}
+# Chi-square gate for 3-D blocks (gyro, acc, marker); a block whose innovation exceeds it is
+# rejected for that step. 0 disables gating.
+gate_chi2_3 = {}
+# Chi-square gate for 1-D blocks (encoders); 0 disables.
+gate_chi2_1 = {}
+# Longest integration sub-step of the prediction, s.
+max_substep = {}
+# Most sub-steps per sample interval.
+max_substeps = {}
+# Gyroscope full-scale range, rad/s: readings at or beyond it are skipped as saturated.
+gyro_range = {}
+# Accelerometer full-scale range, m/s^2.
+acc_range = {}
+# Adaptive IMU noise: forgetting factor per step (0 disables); the [noise] values are then
+# the floors (the sensor noise of a static interval).
+adaptive_noise = {}
+
+[noise]
+# Measurement noise standard deviations.
+# Gyroscope, rad/s.
+gyro = {}
+# Accelerometer, m/s^2.
+acc = {}
+# Optical marker position, m (used when measurements.markers = true).
+marker = {}
+# Joint encoder, rad (used when measurements.encoders = true).
+encoder = {}
+# Zero-torque pseudo-measurement, N m (used where measurements.zero_torque applies).
+zero_torque = {}
+"#,
+        fl.iterations,
+        f(fl.convergence),
+        f(fl.gate_chi2_3),
+        f(fl.gate_chi2_1),
+        f(fl.max_substep),
+        fl.max_substeps,
+        f(fl.gyro_range),
+        f(fl.acc_range),
+        f(fl.adaptive_noise),
+        f(n.gyro),
+        f(n.acc),
+        f(n.marker),
+        f(n.encoder),
+        f(n.zero_torque),
+    ));
+    if !imu_names.is_empty() {
+        s.push_str("\n# Per-IMU overrides of the noise above (uncomment a key to set it for that IMU; a table naming\n# an IMU that the model does not have is an error).\n");
+    }
+    for name in imu_names {
+        let ov = n.imu.get(name);
+        let g = ov.and_then(|o| o.gyro);
+        let a = ov.and_then(|o| o.acc);
+        s.push_str(&format!("[noise.imu.{name}]\n"));
+        match g {
+            Some(v) => s.push_str(&format!("gyro = {}\n", f(v))),
+            None => s.push_str(&format!("# gyro = {}\n", f(n.gyro))),
+        }
+        match a {
+            Some(v) => s.push_str(&format!("acc = {}\n", f(v))),
+            None => s.push_str(&format!("# acc = {}\n", f(n.acc))),
+        }
+    }
+    s.push_str(&format!(
+        r#"
+[process]
+# Process noise: white-noise standard deviations per sqrt(s).
+# Joint angles, rad/sqrt(s).
+q = {}
+# Joint velocities, rad/s/sqrt(s).
+qd = {}
+# Torque random walk, N m/sqrt(s): how fast the estimated torques may change.
+tau = {}
+# Gyro bias random walk, rad/s/sqrt(s) (when estimate.gyro_bias = true).
+gyro_bias = {}
+# IMU registration random walk, rad/sqrt(s) (when estimate.imu_rotation = true).
+imu_rotation = {}
+# Inertia-shaped torque random walk, rad/s^2/sqrt(s): adds dt sigma^2 M M^T to the torque
+# covariance (the torque changes that an acceleration random walk needs). 0 disables.
+tau_accel = {}
+
+[initial]
+# Initial joint angles: "first_sample" (the trial's <joint>.q at its first row), "zero",
+# "static" (fitted to the accelerometers of the first samples), or a list of values, rad.
+pose = {pose}
+# Initial standard deviations.
+# Joint angles, rad.
+q_std = {}
+# Joint velocities, rad/s.
+qd_std = {}
+# Torques, N m.
+tau_std = {}
+# Gyro biases, rad/s.
+gyro_bias_std = {}
+# IMU registration errors, rad.
+imu_rotation_std = {}
+# A known start pose (--q0 of calibrate, or a trial's first sample), rad: encoders give about
+# 0.002, marker-based poses about 0.02. Registration directions that only the start pose
+# determines are taken from it when this is at most 0.005, else kept from model.toml.
+known_pose_std = {}
+
+[measurements]
+# Which measurements the filter uses.
+# Gyroscopes.
+gyro = {}
+# Accelerometers.
+acc = {}
+# Optical markers (the trial needs <marker>.x/y/z columns).
+markers = {}
+# Encoders: the trial's <joint>.q columns as encoder readings.
+encoders = {}
+# Zero-torque pseudo-measurements: "none", "always", "flag:<column>" (where that 0/1 column
+# is 1, e.g. "flag:free_swing"), or "window:<from>:<to>" in seconds.
+zero_torque = "{}"
+
+[estimate]
+# Optional extra states.
+# A gyroscope bias per IMU.
+gyro_bias = {}
+# A registration rotation per IMU (its orientation on the link).
+imu_rotation = {}
+"#,
+        f(p.q),
+        f(p.qd),
+        f(p.tau),
+        f(p.gyro_bias),
+        f(p.imu_rotation),
+        f(p.tau_accel),
+        f(i.q_std),
+        f(i.qd_std),
+        f(i.tau_std),
+        f(i.gyro_bias_std),
+        f(i.imu_rotation_std),
+        f(i.known_pose_std),
+        m.gyro,
+        m.acc,
+        m.markers,
+        m.encoders,
+        m.zero_torque,
+        e.gyro_bias,
+        e.imu_rotation,
+    ));
+    s
+}
+
+/// `dynamocap config`.
+pub fn config(a: &ConfigArgs) -> CliResult {
+    let model = load_model(&a.model_dir, false)?;
+    let dir_name = super::dir_name(&a.model_dir);
+    let (_, shipped_name) = shipped_config(&dir_name);
+    let cfg = parse_shipped(&dir_name)?;
+    let header = format!(
+        "Filter configuration for model \"{}\" ({}), from {shipped_name}.\n\
+         Use with: dynamocap run --model-dir {} --trial TRIAL.csv --config THIS.toml",
+        model.name,
+        a.model_dir.display(),
+        a.model_dir.display()
+    );
+    print!("{}", commented_config(&cfg, &model.imu_names(), &header));
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_configs_parse_and_regenerate() {
+        for name in ["kuka_iiwa7", "pendulum3", "other"] {
+            let cfg = parse_shipped(name).unwrap();
+            // a [noise.imu.<name>] table would make the file unusable for other models
+            assert!(cfg.noise.imu.is_empty(), "{name}");
+            let text = commented_config(&cfg, &["a".into(), "b".into()], "hdr\n\nmore");
+            let back = RunConfig::parse(&text).unwrap();
+            assert_eq!(back.noise.imu.len(), 2);
+            assert!(back.noise.imu["a"].gyro.is_none());
+            let mut back = back;
+            back.noise.imu.clear();
+            assert_eq!(back, cfg, "{name}");
+        }
+        // every key of the configuration is in the template (and nothing else)
+        let keys = |v: &toml::Value| -> Vec<String> {
+            let mut out = Vec::new();
+            for (sec, t) in v.as_table().unwrap() {
+                for k in t.as_table().unwrap().keys() {
+                    if k != "imu" {
+                        out.push(format!("{sec}.{k}"));
+                    }
+                }
+            }
+            out.sort();
+            out
+        };
+        let want = toml::Value::try_from(RunConfig::default()).unwrap();
+        let text = commented_config(&RunConfig::default(), &[], "");
+        assert_eq!(keys(&toml::from_str(&text).unwrap()), keys(&want));
+        let k = parse_shipped("kuka_iiwa7").unwrap();
+        assert_eq!(
+            (k.noise.gyro, k.noise.acc, k.process.qd, k.process.tau),
+            (0.02, 0.3, 0.0, 5.0)
+        );
+        assert_eq!(parse_shipped("pendulum3").unwrap(), RunConfig::default());
+        assert_eq!(parse_shipped("x").unwrap(), RunConfig::default());
+    }
+}

@@ -1,0 +1,378 @@
+//! `dynamocap evaluate`: every trial under a data directory, every measurement set the trial
+//! supports, the registration as given and as calibrated from the trial's own IMU data; one
+//! table beside the paper's and the authors'-filter numbers (what BENCHMARKS.md reports).
+
+use std::path::{Path, PathBuf};
+
+use serde_json::{json, Value};
+
+use super::run::{rmsd_json, run_with_progress, RmsdSet};
+use super::{
+    check_model_matches_trial, load_model, read_trial, warn, CliError, CliResult, Progress,
+};
+use crate::config::{InitialPose, RunConfig};
+use crate::io::Trial;
+use crate::pipeline::{initial_pose, JointRmsd, Precision, RunOptions};
+use crate::reference_numbers::{lookup, TrialNumbers, AUTHORS_FILTER, PAPER_IMU_ONLY};
+use dynamocap_codegen::LoadedModel;
+
+/// Shown at the end of `dynamocap evaluate --help`.
+pub const AFTER_HELP: &str = "\
+Example:
+  dynamocap evaluate --data ../shared/data --format markdown
+  dynamocap evaluate --data ../shared/data --config-dir my-configs/ --format json
+
+DIR holds one directory per model (model.toml + URDF + trial_N.csv). Per trial it runs: IMU
+only with the registration of model.toml as given; IMU only with the registration calibrated
+from that trial's IMU data (start pose = the trial's first-sample pose); where the model has
+markers and the trial their columns, IMU + markers, and IMU + markers + zero torque where the
+trial's free_swing flag is 1. Configuration per model: CONFIGS/<model dir name>.toml, default
+the files shipped in host-sim/configs/.
+
+--format json prints {\"trials\": [{\"model\", \"trial\", \"measurements\": \"imu\" | \"imu+markers\" |
+\"imu+markers+zero_torque\", \"registration\": \"given\" | \"calibrated\", \"rmsd\": {\"<joint>\":
+{\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..}}, ..]}.";
+
+/// Output format of `evaluate`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EvalFormat {
+    /// A Markdown table.
+    Markdown,
+    /// A JSON document.
+    Json,
+}
+
+/// Flags of `dynamocap evaluate`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct EvaluateArgs {
+    /// Data directory: `<model>/model.toml` and `<model>/trial_N.csv` (the layout of ../shared/data).
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// Directory of `<model dir name>.toml` configurations [default: the shipped ones].
+    #[arg(long, value_name = "CONFIGS")]
+    pub config_dir: Option<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = EvalFormat::Markdown)]
+    pub format: EvalFormat,
+    /// Arithmetic.
+    #[arg(long, value_enum, default_value_t = super::run::PrecisionArg::F64)]
+    pub precision: super::run::PrecisionArg,
+}
+
+/// The measurement sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeasurementSet {
+    /// Gyroscopes and accelerometers.
+    Imu,
+    /// IMU + optical markers.
+    ImuMarkers,
+    /// IMU + markers + zero-torque pseudo-measurements in the free swing.
+    ImuMarkersZeroTorque,
+}
+
+impl MeasurementSet {
+    /// The name in the JSON output and the table.
+    pub fn name(self) -> &'static str {
+        match self {
+            MeasurementSet::Imu => "imu",
+            MeasurementSet::ImuMarkers => "imu+markers",
+            MeasurementSet::ImuMarkersZeroTorque => "imu+markers+zero_torque",
+        }
+    }
+}
+
+/// One evaluated run.
+#[derive(Clone, Debug)]
+pub struct Entry {
+    /// Model directory name.
+    pub model: String,
+    /// Trial number.
+    pub trial: u32,
+    /// Measurement set.
+    pub measurements: MeasurementSet,
+    /// `true`: registration calibrated from the trial's IMU data.
+    pub calibrated: bool,
+    /// The scores.
+    pub rmsd: RmsdSet,
+}
+
+/// Trial files `trial_N.csv` of a directory, sorted by N.
+pub fn trial_files(dir: &Path) -> CliResult<Vec<(u32, PathBuf)>> {
+    let rd =
+        std::fs::read_dir(dir).map_err(|e| CliError::bad(format!("{}: {e}", dir.display())))?;
+    let mut v = Vec::new();
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if let Some(n) = name
+            .strip_prefix("trial_")
+            .and_then(|s| s.strip_suffix(".csv"))
+            .and_then(|s| s.parse::<u32>().ok())
+        {
+            v.push((n, e.path()));
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// The configuration for a model directory name.
+pub fn model_config(config_dir: Option<&Path>, name: &str) -> CliResult<RunConfig> {
+    if let Some(d) = config_dir {
+        let p = d.join(format!("{name}.toml"));
+        if p.is_file() {
+            return RunConfig::read(&p).map_err(|e| CliError::bad(e.to_string()));
+        }
+        warn(format!(
+            "{}: not found; using the shipped configuration for \"{name}\"",
+            p.display()
+        ));
+    }
+    super::config_cmd::parse_shipped(name)
+}
+
+/// The sets the trial supports.
+fn measurement_sets(model: &LoadedModel, trial: &Trial) -> Vec<MeasurementSet> {
+    let mut v = vec![MeasurementSet::Imu];
+    let markers = !model.marker_info.is_empty()
+        && model
+            .marker_info
+            .iter()
+            .all(|s| matches!(trial.marker(&s.name), Ok(Some(_))));
+    if markers {
+        v.push(MeasurementSet::ImuMarkers);
+        if matches!(trial.flag("free_swing"), Ok(Some(_))) {
+            v.push(MeasurementSet::ImuMarkersZeroTorque);
+        }
+    }
+    v
+}
+
+fn config_for(base: &RunConfig, set: MeasurementSet) -> RunConfig {
+    let mut c = base.clone();
+    match set {
+        MeasurementSet::Imu => {}
+        MeasurementSet::ImuMarkers => c.measurements.markers = true,
+        MeasurementSet::ImuMarkersZeroTorque => {
+            c.measurements.markers = true;
+            c.measurements.zero_torque = "flag:free_swing".into();
+        }
+    }
+    c
+}
+
+/// Evaluates every model and trial under `data`.
+pub fn evaluate_all(
+    data: &Path,
+    config_dir: Option<&Path>,
+    precision: Precision,
+) -> CliResult<Vec<Entry>> {
+    let rd =
+        std::fs::read_dir(data).map_err(|e| CliError::bad(format!("{}: {e}", data.display())))?;
+    let mut models: Vec<PathBuf> = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("model.toml").is_file())
+        .collect();
+    models.sort();
+    if models.is_empty() {
+        return Err(CliError::bad(format!(
+            "{}: no model directory (<model>/model.toml) found",
+            data.display()
+        )));
+    }
+    let mut jobs = Vec::new();
+    for dir in &models {
+        let name = dir
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let trials = trial_files(dir)?;
+        if trials.is_empty() {
+            warn(format!("{}: no trial_N.csv", dir.display()));
+            continue;
+        }
+        jobs.push((dir.clone(), name, trials));
+    }
+    let total: usize = jobs.iter().map(|j| j.2.len()).sum();
+    let mut bar = Progress::new("evaluate", total, 1);
+    let mut done = 0;
+    let mut entries = Vec::new();
+    for (dir, name, trials) in jobs {
+        let model = load_model(&dir, false)?;
+        let base = model_config(config_dir, &name)?;
+        for (n, path) in trials {
+            bar.update(done, total);
+            let trial = read_trial(&path, false)?;
+            check_model_matches_trial(&model, &trial, &path, &base, None)?;
+            let opts = RunOptions {
+                precision,
+                q0: None,
+                registration: None,
+            };
+            for set in measurement_sets(&model, &trial) {
+                let cfg = config_for(&base, set);
+                let out = run_with_progress(&model, &trial, &cfg, &opts, "")?;
+                entries.push(Entry {
+                    model: name.clone(),
+                    trial: n,
+                    measurements: set,
+                    calibrated: false,
+                    rmsd: RmsdSet::of(&model, &trial, &out),
+                });
+                if set == MeasurementSet::Imu {
+                    // the registration from this trial's IMU data, started at its first-sample pose
+                    let mut pose_cfg = cfg.clone();
+                    pose_cfg.initial.pose = InitialPose::Named("first_sample".into());
+                    let q0 = initial_pose(&model, &trial, &pose_cfg).ok();
+                    let cal = crate::calibrate::calibrate(&model, &trial, &cfg, q0.as_deref())
+                        .map_err(|e| {
+                            CliError::bad(format!("{}: calibrate: {e}", path.display()))
+                        })?;
+                    let copts = RunOptions {
+                        precision,
+                        q0: None,
+                        registration: Some(cal.corrections()),
+                    };
+                    let out = run_with_progress(&model, &trial, &cfg, &copts, "")?;
+                    entries.push(Entry {
+                        model: name.clone(),
+                        trial: n,
+                        measurements: set,
+                        calibrated: true,
+                        rmsd: RmsdSet::of(&model, &trial, &out),
+                    });
+                }
+            }
+            done += 1;
+        }
+    }
+    bar.update(total, total);
+    Ok(entries)
+}
+
+/// The JSON document.
+pub fn entries_json(entries: &[Entry]) -> Value {
+    let trials: Vec<Value> = entries
+        .iter()
+        .map(|e| {
+            json!({
+                "model": e.model,
+                "trial": e.trial,
+                "measurements": e.measurements.name(),
+                "registration": if e.calibrated { "calibrated" } else { "given" },
+                "rmsd": rmsd_json(&e.rmsd.whole),
+                "rmsd_after_1s": rmsd_json(&e.rmsd.after_1s),
+            })
+        })
+        .collect();
+    json!({ "trials": trials })
+}
+
+fn cell(v: Option<f64>, decimals: usize) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.decimals$}"),
+        _ => String::new(),
+    }
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
+    let v: Vec<f64> = v.collect();
+    if v.is_empty() {
+        None
+    } else {
+        Some(v.iter().sum::<f64>() / v.len() as f64)
+    }
+}
+
+/// The Markdown table: one row per joint and a mean row per run.
+pub fn entries_markdown(entries: &[Entry]) -> String {
+    let mut s = String::new();
+    s.push_str(
+        "RMSD per joint against the trials' ground truth: q in deg, tau in N m; whole trial and without the first second. \
+         Paper: the paper's IMU-only results; authors: the authors' filter (ported), registration as given.\n\n",
+    );
+    s.push_str("| model | trial | measurements | registration | joint | q | q after 1 s | q paper | q authors | tau | tau after 1 s | tau paper | tau authors |\n");
+    s.push_str("|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for e in entries {
+        let imu = e.measurements == MeasurementSet::Imu;
+        let paper: Option<&TrialNumbers> = if imu {
+            lookup(PAPER_IMU_ONLY, &e.model, e.trial)
+        } else {
+            None
+        };
+        let authors: Option<&TrialNumbers> = if imu && !e.calibrated {
+            lookup(AUTHORS_FILTER, &e.model, e.trial)
+        } else {
+            None
+        };
+        let reg = if e.calibrated { "calibrated" } else { "given" };
+        let Some(whole) = &e.rmsd.whole else {
+            s.push_str(&format!(
+                "| {} | {} | {} | {reg} | (no ground truth) | | | | | | | | |\n",
+                e.model,
+                e.trial,
+                e.measurements.name()
+            ));
+            continue;
+        };
+        let after: Option<&Vec<JointRmsd>> = e.rmsd.after_1s.as_ref();
+        let refv = |r: Option<&TrialNumbers>, q: bool, j: usize| {
+            r.and_then(|r| if q { r.q_deg } else { r.tau_nm })
+                .and_then(|v| v.get(j).copied())
+        };
+        for (j, r) in whole.iter().enumerate() {
+            let a = after.and_then(|a| a.get(j));
+            s.push_str(&format!(
+                "| {} | {} | {} | {reg} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                e.model,
+                e.trial,
+                e.measurements.name(),
+                r.joint,
+                cell(Some(r.q_deg), 2),
+                cell(a.map(|a| a.q_deg), 2),
+                cell(refv(paper, true, j), 2),
+                cell(refv(authors, true, j), 2),
+                cell(Some(r.tau_nm), 2),
+                cell(a.map(|a| a.tau_nm), 2),
+                cell(refv(paper, false, j), 2),
+                cell(refv(authors, false, j), 2),
+            ));
+        }
+        let n = whole.len();
+        let refmean = |r: Option<&TrialNumbers>, q: bool| {
+            r.and_then(|r| if q { r.q_deg } else { r.tau_nm })
+                .and_then(|v| mean(v.iter().take(n).copied()))
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {reg} | **mean** | **{}** | **{}** | {} | {} | **{}** | **{}** | {} | {} |\n",
+            e.model,
+            e.trial,
+            e.measurements.name(),
+            cell(mean(whole.iter().map(|r| r.q_deg)), 2),
+            cell(after.and_then(|a| mean(a.iter().map(|r| r.q_deg))), 2),
+            cell(refmean(paper, true), 2),
+            cell(refmean(authors, true), 2),
+            cell(mean(whole.iter().map(|r| r.tau_nm)), 2),
+            cell(after.and_then(|a| mean(a.iter().map(|r| r.tau_nm))), 2),
+            cell(refmean(paper, false), 2),
+            cell(refmean(authors, false), 2),
+        ));
+    }
+    s
+}
+
+/// `dynamocap evaluate`.
+pub fn evaluate(a: &EvaluateArgs) -> CliResult {
+    let start = std::time::Instant::now();
+    let entries = evaluate_all(&a.data, a.config_dir.as_deref(), a.precision.into())?;
+    match a.format {
+        EvalFormat::Json => println!("{}", super::to_json_pretty(&entries_json(&entries))),
+        EvalFormat::Markdown => print!("{}", entries_markdown(&entries)),
+    }
+    eprintln!(
+        "evaluated {} runs in {:.1} s",
+        entries.len(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

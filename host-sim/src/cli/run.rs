@@ -1,0 +1,432 @@
+//! `dynamocap run`: one trial through the estimator, estimates to CSV / OpenSim / plot, RMSD
+//! against the trial's ground truth, speed.
+
+use std::path::{Path, PathBuf};
+
+use serde_json::{json, Map, Value};
+
+use super::{
+    check_model_matches_trial, load_model, read_config, read_trial, CliError, CliResult, Format,
+    Progress, Staged,
+};
+use crate::config::RunConfig;
+use crate::io::{EstimatesTable, Trial};
+use crate::pipeline::{rmsd, run_trial_with_progress, JointRmsd, Precision, RunOptions, RunOutput};
+use dynamocap_codegen::LoadedModel;
+
+/// Shown at the end of `dynamocap run --help`.
+pub const AFTER_HELP: &str = "\
+Example:
+  dynamocap run --model-dir ../shared/data/kuka_iiwa7 --trial ../shared/data/kuka_iiwa7/trial_1.csv \\
+      --out est.csv --mot est.mot --plot est.png
+
+The estimates CSV has `t`, per joint `<joint>.q`, `.qd`, `.tau` and `.q_std`, `.qd_std`,
+`.tau_std` (rad, rad/s, N m), and per-step diagnostics: iterations, cost_before, cost_after,
+blocks_used, blocks_skipped, blocks_rejected, health, dt, nan_cells (NaN measurement cells of
+the row, treated as missing measurements). --mot also writes the torques next to it as .sto.
+
+--format json prints {\"rmsd\": {\"<joint>\": {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..},
+\"steps\", \"seconds\" (wall-clock time in the filter), \"realtime_factor\" (trial duration /
+seconds), \"skipped_blocks\", \"rejected_blocks\"}; rmsd objects are empty without ground truth.";
+
+/// Arithmetic of a run.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PrecisionArg {
+    /// Single precision, as on the MCU.
+    F32,
+    /// Double precision.
+    F64,
+}
+
+impl From<PrecisionArg> for Precision {
+    fn from(p: PrecisionArg) -> Self {
+        match p {
+            PrecisionArg::F32 => Precision::F32,
+            PrecisionArg::F64 => Precision::F64,
+        }
+    }
+}
+
+/// Flags of `dynamocap run`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Model directory (model.toml + URDF), read at run time.
+    #[arg(long, value_name = "DIR")]
+    pub model_dir: PathBuf,
+    /// Trial CSV (columns by name; unknown columns are ignored).
+    #[arg(long, value_name = "TRIAL.csv")]
+    pub trial: PathBuf,
+    /// Filter configuration (TOML) [default: the shipped one for the model directory's name,
+    /// printed by `dynamocap config`].
+    #[arg(long, value_name = "FILTER.toml")]
+    pub config: Option<PathBuf>,
+    /// Write the estimates CSV here.
+    #[arg(long, value_name = "EST.csv")]
+    pub out: Option<PathBuf>,
+    /// Write OpenSim joint angles (.mot, degrees) here, and the torques next to it (.sto).
+    #[arg(long, value_name = "EST.mot")]
+    pub mot: Option<PathBuf>,
+    /// Plot estimates (and ground truth) to a .png or .svg.
+    #[arg(long, value_name = "FILE.png|.svg")]
+    pub plot: Option<PathBuf>,
+    /// Arithmetic.
+    #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
+    pub precision: PrecisionArg,
+    /// Output format of the summary on stdout.
+    #[arg(long, value_enum, default_value_t = Format::Table)]
+    pub format: Format,
+    /// Refuse a trial whose time stamps do not strictly increase (default: warn and go on).
+    #[arg(long)]
+    pub strict_time: bool,
+}
+
+/// RMSD per joint over the whole trial, without its first second, and over the
+/// `free_swing` phase (when the trial has that flag); `None` without ground truth.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RmsdSet {
+    /// Whole trial.
+    pub whole: Option<Vec<JointRmsd>>,
+    /// From `t[0] + 1 s`.
+    pub after_1s: Option<Vec<JointRmsd>>,
+    /// Where `free_swing` is 1.
+    pub free_swing: Option<Vec<JointRmsd>>,
+}
+
+impl RmsdSet {
+    /// Scores `out` against the truth columns of `trial`.
+    pub fn of(model: &LoadedModel, trial: &Trial, out: &RunOutput) -> Self {
+        let t0 = trial.t().first().copied().unwrap_or(0.0);
+        let whole = rmsd(model, trial, out, f64::NEG_INFINITY, None);
+        let after_1s = rmsd(model, trial, out, t0 + 1.0, None);
+        let free_swing = trial
+            .column("free_swing")
+            .and_then(|m| rmsd(model, trial, out, f64::NEG_INFINITY, Some(m)));
+        RmsdSet {
+            whole,
+            after_1s,
+            free_swing,
+        }
+    }
+}
+
+/// `{"<joint>": {"q_deg", "qd_rad_s", "tau_nm"}}` (empty without truth; NaN is null).
+pub fn rmsd_json(r: &Option<Vec<JointRmsd>>) -> Value {
+    let mut m = Map::new();
+    for j in r.iter().flatten() {
+        m.insert(
+            j.joint.clone(),
+            json!({"q_deg": j.q_deg, "qd_rad_s": j.qd_rad_s, "tau_nm": j.tau_nm}),
+        );
+    }
+    Value::Object(m)
+}
+
+/// The estimates table of a run, with the per-step diagnostics and the NaN measurement cells
+/// per row.
+pub fn estimates_table(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    out: &RunOutput,
+) -> EstimatesTable {
+    let n = out.t.len();
+    let mut table = EstimatesTable::with_joints(model.joint_names(), n);
+    for k in 0..n {
+        table.push_sample(
+            out.t[k],
+            [
+                &out.q[k],
+                &out.qd[k],
+                &out.tau[k],
+                &out.q_std[k],
+                &out.qd_std[k],
+                &out.tau_std[k],
+            ],
+        );
+    }
+    let d = &out.diagnostics;
+    let col = |f: &dyn Fn(usize) -> f64| (0..n).map(f).collect::<Vec<f64>>();
+    table.diagnostics = vec![
+        ("iterations".into(), col(&|k| d[k].iterations as f64)),
+        ("cost_before".into(), col(&|k| d[k].cost_before)),
+        ("cost_after".into(), col(&|k| d[k].cost_after)),
+        ("blocks_used".into(), col(&|k| d[k].blocks_used as f64)),
+        (
+            "blocks_skipped".into(),
+            col(&|k| d[k].blocks_skipped as f64),
+        ),
+        (
+            "blocks_rejected".into(),
+            col(&|k| d[k].blocks_rejected as f64),
+        ),
+        ("health".into(), col(&|k| d[k].health as f64)),
+        ("dt".into(), col(&|k| d[k].dt)),
+        ("nan_cells".into(), nan_cells_per_row(model, trial, cfg)),
+    ];
+    table
+}
+
+/// NaN cells per row in the measurement columns the run uses (IMUs, and markers when
+/// configured).
+pub fn nan_cells_per_row(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> Vec<f64> {
+    let mut cols: Vec<&[f64]> = Vec::new();
+    for s in &model.imu_info {
+        for f in crate::io::trial::IMU_FIELDS {
+            if let Some(c) = trial.column(&format!("{}.{f}", s.name)) {
+                cols.push(c);
+            }
+        }
+    }
+    if cfg.measurements.markers {
+        for s in &model.marker_info {
+            for f in crate::io::trial::MARKER_FIELDS {
+                if let Some(c) = trial.column(&format!("{}.{f}", s.name)) {
+                    cols.push(c);
+                }
+            }
+        }
+    }
+    (0..trial.len())
+        .map(|k| cols.iter().filter(|c| c[k].is_nan()).count() as f64)
+        .collect()
+}
+
+/// Runs one trial with a progress line on a terminal.
+pub fn run_with_progress(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+    label: &str,
+) -> CliResult<RunOutput> {
+    let mut bar = Progress::new(label, trial.len(), 20_000);
+    run_trial_with_progress(model, trial, cfg, opts, &mut |d, t| bar.update(d, t))
+        .map_err(|e| CliError::bad(format!("{}: {e}", trial_label(trial))))
+}
+
+fn trial_label(trial: &Trial) -> String {
+    trial
+        .path()
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|| "trial".into())
+}
+
+/// Trial duration, s.
+pub fn duration(out: &RunOutput) -> f64 {
+    match (out.t.first(), out.t.last()) {
+        (Some(a), Some(b)) => b - a,
+        _ => 0.0,
+    }
+}
+
+/// The RMSD table as text (one row per joint; column groups per scoring window).
+pub fn rmsd_table_text(set: &RmsdSet) -> String {
+    let Some(whole) = &set.whole else {
+        return "no ground truth in the trial: no RMSD\n".into();
+    };
+    let mut groups: Vec<(&str, &Vec<JointRmsd>)> = vec![("whole trial", whole)];
+    if let Some(a) = &set.after_1s {
+        groups.push(("without first 1 s", a));
+    }
+    if let Some(f) = &set.free_swing {
+        groups.push(("free swing", f));
+    }
+    let w = whole
+        .iter()
+        .map(|j| j.joint.len())
+        .max()
+        .unwrap_or(5)
+        .max(5);
+    let mut s = String::new();
+    s.push_str(&format!(
+        "RMSD against ground truth (q deg, qd rad/s, tau N m)\n{:w$}",
+        ""
+    ));
+    for (name, _) in &groups {
+        s.push_str(&format!(" | {name:^26}"));
+    }
+    s.push_str(&format!("\n{:w$}", "joint"));
+    for _ in &groups {
+        s.push_str(&format!(" | {:>8} {:>8} {:>8}", "q", "qd", "tau"));
+    }
+    s.push('\n');
+    for (j, jr) in whole.iter().enumerate() {
+        s.push_str(&format!("{:w$}", jr.joint));
+        for (_, g) in &groups {
+            let r = &g[j];
+            s.push_str(&format!(
+                " | {:>8.3} {:>8.4} {:>8.3}",
+                r.q_deg, r.qd_rad_s, r.tau_nm
+            ));
+        }
+        s.push('\n');
+    }
+    s.push_str(&format!("{:w$}", "mean"));
+    for (_, g) in &groups {
+        let m =
+            |f: &dyn Fn(&JointRmsd) -> f64| g.iter().map(f).sum::<f64>() / g.len().max(1) as f64;
+        s.push_str(&format!(
+            " | {:>8.3} {:>8.4} {:>8.3}",
+            m(&|r| r.q_deg),
+            m(&|r| r.qd_rad_s),
+            m(&|r| r.tau_nm)
+        ));
+    }
+    s.push('\n');
+    s
+}
+
+/// The speed line: steps per second and times real time.
+pub fn speed_text(out: &RunOutput, precision: Precision) -> String {
+    let steps = out.t.len();
+    let secs = out.filter_seconds.max(1e-12);
+    format!(
+        "speed: {steps} steps in {:.3} s ({:?}): {:.0} steps/s, {:.1}x real time",
+        out.filter_seconds,
+        precision,
+        steps as f64 / secs,
+        duration(out) / secs
+    )
+}
+
+/// Writes the requested outputs of a run through `staged` (committed by the caller).
+pub fn write_outputs(
+    staged: &mut Staged,
+    table: &EstimatesTable,
+    trial: &Trial,
+    out: Option<&Path>,
+    mot: Option<&Path>,
+    plot: Option<&Path>,
+) -> CliResult {
+    if let Some(p) = out {
+        let tmp = staged.stage(p)?;
+        table
+            .write_csv(&tmp)
+            .map_err(|e| CliError::bad(format!("{}: {}", p.display(), e.message)))?;
+    }
+    if let Some(p) = mot {
+        let tmp = staged.stage(p)?;
+        crate::io::opensim::write_mot_angles(&tmp, table)
+            .map_err(|e| CliError::bad(format!("{}: {}", p.display(), e.message)))?;
+        let sto = p.with_extension("sto");
+        let tmp = staged.stage(&sto)?;
+        crate::io::opensim::write_sto_moments(&tmp, table)
+            .map_err(|e| CliError::bad(format!("{}: {}", sto.display(), e.message)))?;
+    }
+    if let Some(p) = plot {
+        let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase());
+        if !matches!(ext.as_deref(), Some("png") | Some("svg")) {
+            return Err(CliError::bad(format!(
+                "--plot {}: use a .png or .svg file name",
+                p.display()
+            )));
+        }
+        let tmp = staged.stage(p)?;
+        let truth = crate::plot::Truth::from_trial(trial);
+        let truth = if truth.joints.is_empty() {
+            None
+        } else {
+            Some(&truth)
+        };
+        crate::plot::plot_estimates(&tmp, table, truth)
+            .map_err(|e| CliError::internal(format!("{}: {e}", p.display())))?;
+    }
+    Ok(())
+}
+
+/// `dynamocap run`.
+pub fn run(a: &RunArgs) -> CliResult {
+    let model = load_model(&a.model_dir, false)?;
+    let trial = read_trial(&a.trial, a.strict_time)?;
+    let cfg = match &a.config {
+        Some(p) => read_config(Some(p))?,
+        None => super::config_cmd::parse_shipped(&super::dir_name(&a.model_dir))?,
+    };
+    check_model_matches_trial(&model, &trial, &a.trial, &cfg, a.config.as_deref())?;
+    if let Some(p) = &a.plot {
+        let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase());
+        if !matches!(ext.as_deref(), Some("png") | Some("svg")) {
+            return Err(CliError::bad(format!(
+                "--plot {}: use a .png or .svg file name",
+                p.display()
+            )));
+        }
+    }
+    let precision: Precision = a.precision.into();
+    let opts = RunOptions {
+        precision,
+        q0: None,
+        registration: None,
+    };
+    let out = run_with_progress(&model, &trial, &cfg, &opts, "run")?;
+    let table = estimates_table(&model, &trial, &cfg, &out);
+    let mut staged = Staged::new();
+    write_outputs(
+        &mut staged,
+        &table,
+        &trial,
+        a.out.as_deref(),
+        a.mot.as_deref(),
+        a.plot.as_deref(),
+    )?;
+    staged.commit()?;
+    let set = RmsdSet::of(&model, &trial, &out);
+    let nan_cells: f64 = table
+        .diagnostic("nan_cells")
+        .map(|c| c.iter().sum())
+        .unwrap_or(0.0);
+    match a.format {
+        Format::Json => {
+            let secs = out.filter_seconds;
+            let v = json!({
+                "rmsd": rmsd_json(&set.whole),
+                "rmsd_after_1s": rmsd_json(&set.after_1s),
+                "steps": out.t.len(),
+                "seconds": secs,
+                "realtime_factor": if secs > 0.0 { duration(&out) / secs } else { 0.0 },
+                "skipped_blocks": out.counters.skipped_blocks,
+                "rejected_blocks": out.counters.rejected_blocks,
+            });
+            println!("{}", super::to_json_pretty(&v));
+            if nan_cells > 0.0 {
+                eprintln!(
+                    "note: {nan_cells} NaN measurement cells treated as missing measurements"
+                );
+            }
+        }
+        Format::Table => {
+            println!(
+                "trial {} ({} samples, {:.2} s); model {} ({}, {})",
+                a.trial.display(),
+                trial.len(),
+                duration(&out),
+                a.model_dir.display(),
+                super::plural(model.dof(), "joint"),
+                super::plural(model.imus.len(), "IMU")
+            );
+            print!("{}", rmsd_table_text(&set));
+            println!("{}", speed_text(&out, precision));
+            let c = &out.counters;
+            println!(
+                "blocks skipped {}, rejected {}; time anomalies {}; recoveries {}; NaN measurement cells {nan_cells} (treated as missing)",
+                c.skipped_blocks, c.rejected_blocks, c.time_anomalies, c.recoveries
+            );
+            for (p, what) in [
+                (&a.out, "estimates"),
+                (&a.mot, "OpenSim angles"),
+                (&a.plot, "plot"),
+            ] {
+                if let Some(p) = p {
+                    println!("wrote {what}: {}", p.display());
+                }
+            }
+            if let Some(p) = &a.mot {
+                println!(
+                    "wrote OpenSim torques: {}",
+                    p.with_extension("sto").display()
+                );
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,749 @@
+//! Integration tests of the `dynamocap` binary (run as a separate process).
+//!
+//! Tests that need `../shared` find it at `<CARGO_MANIFEST_DIR>/../../shared`; when it is
+//! missing they panic under `CI=true` and otherwise print `SKIPPED: ../shared not found`.
+//! Only a few full KUKA runs (about 1 s each in release): the bad-input cases use a short
+//! cut of the simulated test_arm3 trial.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use dynamocap_host_sim::io::{EstimatesTable, OpenSimTable};
+use serde_json::Value;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dynamocap"))
+}
+
+fn shared() -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared");
+    if dir.is_dir() {
+        return Some(dir.canonicalize().unwrap());
+    }
+    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
+        panic!(
+            "../shared not found at {} (required when CI=true)",
+            dir.display()
+        );
+    }
+    println!("SKIPPED: ../shared not found");
+    None
+}
+
+fn models_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")
+}
+
+fn run(args: &[&str], cwd: Option<&Path>) -> Output {
+    let mut c = bin();
+    c.args(args);
+    if let Some(d) = cwd {
+        c.current_dir(d);
+    }
+    c.output().expect("run dynamocap")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        stdout(o),
+        stderr(o)
+    );
+    stdout(o)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Checks `{"<joint>": {"q_deg", "qd_rad_s", "tau_nm"}}` with finite numbers for `joints`.
+fn check_rmsd(v: &Value, joints: &[&str]) {
+    let m = v.as_object().expect("rmsd object");
+    let mut keys: Vec<&str> = m.keys().map(String::as_str).collect();
+    keys.sort();
+    assert_eq!(keys, joints);
+    for (_, j) in m {
+        let o = j.as_object().unwrap();
+        let mut k: Vec<&str> = o.keys().map(String::as_str).collect();
+        k.sort();
+        assert_eq!(k, ["q_deg", "qd_rad_s", "tau_nm"]);
+        for (_, x) in o {
+            let x = x.as_f64().expect("number");
+            assert!(x.is_finite() && x >= 0.0, "{x}");
+        }
+    }
+}
+
+fn check_run_json(text: &str, joints: &[&str]) -> Value {
+    let v: Value = serde_json::from_str(text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    let o = v.as_object().unwrap();
+    let mut keys: Vec<&str> = o.keys().map(String::as_str).collect();
+    keys.sort();
+    assert_eq!(
+        keys,
+        [
+            "realtime_factor",
+            "rejected_blocks",
+            "rmsd",
+            "rmsd_after_1s",
+            "seconds",
+            "skipped_blocks",
+            "steps"
+        ]
+    );
+    check_rmsd(&v["rmsd"], joints);
+    check_rmsd(&v["rmsd_after_1s"], joints);
+    assert!(v["steps"].as_u64().unwrap() > 0);
+    for k in ["seconds", "realtime_factor"] {
+        let x = v[k].as_f64().unwrap();
+        assert!(x.is_finite() && x > 0.0, "{k} {x}");
+    }
+    for k in ["skipped_blocks", "rejected_blocks"] {
+        assert!(v[k].as_u64().is_some(), "{k}");
+    }
+    v
+}
+
+const KUKA_JOINTS: [&str; 6] = [
+    "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
+];
+
+#[test]
+fn run_kuka_trial_json_and_opensim_round_trip() {
+    let Some(sh) = shared() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let model = sh.join("data/kuka_iiwa7");
+    let trial = sh.join("data/kuka_iiwa7/trial_1.csv");
+    let est = dir.path().join("est.csv");
+    let mot = dir.path().join("est.mot");
+    let o = run(
+        &[
+            "run",
+            "--model-dir",
+            s(&model),
+            "--trial",
+            s(&trial),
+            "--format",
+            "json",
+            "--out",
+            s(&est),
+            "--mot",
+            s(&mot),
+        ],
+        None,
+    );
+    let v = check_run_json(&ok(&o), &KUKA_JOINTS);
+    assert_eq!(v["steps"].as_u64().unwrap(), 5541);
+    // the paper's accuracy class: a sanity bound, not a benchmark
+    for j in KUKA_JOINTS {
+        assert!(v["rmsd"][j]["q_deg"].as_f64().unwrap() < 30.0);
+    }
+    let table = EstimatesTable::read_csv(&est).unwrap();
+    assert_eq!(table.len(), 5541);
+    for c in [
+        "iterations",
+        "cost_before",
+        "blocks_used",
+        "blocks_skipped",
+        "blocks_rejected",
+        "health",
+        "nan_cells",
+    ] {
+        assert!(table.diagnostic(c).is_some(), "{c}");
+    }
+    let m = OpenSimTable::read(&mot).unwrap();
+    assert!(m.is_degrees());
+    assert_eq!(m.len(), table.len());
+    for (j, name) in table.joint_names.iter().enumerate() {
+        let col = m.column(name).unwrap_or_else(|| panic!("{name} in .mot"));
+        for (k, (got, q)) in col.iter().zip(&table.q[j]).enumerate() {
+            let want = q.to_degrees();
+            assert!(
+                (got - want).abs() <= 1e-9 * want.abs().max(1.0),
+                "{name}[{k}]: {got} vs {want}"
+            );
+        }
+        assert!((m.time[5] - table.t[5]).abs() < 1e-12);
+    }
+    let sto = OpenSimTable::read(mot.with_extension("sto")).unwrap();
+    let tau = sto.column("joint_2_moment").unwrap();
+    assert!((tau[100] - table.tau[1][100]).abs() < 1e-9 * table.tau[1][100].abs().max(1.0));
+    // nothing else left in the directory (no temporaries)
+    let mut names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["est.csv", "est.mot", "est.sto"]);
+}
+
+#[test]
+fn run_simulated_kuka_track_table() {
+    let Some(sh) = shared() else { return };
+    let o = run(
+        &[
+            "run",
+            "--model-dir",
+            s(&sh.join("data/kuka_iiwa7")),
+            "--trial",
+            s(&sh.join("sim/kuka_iiwa7_track.csv")),
+            "--format",
+            "json",
+        ],
+        None,
+    );
+    let v = check_run_json(&ok(&o), &KUKA_JOINTS);
+    // exact ground truth and a matching model: joints 2..6 are well observed
+    for j in &KUKA_JOINTS[1..] {
+        assert!(
+            v["rmsd_after_1s"][j]["q_deg"].as_f64().unwrap() < 5.0,
+            "{j}: {}",
+            v["rmsd_after_1s"][j]
+        );
+    }
+    let o = run(
+        &[
+            "run",
+            "--model-dir",
+            s(&sh.join("data/kuka_iiwa7")),
+            "--trial",
+            s(&sh.join("sim/kuka_iiwa7_track.csv")),
+            "--precision",
+            "f32",
+        ],
+        None,
+    );
+    let out = ok(&o);
+    assert!(
+        out.contains("RMSD against ground truth")
+            && out.contains("steps/s")
+            && out.contains("real time"),
+        "{out}"
+    );
+}
+
+/// A short cut (header + `rows` rows) of the simulated test_arm3 trial, as lines.
+fn arm3_lines(sh: &Path, rows: usize) -> Vec<String> {
+    let text = std::fs::read_to_string(sh.join("sim/test_arm3_track.csv")).unwrap();
+    text.lines().take(rows + 1).map(str::to_string).collect()
+}
+
+fn write_lines(dir: &Path, name: &str, lines: &[String]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, lines.join("\n") + "\n").unwrap();
+    p
+}
+
+/// Runs `run` on a trial expecting bad input: exit 2, `error:` naming the file and a
+/// `:line` (and column where given), no output file left.
+fn expect_bad(model: &Path, trial: &Path, extra: &[&str], want_line: &str) -> String {
+    let out_dir = tempfile::tempdir().unwrap();
+    let est = out_dir.path().join("est.csv");
+    let mut args = vec![
+        "run",
+        "--model-dir",
+        s(model),
+        "--trial",
+        s(trial),
+        "--out",
+        s(&est),
+    ];
+    args.extend_from_slice(extra);
+    let o = run(&args, None);
+    let err = stderr(&o);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "stdout {}\nstderr {err}",
+        stdout(&o)
+    );
+    let name = trial.file_name().unwrap().to_string_lossy().to_string();
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("error: "))
+        .unwrap_or_else(|| panic!("no error line: {err}"));
+    assert!(
+        line.contains(&format!("{name}{want_line}")),
+        "want {name}{want_line} in: {line}"
+    );
+    assert!(
+        std::fs::read_dir(out_dir.path()).unwrap().next().is_none(),
+        "output left behind"
+    );
+    err
+}
+
+#[test]
+fn bad_inputs_exit_2_with_location() {
+    let Some(sh) = shared() else { return };
+    let model = sh.join("reference/test_arm3");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let base = arm3_lines(&sh, 60);
+    let ncols = base[0].split(',').count();
+
+    // truncated row (line 11 = row 10)
+    let mut l = base.clone();
+    let cells: Vec<&str> = l[10].split(',').collect();
+    l[10] = cells[..ncols - 3].join(",");
+    expect_bad(&model, &write_lines(d, "truncated.csv", &l), &[], ":11");
+
+    // non-numeric cell at line 6, column 3
+    let mut l = base.clone();
+    let mut cells: Vec<String> = l[5].split(',').map(str::to_string).collect();
+    cells[2] = "abc".into();
+    l[5] = cells.join(",");
+    expect_bad(&model, &write_lines(d, "nonnumeric.csv", &l), &[], ":6:3");
+
+    // missing required column: drop imu_l3.gyr_y (a partial IMU block)
+    let drop_col = |lines: &[String], name: &str| -> Vec<String> {
+        let i = lines[0].split(',').position(|c| c == name).unwrap();
+        lines
+            .iter()
+            .map(|r| {
+                r.split(',')
+                    .enumerate()
+                    .filter(|(k, _)| *k != i)
+                    .map(|(_, c)| c)
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect()
+    };
+    let l = drop_col(&base, "imu_l3.gyr_y");
+    let e = expect_bad(&model, &write_lines(d, "missing.csv", &l), &[], ":1");
+    assert!(e.contains("imu_l3.gyr_y"), "{e}");
+
+    // unknown sensor name: the block of imu_tool renamed to imu_x
+    let mut l = base.clone();
+    l[0] = l[0].replace("imu_tool.", "imu_x.");
+    let e = expect_bad(&model, &write_lines(d, "unknown.csv", &l), &[], ":1");
+    assert!(e.contains("imu_tool") && e.contains("imu_x"), "{e}");
+
+    // empty file
+    expect_bad(&model, &write_lines(d, "empty.csv", &[]), &[], ":1");
+    std::fs::write(d.join("empty0.csv"), "").unwrap();
+    expect_bad(&model, &d.join("empty0.csv"), &[], "");
+
+    // a model that does not match the trial
+    let e = expect_bad(
+        &sh.join("data/pendulum3"),
+        &write_lines(d, "other_model.csv", &base),
+        &[],
+        ":1",
+    );
+    assert!(e.contains("model.toml"), "{e}");
+
+    // non-monotonic time: a warning listing the line, or an error with --strict-time
+    let mut l = base.clone();
+    let (a, b) = (l[20].clone(), l[21].clone());
+    l[20] = b;
+    l[21] = a;
+    let p = write_lines(d, "time.csv", &l);
+    let o = run(&["run", "--model-dir", s(&model), "--trial", s(&p)], None);
+    let out = ok(&o);
+    let err = stderr(&o);
+    assert!(
+        err.contains("warning:") && err.contains("time.csv") && err.contains("22"),
+        "{err}"
+    );
+    assert!(out.contains("time anomalies 1"), "{out}");
+    expect_bad(&model, &p, &["--strict-time"], ":22:1");
+
+    // an unknown IMU in the configuration's per-IMU noise
+    let cfg = d.join("cfg.toml");
+    std::fs::write(
+        &cfg,
+        "[noise]\ngyro = 0.01\n\n[noise.imu.nope]\ngyro = 0.1\n",
+    )
+    .unwrap();
+    let o = run(
+        &[
+            "run",
+            "--model-dir",
+            s(&model),
+            "--trial",
+            s(&write_lines(d, "ok.csv", &base)),
+            "--config",
+            s(&cfg),
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("cfg.toml:4:"), "{}", stderr(&o));
+
+    // NaN cells are missing measurements, counted
+    let mut l = base.clone();
+    let mut cells: Vec<String> = l[30].split(',').map(str::to_string).collect();
+    cells[1] = "NaN".into();
+    cells[5] = "".into();
+    l[30] = cells.join(",");
+    let p = write_lines(d, "nan.csv", &l);
+    let est = d.join("nan_est.csv");
+    let out = ok(&run(
+        &[
+            "run",
+            "--model-dir",
+            s(&model),
+            "--trial",
+            s(&p),
+            "--out",
+            s(&est),
+        ],
+        None,
+    ));
+    assert!(out.contains("NaN measurement cells 2"), "{out}");
+    let t = EstimatesTable::read_csv(&est).unwrap();
+    assert_eq!(t.diagnostic("nan_cells").unwrap()[29], 2.0);
+    assert!(t.q[0].iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn model_eval_reproduces_reference() {
+    let Some(sh) = shared() else { return };
+    let r: Value = serde_json::from_str(
+        &std::fs::read_to_string(sh.join("reference/ref_test_arm3.json")).unwrap(),
+    )
+    .unwrap();
+    let samples = r["samples"].as_array().unwrap();
+    let states: Vec<Value> = samples
+        .iter()
+        .take(20)
+        .map(|s| serde_json::json!({"q": s["q"], "qd": s["qd"], "tau": s["tau"]}))
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("states.json");
+    std::fs::write(&p, serde_json::json!({ "states": states }).to_string()).unwrap();
+    let model = sh.join("reference/test_arm3");
+    let out = ok(&run(
+        &["model", "eval", "--model-dir", s(&model), "--states", s(&p)],
+        None,
+    ));
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["joint_names"], r["meta"]["joint_names"]);
+    let got = v["samples"].as_array().unwrap();
+    assert_eq!(got.len(), 20);
+    let cmp = |a: &Value, b: &Value, tol: f64, what: &str| {
+        let (a, b) = (a.as_array().unwrap(), b.as_array().unwrap());
+        assert_eq!(a.len(), b.len(), "{what}");
+        for (x, y) in a.iter().zip(b) {
+            let (x, y) = (x.as_array().unwrap(), y.as_array().unwrap());
+            assert_eq!(x.len(), y.len());
+            for (x, y) in x.iter().zip(y) {
+                let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+                assert!(
+                    (x - y).abs() <= tol * y.abs().max(1.0),
+                    "{what}: {x} vs {y}"
+                );
+            }
+        }
+    };
+    for (g, w) in got.iter().zip(samples) {
+        cmp(&g["M"], &w["M"], 1e-10, "M");
+        cmp(&g["dy_dq"], &w["dy_dq"], 1e-7, "dy_dq");
+        cmp(&g["dqdd_dtau"], &w["dqdd_dtau"], 1e-9, "dqdd_dtau");
+        for k in ["bias", "qdd"] {
+            cmp(
+                &Value::Array(vec![g[k].clone()]),
+                &Value::Array(vec![w[k].clone()]),
+                1e-9,
+                k,
+            );
+        }
+        for name in ["imu_l3", "imu_mount", "imu_tool"] {
+            for f in ["gyro", "acc"] {
+                cmp(
+                    &Value::Array(vec![g["imu"][name][f].clone()]),
+                    &Value::Array(vec![w["imu"][name][f].clone()]),
+                    1e-9,
+                    f,
+                );
+            }
+        }
+        cmp(
+            &Value::Array(vec![g["marker"]["m_tool"].clone()]),
+            &Value::Array(vec![w["marker"]["m_tool"].clone()]),
+            1e-10,
+            "marker",
+        );
+    }
+    // wrong vector length: a clear error
+    std::fs::write(
+        &p,
+        r#"{"states": [{"q": [0, 0], "qd": [0, 0, 0], "tau": [0, 0, 0]}]}"#,
+    )
+    .unwrap();
+    let o = run(
+        &["model", "eval", "--model-dir", s(&model), "--states", s(&p)],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("states[0].q has 2 values, the model has 3 joints"),
+        "{}",
+        stderr(&o)
+    );
+    // malformed JSON: file:line:column
+    std::fs::write(&p, "{\"states\": [\n  {\"q\": [0, 0, 0],\n  }]}").unwrap();
+    let o = run(
+        &["model", "eval", "--model-dir", s(&model), "--states", s(&p)],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("states.json:3:"), "{}", stderr(&o));
+}
+
+#[test]
+fn calibrate_from_imu_columns_only() {
+    let Some(sh) = shared() else { return };
+    let text = std::fs::read_to_string(sh.join("data/kuka_iiwa7/trial_3.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let keep: Vec<usize> = header
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| **c == "t" || c.contains(".gyr_") || c.contains(".acc_"))
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(keep.len(), 37);
+    let mut out = String::new();
+    for l in std::iter::once(header.join(",").as_str()).chain(lines) {
+        let cells: Vec<&str> = l.split(',').collect();
+        out.push_str(&keep.iter().map(|&i| cells[i]).collect::<Vec<_>>().join(","));
+        out.push('\n');
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let trial = dir.path().join("imu_only.csv");
+    std::fs::write(&trial, out).unwrap();
+    let cal = dir.path().join("cal");
+    let o = run(
+        &[
+            "calibrate",
+            "--model-dir",
+            s(&sh.join("data/kuka_iiwa7")),
+            "--trial",
+            s(&trial),
+            "--out",
+            s(&cal),
+        ],
+        None,
+    );
+    let text = ok(&o);
+    for k in 1..=6 {
+        assert!(text.contains(&format!("imu_{k} ")), "{text}");
+    }
+    assert!(text.contains("undetermined:"), "{text}");
+    assert!(cal.join("model.toml").is_file() && cal.join("model.urdf").is_file());
+    // the calibrated directory is a model directory
+    ok(&run(&["model", "show", "--model-dir", s(&cal)], None));
+    // wrong --q0 length
+    let o = run(
+        &[
+            "calibrate",
+            "--model-dir",
+            s(&sh.join("data/kuka_iiwa7")),
+            "--trial",
+            s(&trial),
+            "--out",
+            s(&cal),
+            "--q0",
+            "0,-0.1",
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn demo_runs_in_a_fresh_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ok(&run(&["demo", "--duration", "8"], Some(dir.path())));
+    assert!(out.contains("RMSD against ground truth"), "{out}");
+    for f in ["trial.csv", "estimates.csv", "estimates.png"] {
+        let p = dir.path().join("dynamocap-demo").join(f);
+        assert!(p.is_file(), "{f}");
+        assert!(out.contains(f), "{out}");
+    }
+}
+
+#[test]
+fn simulate_then_run_builtin_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = models_dir().join("pendulum3");
+    let trial = dir.path().join("sim.csv");
+    ok(&run(
+        &[
+            "simulate",
+            "--model-dir",
+            s(&model),
+            "--motion",
+            "release",
+            "--duration",
+            "4",
+            "--rate",
+            "100",
+            "--seed",
+            "3",
+            "--out",
+            s(&trial),
+        ],
+        None,
+    ));
+    let plot = dir.path().join("p.svg");
+    let out = ok(&run(
+        &[
+            "run",
+            "--model-dir",
+            s(&model),
+            "--trial",
+            s(&trial),
+            "--plot",
+            s(&plot),
+        ],
+        None,
+    ));
+    assert!(out.contains("free swing"), "{out}");
+    assert!(plot.is_file());
+    // an invalid option is bad input
+    let o = run(
+        &[
+            "simulate",
+            "--model-dir",
+            s(&model),
+            "--duration",
+            "-1",
+            "--out",
+            s(&trial),
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn decode_link_stream_counts_corrupt_frames() {
+    use dynamocap_firmware::link::{encode_frame, EstimateFrame, MAX_FRAME_LEN};
+    let mut bytes = Vec::new();
+    for k in 0..50u32 {
+        let mut f = EstimateFrame {
+            model_hash: 7,
+            seq: k,
+            t: k as f32 * 0.01,
+            health: 1,
+            q: Default::default(),
+            qd: Default::default(),
+            tau: Default::default(),
+        };
+        for j in 0..3 {
+            f.q.push(0.1 * j as f32 + k as f32 * 1e-3).unwrap();
+            f.qd.push(0.2).unwrap();
+            f.tau.push(-1.5 * j as f32).unwrap();
+        }
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let n = encode_frame(&f, &mut buf).unwrap();
+        let start = bytes.len();
+        bytes.extend_from_slice(&buf[..n]);
+        if k == 10 {
+            bytes[start + 3] ^= 0x55; // corrupt one frame
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("link.bin");
+    std::fs::write(&input, &bytes).unwrap();
+    let est = dir.path().join("est.csv");
+    let out = ok(&run(
+        &[
+            "decode",
+            "--input",
+            s(&input),
+            "--out",
+            s(&est),
+            "--joints",
+            "a,b,c",
+        ],
+        None,
+    ));
+    assert!(
+        out.contains("decoded 49 frames") && out.contains("corrupt frames: 1"),
+        "{out}"
+    );
+    let t = EstimatesTable::read_csv(&est).unwrap();
+    assert_eq!(t.joint_names, ["a", "b", "c"]);
+    assert_eq!(t.len(), 49);
+    assert_eq!(t.tau[2][0], -3.0);
+    // not a link stream
+    std::fs::write(&input, b"hello\n").unwrap();
+    let o = run(&["decode", "--input", s(&input), "--out", s(&est)], None);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn codegen_show_config_and_help() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = models_dir().join("arm6");
+    let rs = dir.path().join("arm6.rs");
+    ok(&run(
+        &[
+            "codegen",
+            "--model-dir",
+            s(&model),
+            "--out",
+            s(&rs),
+            "--type-name",
+            "Arm6",
+        ],
+        None,
+    ));
+    let code = std::fs::read_to_string(&rs).unwrap();
+    assert!(code.contains("pub struct Arm6"));
+    let show = ok(&run(&["model", "show", "--model-dir", s(&model)], None));
+    assert!(!show.is_empty());
+    let cfg = ok(&run(&["config", "--model-dir", s(&model)], None));
+    let parsed = dynamocap_host_sim::config::RunConfig::parse(&cfg).unwrap();
+    assert!(!parsed.noise.imu.is_empty(), "{cfg}");
+    assert!(cfg
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('['))
+        .all(|l| l.starts_with('#') || l.contains('=')));
+    let help = ok(&run(&["--help"], None));
+    assert!(
+        help.contains("Exit status") && help.contains("2  bad input"),
+        "{help}"
+    );
+    for sub in [
+        &["run"][..],
+        &["evaluate"],
+        &["simulate"],
+        &["demo"],
+        &["config"],
+        &["model", "show"],
+        &["model", "eval"],
+        &["codegen"],
+        &["calibrate"],
+        &["decode"],
+    ] {
+        let mut a = sub.to_vec();
+        a.push("--help");
+        let h = ok(&run(&a, None));
+        assert!(h.contains("Example:\n  dynamocap "), "{sub:?}: {h}");
+    }
+    // usage errors are bad input
+    assert_eq!(run(&["run"], None).status.code(), Some(2));
+    // a model directory that does not exist
+    let o = run(
+        &["model", "show", "--model-dir", "/nonexistent/model"],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
+}
