@@ -1217,8 +1217,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                         }
                         b.grad[i] += hi * wr;
                         let whi = w * hi;
-                        for j in i..nx {
-                            b.lam[i * nx + j] += whi * row[j];
+                        let lam_row = &mut b.lam[i * nx + i..(i + 1) * nx];
+                        for (lv, hv) in lam_row.iter_mut().zip(&row[i..]) {
+                            *lv += whi * *hv;
                         }
                     }
                 }

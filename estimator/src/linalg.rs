@@ -95,16 +95,31 @@ pub fn cholesky_solve_columns<R: Real>(l: &[R], n: usize, b: &mut [R], m: usize,
 
 /// Writes `(L L^T)^-1` into `inv` (`n x n`), using `col` (length `>= n`) as scratch.
 pub fn cholesky_inverse<R: Real>(l: &[R], n: usize, inv: &mut [R], col: &mut [R]) {
+    // Column c of the inverse solves L L^T x = e_c. Only rows >= c are computed (the rest is
+    // mirrored): the forward pass starts at row c, since the rows above are exactly zero, and
+    // the backward pass stops at row c, since rows >= c depend only on rows below them.
+    let zero = R::from_f64(0.0);
     for c in 0..n {
-        for (i, x) in col[..n].iter_mut().enumerate() {
-            *x = R::from_f64(if i == c { 1.0 } else { 0.0 });
+        for i in c..n {
+            let mut s = if i == c { R::from_f64(1.0) } else { zero };
+            let row = &l[i * n + c..i * n + i];
+            for (lv, cv) in row.iter().zip(&col[c..i]) {
+                s -= *lv * *cv;
+            }
+            col[i] = s / l[i * n + i];
         }
-        cholesky_solve(l, n, &mut col[..n]);
-        for i in 0..n {
+        for i in (c..n).rev() {
+            let mut s = col[i];
+            for k in i + 1..n {
+                s -= l[k * n + i] * col[k];
+            }
+            col[i] = s / l[i * n + i];
+        }
+        for i in c..n {
             inv[i * n + c] = col[i];
+            inv[c * n + i] = col[i];
         }
     }
-    symmetrize(inv, n);
 }
 
 /// `A = (A + A^T) / 2` in place.
