@@ -6,6 +6,7 @@ use std::path::PathBuf;
 const MODELS: [&str; 2] = ["pendulum3", "arm6"];
 
 fn main() {
+    println!("cargo::rustc-check-cfg=cfg(shared_kuka)");
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("CARGO_MANIFEST_DIR"));
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
     for name in MODELS {
@@ -21,6 +22,22 @@ fn main() {
         let file = out.join(format!("{name}.rs"));
         if let Err(e) = dynamocap_codegen::emit::generate_file(&dir, &file, None) {
             panic!("generating {}: {e}", dir.display());
+        }
+    }
+    if std::env::var_os("CARGO_FEATURE_SHARED_REFERENCE").is_some() {
+        let dir = root.join("../../shared/data/kuka_iiwa7");
+        println!("cargo:rerun-if-changed={}", dir.display());
+        if dir.join("model.toml").is_file() {
+            let file = out.join("kuka_iiwa7.rs");
+            if let Err(e) = dynamocap_codegen::emit::generate_file(&dir, &file, Some("KukaIiwa7")) {
+                panic!("generating {}: {e}", dir.display());
+            }
+            println!("cargo:rustc-cfg=shared_kuka");
+        } else {
+            println!(
+                "cargo:warning=feature shared-reference: {} not found, no KUKA model",
+                dir.display()
+            );
         }
     }
 }

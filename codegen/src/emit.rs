@@ -22,6 +22,9 @@
 //!   (`d y/dx += d y/d qdd d qdd/dx`, `d y/d tau = d y/d qdd M^-1`) with `M^-1 = L^-T L^-1`,
 //!   all unrolled.
 
+// The symbolic linear algebra below mirrors the numeric kernels index for index.
+#![allow(clippy::needless_range_loop)]
+
 use crate::load::LoadedModel;
 use dynamocap_estimator::dynamics::kinematics::{self, LinkState};
 use dynamocap_estimator::dynamics::{rnea, sensors};
@@ -131,8 +134,8 @@ impl Graph {
     fn add(&mut self, a: Ex, b: Ex) -> Ex {
         match (a.val(), b.val()) {
             (Some(x), Some(y)) => return Ex::c(x + y),
-            (Some(x), _) if x == 0.0 => return b,
-            (_, Some(y)) if y == 0.0 => return a,
+            (Some(0.0), _) => return b,
+            (_, Some(0.0)) => return a,
             _ => {}
         }
         if let Some(y) = self.neg_of(b) {
@@ -155,9 +158,13 @@ impl Graph {
     fn sub(&mut self, a: Ex, b: Ex) -> Ex {
         match (a.val(), b.val()) {
             (Some(x), Some(y)) => return Ex::c(x - y),
-            (_, Some(y)) if y == 0.0 => return a,
-            (Some(x), _) if x == 0.0 => return self.neg(b),
+            (_, Some(0.0)) => return a,
+            (Some(0.0), _) => return self.neg(b),
             _ => {}
+        }
+        if a == b {
+            // x - x = 0 for every finite x (a structural zero of the algorithm)
+            return Ex::Zero;
         }
         if let Some(y) = self.neg_of(b) {
             return self.add(a, y);
@@ -191,9 +198,9 @@ impl Graph {
         };
         match (a.val(), b.val()) {
             (Some(x), Some(y)) => return Ex::c(x * y),
-            (Some(x), _) if x == 0.0 => return Ex::Zero,
-            (Some(x), _) if x == 1.0 => return b,
-            (Some(x), _) if x == -1.0 => return self.neg(b),
+            (Some(0.0), _) => return Ex::Zero,
+            (Some(1.0), _) => return b,
+            (Some(-1.0), _) => return self.neg(b),
             _ => {}
         }
         // pull negations out, fold constant chains
@@ -220,8 +227,8 @@ impl Graph {
     fn div(&mut self, a: Ex, b: Ex) -> Ex {
         match (a.val(), b.val()) {
             (Some(x), Some(y)) => return Ex::c(x / y),
-            (Some(x), _) if x == 0.0 => return Ex::Zero,
-            (_, Some(y)) if y == 1.0 => return a,
+            (Some(0.0), _) => return Ex::Zero,
+            (_, Some(1.0)) => return a,
             _ => {}
         }
         self.node(Op::Div(a, b))
@@ -1073,75 +1080,90 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
     });
 
     // derivatives: directions q (0..n), qd (n..2n), qdd (2n..3n)
-    let (der_body, der_ops) = build(3 * n, || {
-        let q0 = inputs(n, "q", &names, None);
-        let qd0 = inputs(n, "qd", &names, None);
-        let tau = inputs(n, "tau", &names, None);
-        let mut links = fresh_links();
-        // forward dynamics on the primal values (no directions); the derivative pass below
-        // shares every value subexpression with it through hash-consing
-        let (m, f, qdd0) = sym_forward(&mbody, &q0, &qd0, &tau, &mut links);
-        let q = inputs(n, "q", &names, Some(0));
-        let qd = inputs(n, "qd", &names, Some(n));
-        let qdd: Vec<Sym> = (0..n).map(|i| seeded(qdd0[i], 2 * n + i)).collect();
-        kinematics::positions(&mbody, &q, &mut links);
-        kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
-        let mut tau_d = vec![cst(0.0); n];
-        rnea::backward(&mbody, &mut links, &mut tau_d);
-        let mut y = vec![cst(0.0); ny];
-        sensors::readings(&mbody, &links, &mut y);
-        hint_trig(&q, &names);
-        hint_links(&links, &names, &["p", "w", "al", "a", "f", "m"]);
-        let minv = sym_inverse(&f);
-        // plain (value-only) symbols of the partials
-        let part = |s: Sym, k: usize| with(|c| c.push(c.deriv(s, k), None));
-        let mut dqdd = [vec![vec![cst(0.0); n]; n], vec![vec![cst(0.0); n]; n]];
-        for (g, mat) in dqdd.iter_mut().enumerate() {
-            let dt: Vec<Vec<Sym>> = (0..n)
-                .map(|i| (0..n).map(|c| part(tau_d[i], g * n + c)).collect())
-                .collect();
+    let der_build = |with_sensors: bool| {
+        build(if with_sensors { 3 * n } else { 2 * n }, || {
+            let q0 = inputs(n, "q", &names, None);
+            let qd0 = inputs(n, "qd", &names, None);
+            let tau = inputs(n, "tau", &names, None);
+            let mut links = fresh_links();
+            // forward dynamics on the primal values (no directions); the derivative pass below
+            // shares every value subexpression with it through hash-consing
+            let (m, f, qdd0) = sym_forward(&mbody, &q0, &qd0, &tau, &mut links);
+            let q = inputs(n, "q", &names, Some(0));
+            let qd = inputs(n, "qd", &names, Some(n));
+            let qdd: Vec<Sym> = if with_sensors {
+                (0..n).map(|i| seeded(qdd0[i], 2 * n + i)).collect()
+            } else {
+                qdd0.clone()
+            };
+            kinematics::positions(&mbody, &q, &mut links);
+            kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
+            let mut tau_d = vec![cst(0.0); n];
+            rnea::backward(&mbody, &mut links, &mut tau_d);
+            let mut y = vec![cst(0.0); if with_sensors { ny } else { 0 }];
+            if with_sensors {
+                sensors::readings(&mbody, &links, &mut y);
+            }
+            hint_trig(&q, &names);
+            hint_links(&links, &names, &["p", "w", "al", "a", "f", "m"]);
+            let minv = sym_inverse(&f);
+            // plain (value-only) symbols of the partials
+            let part = |s: Sym, k: usize| with(|c| c.push(c.deriv(s, k), None));
+            let mut dqdd = [vec![vec![cst(0.0); n]; n], vec![vec![cst(0.0); n]; n]];
+            for (g, mat) in dqdd.iter_mut().enumerate() {
+                let dt: Vec<Vec<Sym>> = (0..n)
+                    .map(|i| (0..n).map(|c| part(tau_d[i], g * n + c)).collect())
+                    .collect();
+                for i in 0..n {
+                    for c in 0..n {
+                        let mut s = cst(0.0);
+                        for k in 0..n {
+                            s -= minv[i][k] * dt[k][c];
+                        }
+                        mat[i][c] = s;
+                    }
+                }
+            }
+            let mut o = Vec::new();
+            for (i, x) in qdd0.iter().enumerate() {
+                hint(*x, format!("qdd_{}", names.joints[i]));
+                o.push((format!("o.qdd[{i}]"), val(*x)));
+            }
+            factor_outputs(
+                &mut o,
+                &m,
+                &f,
+                if with_sensors { "o.mass_chol" } else { "" },
+            );
             for i in 0..n {
                 for c in 0..n {
-                    let mut s = cst(0.0);
+                    o.push((format!("o.dqdd_dq[{}]", i * n + c), val(dqdd[0][i][c])));
+                    o.push((format!("o.dqdd_dqd[{}]", i * n + c), val(dqdd[1][i][c])));
+                    o.push((format!("o.dqdd_dtau[{}]", i * n + c), val(minv[i][c])));
+                }
+            }
+            for r in 0..y.len() {
+                o.push((format!("o.y[{r}]"), val(y[r])));
+                let dyqdd: Vec<Sym> = (0..n).map(|k| part(y[r], 2 * n + k)).collect();
+                for c in 0..n {
+                    let mut sq = part(y[r], c);
+                    let mut sqd = part(y[r], n + c);
+                    let mut st = cst(0.0);
                     for k in 0..n {
-                        s -= minv[i][k] * dt[k][c];
+                        sq += dyqdd[k] * dqdd[0][k][c];
+                        sqd += dyqdd[k] * dqdd[1][k][c];
+                        st += dyqdd[k] * minv[k][c];
                     }
-                    mat[i][c] = s;
+                    o.push((format!("o.dy_dq[{}]", r * n + c), val(sq)));
+                    o.push((format!("o.dy_dqd[{}]", r * n + c), val(sqd)));
+                    o.push((format!("o.dy_dtau[{}]", r * n + c), val(st)));
                 }
             }
-        }
-        let mut o = Vec::new();
-        for (i, x) in qdd0.iter().enumerate() {
-            hint(*x, format!("qdd_{}", names.joints[i]));
-            o.push((format!("o.qdd[{i}]"), val(*x)));
-        }
-        factor_outputs(&mut o, &m, &f, "o.mass_chol");
-        for i in 0..n {
-            for c in 0..n {
-                o.push((format!("o.dqdd_dq[{}]", i * n + c), val(dqdd[0][i][c])));
-                o.push((format!("o.dqdd_dqd[{}]", i * n + c), val(dqdd[1][i][c])));
-                o.push((format!("o.dqdd_dtau[{}]", i * n + c), val(minv[i][c])));
-            }
-        }
-        for r in 0..ny {
-            o.push((format!("o.y[{r}]"), val(y[r])));
-            let dyqdd: Vec<Sym> = (0..n).map(|k| part(y[r], 2 * n + k)).collect();
-            for c in 0..n {
-                let mut sq = part(y[r], c);
-                let mut sqd = part(y[r], n + c);
-                let mut st = cst(0.0);
-                for k in 0..n {
-                    sq += dyqdd[k] * dqdd[0][k][c];
-                    sqd += dyqdd[k] * dqdd[1][k][c];
-                    st += dyqdd[k] * minv[k][c];
-                }
-                o.push((format!("o.dy_dq[{}]", r * n + c), val(sq)));
-                o.push((format!("o.dy_dqd[{}]", r * n + c), val(sqd)));
-                o.push((format!("o.dy_dtau[{}]", r * n + c), val(st)));
-            }
-        }
-        Body { outputs: o }
-    });
+            Body { outputs: o }
+        })
+    };
+    let (der_body, der_ops) = der_build(true);
+    let (fdd_body, fdd_ops) = der_build(false);
 
     // ----- assemble the module text -----
     let module = module_name_for(type_name);
@@ -1208,7 +1230,8 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
     let _ = writeln!(
         s,
         "// Emitted arithmetic statements: mass matrix {mass_ops}, inverse dynamics {id_ops}, \
-         sensors {sens_ops}, forward dynamics {fd_ops}, derivatives {der_ops}."
+         sensors {sens_ops}, forward dynamics {fd_ops}, forward-dynamics derivatives {fdd_ops}, \
+         derivatives {der_ops}."
     );
     let _ = writeln!(s);
     let _ = writeln!(
@@ -1319,7 +1342,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         }}
         let tol = dmax * R::EPSILON * R::from_f64({n}.0);
         for (pivot, d) in pivots.iter().enumerate() {{
-            if !(*d > tol) {{
+            if d.partial_cmp(&tol) != Some(core::cmp::Ordering::Greater) {{
                 return Err(DynamicsError::SingularMassMatrix(if d.is_finite() {{
                     FactorError::NotPositiveDefinite {{ pivot }}
                 }} else {{
@@ -1328,6 +1351,18 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
             }}
         }}
         Ok(())
+    }}
+
+    /// Output arrays of [`forward_dynamics_derivatives_kernel`].
+    pub struct FdDerivativeArrays<'a, S> {{
+        /// Forward dynamics.
+        pub qdd: &'a mut [S; {n}],
+        /// `d qdd / d q`.
+        pub dqdd_dq: &'a mut [S; {nn}],
+        /// `d qdd / d qd`.
+        pub dqdd_dqd: &'a mut [S; {nn}],
+        /// `d qdd / d tau = M^-1`.
+        pub dqdd_dtau: &'a mut [S; {nn}],
     }}
 
     /// Output arrays of [`derivatives_kernel`] (see [`Derivatives`] for their meaning).
@@ -1383,6 +1418,11 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
             format!("pub fn derivatives_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], tau: &[S; {n}], o: &mut DerivativeArrays<'_, S>, diag: &mut [S; {n}], pivots: &mut [S; {n}])"),
             der_body,
         ),
+        (
+            "Forward dynamics and its derivatives only (what Pinocchio's `computeABADerivatives`\n    /// computes: `qdd`, `d qdd/dq`, `d qdd/dqd`, `M^-1`), without the sensor models.",
+            format!("pub fn forward_dynamics_derivatives_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], tau: &[S; {n}], o: &mut FdDerivativeArrays<'_, S>, diag: &mut [S; {n}], pivots: &mut [S; {n}])"),
+            fdd_body,
+        ),
     ];
     for (doc, sig, body) in kernels {
         let _ = writeln!(s, "    /// {doc}");
@@ -1395,7 +1435,31 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
     }
     let _ = write!(
         s,
-        r#"    impl<R: Real> DynamicsModel<R> for {ty} {{
+        r#"    impl {ty} {{
+        /// Forward dynamics and its derivatives without the sensor models (slices of length
+        /// n and n x n, row-major), like Pinocchio's `computeABADerivatives`.
+        pub fn forward_dynamics_derivatives<R: Real>(
+            &mut self,
+            q: &[R],
+            qd: &[R],
+            tau: &[R],
+            out: &mut Derivatives<'_, R>,
+        ) -> Result<(), DynamicsError> {{
+            let (q, qd, tau) = (arr("q", q)?, arr("qd", qd)?, arr("tau", tau)?);
+            let mut o = FdDerivativeArrays {{
+                qdd: arr_mut("qdd", out.qdd)?,
+                dqdd_dq: arr_mut("dqdd_dq", out.dqdd_dq)?,
+                dqdd_dqd: arr_mut("dqdd_dqd", out.dqdd_dqd)?,
+                dqdd_dtau: arr_mut("dqdd_dtau", out.dqdd_dtau)?,
+            }};
+            let mut diag = [R::from_f64(0.0); {n}];
+            let mut pivots = [R::from_f64(0.0); {n}];
+            forward_dynamics_derivatives_kernel(q, qd, tau, &mut o, &mut diag, &mut pivots);
+            check_factor(&diag, &pivots)
+        }}
+    }}
+
+    impl<R: Real> DynamicsModel<R> for {ty} {{
         fn dof(&self) -> usize {{
             DOF
         }}

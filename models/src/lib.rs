@@ -16,3 +16,26 @@ include!(concat!(env!("OUT_DIR"), "/arm6.rs"));
 /// The model directories shipped with this crate (`models/<name>`), for host tools that
 /// want the run-time description of the same model.
 pub const MODEL_DIRS: [&str; 2] = ["pendulum3", "arm6"];
+
+/// Models generated from the read-only `../shared` reference data (feature
+/// `shared-reference`, only when `../shared` was present at build time).
+#[cfg(shared_kuka)]
+pub mod shared {
+    include!(concat!(env!("OUT_DIR"), "/kuka_iiwa7.rs"));
+}
+
+/// Expands its input only when [`shared`] holds the generated KUKA iiwa model (feature
+/// `shared-reference` and `../shared` present at build time).
+#[cfg(shared_kuka)]
+#[macro_export]
+macro_rules! if_shared_kuka {
+    ($($t:tt)*) => { $($t)* };
+}
+
+/// Expands its input only when `shared` holds the generated KUKA iiwa model (feature
+/// `shared-reference` and `../shared` present at build time).
+#[cfg(not(shared_kuka))]
+#[macro_export]
+macro_rules! if_shared_kuka {
+    ($($t:tt)*) => {};
+}

@@ -4,7 +4,7 @@
 //! (dynamocap-models) against the generic core on the same description, in f64 and f32.
 
 use dynamocap_codegen::{load_model_dir, DerivativeBuffers, HostModel, LoadOptions};
-use dynamocap_estimator::{DynamicsError, DynamicsModel};
+use dynamocap_estimator::{Derivatives, DynamicsError, DynamicsModel};
 use dynamocap_tests::{mat_f64, read_json, vec_f64};
 use std::path::PathBuf;
 
@@ -45,12 +45,17 @@ fn shared_or_skip(test: &str) -> Option<PathBuf> {
     None
 }
 
+/// The generated `forward_dynamics_derivatives` of one model.
+#[allow(dead_code)]
+type FdOnly = fn(&[f64], &[f64], &[f64], &mut Derivatives<'_, f64>) -> Result<(), DynamicsError>;
+
 #[allow(dead_code)]
 fn check_reference<M: DynamicsModel<f64>>(
     dm: &mut M,
     joint_names: &[&str],
     shared: &std::path::Path,
     ref_name: &str,
+    fd_only: Option<FdOnly>,
 ) {
     let r = read_json(&shared.join("reference").join(ref_name));
     let names: Vec<&str> = r["meta"]["joint_names"]
@@ -94,6 +99,28 @@ fn check_reference<M: DynamicsModel<f64>>(
             &vec_f64(&s["sensor_y"]),
             1e-10,
         );
+        if let Some(f) = fd_only {
+            let mut b2 = DerivativeBuffers::<f64>::new(n, 0);
+            f(&q, &qd, &tau, &mut b2.view()).unwrap();
+            close_rel(
+                &format!("sample {k} fd-only qdd"),
+                &b2.qdd,
+                &vec_f64(&s["qdd"]),
+                1e-10,
+            );
+            for (what, got) in [
+                ("dqdd_dq", &b2.dqdd_dq),
+                ("dqdd_dqd", &b2.dqdd_dqd),
+                ("dqdd_dtau", &b2.dqdd_dtau),
+            ] {
+                close_abs(
+                    &format!("sample {k} fd-only {what}"),
+                    got,
+                    &mat_f64(&s[what]),
+                    1e-7,
+                );
+            }
+        }
         dm.derivatives(&q, &qd, &tau, &mut buf.view()).unwrap();
         close_rel(
             &format!("sample {k} d.qdd"),
@@ -141,6 +168,7 @@ fn generated_matches_reference_test_arm3() {
         &test_arm3::JOINT_NAMES,
         &_shared,
         "ref_test_arm3.json",
+        Some(|q, qd, t, o| test_arm3::TestArm3.forward_dynamics_derivatives(q, qd, t, o)),
     );
 }
 
@@ -155,6 +183,7 @@ fn generated_matches_reference_kuka_iiwa7() {
         &kuka_iiwa7::JOINT_NAMES,
         &_shared,
         "ref_kuka_iiwa7.json",
+        Some(|q, qd, t, o| kuka_iiwa7::KukaIiwa7.forward_dynamics_derivatives(q, qd, t, o)),
     );
 }
 
@@ -169,6 +198,7 @@ fn generated_matches_reference_pendulum3() {
         &pendulum3::JOINT_NAMES,
         &_shared,
         "ref_pendulum3.json",
+        Some(|q, qd, t, o| pendulum3::Pendulum3.forward_dynamics_derivatives(q, qd, t, o)),
     );
 }
 
