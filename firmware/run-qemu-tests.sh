@@ -14,13 +14,13 @@
 #   then the STM32F405 board binary builds (own target dir: another linker script).
 # ../shared missing: the KUKA replay is skipped with a message, or fails under CI=true.
 # Prints "N passed, M failed"; exit status 0 only if nothing failed.
-# Env: CARGO_TARGET_DIR (default /work/target-fw).
+# Env: CARGO_TARGET_DIR (default target/fw in the repository).
 set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
 shared=$root/../shared
 tools=$shared/tools
-export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-/work/target-fw}
+export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$root/target/fw}
 target=thumbv7em-none-eabihf
 elf_dir=$CARGO_TARGET_DIR/$target/release
 out=$(mktemp -d)

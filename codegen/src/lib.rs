@@ -3,8 +3,8 @@
 //! dynamics code with the model's constants folded in.
 #![warn(missing_docs)]
 
-pub mod emit;
 pub mod config;
+pub mod emit;
 pub mod load;
 pub mod runtime;
 pub mod show;

@@ -7,11 +7,12 @@
 //! - **Prediction**: the forward dynamics integrated over the sample interval with the
 //!   acceleration held constant, `q+ = q + dt qd + dt^2/2 qdd`, `qd+ = qd + dt qdd`
 //!   (second-order Taylor), with the exact Jacobian of that discrete step. It costs one
-//!   forward-dynamics evaluation with derivatives, and is exact for constant acceleration;
-//!   semi-implicit Euler (`q+ = q + dt qd+`) was measured to bias the angles by about
-//!   `dt/2 qdd dt` per step, 0.5 deg on a simulated KUKA trial at 100 Hz against 0.03 deg
-//!   here. Long intervals are split into sub-steps of at most `max_substep`. The torque,
-//!   biases and registration errors are random walks.
+//!   forward-dynamics evaluation with derivatives, and is exact for constant acceleration.
+//!   Semi-implicit Euler (`q+ = q + dt qd+`) is cheaper by nothing and biases the angles by
+//!   `qdd dt^2 / 2` per step, which at 100 Hz showed as a steady angle error of the order of
+//!   the velocity times `dt / 2` in development runs on the simulated KUKA trial. Long
+//!   intervals are split into sub-steps of at most `max_substep`. The torque, biases and
+//!   registration errors are random walks.
 //! - **Update**: Gauss-Newton iterations on `J(x) = |x - xbar|^2_{Pbar^-1} + sum_b |y_b -
 //!   h_b(x)|^2_{R_b^-1}` in information form (only `nx x nx` factorizations, whatever the
 //!   number of measurements), with a backtracking step length so that no iteration increases

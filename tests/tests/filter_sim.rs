@@ -144,14 +144,8 @@ fn check_consistency(case: &Case, out: &RunOutput) {
     }
     let (nq, nqd) = (nees_q / cnt as f64, nees_qd / cnt as f64);
     eprintln!("NEES per state: q {nq:.3}, qd {nqd:.3} (expect 1)");
-    assert!(
-        nq > 0.25 && nq < 4.0,
-        "q NEES {nq:.3} outside [1/4, 4]"
-    );
-    assert!(
-        nqd > 0.25 && nqd < 4.0,
-        "qd NEES {nqd:.3} outside [1/4, 4]"
-    );
+    assert!(nq > 0.25 && nq < 4.0, "q NEES {nq:.3} outside [1/4, 4]");
+    assert!(nqd > 0.25 && nqd < 4.0, "qd NEES {nqd:.3} outside [1/4, 4]");
     // Per block: printed, and bounded at 30 (an order of magnitude); the median over the
     // blocks must be within [1, 9]. Distal gyroscopes of fast motions run high (up to about
     // 19 on the KUKA track): the constant-acceleration step leaves the change of qdd within
@@ -162,13 +156,19 @@ fn check_consistency(case: &Case, out: &RunOutput) {
             continue;
         }
         eprintln!("NIS {name}: {nis:.3} over {used} steps (expect 3)");
-        assert!(*nis > 0.1 && *nis < 30.0, "{name}: mean NIS {nis:.3} outside [0.1, 30]");
+        assert!(
+            *nis > 0.1 && *nis < 30.0,
+            "{name}: mean NIS {nis:.3} outside [0.1, 30]"
+        );
         all.push(*nis);
     }
     all.sort_by(|a, b| a.total_cmp(b));
     let median = all[all.len() / 2];
     eprintln!("median block NIS {median:.3}");
-    assert!(median > 1.0 && median < 9.0, "median block NIS {median:.3} outside [1, 9]");
+    assert!(
+        median > 1.0 && median < 9.0,
+        "median block NIS {median:.3} outside [1, 9]"
+    );
 }
 
 #[test]

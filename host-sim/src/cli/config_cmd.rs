@@ -274,7 +274,11 @@ mod tests {
             (k.noise.gyro, k.noise.acc, k.process.qd, k.process.tau),
             (0.02, 0.3, 0.0, 5.0)
         );
-        assert_eq!(parse_shipped("pendulum3").unwrap(), RunConfig::default());
+        let p = parse_shipped("pendulum3").unwrap();
+        assert_eq!(
+            (p.noise.gyro, p.noise.acc, p.process.qd, p.initial.known_pose_std),
+            (0.01, 0.1, 0.1, 0.02)
+        );
         assert_eq!(parse_shipped("x").unwrap(), RunConfig::default());
     }
 }

@@ -78,6 +78,10 @@ pub struct RunArgs {
     /// Refuse a trial whose time stamps do not strictly increase (default: warn and go on).
     #[arg(long)]
     pub strict_time: bool,
+    /// Offline analysis: follow the filter with a fixed-interval (Rauch-Tung-Striebel)
+    /// smoother, so every estimate uses the whole trial (not real time).
+    #[arg(long)]
+    pub smooth: bool,
 }
 
 /// RMSD per joint over the whole trial, without its first second, and over the
@@ -358,7 +362,13 @@ pub fn run(a: &RunArgs) -> CliResult {
         q0: None,
         registration: None,
     };
-    let out = run_with_progress(&model, &trial, &cfg, &opts, "run")?;
+    let out = if a.smooth {
+        let mut bar = Progress::new("run", trial.len(), 20_000);
+        crate::pipeline::run_trial_smoothed(&model, &trial, &cfg, &opts, &mut |d, t| bar.update(d, t))
+            .map_err(|e| CliError::bad(format!("{}: {e}", trial_label(&trial))))?
+    } else {
+        run_with_progress(&model, &trial, &cfg, &opts, "run")?
+    };
     let table = estimates_table(&model, &trial, &cfg, &out);
     let mut staged = Staged::new();
     write_outputs(
