@@ -24,11 +24,28 @@ fn samples(shared: &std::path::Path) -> Samples {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
-    let rows: Vec<Vec<f64>> = lines.take(500).map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
-    let mut s = Samples { gyro: vec![], acc: vec![], q0: (1..=6).map(|j| rows[0][col(&format!("joint_{j}.q"))]).collect() };
+    let rows: Vec<Vec<f64>> = lines
+        .take(500)
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    let mut s = Samples {
+        gyro: vec![],
+        acc: vec![],
+        q0: (1..=6)
+            .map(|j| rows[0][col(&format!("joint_{j}.q"))])
+            .collect(),
+    };
     for r in &rows {
-        let g = (1..=6).map(|i| ["x", "y", "z"].map(|a| r[col(&format!("imu_{i}.gyr_{a}"))])).collect();
-        let a = (1..=6).map(|i| ["x", "y", "z"].map(|a| r[col(&format!("imu_{i}.acc_{a}"))])).collect();
+        let g = (1..=6)
+            .map(|i| ["x", "y", "z"].map(|a| r[col(&format!("imu_{i}.gyr_{a}"))]))
+            .collect();
+        let a = (1..=6)
+            .map(|i| ["x", "y", "z"].map(|a| r[col(&format!("imu_{i}.acc_{a}"))]))
+            .collect();
         s.gyro.push(g);
         s.acc.push(a);
     }
@@ -48,10 +65,29 @@ fn config<R: Real>(iterations: usize) -> FilterConfig<R> {
     c
 }
 
-fn bench_model<R: Real, M: DynamicsModel<R> + Clone>(c: &mut Criterion, name: &str, model: M, s: &Samples) {
-    let dims = FilterDims { dof: 6, imus: 6, markers: 0, gyro_bias: false, imu_rotation: false };
-    let gyro: Vec<Vec<[R; 3]>> = s.gyro.iter().map(|v| v.iter().map(|a| a.map(R::from_f64)).collect()).collect();
-    let acc: Vec<Vec<[R; 3]>> = s.acc.iter().map(|v| v.iter().map(|a| a.map(R::from_f64)).collect()).collect();
+fn bench_model<R: Real, M: DynamicsModel<R> + Clone>(
+    c: &mut Criterion,
+    name: &str,
+    model: M,
+    s: &Samples,
+) {
+    let dims = FilterDims {
+        dof: 6,
+        imus: 6,
+        markers: 0,
+        gyro_bias: false,
+        imu_rotation: false,
+    };
+    let gyro: Vec<Vec<[R; 3]>> = s
+        .gyro
+        .iter()
+        .map(|v| v.iter().map(|a| a.map(R::from_f64)).collect())
+        .collect();
+    let acc: Vec<Vec<[R; 3]>> = s
+        .acc
+        .iter()
+        .map(|v| v.iter().map(|a| a.map(R::from_f64)).collect())
+        .collect();
     let mut group = c.benchmark_group(format!("filter_step/{name}"));
     for it in 1..=3 {
         let mut buf = vec![R::from_f64(0.0); dims.buffer_len()];
@@ -61,15 +97,24 @@ fn bench_model<R: Real, M: DynamicsModel<R> + Clone>(c: &mut Criterion, name: &s
         }
         let mut f = Iekf::new(model.clone(), dims, config::<R>(it), &mut buf, &x0).unwrap();
         let mut k = 0usize;
-        group.bench_function(BenchmarkId::from_parameter(format!("{it}_iterations")), |b| {
-            b.iter(|| {
-                let i = k % gyro.len();
-                let m = Measurements { gyro: &gyro[i], acc: &acc[i], markers: &[], encoders: &[], zero_torque: &[] };
-                let d = f.step(k as f64 * 0.01, &m).unwrap();
-                k += 1;
-                d
-            })
-        });
+        group.bench_function(
+            BenchmarkId::from_parameter(format!("{it}_iterations")),
+            |b| {
+                b.iter(|| {
+                    let i = k % gyro.len();
+                    let m = Measurements {
+                        gyro: &gyro[i],
+                        acc: &acc[i],
+                        markers: &[],
+                        encoders: &[],
+                        zero_torque: &[],
+                    };
+                    let d = f.step(k as f64 * 0.01, &m).unwrap();
+                    k += 1;
+                    d
+                })
+            },
+        );
     }
     group.finish();
 }
@@ -82,8 +127,18 @@ fn benches(c: &mut Criterion) {
     }
     let s = samples(&shared);
     let loaded = load_model_dir(&shared.join("data/kuka_iiwa7"), Default::default()).unwrap();
-    bench_model::<f64, _>(c, "kuka_runtime_model_f64", HostModelClone(HostModel::from_loaded(&loaded), loaded.clone()), &s);
-    bench_model::<f32, _>(c, "kuka_runtime_model_f32", HostModelClone(HostModel::from_loaded(&loaded), loaded.clone()), &s);
+    bench_model::<f64, _>(
+        c,
+        "kuka_runtime_model_f64",
+        HostModelClone(HostModel::from_loaded(&loaded), loaded.clone()),
+        &s,
+    );
+    bench_model::<f32, _>(
+        c,
+        "kuka_runtime_model_f32",
+        HostModelClone(HostModel::from_loaded(&loaded), loaded.clone()),
+        &s,
+    );
     #[cfg(shared_models)]
     {
         bench_model::<f64, _>(c, "kuka_generated_f64", kuka_iiwa7::KukaIiwa7, &s);
@@ -110,16 +165,38 @@ impl<R: Real> DynamicsModel<R> for HostModelClone<R> {
     fn marker_count(&self) -> usize {
         self.0.marker_count()
     }
-    fn mass_matrix(&mut self, q: &[R], m: &mut [R]) -> Result<(), dynamocap_estimator::DynamicsError> {
+    fn mass_matrix(
+        &mut self,
+        q: &[R],
+        m: &mut [R],
+    ) -> Result<(), dynamocap_estimator::DynamicsError> {
         self.0.mass_matrix(q, m)
     }
-    fn inverse_dynamics(&mut self, q: &[R], qd: &[R], qdd: &[R], tau: &mut [R]) -> Result<(), dynamocap_estimator::DynamicsError> {
+    fn inverse_dynamics(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        qdd: &[R],
+        tau: &mut [R],
+    ) -> Result<(), dynamocap_estimator::DynamicsError> {
         self.0.inverse_dynamics(q, qd, qdd, tau)
     }
-    fn forward_dynamics(&mut self, q: &[R], qd: &[R], tau: &[R], qdd: &mut [R]) -> Result<(), dynamocap_estimator::DynamicsError> {
+    fn forward_dynamics(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        qdd: &mut [R],
+    ) -> Result<(), dynamocap_estimator::DynamicsError> {
         self.0.forward_dynamics(q, qd, tau, qdd)
     }
-    fn sensors(&mut self, q: &[R], qd: &[R], qdd: &[R], y: &mut [R]) -> Result<(), dynamocap_estimator::DynamicsError> {
+    fn sensors(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        qdd: &[R],
+        y: &mut [R],
+    ) -> Result<(), dynamocap_estimator::DynamicsError> {
         self.0.sensors(q, qd, qdd, y)
     }
     fn derivatives(

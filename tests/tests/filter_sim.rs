@@ -236,3 +236,35 @@ fn f32_matches_f64_on_real_kuka_trial() {
         b.counters
     );
 }
+
+/// Gyroscope-bias estimation: on the simulated KUKA trial with constant gyro biases (up to
+/// 0.025 rad/s), the shipped KUKA configuration (which estimates the biases) keeps the
+/// estimator issue's bounds. Sensor and process noise are set by the same procedure as for
+/// the other simulated trials (the simulation's sensor noise, the motion's acceleration
+/// level); everything else, bias states included, is the shipped file.
+#[test]
+fn kuka_sim_with_gyro_biases_within_bounds_with_shipped_config() {
+    let Some(shared) = shared_dir("kuka_sim_track_bias") else {
+        return;
+    };
+    let mut case = load_case(&shared, "data/kuka_iiwa7", "kuka_iiwa7_track_bias.csv");
+    let shipped = RunConfig::read(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/configs/kuka_iiwa7.toml"),
+    )
+    .expect("shipped KUKA configuration");
+    assert!(
+        shipped.estimate.gyro_bias,
+        "the shipped KUKA configuration estimates gyro biases"
+    );
+    let derived = case.cfg.clone();
+    case.cfg = RunConfig {
+        noise: derived.noise,
+        process: RunConfig { ..shipped.clone() }.process,
+        ..shipped
+    };
+    case.cfg.process.qd = derived.process.qd;
+    case.cfg.process.tau = derived.process.tau;
+    case.cfg.process.tau_accel = derived.process.tau_accel;
+    let out = run(&case, Precision::F64);
+    check_bounds(&case, &out, true);
+}
