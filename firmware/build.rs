@@ -631,6 +631,7 @@ fn replay(out: &Path, root: &Path) {
     // so new fields of `FilterConfig` are carried over without changes here.
     let mut fc32 = fc;
     fc32.variance_floor = 1e-10; // the host's convert_config::<f32> floor
+    fc32.block_nis = false; // a host diagnostic; the hub does not report it
     let _ = writeln!(
         w,
         "/// The filter configuration in f32 (as the host's `convert_config::<f32>`).\npub const fn filter_config() -> FilterConfig<f32> {{\n    {}\n}}",

@@ -62,6 +62,9 @@ pub struct FilterSection {
     /// Adaptive IMU noise forgetting factor per step (0 disables); the `[noise]` values are
     /// then the floors (the sensor noise from a static interval).
     pub adaptive_noise: f64,
+    /// Compute the per-block normalized innovation squared (a diagnostic; the firmware turns
+    /// it off to save about `nx^2` multiply-adds per measurement row).
+    pub block_nis: bool,
 }
 
 impl Default for FilterSection {
@@ -76,6 +79,7 @@ impl Default for FilterSection {
             gyro_range: 34.9,
             acc_range: 156.9,
             adaptive_noise: 0.0,
+            block_nis: true,
         }
     }
 }
@@ -368,6 +372,7 @@ impl RunConfig {
             variance_floor: 1e-14,
             adaptive_noise: self.filter.adaptive_noise,
             record_transition: false,
+            block_nis: self.filter.block_nis,
         }
     }
 

@@ -161,6 +161,10 @@ pub struct FilterConfig<R> {
     /// Keep the Jacobian of the last prediction ([`Iekf::transition`]) for a smoother.
     /// Costs about `(2n)^2 nx` multiply-adds per sub-step.
     pub record_transition: bool,
+    /// Compute the normalized innovation squared of every block at every step (a
+    /// diagnostic; costs about `nx^2` multiply-adds per measurement row). Gating and adaptive
+    /// noise compute it regardless; off, [`Iekf::block_status`] reports NaN.
+    pub block_nis: bool,
 }
 
 impl<R: Real> FilterConfig<R> {
@@ -186,6 +190,7 @@ impl<R: Real> FilterConfig<R> {
             variance_floor: f(1e-12),
             adaptive_noise: f(0.0),
             record_transition: false,
+            block_nis: true,
         }
     }
 }
@@ -751,23 +756,26 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         // A: the first 2n rows of the discrete-step Jacobian F (the rest of F is identity).
         //   q+  = q + h qd + h^2/2 qdd -> [I + h^2/2 Aq, h I + h^2/2 Aqd, h^2/2 Minv, 0]
         //   qd+ = qd + h qdd           -> [h Aq, I + h Aqd, h Minv, 0]
-        // ap = A P computed row by row without forming A.
+        // ap = A P computed row by row without forming A, as sums of scaled rows of P
+        // (contiguous, so the inner loops run without bounds checks).
+        fn axpy<R: Real>(y: &mut [R], a: R, x: &[R]) {
+            for (yv, xv) in y.iter_mut().zip(x) {
+                *yv += a * *xv;
+            }
+        }
         for r in 0..2 * n {
             let (i, c) = if r < n { (r, h2h) } else { (r - n, h) };
-            for col in 0..nx {
-                let mut s = zero;
-                for k in 0..n {
-                    s += (b.dqdd_dq[i * n + k] * b.p[k * nx + col]
-                        + b.dqdd_dqd[i * n + k] * b.p[(n + k) * nx + col]
-                        + b.dqdd_dtau[i * n + k] * b.p[(2 * n + k) * nx + col])
-                        * c;
-                }
-                if r < n {
-                    s += b.p[i * nx + col] + h * b.p[(n + i) * nx + col];
-                } else {
-                    s += b.p[(n + i) * nx + col];
-                }
-                b.ap[r * nx + col] = s;
+            let row = &mut b.ap[r * nx..(r + 1) * nx];
+            if r < n {
+                row.copy_from_slice(&b.p[i * nx..(i + 1) * nx]);
+                axpy(row, h, &b.p[(n + i) * nx..(n + i + 1) * nx]);
+            } else {
+                row.copy_from_slice(&b.p[(n + i) * nx..(n + i + 1) * nx]);
+            }
+            for k in 0..n {
+                axpy(row, c * b.dqdd_dq[i * n + k], &b.p[k * nx..(k + 1) * nx]);
+                axpy(row, c * b.dqdd_dqd[i * n + k], &b.p[(n + k) * nx..(n + k + 1) * nx]);
+                axpy(row, c * b.dqdd_dtau[i * n + k], &b.p[(2 * n + k) * nx..(2 * n + k + 1) * nx]);
             }
         }
         // P+ = [A P A^T, A P_rest; ., P_rest,rest]
@@ -1072,8 +1080,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         }
         for i in 0..nx {
             let mut s = R::from_f64(0.0);
-            for j in 0..nx {
-                s += self.b.pinv[i * nx + j] * self.b.tmpx[j];
+            for (p, t) in self.b.pinv[i * nx..(i + 1) * nx].iter().zip(self.b.tmpx.iter()) {
+                s += *p * *t;
             }
             cost += s * self.b.tmpx[i];
         }
@@ -1178,8 +1186,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             let mut prior_cost = zero;
             for i in 0..nx {
                 let mut s = zero;
-                for j in 0..nx {
-                    s += self.b.pinv[i * nx + j] * self.b.tmpx[j];
+                for (p, t) in self.b.pinv[i * nx..(i + 1) * nx].iter().zip(self.b.tmpx.iter()) {
+                    s += *p * *t;
                 }
                 self.b.grad[i] = -s;
                 prior_cost += s * self.b.tmpx[i];
@@ -1198,7 +1206,13 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 for r in 0..sz {
                     self.b.rb[r] = ym[r] - yp[r];
                 }
-                if it == 0 && self.gate(blk, sz, w) {
+                let needs_s = self.cfg.block_nis
+                    || self.cfg.adaptive_noise > zero
+                    || (if sz == 3 { self.cfg.gate_chi2_3 } else { self.cfg.gate_chi2_1 }) > zero;
+                if it == 0 && !needs_s {
+                    self.b.nis[blk] = R::from_f64(f64::NAN);
+                }
+                if it == 0 && needs_s && self.gate(blk, sz, w) {
                     self.b.status[blk] = R::from_f64(STATUS_REJECTED);
                     diag.blocks_rejected += 1;
                     diag.health |= health::BLOCK_REJECTED;
@@ -1267,8 +1281,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             let mut dn = zero;
             for i in 0..nx {
                 let mut s = zero;
-                for j in 0..nx {
-                    s += self.b.lam[i * nx + j] * self.b.step[j];
+                for (l, d) in self.b.lam[i * nx..(i + 1) * nx].iter().zip(self.b.step.iter()) {
+                    s += *l * *d;
                 }
                 dn += s * self.b.step[i] * alpha * alpha;
             }

@@ -34,8 +34,8 @@ pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), FactorErr
     let tol = dmax * R::EPSILON * R::from_f64(n as f64);
     for j in 0..n {
         let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
+        for v in &a[j * n..j * n + j] {
+            d -= *v * *v;
         }
         if !(d > tol) {
             return Err(if d.is_finite() {
@@ -48,11 +48,15 @@ pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), FactorErr
         a[j * n + j] = ljj;
         let inv = R::from_f64(1.0) / ljj;
         for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
+            // rows j and i (i > j) without bounds checks in the inner loop
+            let (top, bottom) = a.split_at_mut(i * n);
+            let row_j = &top[j * n..j * n + j];
+            let row_i = &mut bottom[..n];
+            let mut s = row_i[j];
+            for (x, y) in row_i[..j].iter().zip(row_j) {
+                s -= *x * *y;
             }
-            a[i * n + j] = s * inv;
+            row_i[j] = s * inv;
         }
         for k in j + 1..n {
             a[j * n + k] = zero;
@@ -65,8 +69,8 @@ pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), FactorErr
 pub fn cholesky_solve<R: Real>(l: &[R], n: usize, b: &mut [R]) {
     for i in 0..n {
         let mut s = b[i];
-        for k in 0..i {
-            s -= l[i * n + k] * b[k];
+        for (lv, bv) in l[i * n..i * n + i].iter().zip(&b[..i]) {
+            s -= *lv * *bv;
         }
         b[i] = s / l[i * n + i];
     }

@@ -554,6 +554,7 @@ pub fn convert_config<R: Real>(c: &dynamocap_estimator::FilterConfig<f64>) -> dy
         variance_floor: f(if std::mem::size_of::<R>() == 4 { 1e-10 } else { c.variance_floor }),
         adaptive_noise: f(c.adaptive_noise),
         record_transition: c.record_transition,
+        block_nis: c.block_nis,
     }
 }
 

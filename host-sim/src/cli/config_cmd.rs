@@ -90,6 +90,9 @@ acc_range = {}
 # Adaptive IMU noise: forgetting factor per step (0 disables); the [noise] values are then
 # the floors (the sensor noise of a static interval).
 adaptive_noise = {}
+# Compute the per-block normalized innovation squared (a diagnostic, about nx^2
+# multiply-adds per measurement row; the firmware always turns it off).
+block_nis = {}
 
 [noise]
 # Measurement noise standard deviations.
@@ -113,6 +116,7 @@ zero_torque = {}
         f(fl.gyro_range),
         f(fl.acc_range),
         f(fl.adaptive_noise),
+        fl.block_nis,
         f(n.gyro),
         f(n.acc),
         f(n.marker),
