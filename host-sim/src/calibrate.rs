@@ -162,6 +162,21 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
     };
     let out = run_trial(model, trial, &c1, &RunOptions { precision: Precision::F64, q0: Some(q0v.clone()), registration: None })?;
     let prior = cfg.initial.imu_rotation_std;
+    // static start: predicted (model registration, pose q0) and mean measured accelerometer
+    // readings, for twists that only the start pose determines
+    let statics: Option<(Vec<[f64; 3]>, Vec<[f64; 3]>)> = match (q0, crate::init::static_accelerometer_means(model, trial)) {
+        (Some(q), Ok((meas, count))) if count.iter().all(|&c| c >= 10) => {
+            let mut hm = dynamocap_codegen::HostModel::<f64>::from_loaded(model);
+            let z = vec![0.0; n];
+            let mut y = vec![0.0; 6 * model.imus.len() + 3 * model.markers.len()];
+            use dynamocap_estimator::DynamicsModel;
+            hm.sensors(q, &z, &z, &mut y).ok().map(|_| {
+                let pred = (0..model.imus.len()).map(|i| [y[6 * i + 3], y[6 * i + 4], y[6 * i + 5]]).collect();
+                (pred, meas)
+            })
+        }
+        _ => None,
+    };
     let mut imus = Vec::new();
     let mut weakly_observed = 0;
     for (k, info) in model.imu_info.iter().enumerate() {
@@ -171,6 +186,7 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
         let cov = out.rotation_cov[k];
         // structural directions, as unit axes in the sensor frame
         let mut removed: Vec<[f64; 3]> = Vec::new();
+        let mut static_twist: Vec<[f64; 3]> = Vec::new();
         if let BodyRef::Joint(j) = mount.body {
             let axis_s = mount.rot_link_sensor.tr_mul_vec(&model.joints[j].axis);
             // The twist about the own joint axis trades with that joint's angle offset unless
@@ -196,10 +212,16 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
                 }
             });
             if !disambiguated {
-                let from_pose = q0.is_some() && cfg.initial.known_pose_std <= MAX_POSE_STD_FOR_REGISTRATION;
+                let precise = cfg.initial.known_pose_std <= MAX_POSE_STD_FOR_REGISTRATION;
+                let from_pose = q0.is_some() && (precise || statics.is_some());
                 undetermined.push(Undetermined::JointAxisTwist { joint: model.joint_info[j].name.clone(), from_start_pose: from_pose });
-                if !from_pose {
+                if !precise {
+                    // the filter's estimate leans on a start pose that is not precise enough:
+                    // drop it, and (below) take the twist from the static accelerometers
                     removed.push(axis_s.0);
+                    if from_pose {
+                        static_twist.push(axis_s.0);
+                    }
                 }
             }
             if model.joints[j].parent == BodyRef::Root {
@@ -236,6 +258,19 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
         }
         for r in &removed {
             corr = remove_twist(&corr, r);
+        }
+        if let Some((pred, meas)) = &statics {
+            for u in &static_twist {
+                // the twist about u that turns the predicted static reading into the mean
+                // measured one: readings are C^T f, so C' = C Exp(theta u) maps p to Exp(-theta u) p
+                let p = corr.tr_mul_vec(&Vec3(pred[k]));
+                let m = Vec3(meas[k]);
+                let uu = Vec3(*u);
+                let pp = p - uu.scale(uu.dot(&p));
+                let mp = m - uu.scale(uu.dot(&m));
+                let theta = mp.cross(&pp).dot(&uu).atan2(mp.dot(&pp));
+                corr = corr.mul_mat(&Mat3::from_rotation_vector(&uu.scale(theta)));
+            }
         }
         let angle = corr.to_rotation_vector().norm();
         imus.push(ImuCalibration {

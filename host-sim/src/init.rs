@@ -15,13 +15,11 @@ const STATIC_WINDOW_S: f64 = 0.5;
 /// Gyro norm above which the system is taken to be moving, rad/s.
 const MOVING_GYRO: f64 = 0.1;
 
-/// Estimates the start pose from the accelerometers of the first samples (at rest).
-pub fn static_pose(model: &LoadedModel, trial: &Trial, _cfg: &RunConfig) -> Result<Vec<f64>, String> {
-    let n = model.dof();
+/// Mean accelerometer reading of every IMU over the static interval at the start of the
+/// trial (until any gyroscope exceeds 0.1 rad/s, at most 0.5 s), with the sample count per
+/// IMU; an error if no sample is static.
+pub fn static_accelerometer_means(model: &LoadedModel, trial: &Trial) -> Result<(Vec<[f64; 3]>, Vec<usize>), String> {
     let nimu = model.imus.len();
-    if nimu == 0 {
-        return Err("initial.pose = \"static\" needs IMUs".into());
-    }
     let t = trial.t();
     let mut mean = vec![[0.0f64; 3]; nimu];
     let mut count = vec![0usize; nimu];
@@ -56,7 +54,7 @@ pub fn static_pose(model: &LoadedModel, trial: &Trial, _cfg: &RunConfig) -> Resu
         }
     }
     if count.iter().all(|&c| c == 0) {
-        return Err("no static samples at the start of the trial for initial.pose = \"static\"".into());
+        return Err("no static samples at the start of the trial".into());
     }
     for i in 0..nimu {
         if count[i] > 0 {
@@ -65,6 +63,18 @@ pub fn static_pose(model: &LoadedModel, trial: &Trial, _cfg: &RunConfig) -> Resu
             }
         }
     }
+    Ok((mean, count))
+}
+
+/// Estimates the start pose from the accelerometers of the first samples (at rest).
+pub fn static_pose(model: &LoadedModel, trial: &Trial, _cfg: &RunConfig) -> Result<Vec<f64>, String> {
+    let n = model.dof();
+    let nimu = model.imus.len();
+    if nimu == 0 {
+        return Err("initial.pose = \"static\" needs IMUs".into());
+    }
+    let (mean, count) = static_accelerometer_means(model, trial)
+        .map_err(|e| format!("{e} for initial.pose = \"static\""))?;
     let ny = model.imus.len() * 6 + model.markers.len() * 3;
     let mut hm = HostModel::<f64>::from_loaded(model);
     let mut buf = DerivativeBuffers::<f64>::new(n, ny);
