@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The whole configuration file.
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
     /// Iterations, convergence, gating, integration.
@@ -24,19 +24,6 @@ pub struct RunConfig {
     pub measurements: MeasurementSection,
     /// Optional states.
     pub estimate: EstimateSection,
-}
-
-impl Default for RunConfig {
-    fn default() -> Self {
-        RunConfig {
-            filter: FilterSection::default(),
-            noise: NoiseSection::default(),
-            process: ProcessSection::default(),
-            initial: InitialSection::default(),
-            measurements: MeasurementSection::default(),
-            estimate: EstimateSection::default(),
-        }
-    }
 }
 
 /// `[filter]`.
@@ -425,7 +412,7 @@ impl ZeroTorqueMode {
                 .next()
                 .and_then(|v| v.parse::<f64>().ok())
                 .ok_or_else(bad)?;
-            if it.next().is_some() || !(b >= a) {
+            if it.next().is_some() || b < a || b.is_nan() {
                 return Err(bad());
             }
             return Ok(ZeroTorqueMode::Window(a, b));

@@ -37,13 +37,7 @@ fn cv3<R: Real>(v: &Vec3<f64>) -> Vec3<R> {
     ])
 }
 fn cm3<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
-    let mut r = [[R::from_f64(0.0); 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            r[i][j] = R::from_f64(m.0[i][j]);
-        }
-    }
-    Mat3(r)
+    Mat3(m.0.map(|row| row.map(R::from_f64)))
 }
 
 impl<R: Real> HostModel<R> {

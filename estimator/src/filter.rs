@@ -50,7 +50,9 @@ pub struct FilterDims {
 impl FilterDims {
     /// Length of the state vector.
     pub const fn state_len(&self) -> usize {
-        3 * self.dof + if self.gyro_bias { 3 * self.imus } else { 0 } + if self.imu_rotation { 3 * self.imus } else { 0 }
+        3 * self.dof
+            + if self.gyro_bias { 3 * self.imus } else { 0 }
+            + if self.imu_rotation { 3 * self.imus } else { 0 }
     }
     /// Length of the model's sensor vector.
     pub const fn sensor_len(&self) -> usize {
@@ -74,7 +76,13 @@ impl FilterDims {
         let n = self.dof;
         let ny = self.sensor_len();
         let nb = self.block_count();
-        8 * nx + 5 * nx * nx + 2 * n * nx + (2 * n + 4 * n * n + 2 * ny + 3 * ny * n) + 3 * nx + 3 + 9 * self.imus
+        8 * nx
+            + 5 * nx * nx
+            + 2 * n * nx
+            + (2 * n + 4 * n * n + 2 * ny + 3 * ny * n)
+            + 3 * nx
+            + 3
+            + 9 * self.imus
             + 4 * self.imus
             + 4 * n * nx
             + 2 * nb
@@ -179,8 +187,21 @@ impl<R: Real> FilterConfig<R> {
             marker_std: f(0.002),
             encoder_std: f(0.001),
             zero_torque_std: f(0.1),
-            process: ProcessNoise { q: f(0.0), qd: f(0.05), tau: f(5.0), gyro_bias: f(1e-4), imu_rotation: f(0.0), tau_accel: f(0.0) },
-            initial: InitialStd { q: f(0.05), qd: f(0.5), tau: f(10.0), gyro_bias: f(0.02), imu_rotation: f(0.3) },
+            process: ProcessNoise {
+                q: f(0.0),
+                qd: f(0.05),
+                tau: f(5.0),
+                gyro_bias: f(1e-4),
+                imu_rotation: f(0.0),
+                tau_accel: f(0.0),
+            },
+            initial: InitialStd {
+                q: f(0.05),
+                qd: f(0.5),
+                tau: f(10.0),
+                gyro_bias: f(0.02),
+                imu_rotation: f(0.3),
+            },
             gate_chi2_3: f(0.0),
             gate_chi2_1: f(0.0),
             gyro_range: f(34.9),
@@ -214,7 +235,13 @@ pub struct Measurements<'a, R> {
 impl<R> Measurements<'_, R> {
     /// No measurements at all (prediction only).
     pub fn none() -> Self {
-        Measurements { gyro: &[], acc: &[], markers: &[], encoders: &[], zero_torque: &[] }
+        Measurements {
+            gyro: &[],
+            acc: &[],
+            markers: &[],
+            encoders: &[],
+            zero_torque: &[],
+        }
     }
 }
 
@@ -331,12 +358,20 @@ pub enum FilterError {
 impl core::fmt::Display for FilterError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            FilterError::Storage { needed, given } => write!(f, "filter storage too small: need {needed}, got {given}"),
+            FilterError::Storage { needed, given } => {
+                write!(f, "filter storage too small: need {needed}, got {given}")
+            }
             FilterError::ModelMismatch => write!(f, "filter dimensions do not match the model"),
-            FilterError::Dimension { what, expected, actual } => {
+            FilterError::Dimension {
+                what,
+                expected,
+                actual,
+            } => {
                 write!(f, "{what}: expected 0 or {expected} entries, got {actual}")
             }
-            FilterError::BadInitialState => write!(f, "initial state has the wrong length or is not finite"),
+            FilterError::BadInitialState => {
+                write!(f, "initial state has the wrong length or is not finite")
+            }
         }
     }
 }
@@ -405,13 +440,25 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     /// Builds a filter over `model` with storage `buf` (at least `dims.buffer_len()`),
     /// initial state `x0 = [q0, qd0, tau0]` (length 3n; optional states start at zero) and
     /// the configured initial covariance.
-    pub fn new(model: M, dims: FilterDims, cfg: FilterConfig<R>, buf: &'a mut [R], x0: &[R]) -> Result<Self, FilterError> {
-        if model.dof() != dims.dof || model.imu_count() != dims.imus || model.marker_count() != dims.markers {
+    pub fn new(
+        model: M,
+        dims: FilterDims,
+        cfg: FilterConfig<R>,
+        buf: &'a mut [R],
+        x0: &[R],
+    ) -> Result<Self, FilterError> {
+        if model.dof() != dims.dof
+            || model.imu_count() != dims.imus
+            || model.marker_count() != dims.markers
+        {
             return Err(FilterError::ModelMismatch);
         }
         let needed = dims.buffer_len();
         if buf.len() < needed {
-            return Err(FilterError::Storage { needed, given: buf.len() });
+            return Err(FilterError::Storage {
+                needed,
+                given: buf.len(),
+            });
         }
         let nx = dims.state_len();
         let n = dims.dof;
@@ -454,7 +501,15 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             nis: carve(&mut rest, nb),
             status: carve(&mut rest, nb),
         };
-        let mut f = Iekf { model, dims, cfg, b, t_prev: None, counters: FilterCounters::default(), last: StepDiagnostics::default() };
+        let mut f = Iekf {
+            model,
+            dims,
+            cfg,
+            b,
+            t_prev: None,
+            counters: FilterCounters::default(),
+            last: StepDiagnostics::default(),
+        };
         for k in 0..dims.imus {
             f.set_imu_registration(k, &Mat3::identity());
             f.b.noise_imu[2 * k] = cfg.gyro_std;
@@ -555,7 +610,11 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     pub fn set_covariance(&mut self, p: &[R]) -> Result<(), FilterError> {
         let nx = self.dims.state_len();
         if p.len() != nx * nx || p.iter().any(|v| !v.is_finite()) {
-            return Err(FilterError::Dimension { what: "covariance", expected: nx * nx, actual: p.len() });
+            return Err(FilterError::Dimension {
+                what: "covariance",
+                expected: nx * nx,
+                actual: p.len(),
+            });
         }
         self.b.p.copy_from_slice(p);
         symmetrize(self.b.p, nx);
@@ -606,7 +665,14 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     pub fn block_info(&self, b: usize) -> (BlockKind, usize) {
         let d = self.dims;
         if b < 2 * d.imus {
-            (if b.is_multiple_of(2) { BlockKind::Gyro } else { BlockKind::Acc }, b / 2)
+            (
+                if b.is_multiple_of(2) {
+                    BlockKind::Gyro
+                } else {
+                    BlockKind::Acc
+                },
+                b / 2,
+            )
         } else if b < 2 * d.imus + d.markers {
             (BlockKind::Marker, b - 2 * d.imus)
         } else if b < 2 * d.imus + d.markers + d.dof {
@@ -640,7 +706,11 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             if len == 0 || len == exp {
                 Ok(())
             } else {
-                Err(FilterError::Dimension { what, expected: exp, actual: len })
+                Err(FilterError::Dimension {
+                    what,
+                    expected: exp,
+                    actual: len,
+                })
             }
         };
         chk("gyro", m.gyro.len(), d.imus)?;
@@ -653,7 +723,11 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     /// One filter step: predict from the previous sample time to `t` (s), then update with
     /// the measurements. The first step only updates. Data problems never fail a step;
     /// they are skipped, counted and flagged in the returned diagnostics.
-    pub fn step(&mut self, t: f64, meas: &Measurements<'_, R>) -> Result<StepDiagnostics<R>, FilterError> {
+    pub fn step(
+        &mut self,
+        t: f64,
+        meas: &Measurements<'_, R>,
+    ) -> Result<StepDiagnostics<R>, FilterError> {
         self.check_measurements(meas)?;
         let mut diag = StepDiagnostics::default();
         if self.cfg.record_transition {
@@ -680,7 +754,10 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         self.counters.steps += 1;
         self.counters.skipped_blocks += diag.blocks_skipped as u64;
         self.counters.rejected_blocks += diag.blocks_rejected as u64;
-        let rec = health::PRIOR_REPAIRED | health::UPDATE_FAILED | health::DYNAMICS_FAILED | health::STATE_RESTORED;
+        let rec = health::PRIOR_REPAIRED
+            | health::UPDATE_FAILED
+            | health::DYNAMICS_FAILED
+            | health::STATE_RESTORED;
         if diag.health & rec != 0 {
             self.counters.recoveries += 1;
         }
@@ -706,12 +783,17 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             dy_dqd: b.dy_dqd,
             dy_dtau: b.dy_dtau,
         };
-        self.model.derivatives(&xs[..n], &xs[n..2 * n], &xs[2 * n..3 * n], &mut out)
+        self.model
+            .derivatives(&xs[..n], &xs[n..2 * n], &xs[2 * n..3 * n], &mut out)
     }
 
     fn predict(&mut self, dt: f64, diag: &mut StepDiagnostics<R>) {
         let max_sub = self.cfg.max_substep.to_f64();
-        let mut nsub = if max_sub > 0.0 { libm::ceil(dt / max_sub) as usize } else { 1 };
+        let mut nsub = if max_sub > 0.0 {
+            libm::ceil(dt / max_sub) as usize
+        } else {
+            1
+        };
         if nsub == 0 {
             nsub = 1;
         }
@@ -748,7 +830,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         self.derivatives_at(XSel::X)?;
         let b = &mut self.b;
         if b.qdd.iter().any(|v| !v.is_finite()) {
-            return Err(DynamicsError::SingularMassMatrix(crate::linalg::FactorError::NotFinite));
+            return Err(DynamicsError::SingularMassMatrix(
+                crate::linalg::FactorError::NotFinite,
+            ));
         }
         let h2 = h * h;
         let h2h = h2 * R::from_f64(0.5);
@@ -774,8 +858,16 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             }
             for k in 0..n {
                 axpy(row, c * b.dqdd_dq[i * n + k], &b.p[k * nx..(k + 1) * nx]);
-                axpy(row, c * b.dqdd_dqd[i * n + k], &b.p[(n + k) * nx..(n + k + 1) * nx]);
-                axpy(row, c * b.dqdd_dtau[i * n + k], &b.p[(2 * n + k) * nx..(2 * n + k + 1) * nx]);
+                axpy(
+                    row,
+                    c * b.dqdd_dqd[i * n + k],
+                    &b.p[(n + k) * nx..(n + k + 1) * nx],
+                );
+                axpy(
+                    row,
+                    c * b.dqdd_dtau[i * n + k],
+                    &b.p[(2 * n + k) * nx..(2 * n + k + 1) * nx],
+                );
             }
         }
         // P+ = [A P A^T, A P_rest; ., P_rest,rest]
@@ -786,7 +878,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 let row = &b.ap[r * nx..(r + 1) * nx];
                 let mut s = zero;
                 for k in 0..n {
-                    s += (row[k] * b.dqdd_dq[i * n + k] + row[n + k] * b.dqdd_dqd[i * n + k] + row[2 * n + k] * b.dqdd_dtau[i * n + k])
+                    s += (row[k] * b.dqdd_dq[i * n + k]
+                        + row[n + k] * b.dqdd_dqd[i * n + k]
+                        + row[2 * n + k] * b.dqdd_dtau[i * n + k])
                         * c;
                 }
                 if cc < n {
@@ -919,7 +1013,14 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
 
     /// Predicted measurement of block `blk` at the state in `xs` given model output `y`,
     /// written to `out` (length = block size). Returns the block size.
-    fn predict_block(dims: &FilterDims, reg: &[R], xs: &[R], y: &[R], blk: usize, out: &mut [R]) -> usize {
+    fn predict_block(
+        dims: &FilterDims,
+        reg: &[R],
+        xs: &[R],
+        y: &[R],
+        blk: usize,
+        out: &mut [R],
+    ) -> usize {
         let d = dims;
         let n = d.dof;
         if blk < 2 * d.imus {
@@ -953,13 +1054,25 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
 
     /// The measured values of block `blk`, or `None` if absent; `Some(false)`-like
     /// validity is returned separately: (size, valid).
-    fn measured_block(&self, meas: &Measurements<'_, R>, blk: usize, out: &mut [R; 3]) -> Option<bool> {
+    fn measured_block(
+        &self,
+        meas: &Measurements<'_, R>,
+        blk: usize,
+        out: &mut [R; 3],
+    ) -> Option<bool> {
         let d = self.dims;
         let n = d.dof;
-        let vec_ok = |v: &[R; 3], range: R| v.iter().all(|x| x.is_finite() && (range <= R::from_f64(0.0) || x.abs() < range));
+        let vec_ok = |v: &[R; 3], range: R| {
+            v.iter()
+                .all(|x| x.is_finite() && (range <= R::from_f64(0.0) || x.abs() < range))
+        };
         if blk < 2 * d.imus {
             let k = blk / 2;
-            let (src, range) = if blk.is_multiple_of(2) { (meas.gyro, self.cfg.gyro_range) } else { (meas.acc, self.cfg.acc_range) };
+            let (src, range) = if blk.is_multiple_of(2) {
+                (meas.gyro, self.cfg.gyro_range)
+            } else {
+                (meas.acc, self.cfg.acc_range)
+            };
             if src.is_empty() {
                 return None;
             }
@@ -1011,7 +1124,11 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let zero = R::from_f64(0.0);
         b.hb.fill(zero);
         if blk < 2 * d.imus + d.markers {
-            let (off, k) = if blk < 2 * d.imus { (6 * (blk / 2) + 3 * (blk % 2), Some(blk / 2)) } else { (6 * d.imus + 3 * (blk - 2 * d.imus), None) };
+            let (off, k) = if blk < 2 * d.imus {
+                (6 * (blk / 2) + 3 * (blk % 2), Some(blk / 2))
+            } else {
+                (6 * d.imus + 3 * (blk - 2 * d.imus), None)
+            };
             // model rows
             for r in 0..3 {
                 for c in 0..n {
@@ -1026,7 +1143,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 for c in 0..3 * n {
                     let col = [b.hb[c], b.hb[nx + c], b.hb[2 * nx + c]];
                     for r in 0..3 {
-                        b.hb[r * nx + c] = g.0[0][r] * col[0] + g.0[1][r] * col[1] + g.0[2][r] * col[2];
+                        b.hb[r * nx + c] =
+                            g.0[0][r] * col[0] + g.0[1][r] * col[1] + g.0[2][r] * col[2];
                     }
                 }
                 if blk.is_multiple_of(2) && d.gyro_bias {
@@ -1066,10 +1184,18 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         {
             let b = &mut self.b;
             let xs = &b.xtrial;
-            if self.model.forward_dynamics(&xs[..n], &xs[n..2 * n], &xs[2 * n..3 * n], b.qdd_eval).is_err() {
+            if self
+                .model
+                .forward_dynamics(&xs[..n], &xs[n..2 * n], &xs[2 * n..3 * n], b.qdd_eval)
+                .is_err()
+            {
                 return None;
             }
-            if self.model.sensors(&xs[..n], &xs[n..2 * n], b.qdd_eval, b.y_eval).is_err() {
+            if self
+                .model
+                .sensors(&xs[..n], &xs[n..2 * n], b.qdd_eval, b.y_eval)
+                .is_err()
+            {
                 return None;
             }
         }
@@ -1080,7 +1206,10 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         }
         for i in 0..nx {
             let mut s = R::from_f64(0.0);
-            for (p, t) in self.b.pinv[i * nx..(i + 1) * nx].iter().zip(self.b.tmpx.iter()) {
+            for (p, t) in self.b.pinv[i * nx..(i + 1) * nx]
+                .iter()
+                .zip(self.b.tmpx.iter())
+            {
                 s += *p * *t;
             }
             cost += s * self.b.tmpx[i];
@@ -1092,7 +1221,14 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 continue;
             }
             let _ = self.measured_block(meas, blk, &mut ym);
-            let sz = Self::predict_block(&self.dims, self.b.reg, self.b.xtrial, self.b.y_eval, blk, &mut yp);
+            let sz = Self::predict_block(
+                &self.dims,
+                self.b.reg,
+                self.b.xtrial,
+                self.b.y_eval,
+                blk,
+                &mut yp,
+            );
             let s = self.block_std(blk);
             let w = R::from_f64(1.0) / (s * s);
             for r in 0..sz {
@@ -1124,7 +1260,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 for i in 0..nx {
                     let v = self.b.pbar[i * nx + i].abs();
                     let fl = self.cfg.variance_floor;
-                    self.b.pbar[i * nx + i] = (if v > fl { v } else { fl }) * (R::from_f64(1.0) + boost);
+                    self.b.pbar[i * nx + i] =
+                        (if v > fl { v } else { fl }) * (R::from_f64(1.0) + boost);
                 }
                 self.b.lam_f.copy_from_slice(self.b.pbar);
             }
@@ -1168,7 +1305,11 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let mut it = 0;
         while it < max_it {
             // linearize at the current iterate
-            let lin = if xi_is_x { self.derivatives_at(XSel::X) } else { self.derivatives_at(XSel::Trial) };
+            let lin = if xi_is_x {
+                self.derivatives_at(XSel::X)
+            } else {
+                self.derivatives_at(XSel::Trial)
+            };
             if lin.is_err() || self.b.y.iter().any(|v| !v.is_finite()) {
                 diag.health |= health::DYNAMICS_FAILED;
                 break;
@@ -1186,7 +1327,10 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             let mut prior_cost = zero;
             for i in 0..nx {
                 let mut s = zero;
-                for (p, t) in self.b.pinv[i * nx..(i + 1) * nx].iter().zip(self.b.tmpx.iter()) {
+                for (p, t) in self.b.pinv[i * nx..(i + 1) * nx]
+                    .iter()
+                    .zip(self.b.tmpx.iter())
+                {
                     s += *p * *t;
                 }
                 self.b.grad[i] = -s;
@@ -1199,7 +1343,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 }
                 let _ = self.measured_block(meas, blk, &mut ym);
                 let mut yp = [zero; 3];
-                let sz = Self::predict_block(&self.dims, self.b.reg, self.b.x, self.b.y, blk, &mut yp);
+                let sz =
+                    Self::predict_block(&self.dims, self.b.reg, self.b.x, self.b.y, blk, &mut yp);
                 let _ = self.block_jacobian(blk, true);
                 let s = self.block_std(blk);
                 let w = R::from_f64(1.0) / (s * s);
@@ -1208,7 +1353,11 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 }
                 let needs_s = self.cfg.block_nis
                     || self.cfg.adaptive_noise > zero
-                    || (if sz == 3 { self.cfg.gate_chi2_3 } else { self.cfg.gate_chi2_1 }) > zero;
+                    || (if sz == 3 {
+                        self.cfg.gate_chi2_3
+                    } else {
+                        self.cfg.gate_chi2_1
+                    }) > zero;
                 if it == 0 && !needs_s {
                     self.b.nis[blk] = R::from_f64(f64::NAN);
                 }
@@ -1281,7 +1430,10 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             let mut dn = zero;
             for i in 0..nx {
                 let mut s = zero;
-                for (l, d) in self.b.lam[i * nx..(i + 1) * nx].iter().zip(self.b.step.iter()) {
+                for (l, d) in self.b.lam[i * nx..(i + 1) * nx]
+                    .iter()
+                    .zip(self.b.step.iter())
+                {
                     s += *l * *d;
                 }
                 dn += s * self.b.step[i] * alpha * alpha;
@@ -1329,7 +1481,11 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
 
     /// Chi-square gate on the innovation in `rb` of a block with Jacobian `hb`: true = reject.
     fn gate(&mut self, blk: usize, sz: usize, w: R) -> bool {
-        let thr = if sz == 3 { self.cfg.gate_chi2_3 } else { self.cfg.gate_chi2_1 };
+        let thr = if sz == 3 {
+            self.cfg.gate_chi2_3
+        } else {
+            self.cfg.gate_chi2_1
+        };
         let (kind, _) = self.block_info(blk);
         let nx = self.dims.state_len();
         let zero = R::from_f64(0.0);
@@ -1373,10 +1529,17 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             R::from_f64(f64::INFINITY)
         };
         b.nis[blk] = nis;
-        let gated = matches!(kind, BlockKind::Gyro | BlockKind::Acc | BlockKind::Marker | BlockKind::Encoder);
+        let gated = matches!(
+            kind,
+            BlockKind::Gyro | BlockKind::Acc | BlockKind::Marker | BlockKind::Encoder
+        );
         let reject = gated && thr > zero && !(nis <= thr);
         let alpha = self.cfg.adaptive_noise;
-        if !reject && alpha > zero && matches!(kind, BlockKind::Gyro | BlockKind::Acc) && nis.is_finite() {
+        if !reject
+            && alpha > zero
+            && matches!(kind, BlockKind::Gyro | BlockKind::Acc)
+            && nis.is_finite()
+        {
             let r_var = R::from_f64(1.0) / w;
             let mut tr_hph = zero;
             let mut r2 = zero;
@@ -1478,5 +1641,9 @@ fn orthonormalize<R: Real>(m: &Mat3<R>) -> Mat3<R> {
     let y = c1 - x.scale(x.dot(&c1));
     let y = y.scale(R::from_f64(1.0) / y.norm());
     let z = x.cross(&y);
-    Mat3([[x.0[0], y.0[0], z.0[0]], [x.0[1], y.0[1], z.0[1]], [x.0[2], y.0[2], z.0[2]]])
+    Mat3([
+        [x.0[0], y.0[0], z.0[0]],
+        [x.0[1], y.0[1], z.0[1]],
+        [x.0[2], y.0[2], z.0[2]],
+    ])
 }

@@ -141,11 +141,19 @@ pub fn symmetrize<R: Real>(a: &mut [R], n: usize) {
 /// A symmetric positive-definite system factored with diagonal equilibration:
 /// `A = D^-1 (L L^T) D^-1` with `D = diag(1/sqrt(A_ii))`. The scaling keeps `f32`
 /// factorizations of badly scaled covariances (rad^2 next to (N m)^2) accurate.
-pub fn factor_equilibrated<R: Real>(a: &mut [R], n: usize, scale: &mut [R]) -> Result<(), FactorError> {
+pub fn factor_equilibrated<R: Real>(
+    a: &mut [R],
+    n: usize,
+    scale: &mut [R],
+) -> Result<(), FactorError> {
     for i in 0..n {
         let d = a[i * n + i];
         if !(d > R::from_f64(0.0)) || !d.is_finite() {
-            return Err(if d.is_finite() { FactorError::NotPositiveDefinite { pivot: i } } else { FactorError::NotFinite });
+            return Err(if d.is_finite() {
+                FactorError::NotPositiveDefinite { pivot: i }
+            } else {
+                FactorError::NotFinite
+            });
         }
         scale[i] = R::from_f64(1.0) / d.sqrt();
     }

@@ -19,6 +19,9 @@ use std::path::Path;
 /// The least gyroscope activity (peak norm over the trial, rad/s) for a registration to be
 /// observable at all.
 pub const MIN_PEAK_GYRO: f64 = 0.2;
+/// Predicted and mean measured static accelerometer readings per IMU.
+type StaticReadings = (Vec<[f64; 3]>, Vec<[f64; 3]>);
+
 /// The largest start-pose uncertainty (rad) from which registration directions are taken.
 pub const MAX_POSE_STD_FOR_REGISTRATION: f64 = 0.005;
 /// A posterior std above this fraction of the prior marks a direction as undetermined.
@@ -121,7 +124,12 @@ fn calibration_config(cfg: &RunConfig, q0_known: bool) -> RunConfig {
 /// `q0`: a known start pose (rad, tool joint order). Without it the start pose comes from
 /// the configuration (explicit values, `zero`, or `static`; `first_sample` would read
 /// ground truth and is replaced by `static`).
-pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option<&[f64]>) -> Result<Calibration, RunError> {
+pub fn calibrate(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    q0: Option<&[f64]>,
+) -> Result<Calibration, RunError> {
     let n = model.dof();
     if model.imus.is_empty() {
         return Err(RunError("the model has no IMUs to calibrate".into()));
@@ -131,7 +139,11 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
     for s in &model.imu_info {
         let cols: Vec<&[f64]> = ["gyr_x", "gyr_y", "gyr_z"]
             .iter()
-            .map(|a| trial.column(&format!("{}.{a}", s.name)).ok_or_else(|| RunError(format!("trial has no column \"{}.{a}\"", s.name))))
+            .map(|a| {
+                trial
+                    .column(&format!("{}.{a}", s.name))
+                    .ok_or_else(|| RunError(format!("trial has no column \"{}.{a}\"", s.name)))
+            })
             .collect::<Result<_, _>>()?;
         for k in 0..trial.t().len() {
             let v = (cols[0][k].powi(2) + cols[1][k].powi(2) + cols[2][k].powi(2)).sqrt();
@@ -149,7 +161,10 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
     let q0v: Vec<f64> = match q0 {
         Some(q) => {
             if q.len() != n {
-                return Err(RunError(format!("--q0 has {} values, the model has {n} joints", q.len())));
+                return Err(RunError(format!(
+                    "--q0 has {} values, the model has {n} joints",
+                    q.len()
+                )));
             }
             q.to_vec()
         }
@@ -160,23 +175,35 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
             crate::pipeline::initial_pose(model, trial, &c1)?
         }
     };
-    let out = run_trial(model, trial, &c1, &RunOptions { precision: Precision::F64, q0: Some(q0v.clone()), registration: None })?;
+    let out = run_trial(
+        model,
+        trial,
+        &c1,
+        &RunOptions {
+            precision: Precision::F64,
+            q0: Some(q0v.clone()),
+            registration: None,
+        },
+    )?;
     let prior = cfg.initial.imu_rotation_std;
     // static start: predicted (model registration, pose q0) and mean measured accelerometer
     // readings, for twists that only the start pose determines
-    let statics: Option<(Vec<[f64; 3]>, Vec<[f64; 3]>)> = match (q0, crate::init::static_accelerometer_means(model, trial)) {
-        (Some(q), Ok((meas, count))) if count.iter().all(|&c| c >= 10) => {
-            let mut hm = dynamocap_codegen::HostModel::<f64>::from_loaded(model);
-            let z = vec![0.0; n];
-            let mut y = vec![0.0; 6 * model.imus.len() + 3 * model.markers.len()];
-            use dynamocap_estimator::DynamicsModel;
-            hm.sensors(q, &z, &z, &mut y).ok().map(|_| {
-                let pred = (0..model.imus.len()).map(|i| [y[6 * i + 3], y[6 * i + 4], y[6 * i + 5]]).collect();
-                (pred, meas)
-            })
-        }
-        _ => None,
-    };
+    let statics: Option<StaticReadings> =
+        match (q0, crate::init::static_accelerometer_means(model, trial)) {
+            (Some(q), Ok((meas, count))) if count.iter().all(|&c| c >= 10) => {
+                let mut hm = dynamocap_codegen::HostModel::<f64>::from_loaded(model);
+                let z = vec![0.0; n];
+                let mut y = vec![0.0; 6 * model.imus.len() + 3 * model.markers.len()];
+                use dynamocap_estimator::DynamicsModel;
+                hm.sensors(q, &z, &z, &mut y).ok().map(|_| {
+                    let pred = (0..model.imus.len())
+                        .map(|i| [y[6 * i + 3], y[6 * i + 4], y[6 * i + 5]])
+                        .collect();
+                    (pred, meas)
+                })
+            }
+            _ => None,
+        };
     let mut imus = Vec::new();
     let mut weakly_observed = 0;
     for (k, info) in model.imu_info.iter().enumerate() {
@@ -194,27 +221,33 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
             // planar chain, offsetting q_j and -q_(j+1) leaves every distal reading alone).
             let axis_w = model.joints[j].axis;
             let disambiguated = (0..model.imus.len()).any(|o| {
-                o != k && model.imus[o].body != mount.body && is_descendant_or_self(model, model.imus[o].body, j) && {
-                    let mut b = model.imus[o].body;
-                    let mut nonparallel = false;
-                    while let BodyRef::Joint(i) = b {
-                        if i == j {
-                            break;
+                o != k
+                    && model.imus[o].body != mount.body
+                    && is_descendant_or_self(model, model.imus[o].body, j)
+                    && {
+                        let mut b = model.imus[o].body;
+                        let mut nonparallel = false;
+                        while let BodyRef::Joint(i) = b {
+                            if i == j {
+                                break;
+                            }
+                            // axis of joint i expressed in body j's frame
+                            let a = axis_in_body(model, i, j);
+                            if a.dot(&axis_w).abs() < 0.999 {
+                                nonparallel = true;
+                            }
+                            b = model.joints[i].parent;
                         }
-                        // axis of joint i expressed in body j's frame
-                        let a = axis_in_body(model, i, j);
-                        if a.dot(&axis_w).abs() < 0.999 {
-                            nonparallel = true;
-                        }
-                        b = model.joints[i].parent;
+                        nonparallel
                     }
-                    nonparallel
-                }
             });
             if !disambiguated {
                 let precise = cfg.initial.known_pose_std <= MAX_POSE_STD_FOR_REGISTRATION;
                 let from_pose = q0.is_some() && (precise || statics.is_some());
-                undetermined.push(Undetermined::JointAxisTwist { joint: model.joint_info[j].name.clone(), from_start_pose: from_pose });
+                undetermined.push(Undetermined::JointAxisTwist {
+                    joint: model.joint_info[j].name.clone(),
+                    from_start_pose: from_pose,
+                });
                 if !precise {
                     // the filter's estimate leans on a start pose that is not precise enough:
                     // drop it, and (below) take the twist from the static accelerometers
@@ -225,11 +258,15 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
                 }
             }
             if model.joints[j].parent == BodyRef::Root {
-                let a_w = model.joints[j].rot_parent_joint.mul_vec(&model.joints[j].axis);
+                let a_w = model.joints[j]
+                    .rot_parent_joint
+                    .mul_vec(&model.joints[j].axis);
                 let g = Vec3(model.gravity);
                 let cosang = (a_w.dot(&g) / g.norm()).abs();
                 if cosang > 0.999 {
-                    undetermined.push(Undetermined::VerticalAxisTwist { joint: model.joint_info[j].name.clone() });
+                    undetermined.push(Undetermined::VerticalAxisTwist {
+                        joint: model.joint_info[j].name.clone(),
+                    });
                     removed.push(axis_s.0);
                 }
             }
@@ -241,7 +278,9 @@ pub fn calibrate(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, q0: Option
         for i in 0..3 {
             let sd = evals[i].max(0.0).sqrt();
             let u = evecs[i];
-            let along_removed = removed.iter().any(|r| (r[0] * u[0] + r[1] * u[1] + r[2] * u[2]).abs() > 0.9);
+            let along_removed = removed
+                .iter()
+                .any(|r| (r[0] * u[0] + r[1] * u[1] + r[2] * u[2]).abs() > 0.9);
             if along_removed {
                 continue;
             }
@@ -355,9 +394,21 @@ fn quat_from_mat(m: &Mat3<f64>) -> [f64; 4] {
 fn mat_from_quat(q: &[f64; 4]) -> Mat3<f64> {
     let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
     Mat3([
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
     ])
 }
 
@@ -398,33 +449,64 @@ pub fn symmetric_eigen3(a: &[[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
         }
     }
     let evals = [m[0][0], m[1][1], m[2][2]];
-    let evecs = [[v[0][0], v[1][0], v[2][0]], [v[0][1], v[1][1], v[2][1]], [v[0][2], v[1][2], v[2][2]]];
+    let evecs = [
+        [v[0][0], v[1][0], v[2][0]],
+        [v[0][1], v[1][1], v[2][1]],
+        [v[0][2], v[1][2], v[2][2]],
+    ];
     (evals, evecs)
 }
 
 /// Writes `out_dir/model.toml` (and a copy of the URDF) with the calibrated rotations.
-pub fn write_calibrated_model(model: &LoadedModel, cal: &Calibration, out_dir: &Path) -> Result<(), RunError> {
+pub fn write_calibrated_model(
+    model: &LoadedModel,
+    cal: &Calibration,
+    out_dir: &Path,
+) -> Result<(), RunError> {
     let src = model.dir.join("model.toml");
-    let text = std::fs::read_to_string(&src).map_err(|e| RunError(format!("{}: {e}", src.display())))?;
-    let mut doc: toml::Value = toml::from_str(&text).map_err(|e| RunError(format!("{}: {e}", src.display())))?;
-    std::fs::create_dir_all(out_dir).map_err(|e| RunError(format!("{}: {e}", out_dir.display())))?;
-    let urdf_name = model.urdf_path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "model.urdf".into());
+    let text =
+        std::fs::read_to_string(&src).map_err(|e| RunError(format!("{}: {e}", src.display())))?;
+    let mut doc: toml::Value =
+        toml::from_str(&text).map_err(|e| RunError(format!("{}: {e}", src.display())))?;
+    std::fs::create_dir_all(out_dir)
+        .map_err(|e| RunError(format!("{}: {e}", out_dir.display())))?;
+    let urdf_name = model
+        .urdf_path
+        .file_name()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "model.urdf".into());
     let urdf_out = out_dir.join(&urdf_name);
     if urdf_out != model.urdf_path {
-        std::fs::copy(&model.urdf_path, &urdf_out).map_err(|e| RunError(format!("{}: {e}", urdf_out.display())))?;
+        std::fs::copy(&model.urdf_path, &urdf_out)
+            .map_err(|e| RunError(format!("{}: {e}", urdf_out.display())))?;
     }
-    let table = doc.as_table_mut().ok_or_else(|| RunError("model.toml is not a table".into()))?;
+    let table = doc
+        .as_table_mut()
+        .ok_or_else(|| RunError("model.toml is not a table".into()))?;
     table.insert("urdf".into(), toml::Value::String(urdf_name));
     if let Some(toml::Value::Array(imus)) = table.get_mut("imu") {
         for entry in imus.iter_mut() {
-            let Some(t) = entry.as_table_mut() else { continue };
-            let Some(name) = t.get("name").and_then(|v| v.as_str()).map(|s| s.to_string()) else { continue };
-            let Some(c) = cal.imus.iter().find(|c| c.name == name) else { continue };
+            let Some(t) = entry.as_table_mut() else {
+                continue;
+            };
+            let Some(name) = t
+                .get("name")
+                .and_then(|v| v.as_str())
+                .map(|s| s.to_string())
+            else {
+                continue;
+            };
+            let Some(c) = cal.imus.iter().find(|c| c.name == name) else {
+                continue;
+            };
             let r = rotation_of_entry(t);
             let new = r.mul_mat(&c.correction);
             t.remove("rpy");
-            let rows: Vec<toml::Value> =
-                new.0.iter().map(|row| toml::Value::Array(row.iter().map(|v| toml::Value::Float(*v)).collect())).collect();
+            let rows: Vec<toml::Value> = new
+                .0
+                .iter()
+                .map(|row| toml::Value::Array(row.iter().map(|v| toml::Value::Float(*v)).collect()))
+                .collect();
             t.insert("rotation".into(), toml::Value::Array(rows));
         }
     }
@@ -434,12 +516,17 @@ pub fn write_calibrated_model(model: &LoadedModel, cal: &Calibration, out_dir: &
     );
     let body = toml::to_string_pretty(&doc).map_err(|e| RunError(e.to_string()))?;
     let dst = out_dir.join("model.toml");
-    std::fs::write(&dst, header + &body).map_err(|e| RunError(format!("{}: {e}", dst.display())))?;
+    std::fs::write(&dst, header + &body)
+        .map_err(|e| RunError(format!("{}: {e}", dst.display())))?;
     Ok(())
 }
 
 fn rotation_of_entry(t: &toml::map::Map<String, toml::Value>) -> Mat3<f64> {
-    let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).unwrap_or(0.0);
+    let num = |v: &toml::Value| {
+        v.as_float()
+            .or_else(|| v.as_integer().map(|i| i as f64))
+            .unwrap_or(0.0)
+    };
     if let Some(toml::Value::Array(rows)) = t.get("rotation") {
         let mut m = Mat3::identity();
         for (i, row) in rows.iter().take(3).enumerate() {

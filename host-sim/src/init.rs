@@ -18,7 +18,10 @@ const MOVING_GYRO: f64 = 0.1;
 /// Mean accelerometer reading of every IMU over the static interval at the start of the
 /// trial (until any gyroscope exceeds 0.1 rad/s, at most 0.5 s), with the sample count per
 /// IMU; an error if no sample is static.
-pub fn static_accelerometer_means(model: &LoadedModel, trial: &Trial) -> Result<(Vec<[f64; 3]>, Vec<usize>), String> {
+pub fn static_accelerometer_means(
+    model: &LoadedModel,
+    trial: &Trial,
+) -> Result<(Vec<[f64; 3]>, Vec<usize>), String> {
     let nimu = model.imus.len();
     let t = trial.t();
     let mut mean = vec![[0.0f64; 3]; nimu];
@@ -32,11 +35,21 @@ pub fn static_accelerometer_means(model: &LoadedModel, trial: &Trial) -> Result<
         for (i, s) in model.imu_info.iter().enumerate() {
             let g: Vec<f64> = ["gyr_x", "gyr_y", "gyr_z"]
                 .iter()
-                .map(|a| trial.column(&format!("{}.{a}", s.name)).map(|c| c[k]).unwrap_or(f64::NAN))
+                .map(|a| {
+                    trial
+                        .column(&format!("{}.{a}", s.name))
+                        .map(|c| c[k])
+                        .unwrap_or(f64::NAN)
+                })
                 .collect();
             let a: Vec<f64> = ["acc_x", "acc_y", "acc_z"]
                 .iter()
-                .map(|a| trial.column(&format!("{}.{a}", s.name)).map(|c| c[k]).unwrap_or(f64::NAN))
+                .map(|a| {
+                    trial
+                        .column(&format!("{}.{a}", s.name))
+                        .map(|c| c[k])
+                        .unwrap_or(f64::NAN)
+                })
                 .collect();
             let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
             if gn > MOVING_GYRO {
@@ -67,7 +80,11 @@ pub fn static_accelerometer_means(model: &LoadedModel, trial: &Trial) -> Result<
 }
 
 /// Estimates the start pose from the accelerometers of the first samples (at rest).
-pub fn static_pose(model: &LoadedModel, trial: &Trial, _cfg: &RunConfig) -> Result<Vec<f64>, String> {
+pub fn static_pose(
+    model: &LoadedModel,
+    trial: &Trial,
+    _cfg: &RunConfig,
+) -> Result<Vec<f64>, String> {
     let n = model.dof();
     let nimu = model.imus.len();
     if nimu == 0 {
@@ -85,7 +102,10 @@ pub fn static_pose(model: &LoadedModel, trial: &Trial, _cfg: &RunConfig) -> Resu
     let mut mm = vec![0.0; n * n];
     let cost = |hm: &mut HostModel<f64>, q: &[f64]| -> f64 {
         let mut y = vec![0.0; ny];
-        if hm.sensors(q, &vec![0.0; q.len()], &vec![0.0; q.len()], &mut y).is_err() {
+        if hm
+            .sensors(q, &vec![0.0; q.len()], &vec![0.0; q.len()], &mut y)
+            .is_err()
+        {
             return f64::INFINITY;
         }
         let mut c = 0.0;
@@ -103,8 +123,10 @@ pub fn static_pose(model: &LoadedModel, trial: &Trial, _cfg: &RunConfig) -> Resu
     let mut c_cur = cost(&mut hm, &q);
     for _ in 0..50 {
         let mut tau = vec![0.0; n];
-        hm.inverse_dynamics(&q, &zero, &zero, &mut tau).map_err(|e| e.to_string())?;
-        hm.derivatives(&q, &zero, &tau, &mut buf.view()).map_err(|e| e.to_string())?;
+        hm.inverse_dynamics(&q, &zero, &zero, &mut tau)
+            .map_err(|e| e.to_string())?;
+        hm.derivatives(&q, &zero, &tau, &mut buf.view())
+            .map_err(|e| e.to_string())?;
         hm.mass_matrix(&q, &mut mm).map_err(|e| e.to_string())?;
         // d y / d q at fixed qdd = total - (dy/dtau M) dqdd/dq
         let mut jac = vec![0.0; 3 * nimu * n];
@@ -134,7 +156,9 @@ pub fn static_pose(model: &LoadedModel, trial: &Trial, _cfg: &RunConfig) -> Resu
         let mut g = vec![0.0; n];
         for i in 0..n {
             for j in 0..n {
-                a[i * n + j] = (0..3 * nimu).map(|r| jac[r * n + i] * jac[r * n + j]).sum::<f64>();
+                a[i * n + j] = (0..3 * nimu)
+                    .map(|r| jac[r * n + i] * jac[r * n + j])
+                    .sum::<f64>();
             }
             a[i * n + i] += prior_w + lambda * (1.0 + a[i * n + i]);
             g[i] = (0..3 * nimu).map(|r| jac[r * n + i] * res[r]).sum::<f64>() - prior_w * q[i];

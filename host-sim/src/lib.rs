@@ -1,6 +1,8 @@
 //! dynamocap host library: trial input/output, the filter configuration, the run
 //! pipeline, scoring, plots and the command-line front end.
 #![warn(missing_docs)]
+// Index loops mirror the per-axis / per-joint algebra they implement.
+#![allow(clippy::needless_range_loop)]
 
 pub mod calibrate;
 pub mod cli;

@@ -78,20 +78,36 @@ pub struct TrialColumns<'a> {
 }
 
 fn col<'a>(trial: &'a Trial, name: &str) -> Result<&'a [f64], RunError> {
-    trial.column(name).ok_or_else(|| RunError(format!("trial has no column \"{name}\" (required by the model)")))
+    trial.column(name).ok_or_else(|| {
+        RunError(format!(
+            "trial has no column \"{name}\" (required by the model)"
+        ))
+    })
 }
 
 impl<'a> TrialColumns<'a> {
     /// Resolves the columns the model and configuration need; a missing IMU column is an
     /// error naming it; markers and encoders are used only if configured and present.
-    pub fn resolve(model: &LoadedModel, trial: &'a Trial, cfg: &RunConfig) -> Result<Self, RunError> {
+    pub fn resolve(
+        model: &LoadedModel,
+        trial: &'a Trial,
+        cfg: &RunConfig,
+    ) -> Result<Self, RunError> {
         let mut gyro = Vec::new();
         let mut acc = Vec::new();
         let mut nan_cells = 0;
         let count = |c: &[f64]| c.iter().filter(|v| v.is_nan()).count();
         for s in &model.imu_info {
-            let g = [col(trial, &format!("{}.gyr_x", s.name))?, col(trial, &format!("{}.gyr_y", s.name))?, col(trial, &format!("{}.gyr_z", s.name))?];
-            let a = [col(trial, &format!("{}.acc_x", s.name))?, col(trial, &format!("{}.acc_y", s.name))?, col(trial, &format!("{}.acc_z", s.name))?];
+            let g = [
+                col(trial, &format!("{}.gyr_x", s.name))?,
+                col(trial, &format!("{}.gyr_y", s.name))?,
+                col(trial, &format!("{}.gyr_z", s.name))?,
+            ];
+            let a = [
+                col(trial, &format!("{}.acc_x", s.name))?,
+                col(trial, &format!("{}.acc_y", s.name))?,
+                col(trial, &format!("{}.acc_z", s.name))?,
+            ];
             nan_cells += g.iter().chain(a.iter()).map(|c| count(c)).sum::<usize>();
             gyro.push(g);
             acc.push(a);
@@ -99,7 +115,11 @@ impl<'a> TrialColumns<'a> {
         let mut markers = Vec::new();
         if cfg.measurements.markers {
             for s in &model.marker_info {
-                let m = [col(trial, &format!("{}.x", s.name))?, col(trial, &format!("{}.y", s.name))?, col(trial, &format!("{}.z", s.name))?];
+                let m = [
+                    col(trial, &format!("{}.x", s.name))?,
+                    col(trial, &format!("{}.y", s.name))?,
+                    col(trial, &format!("{}.z", s.name))?,
+                ];
                 nan_cells += m.iter().map(|c| count(c)).sum::<usize>();
                 markers.push(m);
             }
@@ -110,7 +130,8 @@ impl<'a> TrialColumns<'a> {
                 encoders.push(col(trial, &format!("{}.q", j.name))?);
             }
         }
-        let mode = ZeroTorqueMode::parse(&cfg.measurements.zero_torque).map_err(|e| RunError(e.0))?;
+        let mode =
+            ZeroTorqueMode::parse(&cfg.measurements.zero_torque).map_err(|e| RunError(e.0))?;
         let n = trial.t().len();
         let zero_torque: Vec<bool> = match mode {
             ZeroTorqueMode::None => Vec::new(),
@@ -118,22 +139,38 @@ impl<'a> TrialColumns<'a> {
             ZeroTorqueMode::Window(a, b) => trial.t().iter().map(|&t| t >= a && t <= b).collect(),
             ZeroTorqueMode::Flag(c) => col(trial, &c)?.iter().map(|v| *v > 0.5).collect(),
         };
-        Ok(TrialColumns { gyro, acc, markers, encoders, zero_torque, nan_cells })
+        Ok(TrialColumns {
+            gyro,
+            acc,
+            markers,
+            encoders,
+            zero_torque,
+            nan_cells,
+        })
     }
 }
 
 /// The initial joint angles the configuration asks for.
-pub fn initial_pose(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> Result<Vec<f64>, RunError> {
+pub fn initial_pose(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+) -> Result<Vec<f64>, RunError> {
     let n = model.dof();
     match &cfg.initial.pose {
         InitialPose::Values(v) => {
             if v.len() != n {
-                return Err(RunError(format!("initial.pose has {} values, the model has {n} joints", v.len())));
+                return Err(RunError(format!(
+                    "initial.pose has {} values, the model has {n} joints",
+                    v.len()
+                )));
             }
             Ok(v.clone())
         }
         InitialPose::Named(s) if s == "zero" => Ok(vec![0.0; n]),
-        InitialPose::Named(s) if s == "static" => crate::init::static_pose(model, trial, cfg).map_err(RunError),
+        InitialPose::Named(s) if s == "static" => {
+            crate::init::static_pose(model, trial, cfg).map_err(RunError)
+        }
         InitialPose::Named(_) => {
             let mut q = Vec::with_capacity(n);
             for j in &model.joint_info {
@@ -145,7 +182,10 @@ pub fn initial_pose(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> Resu
                 })?;
                 let v = c.first().copied().unwrap_or(f64::NAN);
                 if !v.is_finite() {
-                    return Err(RunError(format!("{}.q is not finite in the first row", j.name)));
+                    return Err(RunError(format!(
+                        "{}.q is not finite in the first row",
+                        j.name
+                    )));
                 }
                 q.push(v);
             }
@@ -166,7 +206,12 @@ pub struct RunOptions {
 }
 
 /// Runs the trial through the filter.
-pub fn run_trial(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, opts: &RunOptions) -> Result<RunOutput, RunError> {
+pub fn run_trial(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+) -> Result<RunOutput, RunError> {
     run_trial_with_progress(model, trial, cfg, opts, &mut |_, _| {})
 }
 
@@ -211,7 +256,9 @@ pub fn run_trial_smoothed(
         out.tau[k] = x[2 * n..3 * n].to_vec();
         out.q_std[k] = (0..n).map(|i| p[i * nx + i].max(0.0).sqrt()).collect();
         out.qd_std[k] = (n..2 * n).map(|i| p[i * nx + i].max(0.0).sqrt()).collect();
-        out.tau_std[k] = (2 * n..3 * n).map(|i| p[i * nx + i].max(0.0).sqrt()).collect();
+        out.tau_std[k] = (2 * n..3 * n)
+            .map(|i| p[i * nx + i].max(0.0).sqrt())
+            .collect();
     }
     Ok(out)
 }
@@ -255,7 +302,11 @@ fn rts_smooth(rec: &mut SmootherRecord) {
         // F P_k: rows < n2 from the transition, the rest identity
         for r in 0..nx {
             for j in 0..nx {
-                fp[r * nx + j] = if r < n2 { (0..nx).map(|m| tr[r * nx + m] * pk[m * nx + j]).sum() } else { pk[r * nx + j] };
+                fp[r * nx + j] = if r < n2 {
+                    (0..nx).map(|m| tr[r * nx + m] * pk[m * nx + j]).sum()
+                } else {
+                    pk[r * nx + j]
+                };
             }
         }
         lf.copy_from_slice(&rec.pp[k + 1]);
@@ -333,7 +384,10 @@ fn run_generic<R: Real>(
     let q0 = match &opts.q0 {
         Some(q) => {
             if q.len() != n {
-                return Err(RunError(format!("--q0 has {} values, the model has {n} joints", q.len())));
+                return Err(RunError(format!(
+                    "--q0 has {} values, the model has {n} joints",
+                    q.len()
+                )));
             }
             q.clone()
         }
@@ -342,8 +396,14 @@ fn run_generic<R: Real>(
     // start at rest, holding the pose: tau0 = gravity torque
     let mut hm = HostModel::<f64>::from_loaded(model);
     let mut g0 = vec![0.0; n];
-    hm.inverse_dynamics(&q0, &vec![0.0; n], &vec![0.0; n], &mut g0).map_err(|e| RunError(e.to_string()))?;
-    let x0: Vec<R> = q0.iter().chain(vec![0.0; n].iter()).chain(g0.iter()).map(|v| to_r(*v)).collect();
+    hm.inverse_dynamics(&q0, &vec![0.0; n], &vec![0.0; n], &mut g0)
+        .map_err(|e| RunError(e.to_string()))?;
+    let x0: Vec<R> = q0
+        .iter()
+        .chain(vec![0.0; n].iter())
+        .chain(g0.iter())
+        .map(|v| to_r(*v))
+        .collect();
 
     let mut fc = cfg.filter_config();
     fc.record_transition = record.is_some();
@@ -353,12 +413,18 @@ fn run_generic<R: Real>(
     let mut f = Iekf::new(rm, dims, fcr, &mut storage, &x0).map_err(|e| RunError(e.to_string()))?;
     for (k, s) in model.imu_info.iter().enumerate() {
         if let Some(ov) = cfg.noise.imu.get(&s.name) {
-            f.set_imu_noise(k, to_r(ov.gyro.unwrap_or(cfg.noise.gyro)), to_r(ov.acc.unwrap_or(cfg.noise.acc)));
+            f.set_imu_noise(
+                k,
+                to_r(ov.gyro.unwrap_or(cfg.noise.gyro)),
+                to_r(ov.acc.unwrap_or(cfg.noise.acc)),
+            );
         }
     }
     for name in cfg.noise.imu.keys() {
         if !model.imu_info.iter().any(|s| &s.name == name) {
-            return Err(RunError(format!("noise.imu.{name}: the model has no IMU \"{name}\"")));
+            return Err(RunError(format!(
+                "noise.imu.{name}: the model has no IMU \"{name}\""
+            )));
         }
     }
     if let Some(reg) = &opts.registration {
@@ -446,11 +512,15 @@ fn run_generic<R: Real>(
         let x = f.state();
         out.t.push(t[k]);
         out.q.push(x[..n].iter().map(|v| v.to_f64()).collect());
-        out.qd.push(x[n..2 * n].iter().map(|v| v.to_f64()).collect());
-        out.tau.push(x[2 * n..3 * n].iter().map(|v| v.to_f64()).collect());
+        out.qd
+            .push(x[n..2 * n].iter().map(|v| v.to_f64()).collect());
+        out.tau
+            .push(x[2 * n..3 * n].iter().map(|v| v.to_f64()).collect());
         out.q_std.push((0..n).map(|i| f.std(i).to_f64()).collect());
-        out.qd_std.push((n..2 * n).map(|i| f.std(i).to_f64()).collect());
-        out.tau_std.push((2 * n..3 * n).map(|i| f.std(i).to_f64()).collect());
+        out.qd_std
+            .push((n..2 * n).map(|i| f.std(i).to_f64()).collect());
+        out.tau_std
+            .push((2 * n..3 * n).map(|i| f.std(i).to_f64()).collect());
         out.diagnostics.push(StepDiagnostics {
             iterations: d.iterations,
             cost_before: d.cost_before.to_f64(),
@@ -474,7 +544,11 @@ fn run_generic<R: Real>(
             BlockKind::Encoder => format!("{}.encoder", model.joint_info[i].name),
             BlockKind::ZeroTorque => format!("{}.zero_torque", model.joint_info[i].name),
         };
-        let mean = if nis_cnt[b] > 0 { nis_sum[b] / nis_cnt[b] as f64 } else { f64::NAN };
+        let mean = if nis_cnt[b] > 0 {
+            nis_sum[b] / nis_cnt[b] as f64
+        } else {
+            f64::NAN
+        };
         out.block_nis.push((name, nis_cnt[b], mean));
     }
     out.counters = f.counters();
@@ -502,7 +576,8 @@ fn run_generic<R: Real>(
         if dims.gyro_bias {
             let bo = dims.bias_offset() + 3 * k;
             let x = f.state();
-            out.gyro_bias.push([x[bo].to_f64(), x[bo + 1].to_f64(), x[bo + 2].to_f64()]);
+            out.gyro_bias
+                .push([x[bo].to_f64(), x[bo + 1].to_f64(), x[bo + 2].to_f64()]);
         }
     }
     Ok(out)
@@ -519,7 +594,9 @@ fn convert_mat<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
 }
 
 /// The f64 configuration in scalar `R`.
-pub fn convert_config<R: Real>(c: &dynamocap_estimator::FilterConfig<f64>) -> dynamocap_estimator::FilterConfig<R> {
+pub fn convert_config<R: Real>(
+    c: &dynamocap_estimator::FilterConfig<f64>,
+) -> dynamocap_estimator::FilterConfig<R> {
     use dynamocap_estimator::filter::{InitialStd, ProcessNoise};
     let f = R::from_f64;
     dynamocap_estimator::FilterConfig {
@@ -551,7 +628,11 @@ pub fn convert_config<R: Real>(c: &dynamocap_estimator::FilterConfig<f64>) -> dy
         acc_range: f(c.acc_range),
         max_substep: f(c.max_substep),
         max_substeps: c.max_substeps,
-        variance_floor: f(if std::mem::size_of::<R>() == 4 { 1e-10 } else { c.variance_floor }),
+        variance_floor: f(if std::mem::size_of::<R>() == 4 {
+            1e-10
+        } else {
+            c.variance_floor
+        }),
         adaptive_noise: f(c.adaptive_noise),
         record_transition: c.record_transition,
         block_nis: c.block_nis,
@@ -574,7 +655,13 @@ pub struct JointRmsd {
 
 /// RMSD per joint of a run against the truth columns of its trial; `None` if the trial has
 /// no truth.
-pub fn rmsd(model: &LoadedModel, trial: &Trial, out: &RunOutput, t_from: f64, mask: Option<&[f64]>) -> Option<Vec<JointRmsd>> {
+pub fn rmsd(
+    model: &LoadedModel,
+    trial: &Trial,
+    out: &RunOutput,
+    t_from: f64,
+    mask: Option<&[f64]>,
+) -> Option<Vec<JointRmsd>> {
     let mut res = Vec::new();
     for (j, info) in model.joint_info.iter().enumerate() {
         let q = trial.column(&format!("{}.q", info.name))?;
@@ -587,7 +674,7 @@ pub fn rmsd(model: &LoadedModel, trial: &Trial, out: &RunOutput, t_from: f64, ma
                 continue;
             }
             if let Some(m) = mask {
-                if !(m[k] > 0.5) {
+                if m[k].is_nan() || m[k] <= 0.5 {
                     continue;
                 }
             }
@@ -605,8 +692,19 @@ pub fn rmsd(model: &LoadedModel, trial: &Trial, out: &RunOutput, t_from: f64, ma
                 add(&mut acc[2], &mut cnt[2], out.tau[k][j] - c[k]);
             }
         }
-        let r = |i: usize| if cnt[i] > 0 { (acc[i] / cnt[i] as f64).sqrt() } else { f64::NAN };
-        res.push(JointRmsd { joint: info.name.clone(), q_deg: r(0).to_degrees(), qd_rad_s: r(1), tau_nm: r(2) });
+        let r = |i: usize| {
+            if cnt[i] > 0 {
+                (acc[i] / cnt[i] as f64).sqrt()
+            } else {
+                f64::NAN
+            }
+        };
+        res.push(JointRmsd {
+            joint: info.name.clone(),
+            q_deg: r(0).to_degrees(),
+            qd_rad_s: r(1),
+            tau_nm: r(2),
+        });
     }
     Some(res)
 }

@@ -92,8 +92,8 @@ fn bench_model<R: Real, M: DynamicsModel<R> + Clone>(
     for it in 1..=3 {
         let mut buf = vec![R::from_f64(0.0); dims.buffer_len()];
         let mut x0 = vec![R::from_f64(0.0); 18];
-        for j in 0..6 {
-            x0[j] = R::from_f64(s.q0[j]);
+        for (x, q) in x0.iter_mut().zip(&s.q0) {
+            *x = R::from_f64(*q);
         }
         let mut f = Iekf::new(model.clone(), dims, config::<R>(it), &mut buf, &x0).unwrap();
         let mut k = 0usize;

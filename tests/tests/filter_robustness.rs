@@ -134,8 +134,8 @@ fn run_with(
             "state not finite at step {k}"
         );
         if k > 50 {
-            for j in 0..n {
-                err2 += (x[j] - mo.q[k][j]).powi(2);
+            for (xj, qj) in x[..n].iter().zip(&mo.q[k]) {
+                err2 += (xj - qj).powi(2);
                 cnt += 1;
             }
         }

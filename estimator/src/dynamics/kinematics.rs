@@ -80,7 +80,11 @@ pub fn body_motion<S: Scalar>(
 ) -> BodyMotion<S> {
     match body {
         BodyRef::Root => {
-            let acc = if with_gravity { -Vec3::cst(model.gravity) } else { Vec3::zero() };
+            let acc = if with_gravity {
+                -Vec3::cst(model.gravity)
+            } else {
+                Vec3::zero()
+            };
             BodyMotion {
                 rot_world: Mat3::identity(),
                 p_world: Vec3::zero(),
@@ -91,7 +95,13 @@ pub fn body_motion<S: Scalar>(
         }
         BodyRef::Joint(i) => {
             let l = &links[i];
-            BodyMotion { rot_world: l.rot_world, p_world: l.p_world, omega: l.omega, alpha: l.alpha, acc: l.acc }
+            BodyMotion {
+                rot_world: l.rot_world,
+                p_world: l.p_world,
+                omega: l.omega,
+                alpha: l.alpha,
+                acc: l.acc,
+            }
         }
     }
 }

@@ -280,7 +280,12 @@ mod tests {
         );
         let p = parse_shipped("pendulum3").unwrap();
         assert_eq!(
-            (p.noise.gyro, p.noise.acc, p.process.qd, p.initial.known_pose_std),
+            (
+                p.noise.gyro,
+                p.noise.acc,
+                p.process.qd,
+                p.initial.known_pose_std
+            ),
             (0.01, 0.1, 0.1, 0.02)
         );
         assert_eq!(parse_shipped("x").unwrap(), RunConfig::default());

@@ -364,8 +364,10 @@ pub fn run(a: &RunArgs) -> CliResult {
     };
     let out = if a.smooth {
         let mut bar = Progress::new("run", trial.len(), 20_000);
-        crate::pipeline::run_trial_smoothed(&model, &trial, &cfg, &opts, &mut |d, t| bar.update(d, t))
-            .map_err(|e| CliError::bad(format!("{}: {e}", trial_label(&trial))))?
+        crate::pipeline::run_trial_smoothed(&model, &trial, &cfg, &opts, &mut |d, t| {
+            bar.update(d, t)
+        })
+        .map_err(|e| CliError::bad(format!("{}: {e}", trial_label(&trial))))?
     } else {
         run_with_progress(&model, &trial, &cfg, &opts, "run")?
     };
