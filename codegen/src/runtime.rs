@@ -10,7 +10,7 @@ use dynamocap_estimator::{
 };
 
 /// Directions per dual pass on the host.
-pub const HOST_DUAL_WIDTH: usize = 8;
+pub const HOST_DUAL_WIDTH: usize = 9;
 
 /// A model description in scalar `R` with owned scratch; implements [`DynamicsModel`].
 pub struct HostModel<R: Real> {
@@ -169,6 +169,15 @@ impl<R: Real> DynamicsModel<R> for HostModel<R> {
         out: &mut Derivatives<'_, R>,
     ) -> Result<(), DynamicsError> {
         self.generic().derivatives(q, qd, tau, out)
+    }
+    fn forward_dynamics_derivatives(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        out: &mut Derivatives<'_, R>,
+    ) -> Result<(), DynamicsError> {
+        self.generic().forward_dynamics_derivatives(q, qd, tau, out)
     }
 }
 

@@ -766,6 +766,11 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     }
 
     fn derivatives_at(&mut self, x: XSel) -> Result<(), DynamicsError> {
+        self.derivatives_with(x, true)
+    }
+
+    /// Model derivatives at `x`; without sensors only the forward-dynamics part is filled.
+    fn derivatives_with(&mut self, x: XSel, with_sensors: bool) -> Result<(), DynamicsError> {
         let n = self.dims.dof;
         let b = &mut self.b;
         let xs: &[R] = match x {
@@ -783,8 +788,13 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             dy_dqd: b.dy_dqd,
             dy_dtau: b.dy_dtau,
         };
-        self.model
-            .derivatives(&xs[..n], &xs[n..2 * n], &xs[2 * n..3 * n], &mut out)
+        let (q, qd, tau) = (&xs[..n], &xs[n..2 * n], &xs[2 * n..3 * n]);
+        if with_sensors {
+            self.model.derivatives(q, qd, tau, &mut out)
+        } else {
+            self.model
+                .forward_dynamics_derivatives(q, qd, tau, &mut out)
+        }
     }
 
     fn predict(&mut self, dt: f64, diag: &mut StepDiagnostics<R>) {
@@ -827,7 +837,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     fn predict_once(&mut self, h: R) -> Result<(), DynamicsError> {
         let n = self.dims.dof;
         let nx = self.dims.state_len();
-        self.derivatives_at(XSel::X)?;
+        self.derivatives_with(XSel::X, false)?;
         let b = &mut self.b;
         if b.qdd.iter().any(|v| !v.is_finite()) {
             return Err(DynamicsError::SingularMassMatrix(

@@ -238,12 +238,13 @@ fn f32_matches_f64_on_real_kuka_trial() {
 }
 
 /// Gyroscope-bias estimation: on the simulated KUKA trial with constant gyro biases (up to
-/// 0.025 rad/s), the shipped KUKA configuration (which estimates the biases) keeps the
-/// estimator issue's bounds. Sensor and process noise are set by the same procedure as for
-/// the other simulated trials (the simulation's sensor noise, the motion's acceleration
-/// level); everything else, bias states included, is the shipped file.
+/// 0.025 rad/s), the shipped KUKA configuration with its bias states switched on keeps the
+/// estimator issue's bounds. (The shipped file leaves them off: they double the state and
+/// cost the 100x-real-time host target and the MCU budget, and the recorded Xsens gyros
+/// are bias-compensated.) Sensor and process noise are set by the same procedure as for the
+/// other simulated trials (the simulation's sensor noise, the motion's acceleration level).
 #[test]
-fn kuka_sim_with_gyro_biases_within_bounds_with_shipped_config() {
+fn kuka_sim_with_gyro_biases_within_bounds_with_bias_states() {
     let Some(shared) = shared_dir("kuka_sim_track_bias") else {
         return;
     };
@@ -252,10 +253,6 @@ fn kuka_sim_with_gyro_biases_within_bounds_with_shipped_config() {
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/configs/kuka_iiwa7.toml"),
     )
     .expect("shipped KUKA configuration");
-    assert!(
-        shipped.estimate.gyro_bias,
-        "the shipped KUKA configuration estimates gyro biases"
-    );
     let derived = case.cfg.clone();
     case.cfg = RunConfig {
         noise: derived.noise,
@@ -265,6 +262,7 @@ fn kuka_sim_with_gyro_biases_within_bounds_with_shipped_config() {
     case.cfg.process.qd = derived.process.qd;
     case.cfg.process.tau = derived.process.tau;
     case.cfg.process.tau_accel = derived.process.tau_accel;
+    case.cfg.estimate.gyro_bias = true;
     let out = run(&case, Precision::F64);
     check_bounds(&case, &out, true);
 }

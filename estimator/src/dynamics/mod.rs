@@ -148,6 +148,18 @@ pub trait DynamicsModel<R: Real> {
         tau: &[R],
         out: &mut Derivatives<'_, R>,
     ) -> Result<(), DynamicsError>;
+    /// Forward dynamics and its derivatives only (`qdd`, `mass_chol`, `dqdd_*`); the sensor
+    /// fields of `out` are left unspecified. The prediction step needs no more; the default
+    /// computes everything.
+    fn forward_dynamics_derivatives(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        out: &mut Derivatives<'_, R>,
+    ) -> Result<(), DynamicsError> {
+        self.derivatives(q, qd, tau, out)
+    }
 }
 
 /// Scratch storage of [`GenericModel`], borrowed so it can live in a static array on the
@@ -194,6 +206,125 @@ impl<'a, R: Real, const W: usize> GenericModel<'a, R, W> {
             return Err(DynamicsError::Scratch);
         }
         Ok(GenericModel { model, scratch })
+    }
+
+    fn derivatives_impl(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        out: &mut Derivatives<'_, R>,
+        with_sensors: bool,
+    ) -> Result<(), DynamicsError> {
+        let n = self.model.dof();
+        let ny = self.model.sensor_len();
+        check_len("q", q, n)?;
+        check_len("qd", qd, n)?;
+        check_len("tau", tau, n)?;
+        out.check(n, ny)?;
+        self.forward_unchecked(q, qd, tau, out.qdd, out.mass_chol)?;
+
+        // Dual passes over all 3n directions (q, qd, qdd), W at a time. Each direction gives
+        // a column of d tau / d(.) at fixed qdd and of d y / d(.) at fixed qdd.
+        // Columns for q go to dqdd_dq / dy_dq, for qd to dqdd_dqd / dy_dqd; for qdd, the
+        // d y / d qdd columns go to dy_dtau (transformed below) and d tau / d qdd = M is not
+        // needed (M is already factored).
+        let (dq, rest) = self.scratch.dual_vec.split_at_mut(n);
+        let (dqd, rest) = rest.split_at_mut(n);
+        let (dqdd, rest) = rest.split_at_mut(n);
+        let (dtau, rest) = rest.split_at_mut(n);
+        let dy = &mut rest[..ny];
+        let links = &mut self.scratch.dual_links[..n];
+        // without sensors the qdd directions are not needed (d tau / d qdd = M is known)
+        let total = if with_sensors { 3 * n } else { 2 * n };
+        let mut start = 0;
+        while start < total {
+            let end = if start + W < total { start + W } else { total };
+            for i in 0..n {
+                dq[i] = Dual::cst(q[i]);
+                dqd[i] = Dual::cst(qd[i]);
+                dqdd[i] = Dual::cst(out.qdd[i]);
+            }
+            for d in start..end {
+                let (g, i) = (d / n, d % n);
+                let k = d - start;
+                match g {
+                    0 => dq[i].eps[k] = R::from_f64(1.0),
+                    1 => dqd[i].eps[k] = R::from_f64(1.0),
+                    _ => dqdd[i].eps[k] = R::from_f64(1.0),
+                }
+            }
+            kinematics::positions(&self.model, dq, links);
+            kinematics::motion(&self.model, Some(dqd), dqdd, true, links);
+            rnea::backward(&self.model, links, dtau);
+            if with_sensors {
+                sensors::readings(&self.model, links, dy);
+            }
+            for d in start..end {
+                let (g, c) = (d / n, d % n);
+                let k = d - start;
+                let (tmat, ymat) = match g {
+                    0 => (Some(&mut *out.dqdd_dq), &mut *out.dy_dq),
+                    1 => (Some(&mut *out.dqdd_dqd), &mut *out.dy_dqd),
+                    _ => (None, &mut *out.dy_dtau),
+                };
+                if let Some(t) = tmat {
+                    for i in 0..n {
+                        t[i * n + c] = dtau[i].eps[k];
+                    }
+                }
+                if with_sensors {
+                    for r in 0..ny {
+                        ymat[r * n + c] = dy[r].eps[k];
+                    }
+                }
+            }
+            start = end;
+        }
+        if with_sensors {
+            for i in 0..ny {
+                out.y[i] = dy[i].re;
+            }
+        }
+
+        // d qdd / d x = -M^-1 d tau / d x   (x = q, qd)
+        let col = &mut self.scratch.vec[..n];
+        for mat in [&mut *out.dqdd_dq, &mut *out.dqdd_dqd] {
+            for c in 0..n {
+                for i in 0..n {
+                    col[i] = -mat[i * n + c];
+                }
+                cholesky_solve(out.mass_chol, n, col);
+                for i in 0..n {
+                    mat[i * n + c] = col[i];
+                }
+            }
+        }
+        crate::linalg::cholesky_inverse(out.mass_chol, n, out.dqdd_dtau, col);
+        if !with_sensors {
+            return Ok(());
+        }
+        // d y / d x += (d y / d qdd) (d qdd / d x);  d y / d tau = (d y / d qdd) M^-1
+        let row = &mut self.scratch.vec[n..2 * n];
+        for r in 0..ny {
+            row.copy_from_slice(&out.dy_dtau[r * n..(r + 1) * n]);
+            if row.iter().all(|v| *v == R::from_f64(0.0)) {
+                continue; // gyro and marker rows do not depend on qdd
+            }
+            for c in 0..n {
+                let (mut sq, mut sqd, mut st) =
+                    (R::from_f64(0.0), R::from_f64(0.0), R::from_f64(0.0));
+                for k in 0..n {
+                    sq += row[k] * out.dqdd_dq[k * n + c];
+                    sqd += row[k] * out.dqdd_dqd[k * n + c];
+                    st += row[k] * out.dqdd_dtau[k * n + c];
+                }
+                out.dy_dq[r * n + c] += sq;
+                out.dy_dqd[r * n + c] += sqd;
+                out.dy_dtau[r * n + c] = st;
+            }
+        }
+        Ok(())
     }
 
     fn mass_matrix_unchecked(&mut self, q: &[R], m: &mut [R]) {
@@ -320,104 +451,16 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
         tau: &[R],
         out: &mut Derivatives<'_, R>,
     ) -> Result<(), DynamicsError> {
-        let n = self.model.dof();
-        let ny = self.model.sensor_len();
-        check_len("q", q, n)?;
-        check_len("qd", qd, n)?;
-        check_len("tau", tau, n)?;
-        out.check(n, ny)?;
-        self.forward_unchecked(q, qd, tau, out.qdd, out.mass_chol)?;
+        self.derivatives_impl(q, qd, tau, out, true)
+    }
 
-        // Dual passes over all 3n directions (q, qd, qdd), W at a time. Each direction gives
-        // a column of d tau / d(.) at fixed qdd and of d y / d(.) at fixed qdd.
-        // Columns for q go to dqdd_dq / dy_dq, for qd to dqdd_dqd / dy_dqd; for qdd, the
-        // d y / d qdd columns go to dy_dtau (transformed below) and d tau / d qdd = M is not
-        // needed (M is already factored).
-        let (dq, rest) = self.scratch.dual_vec.split_at_mut(n);
-        let (dqd, rest) = rest.split_at_mut(n);
-        let (dqdd, rest) = rest.split_at_mut(n);
-        let (dtau, rest) = rest.split_at_mut(n);
-        let dy = &mut rest[..ny];
-        let links = &mut self.scratch.dual_links[..n];
-        let total = 3 * n;
-        let mut start = 0;
-        while start < total {
-            let end = if start + W < total { start + W } else { total };
-            for i in 0..n {
-                dq[i] = Dual::cst(q[i]);
-                dqd[i] = Dual::cst(qd[i]);
-                dqdd[i] = Dual::cst(out.qdd[i]);
-            }
-            for d in start..end {
-                let (g, i) = (d / n, d % n);
-                let k = d - start;
-                match g {
-                    0 => dq[i].eps[k] = R::from_f64(1.0),
-                    1 => dqd[i].eps[k] = R::from_f64(1.0),
-                    _ => dqdd[i].eps[k] = R::from_f64(1.0),
-                }
-            }
-            kinematics::positions(&self.model, dq, links);
-            kinematics::motion(&self.model, Some(dqd), dqdd, true, links);
-            rnea::backward(&self.model, links, dtau);
-            sensors::readings(&self.model, links, dy);
-            for d in start..end {
-                let (g, c) = (d / n, d % n);
-                let k = d - start;
-                let (tmat, ymat) = match g {
-                    0 => (Some(&mut *out.dqdd_dq), &mut *out.dy_dq),
-                    1 => (Some(&mut *out.dqdd_dqd), &mut *out.dy_dqd),
-                    _ => (None, &mut *out.dy_dtau),
-                };
-                if let Some(t) = tmat {
-                    for i in 0..n {
-                        t[i * n + c] = dtau[i].eps[k];
-                    }
-                }
-                for r in 0..ny {
-                    ymat[r * n + c] = dy[r].eps[k];
-                }
-            }
-            start = end;
-        }
-        for i in 0..ny {
-            out.y[i] = dy[i].re;
-        }
-
-        // d qdd / d x = -M^-1 d tau / d x   (x = q, qd)
-        let col = &mut self.scratch.vec[..n];
-        for mat in [&mut *out.dqdd_dq, &mut *out.dqdd_dqd] {
-            for c in 0..n {
-                for i in 0..n {
-                    col[i] = -mat[i * n + c];
-                }
-                cholesky_solve(out.mass_chol, n, col);
-                for i in 0..n {
-                    mat[i * n + c] = col[i];
-                }
-            }
-        }
-        crate::linalg::cholesky_inverse(out.mass_chol, n, out.dqdd_dtau, col);
-        // d y / d x += (d y / d qdd) (d qdd / d x);  d y / d tau = (d y / d qdd) M^-1
-        let row = &mut self.scratch.vec[n..2 * n];
-        for r in 0..ny {
-            row.copy_from_slice(&out.dy_dtau[r * n..(r + 1) * n]);
-            if row.iter().all(|v| *v == R::from_f64(0.0)) {
-                continue; // gyro and marker rows do not depend on qdd
-            }
-            for c in 0..n {
-                let (mut sq, mut sqd, mut st) =
-                    (R::from_f64(0.0), R::from_f64(0.0), R::from_f64(0.0));
-                for k in 0..n {
-                    sq += row[k] * out.dqdd_dq[k * n + c];
-                    sqd += row[k] * out.dqdd_dqd[k * n + c];
-                    st += row[k] * out.dqdd_dtau[k * n + c];
-                }
-                out.dy_dq[r * n + c] += sq;
-                out.dy_dqd[r * n + c] += sqd;
-                out.dy_dtau[r * n + c] = st;
-            }
-        }
-        Ok(())
+    fn forward_dynamics_derivatives(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        out: &mut Derivatives<'_, R>,
+    ) -> Result<(), DynamicsError> {
+        self.derivatives_impl(q, qd, tau, out, false)
     }
 }
