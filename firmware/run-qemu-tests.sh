@@ -101,5 +101,12 @@ else
   ko "build stm32f405"
 fi
 
+if DEFMT_LOG=info CARGO_TARGET_DIR=$CARGO_TARGET_DIR/stm32f405-defmt cargo build -q -p dynamocap-firmware --target $target \
+  --release --features mcu,board-stm32f405,defmt --bin stm32f405; then
+  ok "build stm32f405 with defmt logging over RTT"
+else
+  ko "build stm32f405 with defmt"
+fi
+
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -138,6 +138,21 @@ pub fn plot_estimates(
     table: &EstimatesTable,
     truth: Option<&Truth>,
 ) -> Result<(), PlotError> {
+    let title = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    plot_estimates_titled(path, table, truth, &title)
+}
+
+/// [`plot_estimates`] with an explicit title (for example the final file name when drawing
+/// into a temporary file first).
+pub fn plot_estimates_titled(
+    path: &Path,
+    table: &EstimatesTable,
+    truth: Option<&Truth>,
+    title: &str,
+) -> Result<(), PlotError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -174,10 +189,7 @@ pub fn plot_estimates(
         WIDTH,
         TITLE_HEIGHT + ROW_HEIGHT * table.joint_names.len() as u32,
     );
-    let title = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let title = title.to_string();
     let draw_err = |message: String| PlotError::Draw {
         path: path.to_path_buf(),
         message,

@@ -25,6 +25,8 @@
 #![no_main]
 
 use core::cell::RefCell;
+#[cfg(feature = "defmt")]
+use defmt_rtt as _;
 use cortex_m::interrupt::{self, Mutex};
 use cortex_m::peripheral::{DWT, SCB};
 use cortex_m_rt::{entry, exception, ExceptionFrame};
@@ -163,11 +165,22 @@ fn main() -> ! {
         let Ok(mut stepper) = Stepper::new(&mut storage[..]) else {
             SCB::sys_reset();
         };
+        #[cfg(feature = "defmt")]
+        defmt::info!("dynamocap hub: estimator ready, {=usize} IMUs", IMUS);
+        #[cfg(feature = "defmt")]
+        let mut steps: u32 = 0;
         loop {
             while timer.wait().is_err() {}
             producer.push(hub.sample());
             while let Some(set) = consumer.pop() {
                 let out = stepper.step(&set);
+                #[cfg(feature = "defmt")]
+                {
+                    steps = steps.wrapping_add(1);
+                    if steps % 200 == 0 {
+                        defmt::info!("{=u32} steps, queue overruns {=u32}", steps, producer.overruns());
+                    }
+                }
                 if let Ok(n) = encode_frame(&out.to_frame(), &mut buf) {
                     // A failed write loses one frame; the host resynchronizes on the next 0x00.
                     let _ = tx.write_all(&buf[..n]);
@@ -184,5 +197,7 @@ unsafe fn HardFault(_ef: &ExceptionFrame) -> ! {
 
 #[panic_handler]
 fn panic(_info: &core::panic::PanicInfo) -> ! {
+    #[cfg(feature = "defmt")]
+    defmt::error!("panic: {}", defmt::Display2Format(_info));
     SCB::sys_reset()
 }
