@@ -12,7 +12,10 @@ use std::path::Path;
 
 fn arm6_text() -> (String, String) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/arm6");
-    (std::fs::read_to_string(dir.join("model.toml")).unwrap(), std::fs::read_to_string(dir.join("model.urdf")).unwrap())
+    (
+        std::fs::read_to_string(dir.join("model.toml")).unwrap(),
+        std::fs::read_to_string(dir.join("model.urdf")).unwrap(),
+    )
 }
 
 fn load(toml: &str, urdf: &str) -> LoadedModel {
@@ -28,8 +31,11 @@ fn with_rotations(toml: &str, rots: &[(String, Mat3<f64>)]) -> String {
         let name = t["name"].as_str().unwrap().to_string();
         if let Some((_, r)) = rots.iter().find(|(n, _)| *n == name) {
             t.remove("rpy");
-            let rows: Vec<toml::Value> =
-                r.0.iter().map(|row| toml::Value::Array(row.iter().map(|v| toml::Value::Float(*v)).collect())).collect();
+            let rows: Vec<toml::Value> = r
+                .0
+                .iter()
+                .map(|row| toml::Value::Array(row.iter().map(|v| toml::Value::Float(*v)).collect()))
+                .collect();
             t.insert("rotation".into(), toml::Value::Array(rows));
         }
     }
@@ -37,7 +43,11 @@ fn with_rotations(toml: &str, rots: &[(String, Mat3<f64>)]) -> String {
 }
 
 fn angle_deg(a: &Mat3<f64>, b: &Mat3<f64>) -> f64 {
-    a.transpose().mul_mat(b).to_rotation_vector().norm().to_degrees()
+    a.transpose()
+        .mul_mat(b)
+        .to_rotation_vector()
+        .norm()
+        .to_degrees()
 }
 
 fn sim_trial(model: &LoadedModel, amplitude: f64) -> dynamocap_host_sim::io::Trial {
@@ -60,7 +70,13 @@ fn recovers_injected_rotation_errors() {
     let trial = sim_trial(&truth, 0.6);
     // errors of 5-20 deg about mixed axes on every IMU but the first (whose twist about the
     // vertical base joint is undetermined by construction)
-    let errs = [(1, [0.05, -0.08, 0.03]), (2, [0.2, 0.1, -0.15]), (3, [-0.1, 0.25, 0.05]), (4, [0.3, -0.1, 0.1]), (5, [0.0, 0.12, -0.2])];
+    let errs: [(usize, [f64; 3]); 5] = [
+        (1, [0.05, -0.08, 0.03]),
+        (2, [0.2, 0.1, -0.15]),
+        (3, [-0.1, 0.25, 0.05]),
+        (4, [0.3, -0.1, 0.1]),
+        (5, [0.0, 0.12, -0.2]),
+    ];
     let mut rots = Vec::new();
     for (k, e) in errs {
         let name = truth.imu_info[k].name.clone();
@@ -75,11 +91,20 @@ fn recovers_injected_rotation_errors() {
         let doc: toml::Value = toml::from_str(&toml).unwrap();
         rots.iter()
             .map(|(name, inj, _)| {
-                let entry = doc["imu"].as_array().unwrap().iter().find(|e| e["name"].as_str() == Some(name)).unwrap();
+                let entry = doc["imu"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .find(|e| e["name"].as_str() == Some(name))
+                    .unwrap();
                 let base = match (entry.get("rotation"), entry.get("rpy")) {
                     (Some(r), _) => {
                         let r: Vec<Vec<f64>> = r.clone().try_into().unwrap();
-                        Mat3([[r[0][0], r[0][1], r[0][2]], [r[1][0], r[1][1], r[1][2]], [r[2][0], r[2][1], r[2][2]]])
+                        Mat3([
+                            [r[0][0], r[0][1], r[0][2]],
+                            [r[1][0], r[1][1], r[1][2]],
+                            [r[2][0], r[2][1], r[2][2]],
+                        ])
                     }
                     (None, Some(v)) => {
                         let v: Vec<f64> = v.clone().try_into().unwrap();
@@ -92,15 +117,31 @@ fn recovers_injected_rotation_errors() {
             .collect()
     };
     let wrong = load(&with_rotations(&toml, &toml_text_rots), &urdf);
-    let q0: Vec<f64> = truth.joint_info.iter().map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0]).collect();
+    let q0: Vec<f64> = truth
+        .joint_info
+        .iter()
+        .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
+        .collect();
     let cfg = RunConfig::default();
     let cal = calibrate(&wrong, &trial, &cfg, Some(&q0)).expect("calibration");
     for (_, _, k) in &rots {
-        let est = wrong.imus[*k].rot_link_sensor.mul_mat(&cal.imus[*k].correction);
-        let before = angle_deg(&wrong.imus[*k].rot_link_sensor, &truth.imus[*k].rot_link_sensor);
+        let est = wrong.imus[*k]
+            .rot_link_sensor
+            .mul_mat(&cal.imus[*k].correction);
+        let before = angle_deg(
+            &wrong.imus[*k].rot_link_sensor,
+            &truth.imus[*k].rot_link_sensor,
+        );
         let after = angle_deg(&est, &truth.imus[*k].rot_link_sensor);
-        eprintln!("{}: {before:.2} deg off before, {after:.3} deg after", cal.imus[*k].name);
-        assert!(after < 0.5, "{}: {after:.3} deg from the truth after calibration", cal.imus[*k].name);
+        eprintln!(
+            "{}: {before:.2} deg off before, {after:.3} deg after",
+            cal.imus[*k].name
+        );
+        assert!(
+            after < 0.5,
+            "{}: {after:.3} deg from the truth after calibration",
+            cal.imus[*k].name
+        );
     }
 }
 
@@ -109,11 +150,22 @@ fn reports_undetermined_directions() {
     let (toml, urdf) = arm6_text();
     let model = load(&toml, &urdf);
     let trial = sim_trial(&model, 0.6);
-    let cal = calibrate(&model, &trial, &RunConfig::default(), None).expect("calibration");
+    // no known start pose: the configuration gives the filter's starting values only
+    let mut cfg = RunConfig::default();
+    let q0: Vec<f64> = model
+        .joint_info
+        .iter()
+        .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
+        .collect();
+    cfg.initial.pose = dynamocap_host_sim::config::InitialPose::Values(q0);
+    let cal = calibrate(&model, &trial, &cfg, None).expect("calibration");
     // the first IMU sits on the vertical base joint: its twist about that axis is not observed
     let first = &cal.imus[0];
     assert!(
-        first.undetermined.iter().any(|u| matches!(u, Undetermined::VerticalAxisTwist { .. })),
+        first
+            .undetermined
+            .iter()
+            .any(|u| matches!(u, Undetermined::VerticalAxisTwist { .. })),
         "{}: {:?}",
         first.name,
         first.undetermined
@@ -122,7 +174,13 @@ fn reports_undetermined_directions() {
     // a start pose it is kept from model.toml and said so
     let last = cal.imus.last().unwrap();
     assert!(
-        last.undetermined.iter().any(|u| matches!(u, Undetermined::JointAxisTwist { from_start_pose: false, .. })),
+        last.undetermined.iter().any(|u| matches!(
+            u,
+            Undetermined::JointAxisTwist {
+                from_start_pose: false,
+                ..
+            }
+        )),
         "{}: {:?}",
         last.name,
         last.undetermined

@@ -25,11 +25,11 @@
 #![no_main]
 
 use core::cell::RefCell;
-#[cfg(feature = "defmt")]
-use defmt_rtt as _;
 use cortex_m::interrupt::{self, Mutex};
 use cortex_m::peripheral::{DWT, SCB};
 use cortex_m_rt::{entry, exception, ExceptionFrame};
+#[cfg(feature = "defmt")]
+use defmt_rtt as _;
 use dynamocap_firmware::drivers::{icm42688, lsm6dsox, Odr};
 use dynamocap_firmware::hub::{Calibration, Clock, Hub, HubConfig, SampleSet};
 use dynamocap_firmware::imu::Imu;
@@ -178,7 +178,11 @@ fn main() -> ! {
                 {
                     steps = steps.wrapping_add(1);
                     if steps % 200 == 0 {
-                        defmt::info!("{=u32} steps, queue overruns {=u32}", steps, producer.overruns());
+                        defmt::info!(
+                            "{=u32} steps, queue overruns {=u32}",
+                            steps,
+                            producer.overruns()
+                        );
                     }
                 }
                 if let Ok(n) = encode_frame(&out.to_frame(), &mut buf) {

@@ -332,7 +332,10 @@ pub fn write_outputs(
         } else {
             Some(&truth)
         };
-        let title = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let title = p
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         crate::plot::plot_estimates_titled(&tmp, table, truth, &title)
             .map_err(|e| CliError::internal(format!("{}: {e}", p.display())))?;
     }

@@ -1,0 +1,75 @@
+//! `calibrate` on copies of the recorded KUKA trials that hold only `t` and the IMU columns
+//! (plus the known start pose): every IMU rotation within 2 deg of the encoder-fitted
+//! oracle_imu_rotations.toml, which is read here for the comparison only.
+
+use dynamocap_codegen::{load_from_text, load_model_dir};
+use dynamocap_host_sim::calibrate::calibrate;
+use dynamocap_host_sim::config::RunConfig;
+use dynamocap_host_sim::io::Trial;
+use dynamocap_tests::shared_dir;
+use std::path::Path;
+
+#[test]
+fn kuka_calibration_matches_oracle_rotations() {
+    let Some(shared) = shared_dir("kuka_calibration_vs_oracle") else {
+        return;
+    };
+    let dir = shared.join("data/kuka_iiwa7");
+    let model = load_model_dir(&dir, Default::default()).unwrap();
+    let model_toml = std::fs::read_to_string(dir.join("model.toml")).unwrap();
+    let oracle_toml = std::fs::read_to_string(dir.join("oracle_imu_rotations.toml")).unwrap();
+    // the oracle file holds only [[imu]] tables: take urdf and gravity from model.toml
+    let head: String = model_toml
+        .lines()
+        .take_while(|l| !l.starts_with("[["))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let urdf = std::fs::read_to_string(&model.urdf_path).unwrap();
+    let oracle = load_from_text(&dir, &(head + &oracle_toml), &urdf, Default::default()).unwrap();
+    let cfg = RunConfig::read(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/configs/kuka_iiwa7.toml"),
+    )
+    .unwrap();
+    for trial_name in ["trial_1.csv", "trial_3.csv"] {
+        let full = Trial::read(dir.join(trial_name)).unwrap();
+        let q0: Vec<f64> = model
+            .joint_info
+            .iter()
+            .map(|j| full.column(&format!("{}.q", j.name)).unwrap()[0])
+            .collect();
+        let imu_cols: Vec<(String, Vec<f64>)> = full
+            .columns()
+            .iter()
+            .filter(|c| c.starts_with("imu_") && (c.contains(".gyr_") || c.contains(".acc_")))
+            .map(|c| (c.clone(), full.column(c).unwrap().to_vec()))
+            .collect();
+        let imu_only = Trial::from_columns(full.t().to_vec(), imu_cols).unwrap();
+        assert!(imu_only.columns().iter().all(|c| c.starts_with("imu_")));
+        let cal = calibrate(&model, &imu_only, &cfg, Some(&q0)).unwrap();
+        for (k, c) in cal.imus.iter().enumerate() {
+            let est = model.imus[k].rot_link_sensor.mul_mat(&c.correction);
+            let d = est
+                .transpose()
+                .mul_mat(&oracle.imus[k].rot_link_sensor)
+                .to_rotation_vector()
+                .norm()
+                .to_degrees();
+            let given = model.imus[k]
+                .rot_link_sensor
+                .transpose()
+                .mul_mat(&oracle.imus[k].rot_link_sensor)
+                .to_rotation_vector()
+                .norm()
+                .to_degrees();
+            eprintln!(
+                "{trial_name} {}: {d:.2} deg from the oracle (model.toml: {given:.2})",
+                c.name
+            );
+            assert!(
+                d < 2.0,
+                "{trial_name} {}: {d:.2} deg from the oracle",
+                c.name
+            );
+        }
+    }
+}
