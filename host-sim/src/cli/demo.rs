@@ -104,7 +104,9 @@ pub fn demo(a: &DemoArgs) -> CliResult {
     let trial = simulated.trial;
     std::fs::create_dir_all(&a.out_dir)
         .map_err(|e| CliError::bad(format!("{}: {e}", a.out_dir.display())))?;
-    let cfg = super::config_cmd::parse_shipped(a.model.name())?;
+    let mut cfg = super::config_cmd::parse_shipped(a.model.name())?;
+    // the simulated IMUs are consumer MEMS parts with gyroscope biases: estimate them
+    cfg.estimate.gyro_bias = true;
     let opts = RunOptions {
         precision: Precision::F64,
         q0: None,
