@@ -46,3 +46,23 @@ pub fn mat_f64(v: &serde_json::Value) -> Vec<f64> {
         .flat_map(vec_f64)
         .collect()
 }
+
+/// Asserts `a` equals `b` within `rel` times the largest magnitude of `b` (at least 1).
+pub fn close_rel(what: &str, a: &[f64], b: &[f64], rel: f64) {
+    assert_eq!(a.len(), b.len(), "{what}: length");
+    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!(
+            (x - y).abs() <= rel * scale,
+            "{what}[{i}]: {x} vs reference {y} (scale {scale})"
+        );
+    }
+}
+
+/// Asserts `a` equals `b` within `tol` absolute.
+pub fn close_abs(what: &str, a: &[f64], b: &[f64], tol: f64) {
+    assert_eq!(a.len(), b.len(), "{what}: length");
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!((x - y).abs() <= tol, "{what}[{i}]: {x} vs reference {y}");
+    }
+}

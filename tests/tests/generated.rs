@@ -5,29 +5,11 @@
 
 use dynamocap_codegen::{load_model_dir, DerivativeBuffers, HostModel, LoadOptions};
 use dynamocap_estimator::{Derivatives, DynamicsError, DynamicsModel};
-use dynamocap_tests::{mat_f64, read_json, vec_f64};
+use dynamocap_tests::{close_abs, close_rel, mat_f64, read_json, vec_f64};
 use std::path::PathBuf;
 
 #[cfg(shared_models)]
 include!(concat!(env!("OUT_DIR"), "/shared_models.rs"));
-
-fn close_rel(what: &str, a: &[f64], b: &[f64], rel: f64) {
-    assert_eq!(a.len(), b.len(), "{what}: length");
-    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!(
-            (x - y).abs() <= rel * scale,
-            "{what}[{i}]: {x} vs reference {y} (scale {scale})"
-        );
-    }
-}
-
-fn close_abs(what: &str, a: &[f64], b: &[f64], tol: f64) {
-    assert_eq!(a.len(), b.len(), "{what}: length");
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!((x - y).abs() <= tol, "{what}[{i}]: {x} vs reference {y}");
-    }
-}
 
 /// The ../shared folder when the build script generated code from it; otherwise a visible
 /// skip (panic under CI=true, like `dynamocap_tests::shared_dir`).

@@ -4,25 +4,7 @@
 
 use dynamocap_codegen::{load_model_dir, DerivativeBuffers, HostModel, LoadOptions};
 use dynamocap_estimator::DynamicsModel;
-use dynamocap_tests::{mat_f64, read_json, shared_dir, vec_f64};
-
-fn close_rel(what: &str, a: &[f64], b: &[f64], rel: f64) {
-    assert_eq!(a.len(), b.len(), "{what}: length");
-    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!(
-            (x - y).abs() <= rel * scale,
-            "{what}[{i}]: {x} vs reference {y} (scale {scale})"
-        );
-    }
-}
-
-fn close_abs(what: &str, a: &[f64], b: &[f64], tol: f64) {
-    assert_eq!(a.len(), b.len(), "{what}: length");
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!((x - y).abs() <= tol, "{what}[{i}]: {x} vs reference {y}");
-    }
-}
+use dynamocap_tests::{close_abs, close_rel, mat_f64, read_json, shared_dir, vec_f64};
 
 fn check_reference(model_rel: &str, ref_name: &str) {
     let Some(shared) = shared_dir(ref_name) else {
