@@ -730,6 +730,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     ) -> Result<StepDiagnostics<R>, FilterError> {
         self.check_measurements(meas)?;
         let mut diag = StepDiagnostics::default();
+        // the transition of this step starts as identity; each prediction sub-step multiplies in
         if self.cfg.record_transition {
             self.reset_transition();
         }
@@ -812,9 +813,6 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             diag.health |= health::LONG_GAP;
         }
         let h = R::from_f64(dt / nsub as f64);
-        if self.cfg.record_transition {
-            self.reset_transition();
-        }
         for _ in 0..nsub {
             if self.predict_once(h).is_err() {
                 diag.health |= health::DYNAMICS_FAILED;
