@@ -1378,23 +1378,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 for r in 0..sz {
                     meas_cost += self.b.rb[r] * self.b.rb[r] * w;
                 }
-                let b = &mut self.b;
-                for r in 0..sz {
-                    let row = &b.hb[r * nx..(r + 1) * nx];
-                    let wr = w * b.rb[r];
-                    for i in 0..nx {
-                        let hi = row[i];
-                        if hi == zero {
-                            continue;
-                        }
-                        b.grad[i] += hi * wr;
-                        let whi = w * hi;
-                        let lam_row = &mut b.lam[i * nx + i..(i + 1) * nx];
-                        for (lv, hv) in lam_row.iter_mut().zip(&row[i..]) {
-                            *lv += whi * *hv;
-                        }
-                    }
-                }
+                self.accumulate_block(sz, w);
             }
             // mirror the upper triangle
             for i in 0..nx {
@@ -1487,6 +1471,48 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         self.fold_registration();
     }
 
+    /// Adds block `hb` (rows `sz`, weight `w`, residual `rb`) to the information matrix
+    /// (upper triangle) and the gradient. The rows are dense over `(q, qd, tau)` and have a
+    /// few entries among the optional states (a bias, a rotation), so the work is the dense
+    /// `3n x 3n` part plus those columns, not `nx^2` per row.
+    #[inline(never)]
+    fn accumulate_block(&mut self, sz: usize, w: R) {
+        let nx = self.dims.state_len();
+        let d3 = 3 * self.dims.dof;
+        let zero = R::from_f64(0.0);
+        let b = &mut self.b;
+        for r in sz..3 {
+            b.rb[r] = zero; // the unused rows of hb are zero: keep 0 * residual finite
+        }
+        let (d3, ex, nex) = block_columns(b.hb, nx, d3, sz);
+        let (h0, rest) = b.hb.split_at(nx);
+        let (h1, h2) = rest.split_at(nx);
+        let (r0, r1, r2) = (b.rb[0], b.rb[1], b.rb[2]);
+        let cols = (0..d3).chain(ex[..nex].iter().copied());
+        for (pos, i) in cols.enumerate() {
+            let (a0, a1, a2) = (w * h0[i], w * h1[i], w * h2[i]);
+            if a0 == zero && a1 == zero && a2 == zero {
+                continue;
+            }
+            b.grad[i] += a0 * r0 + a1 * r1 + a2 * r2;
+            let lam_row = &mut b.lam[i * nx..(i + 1) * nx];
+            if i < d3 {
+                for (((lv, x0), x1), x2) in lam_row[i..d3]
+                    .iter_mut()
+                    .zip(&h0[i..d3])
+                    .zip(&h1[i..d3])
+                    .zip(&h2[i..d3])
+                {
+                    *lv += a0 * *x0 + a1 * *x1 + a2 * *x2;
+                }
+            }
+            let first_ex = pos.saturating_sub(d3);
+            for &e in &ex[first_ex..nex] {
+                lam_row[e] += a0 * h0[e] + a1 * h1[e] + a2 * h2[e];
+            }
+        }
+    }
+
     /// Chi-square gate on the innovation in `rb` of a block with Jacobian `hb`: true = reject.
     fn gate(&mut self, blk: usize, sz: usize, w: R) -> bool {
         let thr = if sz == 3 {
@@ -1497,21 +1523,30 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let (kind, _) = self.block_info(blk);
         let nx = self.dims.state_len();
         let zero = R::from_f64(0.0);
+        let (d3, ex, nex) = block_columns(self.b.hb, nx, 3 * self.dims.dof, sz);
         let b = &mut self.b;
-        // S = H Pbar H^T + R
+        // S = H Pbar H^T + R over the block's columns only (see `block_columns`)
         let mut s = [[zero; 3]; 3];
         for r in 0..sz {
-            for i in 0..nx {
-                let mut ph = zero;
-                for j in 0..nx {
-                    ph += b.pbar[i * nx + j] * b.hb[r * nx + j];
+            let h = &b.hb[r * nx..(r + 1) * nx];
+            let u = &mut b.colx[..nx];
+            u.fill(zero);
+            for i in (0..d3).chain(ex[..nex].iter().copied()) {
+                let hi = h[i];
+                if hi == zero {
+                    continue;
                 }
-                b.colx[i] = ph;
+                let prow = &b.pbar[i * nx..(i + 1) * nx];
+                crate::linalg::axpy(&mut u[..d3], hi, &prow[..d3]);
+                for &e in &ex[..nex] {
+                    u[e] += hi * prow[e];
+                }
             }
             for (c, srow) in s.iter_mut().enumerate().take(sz) {
-                let mut v = zero;
-                for i in 0..nx {
-                    v += b.hb[c * nx + i] * b.colx[i];
+                let hc = &b.hb[c * nx..(c + 1) * nx];
+                let mut v = crate::linalg::dot(&hc[..d3], &u[..d3]);
+                for &e in &ex[..nex] {
+                    v += hc[e] * u[e];
                 }
                 srow[r] = v;
             }
@@ -1620,6 +1655,27 @@ enum XSel {
 }
 
 /// `G = C Exp(d)`: the full registration of IMU `k` at state `xs`.
+/// The columns that block rows `hb[..sz]` can touch: `(d, ex, nex)` = a dense range `0..d`
+/// (the `d3 = 3n` columns of `(q, qd, tau)`) plus the sorted optional-state columns
+/// `ex[..nex]` that any row touches (a bias, a rotation: at most 6). With more than 9 such
+/// columns (a layout this filter does not have yet) everything is treated as dense:
+/// `(nx, _, 0)`.
+fn block_columns<R: Real>(hb: &[R], nx: usize, d3: usize, sz: usize) -> (usize, [usize; 9], usize) {
+    let zero = R::from_f64(0.0);
+    let mut ex = [0usize; 9];
+    let mut nex = 0;
+    for c in d3..nx {
+        if (0..sz).any(|r| hb[r * nx + c] != zero) {
+            if nex == ex.len() {
+                return (nx, ex, 0);
+            }
+            ex[nex] = c;
+            nex += 1;
+        }
+    }
+    (d3, ex, nex)
+}
+
 fn registration_total<R: Real>(reg: &[R], k: usize, xs: &[R], d: &FilterDims) -> Mat3<R> {
     let mut c = Mat3::identity();
     for i in 0..3 {

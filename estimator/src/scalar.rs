@@ -140,10 +140,73 @@ impl_real!(
     libm::exp,
     libm::fabs
 );
+/// Reduction of an `f32` angle to `[-pi/4, pi/4]`: `(r, j)` with `x = r + j pi/2`, `j`
+/// taken mod 4. Cody-Waite with the three-part pi/2 of Cephes (exact products for
+/// `|x| <= 8192`); `None` beyond that or for non-finite `x`.
+#[inline(always)]
+fn reduce_f32(x: f32) -> Option<(f32, u32)> {
+    if !(x.abs() <= 8192.0) {
+        return None;
+    }
+    let j = libm::roundf(x * core::f32::consts::FRAC_2_PI);
+    // pi/2 = P1 + P2 + P3, P1 and P2 with trailing zero bits so that j * P1, j * P2 are exact
+    const P1: f32 = 1.5703125;
+    const P2: f32 = 4.837_513e-4;
+    const P3: f32 = 7.549_79e-8;
+    let r = ((x - j * P1) - j * P2) - j * P3;
+    Some((r, (j as i32 as u32) & 3))
+}
+
+/// `sin r`, `cos r` on `[-pi/4, pi/4]`: the Cephes single-precision minimax polynomials.
+#[inline(always)]
+fn sin_cos_kernel_f32(r: f32) -> (f32, f32) {
+    let z = r * r;
+    let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
+    let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+    (s, c)
+}
+
+/// Single-precision sine without `libm::sinf`'s double-precision arithmetic (soft-float,
+/// about 1000 instructions on a Cortex-M4F): within 2 ulp of the correctly rounded value for
+/// `|x| <= 8192` (the estimator's angles), `libm::sinf` beyond.
+// not inlined: the generated kernels call it at many sites (flash)
+#[inline(never)]
+pub fn sin_f32(x: f32) -> f32 {
+    match reduce_f32(x) {
+        Some((r, j)) => {
+            let (s, c) = sin_cos_kernel_f32(r);
+            match j {
+                0 => s,
+                1 => c,
+                2 => -s,
+                _ => -c,
+            }
+        }
+        None => libm::sinf(x),
+    }
+}
+
+/// Single-precision cosine, as [`sin_f32`].
+#[inline(never)]
+pub fn cos_f32(x: f32) -> f32 {
+    match reduce_f32(x) {
+        Some((r, j)) => {
+            let (s, c) = sin_cos_kernel_f32(r);
+            match j {
+                0 => c,
+                1 => -s,
+                2 => -c,
+                _ => s,
+            }
+        }
+        None => libm::cosf(x),
+    }
+}
+
 impl_real!(
     f32,
-    libm::sinf,
-    libm::cosf,
+    sin_f32,
+    cos_f32,
     libm::sqrtf,
     libm::atan2f,
     libm::asinf,
@@ -307,6 +370,32 @@ impl<R: Real, const N: usize> Scalar for Dual<R, N> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn single_precision_trig_is_within_two_ulp() {
+        let ulp = |v: f64| (v.abs().max(1e-30) as f32).to_bits();
+        let mut worst = 0u32;
+        let mut x = -100.0f32;
+        while x < 100.0 {
+            for (got, want) in [
+                (super::sin_f32(x), (x as f64).sin()),
+                (super::cos_f32(x), (x as f64).cos()),
+            ] {
+                let want32 = want as f32;
+                let d = (got.to_bits() as i64 - want32.to_bits() as i64).unsigned_abs() as u32;
+                // near zero crossings compare absolutely (one ulp of 1e-7 at |v| ~ 1)
+                if (got as f64 - want).abs() > 6e-8 && ulp(want) > 0 {
+                    worst = worst.max(d);
+                }
+            }
+            x += 0.000_731;
+        }
+        assert!(worst <= 2, "worst {worst} ulp");
+        assert!(super::sin_f32(f32::NAN).is_nan() && super::cos_f32(f32::INFINITY).is_nan());
+        assert_eq!(super::sin_f32(1e6), libm::sinf(1e6));
+        assert_eq!(super::sin_f32(0.0), 0.0);
+        assert_eq!(super::cos_f32(0.0), 1.0);
+    }
+
     use super::*;
 
     #[test]

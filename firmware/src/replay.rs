@@ -229,15 +229,15 @@ pub fn run<H: Hooks>(storage: &mut [f32], hooks: &mut H) -> Summary {
             }
             last = Some(frame);
             hooks.print(format_args!(
-                "step {} t={} online={:#x} it={} health={:#x} used={} skipped={} q={:?} chk={:08x}",
+                "step {} t_us={} online={:#x} it={} health={:#x} used={} skipped={} q_urad={} chk={:08x}",
                 out.seq,
-                out.t,
+                (out.t * 1e6) as i64,
                 out.online,
                 out.diag.iterations,
                 out.diag.health,
                 out.diag.blocks_used,
                 out.diag.blocks_skipped,
-                out.q,
+                Micro(&out.q),
                 out.checksum
             ));
         }
@@ -287,9 +287,32 @@ pub fn run<H: Hooks>(storage: &mut [f32], hooks: &mut H) -> Summary {
         sum.max_frame_bytes
     ));
     hooks.print(format_args!(
-        "truth: rms q error {} rad over {} values (sets with all IMUs online)",
-        sum.rms_q_error, err_n
+        "truth: rms q error {} urad over {} values (sets with all IMUs online)",
+        Micro(&[sum.rms_q_error]),
+        err_n
     ));
     hooks.print(format_args!("total checksum {:08x}", sum.total_checksum));
     sum
+}
+
+/// Values printed as whole micro-units (`[a, b, ..]`, `nan` for a non-finite value): integer
+/// formatting only, so the firmware carries no float-printing code (about 17 KB of flash).
+/// Bit-exactness is checked on the checksum, not on these lines.
+struct Micro<'a>(&'a [f32]);
+
+impl core::fmt::Display for Micro<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("[")?;
+        for (i, v) in self.0.iter().enumerate() {
+            if i > 0 {
+                f.write_str(", ")?;
+            }
+            if v.is_finite() {
+                write!(f, "{}", libm::round(*v as f64 * 1e6) as i64)?;
+            } else {
+                f.write_str("nan")?;
+            }
+        }
+        f.write_str("]")
+    }
 }

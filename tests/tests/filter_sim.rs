@@ -238,13 +238,12 @@ fn f32_matches_f64_on_real_kuka_trial() {
 }
 
 /// Gyroscope-bias estimation: on the simulated KUKA trial with constant gyro biases (up to
-/// 0.025 rad/s), the shipped KUKA configuration with its bias states switched on keeps the
-/// estimator issue's bounds. (The shipped file leaves them off: they double the state and
-/// cost the 100x-real-time host target and the MCU budget, and the recorded Xsens gyros
-/// are bias-compensated.) Sensor and process noise are set by the same procedure as for the
-/// other simulated trials (the simulation's sensor noise, the motion's acceleration level).
+/// 0.025 rad/s), the shipped KUKA configuration (its bias states are on) keeps the estimator
+/// issue's bounds. Sensor and process noise are set by the same procedure as for the other
+/// simulated trials (the simulation's sensor noise, the motion's acceleration level): the
+/// shipped values describe the recorded robot, not this simulation.
 #[test]
-fn kuka_sim_with_gyro_biases_within_bounds_with_bias_states() {
+fn kuka_sim_with_gyro_biases_within_bounds_with_shipped_config() {
     let Some(shared) = shared_dir("kuka_sim_track_bias") else {
         return;
     };
@@ -262,7 +261,10 @@ fn kuka_sim_with_gyro_biases_within_bounds_with_bias_states() {
     case.cfg.process.qd = derived.process.qd;
     case.cfg.process.tau = derived.process.tau;
     case.cfg.process.tau_accel = derived.process.tau_accel;
-    case.cfg.estimate.gyro_bias = true;
+    assert!(
+        case.cfg.estimate.gyro_bias,
+        "the shipped KUKA configuration estimates gyro biases"
+    );
     let out = run(&case, Precision::F64);
     check_bounds(&case, &out, true);
 }
