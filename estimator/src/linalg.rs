@@ -72,6 +72,14 @@ fn pivot<R: Real>(d: R, tol: R, at: usize) -> Result<R, FactorError> {
     }
 }
 
+/// `y += a x + b z` over three equally long slices (one pass over `y`).
+#[inline]
+pub fn axpy2<R: Real>(y: &mut [R], a: R, x: &[R], b: R, z: &[R]) {
+    for ((yv, xv), zv) in y.iter_mut().zip(x).zip(z) {
+        *yv += a * *xv + b * *zv;
+    }
+}
+
 /// `y += a x` over two equally long slices.
 #[inline]
 pub fn axpy<R: Real>(y: &mut [R], a: R, x: &[R]) {
@@ -175,7 +183,8 @@ pub fn cholesky_solve_columns<R: Real>(l: &[R], n: usize, b: &mut [R], m: usize,
 /// Writes `(L L^T)^-1` into `inv` (`n x n`), using `col` (length `>= n`) as scratch.
 pub fn cholesky_inverse<R: Real>(l: &[R], n: usize, inv: &mut [R], col: &mut [R]) {
     // 1. W = L^-1, row by row: W_i = -(1/L_ii) sum_{k<i} L_ik W_k, as contiguous axpys of
-    //    earlier rows. Its strict lower triangle lives in `inv`, its diagonal in `col`.
+    //    earlier rows, two at a time. Its strict lower triangle lives in `inv`, its diagonal
+    //    in `col`.
     let zero = R::from_f64(0.0);
     for i in 0..n {
         let rinv = R::from_f64(1.0) / l[i * n + i];
@@ -183,8 +192,20 @@ pub fn cholesky_inverse<R: Real>(l: &[R], n: usize, inv: &mut [R], col: &mut [R]
         let (top, bottom) = inv.split_at_mut(i * n);
         let row = &mut bottom[..i];
         row.fill(zero);
-        for k in 0..i {
-            let a = l[i * n + k];
+        let li = &l[i * n..i * n + i];
+        let mut k = 0;
+        while k + 1 < i {
+            // rows k and k+1 of W: W_k has entries 0..=k, W_k+1 entries 0..=k+1
+            let (a, b) = (li[k], li[k + 1]);
+            let wk = &top[k * n..k * n + k];
+            let wk1 = &top[(k + 1) * n..(k + 1) * n + k + 1];
+            axpy2(&mut row[..k], a, wk, b, &wk1[..k]);
+            row[k] += a * col[k] + b * wk1[k];
+            row[k + 1] += b * col[k + 1];
+            k += 2;
+        }
+        if k < i {
+            let a = li[k];
             axpy(&mut row[..k], a, &top[k * n..k * n + k]);
             row[k] += a * col[k];
         }
@@ -193,11 +214,36 @@ pub fn cholesky_inverse<R: Real>(l: &[R], n: usize, inv: &mut [R], col: &mut [R]
         }
     }
     // 2. A^-1 = W^T W, accumulated into the upper triangle (with the diagonal), which W does
-    //    not use: row k of W adds W_kj W_k[j..=k] to row j.
+    //    not use: row k of W adds W_kj W_k[j..=k] to row j; rows k, k+1 go together.
     for j in 0..n {
         inv[j * n + j..(j + 1) * n].fill(zero);
     }
-    for k in 0..n {
+    let mut k = 0;
+    while k + 1 < n {
+        let (dk, dk1) = (col[k], col[k + 1]);
+        let (top, bottom) = inv.split_at_mut(k * n);
+        let (row_k, rest) = bottom.split_at_mut(n);
+        let row_k1 = &rest[..n];
+        for j in 0..k {
+            let (a, b) = (row_k[j], row_k1[j]);
+            axpy2(
+                &mut top[j * n + j..j * n + k],
+                a,
+                &row_k[j..k],
+                b,
+                &row_k1[j..k],
+            );
+            top[j * n + k] += a * dk + b * row_k1[k];
+            top[j * n + k + 1] += b * dk1;
+        }
+        // rows k and k+1 of the result (their W entries in columns k, k+1)
+        let w = row_k1[k];
+        row_k[k] += dk * dk + w * w;
+        row_k[k + 1] += w * dk1;
+        rest[k + 1] += dk1 * dk1;
+        k += 2;
+    }
+    if k < n {
         let dk = col[k];
         let (top, bottom) = inv.split_at_mut(k * n);
         for j in 0..k {

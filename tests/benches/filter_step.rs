@@ -71,11 +71,29 @@ fn bench_model<R: Real, M: DynamicsModel<R> + Clone>(
     model: M,
     s: &Samples,
 ) {
+    for gyro_bias in [false, true] {
+        let name = if gyro_bias {
+            format!("{name}_gyro_bias")
+        } else {
+            name.to_string()
+        };
+        bench_dims(c, &name, model.clone(), s, gyro_bias);
+    }
+}
+
+/// One benchmark group: the shipped KUKA filter settings, with or without gyro-bias states.
+fn bench_dims<R: Real, M: DynamicsModel<R> + Clone>(
+    c: &mut Criterion,
+    name: &str,
+    model: M,
+    s: &Samples,
+    gyro_bias: bool,
+) {
     let dims = FilterDims {
         dof: 6,
         imus: 6,
         markers: 0,
-        gyro_bias: false,
+        gyro_bias,
         imu_rotation: false,
     };
     let gyro: Vec<Vec<[R; 3]>> = s
@@ -91,7 +109,7 @@ fn bench_model<R: Real, M: DynamicsModel<R> + Clone>(
     let mut group = c.benchmark_group(format!("filter_step/{name}"));
     for it in 1..=3 {
         let mut buf = vec![R::from_f64(0.0); dims.buffer_len()];
-        let mut x0 = vec![R::from_f64(0.0); 18];
+        let mut x0 = vec![R::from_f64(0.0); dims.state_len()];
         for (x, q) in x0.iter_mut().zip(&s.q0) {
             *x = R::from_f64(*q);
         }
