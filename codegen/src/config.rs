@@ -161,6 +161,10 @@ pub enum InitialPose {
 pub struct InitialSection {
     /// The pose.
     pub pose: InitialPose,
+    /// The joint velocities: `"gyros"` (least squares on the first sample's gyroscopes, for
+    /// a trial that starts in motion; at rest when they do not determine every joint) or
+    /// `"zero"`.
+    pub velocity: String,
     /// Std of q, rad.
     pub q_std: f64,
     /// Std of qd, rad/s.
@@ -182,6 +186,7 @@ impl Default for InitialSection {
     fn default() -> Self {
         InitialSection {
             pose: InitialPose::Named("first_sample".into()),
+            velocity: "gyros".into(),
             q_std: 0.03,
             qd_std: 0.3,
             tau_std: 10.0,
@@ -315,6 +320,12 @@ impl RunConfig {
             }
         }
         ZeroTorqueMode::parse(&self.measurements.zero_torque)?;
+        if !matches!(self.initial.velocity.as_str(), "gyros" | "zero") {
+            return Err(ConfigError(format!(
+                "initial.velocity must be \"gyros\" or \"zero\", got \"{}\"",
+                self.initial.velocity
+            )));
+        }
         if let InitialPose::Named(s) = &self.initial.pose {
             if !matches!(s.as_str(), "first_sample" | "zero" | "static") {
                 return Err(ConfigError(format!(

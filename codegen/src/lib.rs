@@ -12,5 +12,5 @@ pub mod show;
 pub use load::{
     load_from_text, load_model_dir, LoadError, LoadErrorKind, LoadOptions, LoadedModel,
 };
-pub use runtime::{DerivativeBuffers, HostModel};
+pub use runtime::{velocity_from_gyros, DerivativeBuffers, HostModel};
 pub use show::describe;

@@ -235,3 +235,94 @@ impl<R: Real> DerivativeBuffers<R> {
         }
     }
 }
+
+/// Joint velocities that best explain one sample of gyroscope readings at the pose `q0`: a
+/// gyroscope reads `G_k^T J_k(q0) qd` (linear in `qd`; `G_k` the registration correction of
+/// IMU `k`, identity when `registration` is `None`), so `qd0` is a linear least-squares fit.
+/// `gyro[k]` is IMU `k`'s reading in rad/s (`None` or non-finite: not used). `None` when the
+/// usable readings do not determine every joint velocity (fewer rows than joints, or a joint
+/// that no gyroscope sees): the caller then starts at rest.
+pub fn velocity_from_gyros(
+    model: &LoadedModel,
+    q0: &[f64],
+    gyro: &[Option<[f64; 3]>],
+    registration: Option<&[Mat3<f64>]>,
+) -> Option<Vec<f64>> {
+    let n = model.dof();
+    let ny = 6 * model.imu_info.len() + 3 * model.marker_info.len();
+    if q0.len() != n || gyro.len() != model.imu_info.len() {
+        return None;
+    }
+    let mut hm = HostModel::<f64>::from_loaded(model);
+    let mut buf = DerivativeBuffers::<f64>::new(n, ny);
+    let zeros = vec![0.0; n];
+    hm.derivatives(q0, &zeros, &zeros, &mut buf.view()).ok()?;
+    // normal equations A^T A qd = A^T b over the usable gyro rows
+    let mut ata = vec![0.0; n * n];
+    let mut atb = vec![0.0; n];
+    let mut rows = 0;
+    for (k, g) in gyro.iter().enumerate() {
+        let Some(g) = g.filter(|g| g.iter().all(|v| v.is_finite())) else {
+            continue;
+        };
+        let reg = registration.and_then(|r| r.get(k)).copied();
+        for (r, &gr) in g.iter().enumerate() {
+            // row r of G^T J: sum_i G[i][r] J[i]
+            let row: Vec<f64> = (0..n)
+                .map(|c| {
+                    (0..3)
+                        .map(|i| {
+                            let gir = reg.map_or(if i == r { 1.0 } else { 0.0 }, |m| m.0[i][r]);
+                            gir * buf.dy_dqd[(6 * k + i) * n + c]
+                        })
+                        .sum()
+                })
+                .collect();
+            for i in 0..n {
+                atb[i] += row[i] * gr;
+                for j in 0..n {
+                    ata[i * n + j] += row[i] * row[j];
+                }
+            }
+            rows += 1;
+        }
+    }
+    if rows < n {
+        return None;
+    }
+    dynamocap_estimator::linalg::cholesky_in_place(&mut ata, n).ok()?;
+    dynamocap_estimator::linalg::cholesky_solve(&ata, n, &mut atb);
+    atb.iter().all(|v| v.is_finite()).then_some(atb)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn velocity_from_gyros_recovers_the_velocity_of_a_moving_arm() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/arm6");
+        let model = crate::load_model_dir(&dir, Default::default()).expect("arm6");
+        let n = model.dof();
+        let q0: Vec<f64> = (0..n).map(|i| 0.3 - 0.1 * i as f64).collect();
+        let qd: Vec<f64> = (0..n).map(|i| 1.5 - 0.4 * i as f64).collect();
+        let mut hm = HostModel::<f64>::from_loaded(&model);
+        let mut qdd = vec![0.0; n];
+        let mut y = vec![0.0; 6 * model.imu_info.len() + 3 * model.marker_info.len()];
+        hm.forward_dynamics(&q0, &qd, &vec![0.0; n], &mut qdd)
+            .unwrap();
+        hm.sensors(&q0, &qd, &qdd, &mut y).unwrap();
+        let gyro: Vec<Option<[f64; 3]>> = (0..model.imu_info.len())
+            .map(|k| Some([y[6 * k], y[6 * k + 1], y[6 * k + 2]]))
+            .collect();
+        let got = velocity_from_gyros(&model, &q0, &gyro, None).expect("determined");
+        for (g, w) in got.iter().zip(&qd) {
+            assert!((g - w).abs() < 1e-9, "{got:?} vs {qd:?}");
+        }
+        // no usable readings: undetermined
+        let none = vec![None; model.imu_info.len()];
+        assert_eq!(velocity_from_gyros(&model, &q0, &none, None), None);
+        let nan = vec![Some([f64::NAN, 0.0, 0.0]); model.imu_info.len()];
+        assert_eq!(velocity_from_gyros(&model, &q0, &nan, None), None);
+    }
+}

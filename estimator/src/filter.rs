@@ -95,7 +95,9 @@ impl FilterDims {
 pub struct ProcessNoise<R> {
     /// On joint angles, rad/sqrt(s).
     pub q: R,
-    /// On joint velocities, rad/s/sqrt(s) (unmodelled accelerations).
+    /// On joint velocities, rad/s/sqrt(s): a white unmodelled acceleration of this
+    /// intensity, discretized exactly (it also adds `qd^2 h^3/3` to the angle variance and
+    /// `qd^2 h^2/2` to the angle-velocity covariance of each joint per interval `h`).
     pub qd: R,
     /// On torques (the random walk), N m/sqrt(s).
     pub tau: R,
@@ -822,12 +824,28 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         }
     }
 
+    /// Adds the process noise of an interval `h`. The velocity noise is a white acceleration
+    /// of intensity `qd^2`, discretized exactly: it also moves the angle within the interval,
+    /// `Q = qd^2 [h^3/3, h^2/2; h^2/2, h]` per joint (leaving out the angle terms made the
+    /// angles overconfident: NEES about 2 on the simulated trials).
     fn add_process_noise(&mut self, h: R) {
         let nx = self.dims.state_len();
+        let n = self.dims.dof;
         let pn = self.cfg.process;
         for i in 0..nx {
             let s = self.group_value(i, pn.q, pn.qd, pn.tau, pn.gyro_bias, pn.imu_rotation);
             self.b.p[i * nx + i] += s * s * h;
+        }
+        let a = pn.qd * pn.qd;
+        if a > R::from_f64(0.0) {
+            let h2 = h * h;
+            let qq = a * h2 * h * R::from_f64(1.0 / 3.0);
+            let qqd = a * h2 * R::from_f64(0.5);
+            for i in 0..n {
+                self.b.p[i * nx + i] += qq;
+                self.b.p[i * nx + n + i] += qqd;
+                self.b.p[(n + i) * nx + i] += qqd;
+            }
         }
     }
 

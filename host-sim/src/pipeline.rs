@@ -150,6 +150,35 @@ impl<'a> TrialColumns<'a> {
     }
 }
 
+/// The initial joint velocities of `initial.velocity`: `"gyros"` fits them to the first
+/// row's gyroscope readings at `q0` (zero when those do not determine every joint, e.g. a
+/// first row of NaN); `"zero"` starts at rest.
+pub fn initial_velocity(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    q0: &[f64],
+    registration: Option<&[Mat3<f64>]>,
+) -> Result<Vec<f64>, RunError> {
+    let n = model.dof();
+    if cfg.initial.velocity != "gyros" || !cfg.measurements.gyro {
+        return Ok(vec![0.0; n]);
+    }
+    let mut gyro = Vec::with_capacity(model.imu_info.len());
+    for s in &model.imu_info {
+        let mut g = [0.0; 3];
+        for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+            let c = col(trial, &format!("{}.gyr_{axis}", s.name))?;
+            g[a] = c.first().copied().unwrap_or(f64::NAN);
+        }
+        gyro.push(Some(g));
+    }
+    Ok(
+        dynamocap_codegen::velocity_from_gyros(model, q0, &gyro, registration)
+            .unwrap_or_else(|| vec![0.0; n]),
+    )
+}
+
 /// The initial joint angles the configuration asks for.
 pub fn initial_pose(
     model: &LoadedModel,
@@ -393,14 +422,15 @@ fn run_generic<R: Real>(
         }
         None => initial_pose(model, trial, cfg)?,
     };
-    // start at rest, holding the pose: tau0 = gravity torque
+    let qd0 = initial_velocity(model, trial, cfg, &q0, opts.registration.as_deref())?;
+    // tau0 holds the pose and velocity without acceleration: the gravity and Coriolis torque
     let mut hm = HostModel::<f64>::from_loaded(model);
     let mut g0 = vec![0.0; n];
-    hm.inverse_dynamics(&q0, &vec![0.0; n], &vec![0.0; n], &mut g0)
+    hm.inverse_dynamics(&q0, &qd0, &vec![0.0; n], &mut g0)
         .map_err(|e| RunError(e.to_string()))?;
     let x0: Vec<R> = q0
         .iter()
-        .chain(vec![0.0; n].iter())
+        .chain(qd0.iter())
         .chain(g0.iter())
         .map(|v| to_r(*v))
         .collect();

@@ -41,8 +41,11 @@ fn sim_config(meta: &serde_json::Value) -> RunConfig {
     let w = 2.0 * std::f64::consts::PI * f_max;
     cfg.process.tau_accel = amp * w * w * w.sqrt();
     cfg.process.tau = 0.5;
-    // unmodelled change of the acceleration within a sample interval
-    cfg.process.qd = 0.1;
+    // The constant-acceleration step misses the change of the acceleration within a sample
+    // interval h: a velocity error of j h^2 / 2 per step for a jerk j, i.e. a white
+    // acceleration of intensity sigma = j h^(3/2) / 2, with the typical jerk j = A w^3.
+    let h = 1.0 / meta["out_rate_hz"].as_f64().unwrap_or(100.0);
+    cfg.process.qd = amp * w.powi(3) * h.powf(1.5) / 2.0;
     cfg
 }
 
@@ -119,55 +122,110 @@ fn check_bounds(case: &Case, out: &RunOutput, vertical_first_joint: bool) {
     }
 }
 
-/// NEES per state group and NIS per measurement block: the time averages must lie within a
-/// factor of 4 of their chi-square expectation (1 per state, 3 per 3-D block). The errors are
-/// strongly time-correlated, so the effective sample count is far below the number of steps,
-/// and the random-walk torque model is deliberately conservative: the bounds catch a
-/// covariance that is wrong by an order of magnitude, not by a few tens of percent.
+/// Effective number of independent samples of the mean of `e^2` for a Gaussian series `e`:
+/// `N / (1 + 2 sum_k rho_k^2)`, the autocorrelations summed up to the first lag where they
+/// fall below 0.05 (estimation errors of a filter are strongly time-correlated).
+fn effective_samples(e: &[f64]) -> f64 {
+    let n = e.len();
+    let mean = e.iter().sum::<f64>() / n as f64;
+    let var = e.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+    if var.is_nan() || var <= 0.0 {
+        return n as f64;
+    }
+    let mut tau = 1.0;
+    for lag in 1..n / 2 {
+        let rho = (0..n - lag)
+            .map(|k| (e[k] - mean) * (e[k + lag] - mean))
+            .sum::<f64>()
+            / ((n - lag) as f64 * var);
+        if rho < 0.05 {
+            break;
+        }
+        tau += 2.0 * rho * rho;
+    }
+    n as f64 / tau
+}
+
+/// Two-sided 99% interval of `chi2(k) / k` (Wilson-Hilferty).
+fn chi2_mean_interval(k: f64) -> (f64, f64) {
+    let q = |z: f64| (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3);
+    (q(-2.576), q(2.576))
+}
+
+/// NEES per joint and state (q, qd, tau): the time average of the squared normalized error
+/// against the 99% chi-square interval for its effective number of independent samples
+/// (estimated from the series: the errors are strongly time-correlated). 99% per state,
+/// because 27 states are tested per run and a 95% interval fails one in 20 by chance. The
+/// upper end is tested as it is (an overconfident filter); the lower end is relaxed by a
+/// factor of 2, since the torque random walk and the velocity noise are set by the documented
+/// procedure as upper estimates of the unmodelled motion, so the filter may be pessimistic by
+/// up to 2x in variance. A state the measurements do not inform (its standard deviation still
+/// above half its prior at the end, e.g. the angle of a vertical first joint, which no IMU
+/// observes) is printed but not tested: its NEES only measures the prior. Per measurement
+/// block the mean NIS (expectation 3) must lie within [0.25, 9] and the median over the
+/// blocks within [1.5, 6]: the distal accelerometers run at 0.4-0.7, pessimistic, because
+/// their prediction carries the (upper-estimate) torque random walk through M^-1.
 fn check_consistency(case: &Case, out: &RunOutput) {
     let n = case.model.dof();
-    let mut nees_q = 0.0;
-    let mut nees_qd = 0.0;
-    let mut cnt = 0usize;
-    for k in 0..out.t.len() {
-        if out.t[k] < 1.0 {
-            continue;
+    let prior = [
+        case.cfg.initial.q_std,
+        case.cfg.initial.qd_std,
+        case.cfg.initial.tau_std,
+    ];
+    let rows: Vec<usize> = (0..out.t.len()).filter(|&k| out.t[k] >= 1.0).collect();
+    let mut tested = 0;
+    let mut failures = Vec::new();
+    for j in 0..n {
+        let name = &case.model.joint_info[j].name;
+        for (g, what) in ["q", "qd", "tau"].iter().enumerate() {
+            let truth = case.trial.column(&format!("{name}.{what}")).unwrap();
+            let (est, std) = match g {
+                0 => (&out.q, &out.q_std),
+                1 => (&out.qd, &out.qd_std),
+                _ => (&out.tau, &out.tau_std),
+            };
+            let e: Vec<f64> = rows
+                .iter()
+                .map(|&k| (est[k][j] - truth[k]) / std[k][j])
+                .collect();
+            let nees = e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64;
+            let n_eff = effective_samples(&e);
+            let (lo, hi) = chi2_mean_interval(n_eff);
+            let lo = lo / 2.0;
+            let informed = std[*rows.last().unwrap()][j] < 0.5 * prior[g];
+            eprintln!(
+                "NEES {name}.{what}: {nees:.3} ({n_eff:.0} effective samples, tested interval [{lo:.2}, {hi:.2}]){}",
+                if informed { "" } else { " - not informed by the data, not tested" }
+            );
+            if informed {
+                if !(nees >= lo && nees <= hi) {
+                    failures.push(format!(
+                        "{name}.{what}: NEES {nees:.3} outside [{lo:.2}, {hi:.2}]"
+                    ));
+                }
+                tested += 1;
+            }
         }
-        for j in 0..n {
-            let name = &case.model.joint_info[j].name;
-            let q = case.trial.column(&format!("{name}.q")).unwrap()[k];
-            let qd = case.trial.column(&format!("{name}.qd")).unwrap()[k];
-            nees_q += ((out.q[k][j] - q) / out.q_std[k][j]).powi(2);
-            nees_qd += ((out.qd[k][j] - qd) / out.qd_std[k][j]).powi(2);
-        }
-        cnt += n;
     }
-    let (nq, nqd) = (nees_q / cnt as f64, nees_qd / cnt as f64);
-    eprintln!("NEES per state: q {nq:.3}, qd {nqd:.3} (expect 1)");
-    assert!(nq > 0.25 && nq < 4.0, "q NEES {nq:.3} outside [1/4, 4]");
-    assert!(nqd > 0.25 && nqd < 4.0, "qd NEES {nqd:.3} outside [1/4, 4]");
-    // Per block: printed, and bounded at 30 (an order of magnitude); the median over the
-    // blocks must be within [1, 9]. Distal gyroscopes of fast motions run high (up to about
-    // 19 on the KUKA track): the constant-acceleration step leaves the change of qdd within
-    // an interval to the velocity process noise, which is one number for all joints.
+    assert!(tested >= 2 * n, "only {tested} states informed by the data");
     let mut all = Vec::new();
     for (name, used, nis) in &out.block_nis {
         if *used == 0 {
             continue;
         }
         eprintln!("NIS {name}: {nis:.3} over {used} steps (expect 3)");
-        assert!(
-            *nis > 0.1 && *nis < 30.0,
-            "{name}: mean NIS {nis:.3} outside [0.1, 30]"
-        );
+        if !(*nis > 0.25 && *nis < 9.0) {
+            failures.push(format!("{name}: mean NIS {nis:.3} outside [0.25, 9]"));
+        }
         all.push(*nis);
     }
     all.sort_by(|a, b| a.total_cmp(b));
     let median = all[all.len() / 2];
     eprintln!("median block NIS {median:.3}");
+    assert!(failures.is_empty(), "{}", failures.join("; "));
     assert!(
-        median > 1.0 && median < 9.0,
-        "median block NIS {median:.3} outside [1, 9]"
+        median > 1.5 && median < 6.0,
+        "median block NIS {median:.3} outside [1.5, 6]"
     );
 }
 

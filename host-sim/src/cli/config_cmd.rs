@@ -162,6 +162,9 @@ tau_accel = {}
 # Initial joint angles: "first_sample" (the trial's <joint>.q at its first row), "zero",
 # "static" (fitted to the accelerometers of the first samples), or a list of values, rad.
 pose = {pose}
+# Initial joint velocities: "gyros" (least squares on the first sample's gyroscopes, for a
+# trial that starts in motion; at rest if they do not determine every joint) or "zero".
+velocity = "{}"
 # Initial standard deviations.
 # Joint angles, rad.
 q_std = {}
@@ -205,6 +208,7 @@ imu_rotation = {}
         f(p.gyro_bias),
         f(p.imu_rotation),
         f(p.tau_accel),
+        i.velocity,
         f(i.q_std),
         f(i.qd_std),
         f(i.tau_std),
