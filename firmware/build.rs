@@ -571,13 +571,29 @@ fn replay(out: &Path, root: &Path) {
             }
         }
     };
+    // the start velocity as the host pipeline chooses it (initial.velocity)
+    let qd0 = if cfg.initial.velocity == "gyros" && cfg.measurements.gyro {
+        let gyro: Vec<Option<[f64; 3]>> = trial
+            .data
+            .first()
+            .map(|row| {
+                row.iter()
+                    .map(|s| Some([s[0] as f64, s[1] as f64, s[2] as f64]))
+                    .collect()
+            })
+            .unwrap_or_default();
+        dynamocap_codegen::velocity_from_gyros(&model, &q0, &gyro, None)
+            .unwrap_or_else(|| vec![0.0; n])
+    } else {
+        vec![0.0; n]
+    };
     let mut hm = HostModel::<f64>::from_loaded(&model);
     let mut tau0 = vec![0.0; n];
-    hm.inverse_dynamics(&q0, &vec![0.0; n], &vec![0.0; n], &mut tau0)
-        .unwrap_or_else(|e| panic!("gravity torque at q0: {e}"));
+    hm.inverse_dynamics(&q0, &qd0, &vec![0.0; n], &mut tau0)
+        .unwrap_or_else(|e| panic!("torque at q0, qd0: {e}"));
     let x0: Vec<String> = q0
         .iter()
-        .chain(vec![0.0; n].iter())
+        .chain(qd0.iter())
         .chain(tau0.iter())
         .map(|v| f32_lit(*v))
         .collect();
@@ -613,7 +629,7 @@ fn replay(out: &Path, root: &Path) {
         cfg.estimate.imu_rotation
     );
     let _ = writeln!(w, "/// Storage the filter needs, f32 elements.\npub const BUFFER_LEN: usize = DIMS.buffer_len();");
-    let _ = writeln!(w, "/// Initial state `[q0, qd0 = 0, tau0 = gravity torque at q0]`.\npub static X0: [f32; 3 * DOF] = [{}];", x0.join(", "));
+    let _ = writeln!(w, "/// Initial state `[q0, qd0 (initial.velocity), tau0 = torque holding q0, qd0 without acceleration]`.\npub static X0: [f32; 3 * DOF] = [{}];", x0.join(", "));
     let _ = writeln!(w, "/// Per-IMU `[gyro std, acc std]` (defaults or `noise.imu` overrides).\npub static IMU_NOISE: [[f32; 2]; {nimu}] = [{}];", noise.join(", "));
     let _ = writeln!(
         w,
