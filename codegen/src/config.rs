@@ -431,3 +431,23 @@ impl ZeroTorqueMode {
         Err(bad())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_values_are_errors_that_name_the_key() {
+        for (text, key) in [
+            ("[initial]\nvelocity = \"fast\"\n", "initial.velocity"),
+            ("[initial]\npose = \"upright\"\n", "initial.pose"),
+            ("[filter]\niterations = 0\n", "filter.iterations"),
+        ] {
+            let e = RunConfig::parse(text).expect_err(text).to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
+        let ok = RunConfig::parse("[initial]\nvelocity = \"zero\"\n").unwrap();
+        assert_eq!(ok.initial.velocity, "zero");
+        assert_eq!(RunConfig::default().initial.velocity, "gyros");
+    }
+}

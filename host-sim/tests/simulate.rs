@@ -1200,3 +1200,35 @@ fn timing_kuka_track_30s() {
         out.report.tracking_error_max
     );
 }
+
+/// The filter's start velocity (`initial.velocity = "gyros"`) is the least-squares fit to
+/// the first sample's gyroscopes: on a clean simulated trial that starts in motion it is the
+/// true velocity; `"zero"` starts at rest.
+#[test]
+fn start_velocity_is_fitted_to_the_first_gyroscope_sample() {
+    use dynamocap_host_sim::config::RunConfig;
+    use dynamocap_host_sim::pipeline::initial_velocity;
+    let model = arm2();
+    let out = simulate_full(&model, &clean_opts(Motion::Sines, 2.0)).unwrap();
+    let first = |what: &str| -> Vec<f64> {
+        model
+            .joint_info
+            .iter()
+            .map(|j| col(&out.trial, &format!("{}.{what}", j.name))[0])
+            .collect()
+    };
+    let (q0, qd_true) = (first("q"), first("qd"));
+    assert!(
+        qd_true.iter().any(|v| v.abs() > 0.1),
+        "the trial starts in motion"
+    );
+    let mut cfg = RunConfig::default();
+    assert_eq!(cfg.initial.velocity, "gyros");
+    let qd0 = initial_velocity(&model, &out.trial, &cfg, &q0, None).unwrap();
+    for (a, b) in qd0.iter().zip(&qd_true) {
+        assert!((a - b).abs() < 1e-9, "{qd0:?} vs {qd_true:?}");
+    }
+    cfg.initial.velocity = "zero".into();
+    let rest = initial_velocity(&model, &out.trial, &cfg, &q0, None).unwrap();
+    assert!(rest.iter().all(|v| *v == 0.0));
+}
