@@ -15,12 +15,21 @@
 //!   triangle is emitted and mirrored;
 //! - `forward_dynamics`: `M`, the bias `RNEA(q, qd, 0)`, an unrolled Cholesky factor and the
 //!   two triangular solves, fused into one function;
-//! - `derivatives`: the forward dynamics above, then one pass of RNEA and the sensor models
-//!   with symbolic forward-mode derivatives in the `3n` directions `(q, qd, qdd)` (the
-//!   RNEA-derivative route: `d qdd/dx = -M^-1 d tau/dx`, `d tau/d qdd = M` is never formed,
-//!   dead code elimination drops it), then the same assembly as `GenericModel::derivatives`
-//!   (`d y/dx += d y/d qdd d qdd/dx`, `d y/d tau = d y/d qdd M^-1`) with `M^-1 = L^-T L^-1`,
-//!   all unrolled.
+//! - `forward_dynamics_derivatives` (what Pinocchio's `computeABADerivatives` computes): the
+//!   forward dynamics above, `M^-1 = L^-T L^-1` unrolled, then `d tau/d(q, qd)` of RNEA
+//!   (the RNEA-derivative route: `d qdd/dx = -M^-1 d tau/dx`) as short loops over the
+//!   derivative directions, link by link, whose loop-invariant coefficients are straight-line
+//!   code before the loops (see `sym_rnea_derivative_sections`), and the dense product with
+//!   `-M^-1` as a loop;
+//! - `derivatives`: the same, plus the sensor models with symbolic forward-mode derivatives
+//!   in the `3n` directions `(q, qd, qdd)`, unrolled, and the same assembly as
+//!   `GenericModel::derivatives` (`d y/dx += d y/d qdd d qdd/dx`, `d y/d tau = d y/d qdd
+//!   M^-1`) as loops.
+//!
+//! Straight-line statements are emitted depth-first from the outputs (each value shortly
+//! before its first use). Fully unrolled derivative code is large (about 100 KB of x86 code
+//! for a 6-DoF arm with dense joint rotations), runs from outside the instruction cache and
+//! costs flash on the MCU; the loops keep the per-direction work small and cached.
 
 // The symbolic linear algebra below mirrors the numeric kernels index for index.
 #![allow(clippy::needless_range_loop)]
@@ -28,7 +37,7 @@
 use crate::load::LoadedModel;
 use dynamocap_estimator::dynamics::kinematics::{self, LinkState};
 use dynamocap_estimator::dynamics::{rnea, sensors};
-use dynamocap_estimator::{BodyRef, Multibody, Scalar};
+use dynamocap_estimator::{BodyRef, Joint, JointKind, Mat3, Multibody, Scalar, Vec3};
 use std::cell::RefCell;
 use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
@@ -521,6 +530,28 @@ fn hint(s: Sym, h: String) {
 /// One generated function: its outputs (target place expressions and their values).
 struct Body {
     outputs: Vec<(String, Ex)>,
+    /// Code after the straight-line part, in order: loops over derivative directions and
+    /// straight-line corrections (see [`Section`]).
+    sections: Vec<Section>,
+}
+
+impl Body {
+    fn new(outputs: Vec<(String, Ex)>) -> Body {
+        Body {
+            outputs,
+            sections: Vec::new(),
+        }
+    }
+}
+
+/// A part of a generated function after its straight-line code: with a `head` (`for d in
+/// [..] {`, see [`loop_head`]), a loop whose body computes the outputs that depend on loop inputs (runtime array
+/// elements indexed by `d`, see [`is_loop_input`]); everything loop-invariant is computed
+/// once before all sections. Outputs are `(place, value, accumulate)`: `place = value` or
+/// `place += value`.
+struct Section {
+    head: Option<String>,
+    outputs: Vec<(String, Ex, bool)>,
 }
 
 fn lit(x: f64) -> String {
@@ -560,13 +591,12 @@ fn build(ndir: usize, f: impl FnOnce() -> Body) -> (String, usize) {
     render(&ctx.g, &body)
 }
 
-fn render(g: &Graph, body: &Body) -> (String, usize) {
+/// Marks the nodes the given outputs depend on.
+fn live_set<'a>(g: &Graph, outputs: impl Iterator<Item = &'a Ex>) -> Vec<bool> {
     let n = g.ops.len();
     let mut live = vec![false; n];
-    let mut stack: Vec<u32> = body
-        .outputs
-        .iter()
-        .filter_map(|(_, e)| match e {
+    let mut stack: Vec<u32> = outputs
+        .filter_map(|e| match e {
             Ex::N(i) => Some(*i),
             _ => None,
         })
@@ -584,6 +614,76 @@ fn render(g: &Graph, body: &Body) -> (String, usize) {
             }
         }
     }
+    live
+}
+
+/// Marks a loop-variant input: runtime array elements read inside an emitted loop are named
+/// with the loop index `[d]`.
+fn is_loop_input(name: &str) -> bool {
+    name.contains("[d]")
+}
+
+/// Depth-first post-order from `roots` over the nodes not yet `done` (and, with `only`,
+/// within that set): each value is computed shortly before its first use, so live ranges
+/// stay short (fewer register spills in long straight-line code than creation order,
+/// which interleaves all derivative directions).
+fn dfs_order(g: &Graph, roots: &[Ex], done: &mut [bool], only: Option<&[bool]>) -> Vec<usize> {
+    let mut order = Vec::new();
+    let mut stack: Vec<(u32, bool)> = Vec::new();
+    let skip = |j: usize, done: &[bool]| done[j] || only.is_some_and(|o| !o[j]);
+    for e in roots {
+        let Ex::N(root) = *e else { continue };
+        if skip(root as usize, done) {
+            continue;
+        }
+        stack.push((root, false));
+        while let Some((i, expanded)) = stack.pop() {
+            if done[i as usize] {
+                continue;
+            }
+            if expanded {
+                done[i as usize] = true;
+                order.push(i as usize);
+                continue;
+            }
+            stack.push((i, true));
+            for a in g.ops[i as usize].args().into_iter().flatten().rev() {
+                if let Ex::N(j) = a {
+                    if !skip(j as usize, done) {
+                        stack.push((j, false));
+                    }
+                }
+            }
+        }
+    }
+    order
+}
+
+fn render(g: &Graph, body: &Body) -> (String, usize) {
+    let n = g.ops.len();
+    let all_roots: Vec<Ex> = body
+        .outputs
+        .iter()
+        .map(|(_, e)| *e)
+        .chain(
+            body.sections
+                .iter()
+                .flat_map(|s| s.outputs.iter().map(|o| o.1)),
+        )
+        .collect();
+    let live = live_set(g, all_roots.iter());
+    // loop-variant nodes: depend on a loop input (creation order is topological)
+    let mut variant = vec![false; n];
+    for i in 0..n {
+        variant[i] = match &g.ops[i] {
+            Op::In(name) => is_loop_input(name),
+            op => op
+                .args()
+                .into_iter()
+                .flatten()
+                .any(|a| matches!(a, Ex::N(j) if variant[j as usize])),
+        };
+    }
     let mut names: Vec<String> = vec![String::new(); n];
     let mut used = HashSet::new();
     for i in 0..n {
@@ -591,8 +691,8 @@ fn render(g: &Graph, body: &Body) -> (String, usize) {
             continue;
         }
         let base = match &g.hint[i] {
-            Some(h) => sanitize(h),
-            None => format!("t{i}"),
+            Some(h) if !variant[i] => sanitize(h),
+            _ => format!("t{i}"),
         };
         let mut name = base.clone();
         if used.contains(&name) {
@@ -608,13 +708,7 @@ fn render(g: &Graph, body: &Body) -> (String, usize) {
             Ex::N(i) => names[i as usize].clone(),
         }
     };
-    // Rendered statements of the live nodes, in creation (= topological) order.
-    let mut stmts: Vec<(usize, String)> = Vec::new();
-    let mut count = 0;
-    for i in 0..n {
-        if !live[i] {
-            continue;
-        }
+    let stmt = |i: usize| -> String {
         let rhs = match &g.ops[i] {
             Op::In(s) => s.clone(),
             Op::Add(a, b) => match (a.val(), b.val()) {
@@ -633,40 +727,67 @@ fn render(g: &Graph, body: &Body) -> (String, usize) {
             Op::Cos(a) => format!("{}.cos()", arg(*a)),
             Op::Sqrt(a) => format!("{}.sqrt()", arg(*a)),
         };
-        if !matches!(g.ops[i], Op::In(_)) {
-            count += 1;
-        }
-        stmts.push((i, format!("let {} = {};", names[i], rhs)));
+        format!("let {} = {};", names[i], rhs)
+    };
+    let is_op = |i: &&usize| !matches!(g.ops[**i], Op::In(_));
+    // Loop-invariant nodes first (the outputs' values, then what each section needs from
+    // outside its loop), then each section's loop body.
+    let invariant: Vec<bool> = variant.iter().map(|v| !v).collect();
+    let mut done = vec![false; n];
+    let mut primal = dfs_order(
+        g,
+        &body.outputs.iter().map(|o| o.1).collect::<Vec<_>>(),
+        &mut done,
+        Some(&invariant),
+    );
+    for sec in &body.sections {
+        let roots: Vec<Ex> = sec.outputs.iter().map(|o| o.1).collect();
+        let sec_live = live_set(g, roots.iter());
+        let frontier: Vec<Ex> = (0..n)
+            .filter(|&i| sec_live[i] && !variant[i])
+            .map(|i| Ex::N(i as u32))
+            .collect();
+        primal.extend(dfs_order(g, &frontier, &mut done, None));
     }
+    let mut count = primal.iter().filter(is_op).count();
     // Straight-line code in blocks of CHUNK statements, each returning the values used after
     // it: a flat sequence of thousands of `let`s nests as many lexical scopes, which
     // overflows the stack of LLVM's debug-info writer; blocks keep the nesting shallow.
     const CHUNK: usize = 256;
     let mut last_use = vec![0usize; n];
-    for (pos, (i, _)) in stmts.iter().enumerate() {
-        for a in g.ops[*i].args().into_iter().flatten() {
+    for (pos, &i) in primal.iter().enumerate() {
+        for a in g.ops[i].args().into_iter().flatten() {
             if let Ex::N(j) = a {
                 last_use[j as usize] = pos;
             }
         }
     }
-    for (_, e) in &body.outputs {
+    for e in &all_roots {
         if let Ex::N(j) = e {
             last_use[*j as usize] = usize::MAX;
         }
     }
+    for i in 0..n {
+        if variant[i] && live[i] {
+            for a in g.ops[i].args().into_iter().flatten() {
+                if let Ex::N(j) = a {
+                    last_use[j as usize] = usize::MAX;
+                }
+            }
+        }
+    }
     let mut out = String::new();
-    if stmts.len() <= CHUNK {
-        for (_, st) in &stmts {
-            let _ = writeln!(out, "    {st}");
+    if primal.len() <= CHUNK {
+        for &i in &primal {
+            let _ = writeln!(out, "    {}", stmt(i));
         }
     } else {
-        for (c, chunk) in stmts.chunks(CHUNK).enumerate() {
+        for (c, chunk) in primal.chunks(CHUNK).enumerate() {
             let end = (c + 1) * CHUNK;
             let exported: Vec<&str> = chunk
                 .iter()
-                .filter(|(i, _)| last_use[*i] >= end)
-                .map(|(i, _)| names[*i].as_str())
+                .filter(|&&i| last_use[i] >= end)
+                .map(|&i| names[i].as_str())
                 .collect();
             let list = exported.join(", ");
             if exported.is_empty() {
@@ -674,14 +795,39 @@ fn render(g: &Graph, body: &Body) -> (String, usize) {
             } else {
                 let _ = writeln!(out, "    let [{list}] = {{");
             }
-            for (_, st) in chunk {
-                let _ = writeln!(out, "        {st}");
+            for &i in chunk {
+                let _ = writeln!(out, "        {}", stmt(i));
             }
             if exported.is_empty() {
                 let _ = writeln!(out, "    }}");
             } else {
                 let _ = writeln!(out, "        [{list}]\n    }};");
             }
+        }
+    }
+    for sec in &body.sections {
+        let roots: Vec<Ex> = sec.outputs.iter().map(|o| o.1).collect();
+        // variant values are computed afresh in each loop
+        let mut sec_done = done.clone();
+        let inner = dfs_order(g, &roots, &mut sec_done, None);
+        count += inner.iter().filter(is_op).count();
+        let ind = if sec.head.is_some() {
+            "        "
+        } else {
+            "    "
+        };
+        if let Some(h) = &sec.head {
+            let _ = writeln!(out, "    {h}");
+        }
+        for &i in &inner {
+            let _ = writeln!(out, "{ind}{}", stmt(i));
+        }
+        for (place, e, acc) in &sec.outputs {
+            let op = if *acc { "+=" } else { "=" };
+            let _ = writeln!(out, "{ind}{place} {op} {};", arg(*e));
+        }
+        if sec.head.is_some() {
+            let _ = writeln!(out, "    }}");
         }
     }
     for (place, e) in &body.outputs {
@@ -778,6 +924,312 @@ fn sym_mass_matrix(
         }
     }
     m
+}
+
+// ---------------------------------------------------------------------------------------
+// Forward dynamics derivatives with loops over derivative directions
+// ---------------------------------------------------------------------------------------
+
+/// A value-only symbol of an expression.
+fn vsym(e: Ex) -> Sym {
+    with(|c| c.push(e, None))
+}
+
+/// A symbol with value `v` and derivative `dv` in the single direction of a loop body.
+fn tsym(v: Ex, dv: Ex) -> Sym {
+    with(|c| {
+        debug_assert_eq!(c.ndir, 1);
+        c.push(v, Some(vec![dv].into_boxed_slice()))
+    })
+}
+
+fn set_ndir(k: usize) {
+    with(|c| c.ndir = k)
+}
+
+/// A loop input: the runtime array element `name` (which contains the loop index `[d]`).
+fn loop_in(name: String) -> Ex {
+    debug_assert!(is_loop_input(&name));
+    with(|c| c.g.node(Op::In(name)))
+}
+
+fn dv(s: Sym, k: usize) -> Ex {
+    with(|c| c.deriv(s, k))
+}
+
+/// Tangent symbols of a vector: primal values `v`, derivatives from the loop inputs
+/// `{arr}[{k0 + k}]`.
+fn tvec(v: &Vec3<Sym>, arr: &str, k0: usize) -> Vec3<Sym> {
+    Vec3([0, 1, 2].map(|k| tsym(val(v.0[k]), loop_in(format!("{arr}[{}]", k0 + k)))))
+}
+
+/// `R_parent_link`, `r_parent_link` of joint `j` at `q`, as [`kinematics::positions`].
+fn joint_transform(j: &Joint<f64>, q: Sym) -> (Mat3<Sym>, Vec3<Sym>) {
+    match j.kind {
+        JointKind::Revolute => {
+            let (s, c) = q.sin_cos();
+            let rj = Mat3::axis_angle(&j.axis, s, c);
+            (
+                j.rot_parent_joint.mul_mat_s(&rj),
+                Vec3::cst(j.r_parent_joint),
+            )
+        }
+        JointKind::Prismatic => {
+            let d = j.rot_parent_joint.apply(&j.axis.times(q));
+            (
+                Mat3::cst(&j.rot_parent_joint),
+                d.add_real(&j.r_parent_joint),
+            )
+        }
+    }
+}
+
+/// One link of [`kinematics::motion`] (with velocity and gravity): the link's angular
+/// velocity, angular acceleration and acceleration from its parent's.
+#[allow(clippy::too_many_arguments)]
+fn motion_step(
+    j: &Joint<f64>,
+    w_p: Vec3<Sym>,
+    al_p: Vec3<Sym>,
+    a_p: Vec3<Sym>,
+    rt: &Mat3<Sym>,
+    r: &Vec3<Sym>,
+    qd: Sym,
+    qdd: Sym,
+) -> [Vec3<Sym>; 3] {
+    let a_o = a_p + al_p.cross(r) + w_p.cross(&w_p.cross(r));
+    let w_c = rt.tr_mul_vec(&w_p);
+    let al_c = rt.tr_mul_vec(&al_p);
+    let a_c = rt.tr_mul_vec(&a_o);
+    match j.kind {
+        JointKind::Revolute => {
+            let wj = j.axis.times(qd);
+            let alpha = al_c + j.axis.times(qdd) + w_c.cross(&wj);
+            [w_c + wj, alpha, a_c]
+        }
+        JointKind::Prismatic => {
+            let vj = j.axis.times(qd);
+            let acc = a_c + j.axis.times(qdd) + w_c.cross(&vj).scale(2.0);
+            [w_c, al_c, acc]
+        }
+    }
+}
+
+/// The link's own wrench (force, moment about its origin) from its motion, as
+/// [`rnea::backward`].
+fn own_wrench(j: &Joint<f64>, w: Vec3<Sym>, al: Vec3<Sym>, acc: Vec3<Sym>) -> [Vec3<Sym>; 2] {
+    let a_com = acc + al.cross_real(&j.com) + w.cross(&w.cross_real(&j.com));
+    let f_own = a_com.scale(j.mass);
+    let iw = j.inertia_com.apply(&w);
+    let n_own = j.inertia_com.apply(&al) + w.cross(&iw) - f_own.cross_real(&j.com);
+    [f_own, n_own]
+}
+
+/// A child's wrench in its parent's frame.
+fn propagate(rp: &Mat3<Sym>, rr: &Vec3<Sym>, f: &Vec3<Sym>, m: &Vec3<Sym>) -> [Vec3<Sym>; 2] {
+    let f_p = rp.mul_vec(f);
+    let m_p = rp.mul_vec(m) + rr.cross(&f_p);
+    [f_p, m_p]
+}
+
+fn joint_tau(j: &Joint<f64>, f: &Vec3<Sym>, m: &Vec3<Sym>) -> Sym {
+    match j.kind {
+        JointKind::Revolute => m.dot_real(&j.axis),
+        JointKind::Prismatic => f.dot_real(&j.axis),
+    }
+}
+
+/// The opening of a loop over the directions `ds` (a block for a single one).
+fn loop_head(ds: &[usize]) -> String {
+    if let [d] = ds {
+        return format!("{{\n        let d = {d};");
+    }
+    let items: Vec<String> = ds.iter().map(|d| d.to_string()).collect();
+    format!("for d in [{}] {{", items.join(", "))
+}
+
+/// `d tau / d(q, qd)` at `(q, qd, qdd)` into the runtime array `dtau[i][d]` (directions
+/// `d < n`: `q[d]`, `d >= n`: `qd[d - n]`), as loops over the directions instead of
+/// straight-line forward mode: per link, the tangent of the motion (`tan[i][d]`: angular
+/// velocity, angular acceleration, acceleration) is a linear map of the parent's and the
+/// tangent of the transmitted wrench (`wr[i][d]`: force, moment) a linear map of the link's
+/// motion tangent and the children's wrench tangents; their coefficients are loop-invariant
+/// (computed once, before the loops), the loop bodies are short. The link's own directions
+/// (`q[i]` and `qd[i]` seed its motion; `q[i]` also rotates its wrench into the parent's
+/// frame) are straight-line corrections. Directions without any effect (e.g. a vertical
+/// first axis under gravity) are left out. Much less code than unrolled forward mode in
+/// `2n` directions, which matters for the instruction cache and the MCU's flash.
+fn sym_rnea_derivative_sections(
+    model: &Multibody<'_, f64>,
+    q: &[Sym],
+    qd: &[Sym],
+    qdd: &[Sym],
+) -> Vec<Section> {
+    let n = q.len();
+    let mut links = vec![LinkState::<Sym>::new(); n];
+    kinematics::positions(model, q, &mut links);
+    kinematics::motion(model, Some(qd), qdd, true, &mut links);
+    let mut tau = vec![cst(0.0); n];
+    rnea::backward(model, &mut links, &mut tau);
+    let parent_motion = |i: usize| {
+        let pm = kinematics::body_motion(model, &links, model.joints[i].parent, true);
+        (pm.omega, pm.alpha, pm.acc)
+    };
+    let parent_of = |i: usize| match model.joints[i].parent {
+        BodyRef::Joint(p) => Some(p),
+        BodyRef::Root => None,
+    };
+    // own directions: motion tangents seeded by q[i] (0) and qd[i] (1), and the derivative
+    // of the wrench propagated to the parent by q[i]
+    set_ndir(2);
+    let mut own = Vec::with_capacity(n);
+    let mut special = Vec::with_capacity(n);
+    for i in 0..n {
+        let j = &model.joints[i];
+        let qs = seeded(q[i], 0);
+        let qds = seeded(qd[i], 1);
+        let (rt, r) = joint_transform(j, qs);
+        let (w_p, al_p, a_p) = parent_motion(i);
+        let mo = motion_step(j, w_p, al_p, a_p, &rt, &r, qds, qdd[i]);
+        let t: [[Ex; 9]; 2] = [0, 1].map(|k| std::array::from_fn(|c| dv(mo[c / 3].0[c % 3], k)));
+        own.push(t);
+        let sp: Option<[Ex; 6]> = parent_of(i).map(|_| {
+            let w = propagate(&rt, &r, &links[i].force, &links[i].moment);
+            std::array::from_fn(|c| dv(w[c / 3].0[c % 3], 0))
+        });
+        special.push(sp);
+    }
+    let nz = |v: &[Ex]| v.iter().any(|e| *e != Ex::Zero);
+    let mut active = vec![false; 2 * n];
+    for i in 0..n {
+        active[i] = nz(&own[i][0]) || special[i].is_some_and(|s| nz(&s));
+        active[n + i] = nz(&own[i][1]);
+    }
+    // directions that move link i: those of its ancestors and its own
+    let mut dirs: Vec<Vec<usize>> = Vec::with_capacity(n);
+    for i in 0..n {
+        let mut d = parent_of(i).map(|p| dirs[p].clone()).unwrap_or_default();
+        d.extend([i, n + i].into_iter().filter(|&k| active[k]));
+        d.sort_unstable();
+        dirs.push(d);
+    }
+    let all: Vec<usize> = (0..2 * n).filter(|&k| active[k]).collect();
+    set_ndir(1);
+    let mut secs = Vec::new();
+    for i in 0..n {
+        let j = &model.joints[i];
+        let l = &links[i];
+        if let Some(p) = parent_of(i) {
+            if !dirs[p].is_empty() {
+                let (w_p, al_p, a_p) = parent_motion(i);
+                let arr = format!("tan[{p}][d]");
+                let (w_p, al_p, a_p) = (
+                    tvec(&w_p, &arr, 0),
+                    tvec(&al_p, &arr, 3),
+                    tvec(&a_p, &arr, 6),
+                );
+                let mo = motion_step(j, w_p, al_p, a_p, &l.rot_parent, &l.r_parent, qd[i], qdd[i]);
+                let outputs = (0..9)
+                    .map(|c| {
+                        (
+                            format!("tan[{i}][d][{c}]"),
+                            dv(mo[c / 3].0[c % 3], 0),
+                            false,
+                        )
+                    })
+                    .collect();
+                secs.push(Section {
+                    head: Some(loop_head(&dirs[p])),
+                    outputs,
+                });
+            }
+        }
+        let mut outputs = Vec::new();
+        for (k, d) in [i, n + i].into_iter().enumerate() {
+            if active[d] {
+                for c in 0..9 {
+                    outputs.push((format!("tan[{i}][{d}][{c}]"), own[i][k][c], false));
+                }
+            }
+        }
+        secs.push(Section {
+            head: None,
+            outputs,
+        });
+    }
+    for i in (0..n).rev() {
+        let j = &model.joints[i];
+        let l = &links[i];
+        let children: Vec<usize> = (0..n).filter(|&c| parent_of(c) == Some(i)).collect();
+        let has_parent = parent_of(i).is_some();
+        let others: Vec<usize> = all
+            .iter()
+            .copied()
+            .filter(|d| !dirs[i].contains(d))
+            .collect();
+        for (moving, ds) in [(true, &dirs[i]), (false, &others)] {
+            if ds.is_empty() || (!moving && children.is_empty()) {
+                continue;
+            }
+            let mut f = Vec3::zero();
+            let mut m = Vec3::zero();
+            for &c in &children {
+                let arr = format!("wr[{c}][d]");
+                let (fc, mc) = (
+                    tvec(&links[c].force, &arr, 0),
+                    tvec(&links[c].moment, &arr, 3),
+                );
+                let [fp, mp] = propagate(&links[c].rot_parent, &links[c].r_parent, &fc, &mc);
+                f = f + fp;
+                m = m + mp;
+            }
+            if moving {
+                let arr = format!("tan[{i}][d]");
+                let (w, al, acc) = (
+                    tvec(&l.omega, &arr, 0),
+                    tvec(&l.alpha, &arr, 3),
+                    tvec(&l.acc, &arr, 6),
+                );
+                let [fo, mo] = own_wrench(j, w, al, acc);
+                f = f + fo;
+                m = m + mo;
+            }
+            let mut outputs = Vec::new();
+            if has_parent {
+                for c in 0..6 {
+                    let e = if c < 3 { f.0[c] } else { m.0[c - 3] };
+                    outputs.push((format!("wr[{i}][d][{c}]"), dv(e, 0), false));
+                }
+            }
+            outputs.push((format!("dtau[{i}][d]"), dv(joint_tau(j, &f, &m), 0), false));
+            secs.push(Section {
+                head: Some(loop_head(ds)),
+                outputs,
+            });
+        }
+        let mut outputs = Vec::new();
+        for &c in &children {
+            let Some(sp) = special[c] else { continue };
+            if !active[c] || !nz(&sp) {
+                continue;
+            }
+            if has_parent {
+                for (k, e) in sp.iter().enumerate() {
+                    outputs.push((format!("wr[{i}][{c}][{k}]"), *e, true));
+                }
+            }
+            let sf = Vec3([0, 1, 2].map(|k| vsym(sp[k])));
+            let sm = Vec3([0, 1, 2].map(|k| vsym(sp[3 + k])));
+            outputs.push((format!("dtau[{i}][{c}]"), val(joint_tau(j, &sf, &sm)), true));
+        }
+        if !outputs.is_empty() {
+            secs.push(Section {
+                head: None,
+                outputs,
+            });
+        }
+    }
+    secs
 }
 
 struct Factor {
@@ -1019,7 +1471,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
                 o.push((format!("m[{}]", i * n + j), val(*x)));
             }
         }
-        Body { outputs: o }
+        Body::new(o)
     });
 
     // inverse dynamics
@@ -1039,7 +1491,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
             .enumerate()
             .map(|(i, t)| (format!("tau[{i}]"), val(*t)))
             .collect();
-        Body { outputs: o }
+        Body::new(o)
     });
 
     // sensors
@@ -1059,7 +1511,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
             .enumerate()
             .map(|(i, t)| (format!("y[{i}]"), val(*t)))
             .collect();
-        Body { outputs: o }
+        Body::new(o)
     });
 
     // forward dynamics
@@ -1076,55 +1528,37 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
             o.push((format!("qdd[{i}]"), val(*x)));
         }
         factor_outputs(&mut o, &m, &f, "");
-        Body { outputs: o }
+        Body::new(o)
     });
 
-    // derivatives: directions q (0..n), qd (n..2n), qdd (2n..3n)
-    let der_build = |with_sensors: bool| {
-        build(if with_sensors { 3 * n } else { 2 * n }, || {
+    // Forward-dynamics derivatives: the forward dynamics, then `d tau/d(q, qd)` in loops over
+    // the derivative directions (see `sym_rnea_derivative_sections`) and
+    // `d qdd/dx = -M^-1 d tau/dx`.
+    let rnea_derivatives = |with_sensors: bool| {
+        // sensor partials by symbolic forward mode in the directions q (0..n), qd (n..2n)
+        // and qdd (2n..3n)
+        build(if with_sensors { 3 * n } else { 1 }, || {
             let q0 = inputs(n, "q", &names, None);
             let qd0 = inputs(n, "qd", &names, None);
             let tau = inputs(n, "tau", &names, None);
             let mut links = fresh_links();
-            // forward dynamics on the primal values (no directions); the derivative pass below
-            // shares every value subexpression with it through hash-consing
+            // forward dynamics on the primal values (no directions); the derivative code
+            // below shares every value subexpression with it through hash-consing
             let (m, f, qdd0) = sym_forward(&mbody, &q0, &qd0, &tau, &mut links);
-            let q = inputs(n, "q", &names, Some(0));
-            let qd = inputs(n, "qd", &names, Some(n));
-            let qdd: Vec<Sym> = if with_sensors {
-                (0..n).map(|i| seeded(qdd0[i], 2 * n + i)).collect()
-            } else {
-                qdd0.clone()
-            };
-            kinematics::positions(&mbody, &q, &mut links);
-            kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
-            let mut tau_d = vec![cst(0.0); n];
-            rnea::backward(&mbody, &mut links, &mut tau_d);
-            let mut y = vec![cst(0.0); if with_sensors { ny } else { 0 }];
-            if with_sensors {
-                sensors::readings(&mbody, &links, &mut y);
-            }
-            hint_trig(&q, &names);
-            hint_links(&links, &names, &["p", "w", "al", "a", "f", "m"]);
-            let minv = sym_inverse(&f);
-            // plain (value-only) symbols of the partials
-            let part = |s: Sym, k: usize| with(|c| c.push(c.deriv(s, k), None));
-            let mut dqdd = [vec![vec![cst(0.0); n]; n], vec![vec![cst(0.0); n]; n]];
-            for (g, mat) in dqdd.iter_mut().enumerate() {
-                let dt: Vec<Vec<Sym>> = (0..n)
-                    .map(|i| (0..n).map(|c| part(tau_d[i], g * n + c)).collect())
-                    .collect();
-                for i in 0..n {
-                    for c in 0..n {
-                        let mut s = cst(0.0);
-                        for k in 0..n {
-                            s -= minv[i][k] * dt[k][c];
-                        }
-                        mat[i][c] = s;
-                    }
-                }
-            }
             let mut o = Vec::new();
+            let mut y = Vec::new();
+            if with_sensors {
+                let q = inputs(n, "q", &names, Some(0));
+                let qd = inputs(n, "qd", &names, Some(n));
+                let qdd: Vec<Sym> = (0..n).map(|i| seeded(qdd0[i], 2 * n + i)).collect();
+                kinematics::positions(&mbody, &q, &mut links);
+                kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
+                y = vec![cst(0.0); ny];
+                sensors::readings(&mbody, &links, &mut y);
+                hint_links(&links, &names, &["p", "w", "al", "a"]);
+            }
+            hint_trig(&q0, &names);
+            let minv = sym_inverse(&f);
             for (i, x) in qdd0.iter().enumerate() {
                 hint(*x, format!("qdd_{}", names.joints[i]));
                 o.push((format!("o.qdd[{i}]"), val(*x)));
@@ -1137,33 +1571,56 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
             );
             for i in 0..n {
                 for c in 0..n {
-                    o.push((format!("o.dqdd_dq[{}]", i * n + c), val(dqdd[0][i][c])));
-                    o.push((format!("o.dqdd_dqd[{}]", i * n + c), val(dqdd[1][i][c])));
                     o.push((format!("o.dqdd_dtau[{}]", i * n + c), val(minv[i][c])));
                 }
             }
-            for r in 0..y.len() {
-                o.push((format!("o.y[{r}]"), val(y[r])));
-                let dyqdd: Vec<Sym> = (0..n).map(|k| part(y[r], 2 * n + k)).collect();
-                for c in 0..n {
-                    let mut sq = part(y[r], c);
-                    let mut sqd = part(y[r], n + c);
-                    let mut st = cst(0.0);
-                    for k in 0..n {
-                        sq += dyqdd[k] * dqdd[0][k][c];
-                        sqd += dyqdd[k] * dqdd[1][k][c];
-                        st += dyqdd[k] * minv[k][c];
-                    }
-                    o.push((format!("o.dy_dq[{}]", r * n + c), val(sq)));
-                    o.push((format!("o.dy_dqd[{}]", r * n + c), val(sqd)));
-                    o.push((format!("o.dy_dtau[{}]", r * n + c), val(st)));
+            // The sensor partials one derivative direction after the other (the emission
+            // order follows the outputs: one direction's chain of derivative values is
+            // computed, used and dropped before the next); the assembly
+            // `d y/dx += d y/d qdd d qdd/dx` runs as loops after the straight-line code.
+            let sensor_dirs = if y.is_empty() { 0 } else { 3 * n };
+            for d in 0..sensor_dirs {
+                let (g, c) = (d / n, d % n);
+                for (r, yr) in y.iter().enumerate() {
+                    let place = match g {
+                        0 => format!("o.dy_dq[{}]", r * n + c),
+                        1 => format!("o.dy_dqd[{}]", r * n + c),
+                        _ => format!("dy_dqdd[{}]", r * n + c),
+                    };
+                    o.push((place, with(|cx| cx.deriv(*yr, d))));
                 }
             }
-            Body { outputs: o }
+            for (r, yr) in y.iter().enumerate() {
+                o.push((format!("o.y[{r}]"), val(*yr)));
+            }
+            let sections = sym_rnea_derivative_sections(&mbody, &q0, &qd0, &qdd0);
+            Body {
+                outputs: o,
+                sections,
+            }
         })
     };
-    let (der_body, der_ops) = der_build(true);
-    let (fdd_body, fdd_ops) = der_build(false);
+    let (der_body, der_ops) = rnea_derivatives(true);
+    let (fdd_body, fdd_ops) = rnea_derivatives(false);
+    let arrays = format!(
+        "    let mut tan = [[[S::zero(); 9]; {nd}]; {n}];\n    \
+         let mut wr = [[[S::zero(); 6]; {nd}]; {n}];\n    \
+         let mut dtau = [[S::zero(); {nd}]; {n}];\n",
+        nd = 2 * n
+    );
+    let fd_assembly = format!(
+        "    neg_mul_cols(o.dqdd_dtau, &dtau, 0, o.dqdd_dq);\n    \
+         neg_mul_cols(o.dqdd_dtau, &dtau, {n}, o.dqdd_dqd);\n"
+    );
+    let fdd_body = format!("{arrays}{fdd_body}{fd_assembly}");
+    let der_body = format!(
+        "{arrays}    let mut dy_dqdd = [S::zero(); {nyn}];\n{der_body}{fd_assembly}    \
+         mul_acc(&dy_dqdd, o.dqdd_dq, o.dy_dq);\n    \
+         mul_acc(&dy_dqdd, o.dqdd_dqd, o.dy_dqd);\n    \
+         *o.dy_dtau = [S::zero(); {nyn}];\n    \
+         mul_acc(&dy_dqdd, o.dqdd_dtau, o.dy_dtau);\n",
+        nyn = ny * n
+    );
 
     // ----- assemble the module text -----
     let module = module_name_for(type_name);
@@ -1247,7 +1704,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
     // kernels are long (clippy::too_many_lines).
     let _ = writeln!(
         s,
-        "#[allow(clippy::excessive_precision, clippy::approx_constant, clippy::too_many_lines)]"
+        "#[allow(clippy::excessive_precision, clippy::approx_constant, clippy::too_many_lines, clippy::needless_range_loop)]"
     );
     let _ = writeln!(s, "pub mod {module} {{");
     let _ = writeln!(
@@ -1353,6 +1810,36 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         Ok(())
     }}
 
+    /// `out = -a b[.., off..off + {n}]` (`d qdd/dx = -M^-1 d tau/dx` for one block of the
+    /// directions of `b[i][d] = d tau[i] / d x[d]`).
+    #[inline(never)]
+    fn neg_mul_cols<S: Scalar>(a: &[S; {nn}], b: &[[S; {nd}]; {n}], off: usize, out: &mut [S; {nn}]) {{
+        for i in 0..{n} {{
+            for c in 0..{n} {{
+                let mut s = S::zero();
+                for k in 0..{n} {{
+                    s -= a[i * {n} + k] * b[k][off + c];
+                }}
+                out[i * {n} + c] = s;
+            }}
+        }}
+    }}
+
+    /// `out += a b` for row-major `a` and `out` with `RN / {n}` rows and a {n} x {n} `b`
+    /// (`d y/dx += d y/d qdd d qdd/dx`).
+    #[inline(never)]
+    fn mul_acc<S: Scalar, const RN: usize>(a: &[S; RN], b: &[S; {nn}], out: &mut [S; RN]) {{
+        for r in 0..RN / {n} {{
+            for c in 0..{n} {{
+                let mut s = out[r * {n} + c];
+                for k in 0..{n} {{
+                    s += a[r * {n} + k] * b[k * {n} + c];
+                }}
+                out[r * {n} + c] = s;
+            }}
+        }}
+    }}
+
     /// Output arrays of [`forward_dynamics_derivatives_kernel`].
     pub struct FdDerivativeArrays<'a, S> {{
         /// Forward dynamics.
@@ -1391,6 +1878,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         name = model.name,
         ty = type_name,
         nyn = ny * n,
+        nd = 2 * n,
     );
     let kernels = [
         (
@@ -1414,7 +1902,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
             fd_body,
         ),
         (
-            "Forward dynamics, sensor readings and their exact first derivatives (symbolic forward\n    /// mode on RNEA and the sensors, then `d qdd/dx = -M^-1 d tau/dx`); writes `M`'s diagonal\n    /// and the pivots to `diag` and `pivots` for [`check_factor`].",
+            "Forward dynamics, sensor readings and their exact first derivatives (`d tau/d(q, qd)` of\n    /// RNEA in loops over the directions, then `d qdd/dx = -M^-1 d tau/dx`; the sensors by\n    /// unrolled symbolic forward mode); writes `M`'s diagonal and the pivots to `diag` and\n    /// `pivots` for [`check_factor`].",
             format!("pub fn derivatives_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], tau: &[S; {n}], o: &mut DerivativeArrays<'_, S>, diag: &mut [S; {n}], pivots: &mut [S; {n}])"),
             der_body,
         ),
@@ -1640,9 +2128,7 @@ mod tests {
         let (text, ops) = build(0, || {
             let x = var("q[0]", "q_a".into(), None);
             let y = (x * cst(1.0) + cst(0.0)) * cst(2.0) * cst(3.0) - cst(0.0) * x;
-            Body {
-                outputs: vec![("out[0]".into(), val(y))],
-            }
+            Body::new(vec![("out[0]".into(), val(y))])
         });
         assert_eq!(ops, 1, "{text}");
         assert!(text.contains("q_a.scale(r(6.0))"), "{text}");
