@@ -21,10 +21,10 @@
 //!   derivative directions, link by link, whose loop-invariant coefficients are straight-line
 //!   code before the loops (see `sym_rnea_derivative_sections`), and the dense product with
 //!   `-M^-1` as a loop;
-//! - `derivatives`: the same, plus the sensor models with symbolic forward-mode derivatives
-//!   in the `3n` directions `(q, qd, qdd)`, unrolled, and the same assembly as
-//!   `GenericModel::derivatives` (`d y/dx += d y/d qdd d qdd/dx`, `d y/d tau = d y/d qdd
-//!   M^-1`) as loops.
+//! - `derivatives`: the same, plus the sensor readings and their partials in the `3n`
+//!   directions `(q, qd, qdd)` by the same loops (motion tangents in the qdd directions too,
+//!   pose tangents for markers), and the same assembly as `GenericModel::derivatives`
+//!   (`d y/dx += d y/d qdd d qdd/dx`, `d y/d tau = d y/d qdd M^-1`) as a loop.
 //!
 //! Straight-line statements are emitted depth-first from the outputs (each value shortly
 //! before its first use). Fully unrolled derivative code is large (about 100 KB of x86 code
@@ -1059,11 +1059,17 @@ fn loop_head(ds: &[usize]) -> String {
 /// frame) are straight-line corrections. Directions without any effect (e.g. a vertical
 /// first axis under gravity) are left out. Much less code than unrolled forward mode in
 /// `2n` directions, which matters for the instruction cache and the MCU's flash.
+///
+/// With `with_sensors`, also the sensor partials `dy[r][d]` (directions `d >= 2n`: `qdd[d - 2n]`):
+/// motion tangents in the qdd directions for the links that carry IMUs (or have them
+/// downstream), world-pose tangents `pos[i][d]` (rotation row-major, origin) in the q
+/// directions for the links with markers, and one loop per sensor.
 fn sym_rnea_derivative_sections(
     model: &Multibody<'_, f64>,
     q: &[Sym],
     qd: &[Sym],
     qdd: &[Sym],
+    with_sensors: bool,
 ) -> Vec<Section> {
     let n = q.len();
     let mut links = vec![LinkState::<Sym>::new(); n];
@@ -1079,40 +1085,85 @@ fn sym_rnea_derivative_sections(
         BodyRef::Joint(p) => Some(p),
         BodyRef::Root => None,
     };
-    // own directions: motion tangents seeded by q[i] (0) and qd[i] (1), and the derivative
-    // of the wrench propagated to the parent by q[i]
-    set_ndir(2);
+    // links with an IMU (marker) on them or on a descendant: only those need motion
+    // tangents in the qdd directions (pose tangents)
+    let mut imu_sub = vec![false; n];
+    let mut mk_sub = vec![false; n];
+    if with_sensors {
+        let bodies = model.imus.iter().map(|s| (s.body, true));
+        for (body, imu) in bodies.chain(model.markers.iter().map(|s| (s.body, false))) {
+            let mut b = body;
+            while let BodyRef::Joint(i) = b {
+                if imu {
+                    imu_sub[i] = true;
+                } else {
+                    mk_sub[i] = true;
+                }
+                b = model.joints[i].parent;
+            }
+        }
+    }
+    // own directions: motion tangents seeded by q[i] (0), qd[i] (1) and qdd[i] (2), the
+    // derivative of the wrench propagated to the parent by q[i], and the derivative of
+    // the link's world pose (rotation, origin) by q[i]
+    set_ndir(3);
     let mut own = Vec::with_capacity(n);
     let mut special = Vec::with_capacity(n);
+    let mut own_pos: Vec<[Ex; 12]> = Vec::with_capacity(n);
     for i in 0..n {
         let j = &model.joints[i];
         let qs = seeded(q[i], 0);
         let qds = seeded(qd[i], 1);
+        let qdds = seeded(qdd[i], 2);
         let (rt, r) = joint_transform(j, qs);
         let (w_p, al_p, a_p) = parent_motion(i);
-        let mo = motion_step(j, w_p, al_p, a_p, &rt, &r, qds, qdd[i]);
-        let t: [[Ex; 9]; 2] = [0, 1].map(|k| std::array::from_fn(|c| dv(mo[c / 3].0[c % 3], k)));
+        let mo = motion_step(j, w_p, al_p, a_p, &rt, &r, qds, qdds);
+        let t: [[Ex; 9]; 3] = [0, 1, 2].map(|k| std::array::from_fn(|c| dv(mo[c / 3].0[c % 3], k)));
         own.push(t);
         let sp: Option<[Ex; 6]> = parent_of(i).map(|_| {
             let w = propagate(&rt, &r, &links[i].force, &links[i].moment);
             std::array::from_fn(|c| dv(w[c / 3].0[c % 3], 0))
         });
         special.push(sp);
+        let pm = kinematics::body_motion(model, &links, j.parent, true);
+        let rw = pm.rot_world.mul_mat(&rt);
+        let pw = pm.p_world + pm.rot_world.mul_vec(&r);
+        own_pos.push(std::array::from_fn(|c| {
+            dv(
+                if c < 9 {
+                    rw.0[c / 3][c % 3]
+                } else {
+                    pw.0[c - 9]
+                },
+                0,
+            )
+        }));
     }
     let nz = |v: &[Ex]| v.iter().any(|e| *e != Ex::Zero);
-    let mut active = vec![false; 2 * n];
+    // directions q (0..n), qd (n..2n) and, for the sensors, qdd (2n..3n)
+    let mut active = vec![false; 3 * n];
     for i in 0..n {
-        active[i] = nz(&own[i][0]) || special[i].is_some_and(|s| nz(&s));
+        active[i] =
+            nz(&own[i][0]) || special[i].is_some_and(|s| nz(&s)) || (mk_sub[i] && nz(&own_pos[i]));
         active[n + i] = nz(&own[i][1]);
+        active[2 * n + i] = imu_sub[i] && nz(&own[i][2]);
     }
-    // directions that move link i: those of its ancestors and its own
-    let mut dirs: Vec<Vec<usize>> = Vec::with_capacity(n);
+    // directions that move link i: those of its ancestors and its own (`dirs3` with qdd)
+    let mut dirs3: Vec<Vec<usize>> = Vec::with_capacity(n);
     for i in 0..n {
-        let mut d = parent_of(i).map(|p| dirs[p].clone()).unwrap_or_default();
-        d.extend([i, n + i].into_iter().filter(|&k| active[k]));
+        let mut d = parent_of(i).map(|p| dirs3[p].clone()).unwrap_or_default();
+        d.extend([i, n + i, 2 * n + i].into_iter().filter(|&k| active[k]));
         d.sort_unstable();
-        dirs.push(d);
+        dirs3.push(d);
     }
+    let dirs: Vec<Vec<usize>> = dirs3
+        .iter()
+        .map(|d| d.iter().copied().filter(|&k| k < 2 * n).collect())
+        .collect();
+    let dirs_pos: Vec<Vec<usize>> = dirs3
+        .iter()
+        .map(|d| d.iter().copied().filter(|&k| k < n).collect())
+        .collect();
     let all: Vec<usize> = (0..2 * n).filter(|&k| active[k]).collect();
     set_ndir(1);
     let mut secs = Vec::new();
@@ -1120,7 +1171,8 @@ fn sym_rnea_derivative_sections(
         let j = &model.joints[i];
         let l = &links[i];
         if let Some(p) = parent_of(i) {
-            if !dirs[p].is_empty() {
+            let fwd = if imu_sub[i] { &dirs3[p] } else { &dirs[p] };
+            if !fwd.is_empty() {
                 let (w_p, al_p, a_p) = parent_motion(i);
                 let arr = format!("tan[{p}][d]");
                 let (w_p, al_p, a_p) = (
@@ -1139,17 +1191,45 @@ fn sym_rnea_derivative_sections(
                     })
                     .collect();
                 secs.push(Section {
-                    head: Some(loop_head(&dirs[p])),
+                    head: Some(loop_head(fwd)),
+                    outputs,
+                });
+            }
+            if mk_sub[i] && !dirs_pos[p].is_empty() {
+                // world pose: R_i = R_p rt, p_i = p_p + R_p r
+                let pm = kinematics::body_motion(model, &links, j.parent, true);
+                let arr = format!("pos[{p}][d]");
+                let rp = tmat(&pm.rot_world, &arr);
+                let pp = tvec(&pm.p_world, &arr, 9);
+                let rw = rp.mul_mat(&l.rot_parent);
+                let pw = pp + rp.mul_vec(&l.r_parent);
+                let outputs = (0..12)
+                    .map(|c| {
+                        let e = if c < 9 {
+                            rw.0[c / 3][c % 3]
+                        } else {
+                            pw.0[c - 9]
+                        };
+                        (format!("pos[{i}][d][{c}]"), dv(e, 0), false)
+                    })
+                    .collect();
+                secs.push(Section {
+                    head: Some(loop_head(&dirs_pos[p])),
                     outputs,
                 });
             }
         }
         let mut outputs = Vec::new();
-        for (k, d) in [i, n + i].into_iter().enumerate() {
+        for (k, d) in [i, n + i, 2 * n + i].into_iter().enumerate() {
             if active[d] {
                 for c in 0..9 {
                     outputs.push((format!("tan[{i}][{d}][{c}]"), own[i][k][c], false));
                 }
+            }
+        }
+        if mk_sub[i] && active[i] {
+            for c in 0..12 {
+                outputs.push((format!("pos[{i}][{i}][{c}]"), own_pos[i][c], false));
             }
         }
         secs.push(Section {
@@ -1229,7 +1309,67 @@ fn sym_rnea_derivative_sections(
             });
         }
     }
+    if with_sensors {
+        // sensor partials `dy[r][d]`: IMUs from their body's motion tangent, markers from
+        // its pose tangent (sensors on the root have none)
+        for (k, imu) in model.imus.iter().enumerate() {
+            let BodyRef::Joint(b) = imu.body else {
+                continue;
+            };
+            if dirs3[b].is_empty() {
+                continue;
+            }
+            let l = &links[b];
+            let arr = format!("tan[{b}][d]");
+            let w = tvec(&l.omega, &arr, 0);
+            let al = tvec(&l.alpha, &arr, 3);
+            let a = tvec(&l.acc, &arr, 6);
+            let r = &imu.r_link_sensor;
+            let a_s = a + al.cross_real(r) + w.cross(&w.cross_real(r));
+            let g = imu.rot_link_sensor.apply_tr(&w);
+            let f = imu.rot_link_sensor.apply_tr(&a_s);
+            let outputs = (0..6)
+                .map(|c| {
+                    let e = if c < 3 { g.0[c] } else { f.0[c - 3] };
+                    (format!("dy[{}][d]", 6 * k + c), dv(e, 0), false)
+                })
+                .collect();
+            secs.push(Section {
+                head: Some(loop_head(&dirs3[b])),
+                outputs,
+            });
+        }
+        let off = 6 * model.imus.len();
+        for (k, mk) in model.markers.iter().enumerate() {
+            let BodyRef::Joint(b) = mk.body else {
+                continue;
+            };
+            if dirs_pos[b].is_empty() {
+                continue;
+            }
+            let l = &links[b];
+            let arr = format!("pos[{b}][d]");
+            let rw = tmat(&l.rot_world, &arr);
+            let pw = tvec(&l.p_world, &arr, 9);
+            let p = pw + rw.mul_vec(&Vec3::cst(mk.r_link_marker));
+            let outputs = (0..3)
+                .map(|c| (format!("dy[{}][d]", off + 3 * k + c), dv(p.0[c], 0), false))
+                .collect();
+            secs.push(Section {
+                head: Some(loop_head(&dirs_pos[b])),
+                outputs,
+            });
+        }
+    }
     secs
+}
+
+/// Tangent symbols of a rotation: primal `m`, derivatives from the loop inputs
+/// `{arr}[0..9]` (row-major).
+fn tmat(m: &Mat3<Sym>, arr: &str) -> Mat3<Sym> {
+    Mat3(std::array::from_fn(|r| {
+        std::array::from_fn(|c| tsym(val(m.0[r][c]), loop_in(format!("{arr}[{}]", 3 * r + c))))
+    }))
 }
 
 struct Factor {
@@ -1535,31 +1675,26 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
     // the derivative directions (see `sym_rnea_derivative_sections`) and
     // `d qdd/dx = -M^-1 d tau/dx`.
     let rnea_derivatives = |with_sensors: bool| {
-        // sensor partials by symbolic forward mode in the directions q (0..n), qd (n..2n)
-        // and qdd (2n..3n)
-        build(if with_sensors { 3 * n } else { 1 }, || {
-            let q0 = inputs(n, "q", &names, None);
-            let qd0 = inputs(n, "qd", &names, None);
+        build(1, || {
+            let q = inputs(n, "q", &names, None);
+            let qd = inputs(n, "qd", &names, None);
             let tau = inputs(n, "tau", &names, None);
             let mut links = fresh_links();
-            // forward dynamics on the primal values (no directions); the derivative code
-            // below shares every value subexpression with it through hash-consing
-            let (m, f, qdd0) = sym_forward(&mbody, &q0, &qd0, &tau, &mut links);
+            let (m, f, qdd) = sym_forward(&mbody, &q, &qd, &tau, &mut links);
             let mut o = Vec::new();
-            let mut y = Vec::new();
             if with_sensors {
-                let q = inputs(n, "q", &names, Some(0));
-                let qd = inputs(n, "qd", &names, Some(n));
-                let qdd: Vec<Sym> = (0..n).map(|i| seeded(qdd0[i], 2 * n + i)).collect();
                 kinematics::positions(&mbody, &q, &mut links);
                 kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
-                y = vec![cst(0.0); ny];
+                let mut y = vec![cst(0.0); ny];
                 sensors::readings(&mbody, &links, &mut y);
                 hint_links(&links, &names, &["p", "w", "al", "a"]);
+                for (r, yr) in y.iter().enumerate() {
+                    o.push((format!("o.y[{r}]"), val(*yr)));
+                }
             }
-            hint_trig(&q0, &names);
+            hint_trig(&q, &names);
             let minv = sym_inverse(&f);
-            for (i, x) in qdd0.iter().enumerate() {
+            for (i, x) in qdd.iter().enumerate() {
                 hint(*x, format!("qdd_{}", names.joints[i]));
                 o.push((format!("o.qdd[{i}]"), val(*x)));
             }
@@ -1574,26 +1709,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
                     o.push((format!("o.dqdd_dtau[{}]", i * n + c), val(minv[i][c])));
                 }
             }
-            // The sensor partials one derivative direction after the other (the emission
-            // order follows the outputs: one direction's chain of derivative values is
-            // computed, used and dropped before the next); the assembly
-            // `d y/dx += d y/d qdd d qdd/dx` runs as loops after the straight-line code.
-            let sensor_dirs = if y.is_empty() { 0 } else { 3 * n };
-            for d in 0..sensor_dirs {
-                let (g, c) = (d / n, d % n);
-                for (r, yr) in y.iter().enumerate() {
-                    let place = match g {
-                        0 => format!("o.dy_dq[{}]", r * n + c),
-                        1 => format!("o.dy_dqd[{}]", r * n + c),
-                        _ => format!("dy_dqdd[{}]", r * n + c),
-                    };
-                    o.push((place, with(|cx| cx.deriv(*yr, d))));
-                }
-            }
-            for (r, yr) in y.iter().enumerate() {
-                o.push((format!("o.y[{r}]"), val(*yr)));
-            }
-            let sections = sym_rnea_derivative_sections(&mbody, &q0, &qd0, &qdd0);
+            let sections = sym_rnea_derivative_sections(&mbody, &q, &qd, &qdd, with_sensors);
             Body {
                 outputs: o,
                 sections,
@@ -1602,24 +1718,42 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
     };
     let (der_body, der_ops) = rnea_derivatives(true);
     let (fdd_body, fdd_ops) = rnea_derivatives(false);
-    let arrays = format!(
-        "    let mut tan = [[[S::zero(); 9]; {nd}]; {n}];\n    \
-         let mut wr = [[[S::zero(); 6]; {nd}]; {n}];\n    \
-         let mut dtau = [[S::zero(); {nd}]; {n}];\n",
-        nd = 2 * n
-    );
+    // runtime arrays of the loops (see `sym_rnea_derivative_sections`), declared when used
+    let chain = mbody
+        .joints
+        .iter()
+        .any(|j| matches!(j.parent, BodyRef::Joint(_)));
+    let arrays = |nt: usize| {
+        let wr = if chain {
+            format!("    let mut wr = [[[S::zero(); 6]; {}]; {n}];\n", 2 * n)
+        } else {
+            String::new()
+        };
+        format!(
+            "    let mut tan = [[[S::zero(); 9]; {nt}]; {n}];\n{wr}    \
+             let mut dtau = [[S::zero(); {nd}]; {n}];\n",
+            nd = 2 * n
+        )
+    };
     let fd_assembly = format!(
         "    neg_mul_cols(o.dqdd_dtau, &dtau, 0, o.dqdd_dq);\n    \
          neg_mul_cols(o.dqdd_dtau, &dtau, {n}, o.dqdd_dqd);\n"
     );
-    let fdd_body = format!("{arrays}{fdd_body}{fd_assembly}");
+    let fdd_body = format!("{}{fdd_body}{fd_assembly}", arrays(2 * n));
+    let moving_marker = mbody
+        .markers
+        .iter()
+        .any(|m| matches!(m.body, BodyRef::Joint(_)));
+    let pos_array = if !moving_marker {
+        String::new()
+    } else {
+        format!("    let mut pos = [[[S::zero(); 12]; {n}]; {n}];\n")
+    };
     let der_body = format!(
-        "{arrays}    let mut dy_dqdd = [S::zero(); {nyn}];\n{der_body}{fd_assembly}    \
-         mul_acc(&dy_dqdd, o.dqdd_dq, o.dy_dq);\n    \
-         mul_acc(&dy_dqdd, o.dqdd_dqd, o.dy_dqd);\n    \
-         *o.dy_dtau = [S::zero(); {nyn}];\n    \
-         mul_acc(&dy_dqdd, o.dqdd_dtau, o.dy_dtau);\n",
-        nyn = ny * n
+        "{}{pos_array}    let mut dy = [[S::zero(); {n3}]; {ny}];\n{der_body}{fd_assembly}    \
+         sensor_assembly(&dy, o.dqdd_dq, o.dqdd_dqd, o.dqdd_dtau, o.dy_dq, o.dy_dqd, o.dy_dtau);\n",
+        arrays(3 * n),
+        n3 = 3 * n
     );
 
     // ----- assemble the module text -----
@@ -1825,17 +1959,33 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         }}
     }}
 
-    /// `out += a b` for row-major `a` and `out` with `RN / {n}` rows and a {n} x {n} `b`
-    /// (`d y/dx += d y/d qdd d qdd/dx`).
+    /// The total sensor Jacobians from the partials `dy[r][d]` (directions q, qd, qdd):
+    /// `d y/dx = dy/dx + dy/d qdd d qdd/dx`, `d y/d tau = dy/d qdd M^-1` (row-major `r * {n} + c`).
     #[inline(never)]
-    fn mul_acc<S: Scalar, const RN: usize>(a: &[S; RN], b: &[S; {nn}], out: &mut [S; RN]) {{
-        for r in 0..RN / {n} {{
+    #[allow(clippy::too_many_arguments)]
+    fn sensor_assembly<S: Scalar>(
+        dy: &[[S; {n3}]; {ny}],
+        dqdd_dq: &[S; {nn}],
+        dqdd_dqd: &[S; {nn}],
+        minv: &[S; {nn}],
+        dy_dq: &mut [S; {nyn}],
+        dy_dqd: &mut [S; {nyn}],
+        dy_dtau: &mut [S; {nyn}],
+    ) {{
+        for r in 0..{ny} {{
             for c in 0..{n} {{
-                let mut s = out[r * {n} + c];
+                let mut sq = dy[r][c];
+                let mut sqd = dy[r][{n} + c];
+                let mut st = S::zero();
                 for k in 0..{n} {{
-                    s += a[r * {n} + k] * b[k * {n} + c];
+                    let a = dy[r][{n2} + k];
+                    sq += a * dqdd_dq[k * {n} + c];
+                    sqd += a * dqdd_dqd[k * {n} + c];
+                    st += a * minv[k * {n} + c];
                 }}
-                out[r * {n} + c] = s;
+                dy_dq[r * {n} + c] = sq;
+                dy_dqd[r * {n} + c] = sqd;
+                dy_dtau[r * {n} + c] = st;
             }}
         }}
     }}
@@ -1879,6 +2029,8 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         ty = type_name,
         nyn = ny * n,
         nd = 2 * n,
+        n2 = 2 * n,
+        n3 = 3 * n,
     );
     let kernels = [
         (
@@ -1902,7 +2054,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
             fd_body,
         ),
         (
-            "Forward dynamics, sensor readings and their exact first derivatives (`d tau/d(q, qd)` of\n    /// RNEA in loops over the directions, then `d qdd/dx = -M^-1 d tau/dx`; the sensors by\n    /// unrolled symbolic forward mode); writes `M`'s diagonal and the pivots to `diag` and\n    /// `pivots` for [`check_factor`].",
+            "Forward dynamics, sensor readings and their exact first derivatives (`d tau/d(q, qd)` of\n    /// RNEA and the sensor partials in loops over the directions, then `d qdd/dx = -M^-1 d tau/dx`\n    /// and `d y/dx += d y/d qdd d qdd/dx`); writes `M`'s diagonal and the pivots to `diag` and\n    /// `pivots` for [`check_factor`].",
             format!("pub fn derivatives_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], tau: &[S; {n}], o: &mut DerivativeArrays<'_, S>, diag: &mut [S; {n}], pivots: &mut [S; {n}])"),
             der_body,
         ),
