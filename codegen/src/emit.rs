@@ -26,8 +26,8 @@
 //!   pose tangents for markers), and the same assembly as `GenericModel::derivatives`
 //!   (`d y/dx += d y/d qdd d qdd/dx`, `d y/d tau = d y/d qdd M^-1`) as a loop.
 //!
-//! Straight-line statements are emitted depth-first from the outputs (each value shortly
-//! before its first use). Fully unrolled derivative code is large (about 100 KB of x86 code
+//! Straight-line kernels are emitted depth-first from the outputs (each value shortly before
+//! its first use); the kernels with loops in creation order (see `render`). Fully unrolled derivative code is large (about 100 KB of x86 code
 //! for a 6-DoF arm with dense joint rotations), runs from outside the instruction cache and
 //! costs flash on the MCU; the loops keep the per-direction work small and cached.
 
@@ -748,6 +748,13 @@ fn render(g: &Graph, body: &Body) -> (String, usize) {
             .map(|i| Ex::N(i as u32))
             .collect();
         primal.extend(dfs_order(g, &frontier, &mut done, None));
+    }
+    if !body.sections.is_empty() {
+        // With the derivative directions in loops, the straight-line part holds only values
+        // (and loop coefficients) and the algorithm's own (creation) order measured as fast or
+        // faster (KUKA `derivatives` f64 about 9 % faster); depth-first pays off when
+        // unrolled code interleaves many derivative directions.
+        primal.sort_unstable();
     }
     let mut count = primal.iter().filter(is_op).count();
     // Straight-line code in blocks of CHUNK statements, each returning the values used after
