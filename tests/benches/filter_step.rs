@@ -1,7 +1,8 @@
 //! Host time of one filter step (predict + iterated update) on the KUKA model with 6 IMUs,
-//! f64 and f32, 1-3 iterations: the run-time model (`HostModel`, any URDF) and the code
-//! generated for this URDF. Inputs: the first 500 samples of the real KUKA trial_1, cycled
-//! with increasing time stamps. Needs ../shared (skips with a message otherwise).
+//! f64 and f32, 1-3 iterations, without and with gyro-bias states (nx 18 / 36): the run-time
+//! model (`HostModel`, any URDF) and the code generated for this URDF. Inputs: the first
+//! 500 samples of the real KUKA trial_1, cycled with increasing time stamps. Needs ../shared
+//! (skips with a message otherwise).
 //!
 //! `cargo bench -p dynamocap-tests --bench filter_step`
 
@@ -62,6 +63,7 @@ fn config<R: Real>(iterations: usize) -> FilterConfig<R> {
     c.process.qd = f(0.0);
     c.process.tau = f(5.0);
     c.process.tau_accel = f(1.0);
+    c.initial.gyro_bias = f(0.005);
     c
 }
 
@@ -109,7 +111,7 @@ fn bench_dims<R: Real, M: DynamicsModel<R> + Clone>(
     let mut group = c.benchmark_group(format!("filter_step/{name}"));
     for it in 1..=3 {
         let mut buf = vec![R::from_f64(0.0); dims.buffer_len()];
-        let mut x0 = vec![R::from_f64(0.0); dims.state_len()];
+        let mut x0 = vec![R::from_f64(0.0); 3 * dims.dof];
         for (x, q) in x0.iter_mut().zip(&s.q0) {
             *x = R::from_f64(*q);
         }
