@@ -578,7 +578,12 @@ fn replay(out: &Path, root: &Path) {
             .first()
             .map(|row| {
                 row.iter()
-                    .map(|s| Some([s[0] as f64, s[1] as f64, s[2] as f64]))
+                    .map(|s| {
+                        let g = [s[0] as f64, s[1] as f64, s[2] as f64];
+                        // saturated readings are left out, as in the host pipeline
+                        let sat = g.iter().any(|v| v.abs() >= cfg.filter.gyro_range);
+                        (!sat).then_some(g)
+                    })
                     .collect()
             })
             .unwrap_or_default();

@@ -151,8 +151,9 @@ impl<'a> TrialColumns<'a> {
 }
 
 /// The initial joint velocities of `initial.velocity`: `"gyros"` fits them to the first
-/// row's gyroscope readings at `q0` (zero when those do not determine every joint, e.g. a
-/// first row of NaN); `"zero"` starts at rest.
+/// row's gyroscope readings at `q0` (an IMU whose reading is missing or saturated is left
+/// out; zero when the rest do not determine every joint, e.g. a first row of NaN); `"zero"`
+/// starts at rest.
 pub fn initial_velocity(
     model: &LoadedModel,
     trial: &Trial,
@@ -171,7 +172,9 @@ pub fn initial_velocity(
             let c = col(trial, &format!("{}.gyr_{axis}", s.name))?;
             g[a] = c.first().copied().unwrap_or(f64::NAN);
         }
-        gyro.push(Some(g));
+        // a saturated reading (as the filter treats it) says nothing about the velocity
+        let saturated = g.iter().any(|v| v.abs() >= cfg.filter.gyro_range);
+        gyro.push((!saturated).then_some(g));
     }
     Ok(
         dynamocap_codegen::velocity_from_gyros(model, q0, &gyro, registration)

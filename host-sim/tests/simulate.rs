@@ -1203,7 +1203,8 @@ fn timing_kuka_track_30s() {
 
 /// The filter's start velocity (`initial.velocity = "gyros"`) is the least-squares fit to
 /// the first sample's gyroscopes: on a clean simulated trial that starts in motion it is the
-/// true velocity; `"zero"` starts at rest.
+/// true velocity; saturated readings are left out (none left: at rest); `"zero"` starts at
+/// rest.
 #[test]
 fn start_velocity_is_fitted_to_the_first_gyroscope_sample() {
     use dynamocap_host_sim::config::RunConfig;
@@ -1228,6 +1229,11 @@ fn start_velocity_is_fitted_to_the_first_gyroscope_sample() {
     for (a, b) in qd0.iter().zip(&qd_true) {
         assert!((a - b).abs() < 1e-9, "{qd0:?} vs {qd_true:?}");
     }
+    // every reading at or beyond the gyro range (saturated): nothing to fit, start at rest
+    let mut sat = cfg.clone();
+    sat.filter.gyro_range = 1e-3;
+    let rest = initial_velocity(&model, &out.trial, &sat, &q0, None).unwrap();
+    assert!(rest.iter().all(|v| *v == 0.0), "{rest:?}");
     cfg.initial.velocity = "zero".into();
     let rest = initial_velocity(&model, &out.trial, &cfg, &q0, None).unwrap();
     assert!(rest.iter().all(|v| *v == 0.0));
