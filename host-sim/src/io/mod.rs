@@ -192,6 +192,46 @@ pub(crate) fn quote_cell(cell: &str) -> String {
 ///
 /// Requires a `t` column with finite values. `allow_infinite` decides whether `inf` cells in other
 /// columns are accepted (estimates diagnostics) or an [`ErrorKind::InfiniteValue`] error (trials).
+/// The error for a data row of `count` cells where one per label is expected, if any
+/// (truncated: names the first missing column; too long). `expected` words the expected
+/// width for the message ("the header has 7", "7 labels").
+pub(crate) fn row_width_error(
+    path: &Path,
+    line: usize,
+    count: usize,
+    labels: &[String],
+    expected: &str,
+) -> Option<TrialError> {
+    let n = labels.len();
+    if count < n {
+        Some(
+            TrialError::new(
+                ErrorKind::TruncatedRow,
+                path,
+                format!(
+                    "truncated row: {count} cells, {expected}; first missing column {} {:?}",
+                    count + 1,
+                    labels[count]
+                ),
+            )
+            .at_line(line)
+            .at_column(count + 1, &labels[count]),
+        )
+    } else if count > n {
+        Some(
+            TrialError::new(
+                ErrorKind::TooManyCells,
+                path,
+                format!("too many cells: {count}, {expected}"),
+            )
+            .at_line(line)
+            .at_column(n + 1, ""),
+        )
+    } else {
+        None
+    }
+}
+
 pub(crate) fn read_csv_table(path: &Path, allow_infinite: bool) -> Result<CsvTable, TrialError> {
     let file = std::fs::File::open(path).map_err(|e| TrialError::io(path, "cannot open", &e))?;
     let mut reader = BufReader::with_capacity(1 << 16, file);
@@ -325,27 +365,14 @@ pub(crate) fn read_csv_table(path: &Path, allow_infinite: bool) -> Result<CsvTab
             }
             data[c].push(v);
         }
-        if count < ncols {
-            return Err(TrialError::new(
-                ErrorKind::TruncatedRow,
-                path,
-                format!(
-                    "truncated row: {count} cells, the header has {ncols}; first missing column {} {:?}",
-                    count + 1,
-                    columns[count]
-                ),
-            )
-            .at_line(line_no)
-            .at_column(count + 1, &columns[count]));
-        }
-        if count > ncols {
-            return Err(TrialError::new(
-                ErrorKind::TooManyCells,
-                path,
-                format!("too many cells: {count}, the header has {ncols}"),
-            )
-            .at_line(line_no)
-            .at_column(ncols + 1, ""));
+        if let Some(e) = row_width_error(
+            path,
+            line_no,
+            count,
+            &columns,
+            &format!("the header has {ncols}"),
+        ) {
+            return Err(e);
         }
         row_lines.push(line_no);
     }

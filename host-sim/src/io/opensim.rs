@@ -362,27 +362,10 @@ impl OpenSimTable {
                 };
                 data[c].push(v);
             }
-            if count < ncols {
-                return Err(TrialError::new(
-                    ErrorKind::TruncatedRow,
-                    path,
-                    format!(
-                        "truncated row: {count} cells, {ncols} labels; first missing column {} {:?}",
-                        count + 1,
-                        labels[count]
-                    ),
-                )
-                .at_line(no)
-                .at_column(count + 1, &labels[count]));
-            }
-            if count > ncols {
-                return Err(TrialError::new(
-                    ErrorKind::TooManyCells,
-                    path,
-                    format!("too many cells: {count}, {ncols} labels"),
-                )
-                .at_line(no)
-                .at_column(ncols + 1, ""));
+            if let Some(e) =
+                super::row_width_error(path, no, count, &labels, &format!("{ncols} labels"))
+            {
+                return Err(e);
             }
         }
         let rows = data.first().map_or(0, Vec::len);
