@@ -38,6 +38,23 @@ pub const IMUS: usize = trial::IMUS;
 const _: () = assert!(IMUS == MODEL_IMUS, "trial and model IMU counts differ");
 const QUEUE: usize = 8;
 
+/// Sample set `k` of the embedded trial with its recorded f32 readings as they are (no
+/// register quantization, every IMU online): for driving the estimator directly.
+pub fn recorded_set(k: usize) -> SampleSet<IMUS> {
+    let mut set = SampleSet::<IMUS> {
+        seq: k as u32,
+        t_us: u64::from(trial::TIMES_US[k]),
+        samples: [crate::imu::ImuSample::NAN; IMUS],
+        flags: [0; IMUS],
+    };
+    for (i, s) in set.samples.iter_mut().enumerate() {
+        let d = &trial::DATA[k * IMUS + i];
+        s.gyro = [d[0], d[1], d[2]];
+        s.acc = [d[3], d[4], d[5]];
+    }
+    set
+}
+
 /// The injected fault: the last IMU fails with bus errors for samples 60..75.
 pub static FAULTS: [Fault; 1] = [Fault {
     part: IMUS - 1,

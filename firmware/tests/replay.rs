@@ -4,7 +4,7 @@
 //! compares them with the firmware's output (host and Cortex-M4F must agree bit for bit)
 //! and embeds the checksum in the firmware build as `DYNAMOCAP_REPLAY_EXPECT`.
 
-use dynamocap_firmware::hub::{flags, SampleSet};
+use dynamocap_firmware::hub::flags;
 use dynamocap_firmware::imu::ImuSample;
 use dynamocap_firmware::replay::{self, trial, Hooks, IMUS};
 use dynamocap_firmware::replay_step::{Stepper, BUFFER_LEN, DOF, MODEL_IMUS};
@@ -45,22 +45,7 @@ fn host_replay_matches_firmware_loop() {
 fn offline_and_saturated_sensors_become_skipped_blocks() {
     let mut storage = vec![0.0f32; BUFFER_LEN];
     let mut s = Stepper::new(&mut storage).unwrap();
-    let k = 0;
-    let mut set = SampleSet::<IMUS> {
-        seq: 0,
-        t_us: 0,
-        samples: [ImuSample {
-            gyro: trial::DATA[k][..3].try_into().unwrap(),
-            acc: trial::DATA[k][3..].try_into().unwrap(),
-        }; IMUS],
-        flags: [0; IMUS],
-    };
-    for i in 0..IMUS {
-        set.samples[i] = ImuSample {
-            gyro: trial::DATA[i][..3].try_into().unwrap(),
-            acc: trial::DATA[i][3..].try_into().unwrap(),
-        };
-    }
+    let mut set = replay::recorded_set(0);
     let all = s.step(&set);
     assert_eq!(all.diag.blocks_used as usize, 2 * MODEL_IMUS);
     set.seq = 1;
@@ -82,20 +67,7 @@ fn estimator_on_unquantized_trial() {
     let mut s = Stepper::new(&mut storage).unwrap();
     let (mut e2, mut n) = (0.0f64, 0usize);
     for k in 0..trial::STEPS {
-        let mut set = SampleSet::<IMUS> {
-            seq: k as u32,
-            t_us: u64::from(trial::TIMES_US[k]),
-            samples: [ImuSample::NAN; IMUS],
-            flags: [0; IMUS],
-        };
-        for i in 0..IMUS {
-            let d = &trial::DATA[k * IMUS + i];
-            set.samples[i] = ImuSample {
-                gyro: [d[0], d[1], d[2]],
-                acc: [d[3], d[4], d[5]],
-            };
-        }
-        let out = s.step(&set);
+        let out = s.step(&replay::recorded_set(k));
         assert!(out.error.is_none());
         if let Some(t) = trial::TRUTH_Q.get(k) {
             for (a, b) in out.q.iter().zip(t) {

@@ -20,9 +20,7 @@ use cortex_m_semihosting::hprintln;
 use dynamocap_estimator::dynamics::{Derivatives, DynamicsError};
 use dynamocap_estimator::linalg::{factor_equilibrated, inverse_equilibrated};
 use dynamocap_estimator::DynamicsModel;
-use dynamocap_firmware::hub::SampleSet;
-use dynamocap_firmware::imu::ImuSample;
-use dynamocap_firmware::replay::{trial, IMUS};
+use dynamocap_firmware::replay::{recorded_set, trial};
 use dynamocap_firmware::replay_step::{ReplayModel, Stepper, BUFFER_LEN, DIMS};
 use dynamocap_firmware::rt;
 
@@ -94,23 +92,6 @@ impl DynamicsModel<f32> for Windowed {
     }
 }
 
-fn set_at(k: usize) -> SampleSet<IMUS> {
-    let mut set = SampleSet::<IMUS> {
-        seq: k as u32,
-        t_us: u64::from(trial::TIMES_US[k]),
-        samples: [ImuSample::NAN; IMUS],
-        flags: [0; IMUS],
-    };
-    for i in 0..IMUS {
-        let d = &trial::DATA[k * IMUS + i];
-        set.samples[i] = ImuSample {
-            gyro: [d[0], d[1], d[2]],
-            acc: [d[3], d[4], d[5]],
-        };
-    }
-    set
-}
-
 #[entry]
 fn main() -> ! {
     let steps = PROFILE_STEPS.min(trial::STEPS);
@@ -122,7 +103,7 @@ fn main() -> ! {
         };
         for k in 0..steps {
             hprintln!("profile step {}", k);
-            let out = s.step(&set_at(k));
+            let out = s.step(&recorded_set(k));
             core::hint::black_box(out);
         }
     });
@@ -133,7 +114,7 @@ fn main() -> ! {
             rt::exit(2)
         };
         for k in 0..steps {
-            let set = set_at(k);
+            let set = recorded_set(k);
             core::hint::black_box(win("step", || s.step(&set)));
         }
     });
