@@ -868,11 +868,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         //   qd+ = qd + h qdd           -> [h Aq, I + h Aqd, h Minv, 0]
         // ap = A P computed row by row without forming A, as sums of scaled rows of P
         // (contiguous, so the inner loops run without bounds checks).
-        fn axpy<R: Real>(y: &mut [R], a: R, x: &[R]) {
-            for (yv, xv) in y.iter_mut().zip(x) {
-                *yv += a * *xv;
-            }
-        }
+        use crate::linalg::axpy;
         for r in 0..2 * n {
             let (i, c) = if r < n { (r, h2h) } else { (r - n, h) };
             let row = &mut b.ap[r * nx..(r + 1) * nx];
@@ -1372,6 +1368,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 let sz =
                     Self::predict_block(&self.dims, self.b.reg, self.b.x, self.b.y, blk, &mut yp);
                 let _ = self.block_jacobian(blk, true);
+                let cols = block_columns(self.b.hb, nx, 3 * self.dims.dof, sz);
                 let s = self.block_std(blk);
                 let w = R::from_f64(1.0) / (s * s);
                 for r in 0..sz {
@@ -1387,7 +1384,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 if it == 0 && !needs_s {
                     self.b.nis[blk] = R::from_f64(f64::NAN);
                 }
-                if it == 0 && needs_s && self.gate(blk, sz, w) {
+                if it == 0 && needs_s && self.gate(blk, sz, w, cols) {
                     self.b.status[blk] = R::from_f64(STATUS_REJECTED);
                     diag.blocks_rejected += 1;
                     diag.health |= health::BLOCK_REJECTED;
@@ -1396,14 +1393,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 for r in 0..sz {
                     meas_cost += self.b.rb[r] * self.b.rb[r] * w;
                 }
-                self.accumulate_block(sz, w);
+                self.accumulate_block(sz, w, cols);
             }
-            // mirror the upper triangle
-            for i in 0..nx {
-                for j in 0..i {
-                    self.b.lam[i * nx + j] = self.b.lam[j * nx + i];
-                }
-            }
+            crate::linalg::mirror_upper(self.b.lam, nx);
             cost_i = prior_cost + meas_cost;
             if it == 0 {
                 diag.cost_before = cost_i;
@@ -1489,20 +1481,18 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         self.fold_registration();
     }
 
-    /// Adds block `hb` (rows `sz`, weight `w`, residual `rb`) to the information matrix
-    /// (upper triangle) and the gradient. The rows are dense over `(q, qd, tau)` and have a
+    /// Adds block `hb` (rows `sz`, weight `w`, residual `rb`, columns from [`block_columns`])
+    /// to the information matrix (upper triangle) and the gradient. The rows are dense over `(q, qd, tau)` and have a
     /// few entries among the optional states (a bias, a rotation), so the work is the dense
     /// `3n x 3n` part plus those columns, not `nx^2` per row.
     #[inline(never)]
-    fn accumulate_block(&mut self, sz: usize, w: R) {
+    fn accumulate_block(&mut self, sz: usize, w: R, (d3, ex, nex): BlockColumns) {
         let nx = self.dims.state_len();
-        let d3 = 3 * self.dims.dof;
         let zero = R::from_f64(0.0);
         let b = &mut self.b;
         for r in sz..3 {
             b.rb[r] = zero; // the unused rows of hb are zero: keep 0 * residual finite
         }
-        let (d3, ex, nex) = block_columns(b.hb, nx, d3, sz);
         let (h0, rest) = b.hb.split_at(nx);
         let (h1, h2) = rest.split_at(nx);
         let (r0, r1, r2) = (b.rb[0], b.rb[1], b.rb[2]);
@@ -1532,7 +1522,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     }
 
     /// Chi-square gate on the innovation in `rb` of a block with Jacobian `hb`: true = reject.
-    fn gate(&mut self, blk: usize, sz: usize, w: R) -> bool {
+    fn gate(&mut self, blk: usize, sz: usize, w: R, (d3, ex, nex): BlockColumns) -> bool {
         let thr = if sz == 3 {
             self.cfg.gate_chi2_3
         } else {
@@ -1541,7 +1531,6 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let (kind, _) = self.block_info(blk);
         let nx = self.dims.state_len();
         let zero = R::from_f64(0.0);
-        let (d3, ex, nex) = block_columns(self.b.hb, nx, 3 * self.dims.dof, sz);
         let b = &mut self.b;
         // S = H Pbar H^T + R over the block's columns only (see `block_columns`)
         let mut s = [[zero; 3]; 3];
@@ -1672,13 +1661,12 @@ enum XSel {
     Trial,
 }
 
-/// `G = C Exp(d)`: the full registration of IMU `k` at state `xs`.
 /// The columns that block rows `hb[..sz]` can touch: `(d, ex, nex)` = a dense range `0..d`
 /// (the `d3 = 3n` columns of `(q, qd, tau)`) plus the sorted optional-state columns
 /// `ex[..nex]` that any row touches (a bias, a rotation: at most 6). With more than 9 such
 /// columns (a layout this filter does not have yet) everything is treated as dense:
 /// `(nx, _, 0)`.
-fn block_columns<R: Real>(hb: &[R], nx: usize, d3: usize, sz: usize) -> (usize, [usize; 9], usize) {
+fn block_columns<R: Real>(hb: &[R], nx: usize, d3: usize, sz: usize) -> BlockColumns {
     let zero = R::from_f64(0.0);
     let mut ex = [0usize; 9];
     let mut nex = 0;
@@ -1694,6 +1682,10 @@ fn block_columns<R: Real>(hb: &[R], nx: usize, d3: usize, sz: usize) -> (usize, 
     (d3, ex, nex)
 }
 
+/// `(dense end, extra columns, count of extra columns)` of a block: see [`block_columns`].
+type BlockColumns = (usize, [usize; 9], usize);
+
+/// `G = C Exp(d)`: the full registration of IMU `k` at state `xs`.
 fn registration_total<R: Real>(reg: &[R], k: usize, xs: &[R], d: &FilterDims) -> Mat3<R> {
     let mut c = Mat3::identity();
     for i in 0..3 {

@@ -182,6 +182,22 @@ pub fn cholesky_solve_columns<R: Real>(l: &[R], n: usize, b: &mut [R], m: usize,
 
 /// Writes `(L L^T)^-1` into `inv` (`n x n`), using `col` (length `>= n`) as scratch.
 pub fn cholesky_inverse<R: Real>(l: &[R], n: usize, inv: &mut [R], col: &mut [R]) {
+    cholesky_inverse_upper(l, n, inv, col);
+    mirror_upper(inv, n);
+}
+
+/// Copies the upper triangle of the `n x n` matrix `a` onto its lower triangle.
+pub fn mirror_upper<R: Real>(a: &mut [R], n: usize) {
+    for i in 0..n {
+        for j in 0..i {
+            a[i * n + j] = a[j * n + i];
+        }
+    }
+}
+
+/// [`cholesky_inverse`] up to its upper triangle (with the diagonal); the strict lower
+/// triangle of `inv` is left as scratch.
+fn cholesky_inverse_upper<R: Real>(l: &[R], n: usize, inv: &mut [R], col: &mut [R]) {
     // 1. W = L^-1, row by row: W_i = -(1/L_ii) sum_{k<i} L_ik W_k, as contiguous axpys of
     //    earlier rows, two at a time. Its strict lower triangle lives in `inv`, its diagonal
     //    in `col`.
@@ -253,11 +269,6 @@ pub fn cholesky_inverse<R: Real>(l: &[R], n: usize, inv: &mut [R], col: &mut [R]
         }
         bottom[k] += dk * dk;
     }
-    for i in 0..n {
-        for j in 0..i {
-            inv[i * n + j] = inv[j * n + i];
-        }
-    }
 }
 
 /// `A = (A + A^T) / 2` in place.
@@ -314,7 +325,7 @@ pub fn solve_equilibrated<R: Real>(l: &[R], n: usize, scale: &[R], b: &mut [R]) 
 
 /// Writes `A^-1` into `inv` with the factor of [`factor_equilibrated`]; `col` is scratch.
 pub fn inverse_equilibrated<R: Real>(l: &[R], n: usize, scale: &[R], inv: &mut [R], col: &mut [R]) {
-    cholesky_inverse(l, n, inv, col);
+    cholesky_inverse_upper(l, n, inv, col);
     // scale the upper triangle and mirror it, so that the result is exactly symmetric
     for (i, row) in inv.chunks_exact_mut(n).enumerate().take(n) {
         let si = scale[i];
@@ -322,11 +333,7 @@ pub fn inverse_equilibrated<R: Real>(l: &[R], n: usize, scale: &[R], inv: &mut [
             *v = *v * si * *sj;
         }
     }
-    for i in 0..n {
-        for j in 0..i {
-            inv[i * n + j] = inv[j * n + i];
-        }
-    }
+    mirror_upper(inv, n);
 }
 
 #[cfg(test)]
