@@ -538,6 +538,15 @@ fn replay(out: &Path, root: &Path) {
     if cfg.measurements.encoders || cfg.measurements.markers {
         println!("cargo:warning=replay: encoders and markers are not replayed (IMU only)");
     }
+    if cfg.estimate.imu_rotation {
+        // The firmware runs with the registration it is built with: calibrate on the host
+        // and build from the calibrated model directory. Online registration states (3 per IMU,
+        // nx 36 -> 54 for the KUKA) would take the step far over the MCU budget.
+        println!(
+            "cargo:warning=replay: estimate.imu_rotation is a host option; the firmware uses the model's registration as built (run `dynamocap calibrate` and build from its output)"
+        );
+        cfg.estimate.imu_rotation = false;
+    }
     let zero_torque = match ZeroTorqueMode::parse(&cfg.measurements.zero_torque) {
         Ok(ZeroTorqueMode::None) => "ZeroTorque::Never".to_string(),
         Ok(ZeroTorqueMode::Always) => "ZeroTorque::Always".to_string(),

@@ -159,6 +159,7 @@ struct ImuToml {
     xyz: Vec<f64>,
     rotation: Option<Vec<Vec<f64>>>,
     rpy: Option<Vec<f64>>,
+    rotation_std_deg: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -197,6 +198,10 @@ pub struct SensorInfo {
     pub link: String,
     /// Name of the moving body (its child link) or root link it was re-attached to.
     pub body_link: String,
+    /// Uncertainty of an IMU's rotation on its link (rad, one std per direction), from
+    /// model.toml's `rotation_std_deg` (written by `dynamocap calibrate`); `None` when not
+    /// given (the filter then uses its configured `initial.imu_rotation_std`). Markers: `None`.
+    pub rotation_std: Option<f64>,
 }
 
 /// A validated model, ready for the estimator (f64 description plus names).
@@ -883,10 +888,23 @@ fn load_from_strings(
             r_link_sensor: pose.trans + pose.rot.mul_vec(&Vec3(xyz)),
             rot_link_sensor: pose.rot.mul_mat(&rot),
         });
+        let rotation_std = match s.rotation_std_deg {
+            Some(v) if !(v.is_finite() && v > 0.0) => {
+                return Err(err(
+                    toml_path,
+                    LoadErrorKind::BadValue(format!(
+                    "imu \"{}\": rotation_std_deg must be a positive number of degrees, got {v}",
+                    s.name
+                )),
+                ))
+            }
+            v => v.map(f64::to_radians),
+        };
         imu_info.push(SensorInfo {
             name: s.name.clone(),
             link: s.link.clone(),
             body_link,
+            rotation_std,
         });
     }
     let mut markers = Vec::new();
@@ -911,6 +929,7 @@ fn load_from_strings(
             name: s.name.clone(),
             link: s.link.clone(),
             body_link,
+            rotation_std: None,
         });
     }
     let gravity = match &mt.gravity {

@@ -351,6 +351,20 @@ fn rotation_and_rpy_together_are_rejected() {
 }
 
 #[test]
+fn rotation_uncertainty_is_read_and_validated() {
+    let base = "[[imu]]\nname = \"imu_x\"\nlink = \"l2\"\nxyz = [0.0, 0.0, 0.0]\n";
+    let m = load_ok(&toml(&format!("{base}rotation_std_deg = 0.5")), &arm());
+    let sd = m.imu_info[0].rotation_std.expect("rotation_std read");
+    assert!((sd - 0.5f64.to_radians()).abs() < 1e-15, "{sd}");
+    let m = load_ok(&toml(base), &arm());
+    assert_eq!(m.imu_info[0].rotation_std, None);
+    for bad in ["-1.0", "0.0", "nan"] {
+        let msg = load_err(&toml(&format!("{base}rotation_std_deg = {bad}")), &arm());
+        assert_mentions(&msg, &["imu \"imu_x\"", "rotation_std_deg"]);
+    }
+}
+
+#[test]
 fn bad_vectors_are_rejected() {
     let msg = load_err(
         &toml("[[imu]]\nname = \"imu_x\"\nlink = \"l2\"\nxyz = [0.0, 0.0]"),

@@ -83,6 +83,7 @@ impl FilterDims {
             + 3 * nx
             + 3
             + 9 * self.imus
+            + if self.imu_rotation { 9 * self.imus } else { 0 }
             + 4 * self.imus
             + 4 * n * nx
             + 2 * nb
@@ -409,6 +410,7 @@ struct Bufs<'a, R> {
     fsub: &'a mut [R],
     rb: &'a mut [R],
     reg: &'a mut [R],
+    rot_prior: &'a mut [R],
     noise_imu: &'a mut [R],
     noise_floor: &'a mut [R],
     nis: &'a mut [R],
@@ -498,6 +500,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             fsub: carve(&mut rest, 2 * n * nx),
             rb: carve(&mut rest, 3),
             reg: carve(&mut rest, 9 * dims.imus),
+            rot_prior: carve(&mut rest, if dims.imu_rotation { 9 * dims.imus } else { 0 }),
             noise_imu: carve(&mut rest, 2 * dims.imus),
             noise_floor: carve(&mut rest, 2 * dims.imus),
             nis: carve(&mut rest, nb),
@@ -512,6 +515,10 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             counters: FilterCounters::default(),
             last: StepDiagnostics::default(),
         };
+        let s2 = cfg.initial.imu_rotation * cfg.initial.imu_rotation;
+        for (i, v) in f.b.rot_prior.iter_mut().enumerate() {
+            *v = if i % 9 % 4 == 0 { s2 } else { R::from_f64(0.0) };
+        }
         for k in 0..dims.imus {
             f.set_imu_registration(k, &Mat3::identity());
             f.b.noise_imu[2 * k] = cfg.gyro_std;
@@ -527,19 +534,13 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     /// states: zero mean; registrations are kept).
     pub fn reset(&mut self, x0: &[R]) -> Result<(), FilterError> {
         let n = self.dims.dof;
-        let nx = self.dims.state_len();
         if x0.len() != 3 * n || x0.iter().any(|v| !v.is_finite()) {
             return Err(FilterError::BadInitialState);
         }
         let zero = R::from_f64(0.0);
         self.b.x.fill(zero);
         self.b.x[..3 * n].copy_from_slice(x0);
-        self.b.p.fill(zero);
-        let ini = self.cfg.initial;
-        for i in 0..nx {
-            let s = self.group_value(i, ini.q, ini.qd, ini.tau, ini.gyro_bias, ini.imu_rotation);
-            self.b.p[i * nx + i] = s * s;
-        }
+        self.reset_covariance();
         self.t_prev = None;
         self.counters = FilterCounters::default();
         for s in self.b.status.iter_mut() {
@@ -1626,6 +1627,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         }
     }
 
+    /// The initial covariance: the configured standard deviations on the diagonal, and each
+    /// IMU's registration prior ([`Iekf::set_registration_prior`]) on its rotation block.
     fn reset_covariance(&mut self) {
         let nx = self.dims.state_len();
         let ini = self.cfg.initial;
@@ -1634,6 +1637,59 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             let s = self.group_value(i, ini.q, ini.qd, ini.tau, ini.gyro_bias, ini.imu_rotation);
             self.b.p[i * nx + i] = s * s;
         }
+        if self.dims.imu_rotation {
+            for k in 0..self.dims.imus {
+                let ro = self.dims.rotation_offset() + 3 * k;
+                for i in 0..3 {
+                    for j in 0..3 {
+                        self.b.p[(ro + i) * nx + ro + j] = self.b.rot_prior[9 * k + 3 * i + j];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Sets the prior covariance (rad^2, sensor frame) of IMU `imu`'s registration error,
+    /// replacing `initial.imu_rotation^2 I`: e.g. a small variance along a direction the
+    /// data cannot determine (it would otherwise trade with a joint angle offset). Takes
+    /// effect on the covariance now (the block's cross-covariances are cleared) and at
+    /// every reset. Call it before the first step. The matrix must be symmetric positive
+    /// definite (the update works in information form); `Err(BadInitialState)` otherwise,
+    /// or when the filter has no registration states.
+    pub fn set_registration_prior(&mut self, imu: usize, cov: &Mat3<R>) -> Result<(), FilterError> {
+        if !self.dims.imu_rotation || imu >= self.dims.imus {
+            return Err(FilterError::BadInitialState);
+        }
+        let c = &cov.0;
+        let zero = R::from_f64(0.0);
+        // symmetric and positive definite: leading minors > 0
+        let m1 = c[0][0];
+        let m2 = c[0][0] * c[1][1] - c[0][1] * c[1][0];
+        let m3 = c[0][0] * (c[1][1] * c[2][2] - c[1][2] * c[2][1])
+            - c[0][1] * (c[1][0] * c[2][2] - c[1][2] * c[2][0])
+            + c[0][2] * (c[1][0] * c[2][1] - c[1][1] * c[2][0]);
+        let finite = c.iter().flatten().all(|v| v.is_finite());
+        let symmetric = (0..3).all(|i| (0..3).all(|j| c[i][j] == c[j][i]));
+        if !(finite && symmetric && m1 > zero && m2 > zero && m3 > zero) {
+            return Err(FilterError::BadInitialState);
+        }
+        let nx = self.dims.state_len();
+        let ro = self.dims.rotation_offset() + 3 * imu;
+        for i in 0..3 {
+            for j in 0..3 {
+                self.b.rot_prior[9 * imu + 3 * i + j] = c[i][j];
+            }
+            for col in 0..nx {
+                self.b.p[(ro + i) * nx + col] = zero;
+                self.b.p[col * nx + ro + i] = zero;
+            }
+        }
+        for i in 0..3 {
+            for j in 0..3 {
+                self.b.p[(ro + i) * nx + ro + j] = c[i][j];
+            }
+        }
+        Ok(())
     }
 
     /// Folds the estimated registration errors into the registrations and zeroes them.

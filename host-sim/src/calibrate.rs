@@ -20,7 +20,7 @@ use std::path::Path;
 /// observable at all.
 pub const MIN_PEAK_GYRO: f64 = 0.2;
 /// Predicted and mean measured static accelerometer readings per IMU.
-type StaticReadings = (Vec<[f64; 3]>, Vec<[f64; 3]>);
+pub type StaticReadings = (Vec<[f64; 3]>, Vec<[f64; 3]>);
 
 /// The largest start-pose uncertainty (rad) from which registration directions are taken.
 pub const MAX_POSE_STD_FOR_REGISTRATION: f64 = 0.005;
@@ -102,6 +102,30 @@ impl Calibration {
     /// The corrections in IMU order, for [`RunOptions::registration`].
     pub fn corrections(&self) -> Vec<Mat3<f64>> {
         self.imus.iter().map(|c| c.correction).collect()
+    }
+
+    /// The registration uncertainty of IMU `k` (rad): the posterior std of its determined
+    /// directions; `None` when no direction was determined (the registration is then the
+    /// original one).
+    pub fn rotation_std(&self, k: usize) -> Option<f64> {
+        self.imus
+            .get(k)
+            .map(|c| c.std_deg)
+            .filter(|s| *s > 0.0)
+            .map(f64::to_radians)
+    }
+
+    /// `model` with the calibrated registration (what `write_calibrated_model` writes and
+    /// loading it gives): each IMU's rotation corrected and its uncertainty set.
+    pub fn apply(&self, model: &LoadedModel) -> LoadedModel {
+        let mut m = model.clone();
+        for (k, c) in self.imus.iter().enumerate() {
+            if let (Some(mount), Some(info)) = (m.imus.get_mut(k), m.imu_info.get_mut(k)) {
+                mount.rot_link_sensor = mount.rot_link_sensor.mul_mat(&c.correction);
+                info.rotation_std = self.rotation_std(k);
+            }
+        }
+        m
     }
 }
 
@@ -188,86 +212,40 @@ pub fn calibrate(
     let prior = cfg.initial.imu_rotation_std;
     // static start: predicted (model registration, pose q0) and mean measured accelerometer
     // readings, for twists that only the start pose determines
-    let statics: Option<StaticReadings> =
-        match (q0, crate::init::static_accelerometer_means(model, trial)) {
-            (Some(q), Ok((meas, count))) if count.iter().all(|&c| c >= 10) => {
-                let mut hm = dynamocap_codegen::HostModel::<f64>::from_loaded(model);
-                let z = vec![0.0; n];
-                let mut y = vec![0.0; 6 * model.imus.len() + 3 * model.markers.len()];
-                use dynamocap_estimator::DynamicsModel;
-                hm.sensors(q, &z, &z, &mut y).ok().map(|_| {
-                    let pred = (0..model.imus.len())
-                        .map(|i| [y[6 * i + 3], y[6 * i + 4], y[6 * i + 5]])
-                        .collect();
-                    (pred, meas)
-                })
-            }
-            _ => None,
-        };
+    let statics = q0.and_then(|q| static_start_readings(model, trial, q));
     let mut imus = Vec::new();
     let mut weakly_observed = 0;
     for (k, info) in model.imu_info.iter().enumerate() {
         let mut corr = out.registration[k];
         let mut undetermined = Vec::new();
-        let mount = &model.imus[k];
         let cov = out.rotation_cov[k];
         // structural directions, as unit axes in the sensor frame
         let mut removed: Vec<[f64; 3]> = Vec::new();
         let mut static_twist: Vec<[f64; 3]> = Vec::new();
-        if let BodyRef::Joint(j) = mount.body {
-            let axis_s = mount.rot_link_sensor.tr_mul_vec(&model.joints[j].axis);
-            // The twist about the own joint axis trades with that joint's angle offset unless
-            // a distal IMU sits behind a joint whose axis is not parallel to this one (in a
-            // planar chain, offsetting q_j and -q_(j+1) leaves every distal reading alone).
-            let axis_w = model.joints[j].axis;
-            let disambiguated = (0..model.imus.len()).any(|o| {
-                o != k
-                    && model.imus[o].body != mount.body
-                    && is_descendant_or_self(model, model.imus[o].body, j)
-                    && {
-                        let mut b = model.imus[o].body;
-                        let mut nonparallel = false;
-                        while let BodyRef::Joint(i) = b {
-                            if i == j {
-                                break;
-                            }
-                            // axis of joint i expressed in body j's frame
-                            let a = axis_in_body(model, i, j);
-                            if a.dot(&axis_w).abs() < 0.999 {
-                                nonparallel = true;
-                            }
-                            b = model.joints[i].parent;
+        for tw in structural_twists(model, k) {
+            match tw.kind {
+                TwistKind::JointAxis => {
+                    let precise = cfg.initial.known_pose_std <= MAX_POSE_STD_FOR_REGISTRATION;
+                    let from_pose = q0.is_some() && (precise || statics.is_some());
+                    undetermined.push(Undetermined::JointAxisTwist {
+                        joint: model.joint_info[tw.joint].name.clone(),
+                        from_start_pose: from_pose,
+                    });
+                    if !precise {
+                        // the filter's estimate leans on a start pose that is not precise
+                        // enough: drop it, and (below) take the twist from the static
+                        // accelerometers
+                        removed.push(tw.axis_sensor);
+                        if from_pose {
+                            static_twist.push(tw.axis_sensor);
                         }
-                        nonparallel
-                    }
-            });
-            if !disambiguated {
-                let precise = cfg.initial.known_pose_std <= MAX_POSE_STD_FOR_REGISTRATION;
-                let from_pose = q0.is_some() && (precise || statics.is_some());
-                undetermined.push(Undetermined::JointAxisTwist {
-                    joint: model.joint_info[j].name.clone(),
-                    from_start_pose: from_pose,
-                });
-                if !precise {
-                    // the filter's estimate leans on a start pose that is not precise enough:
-                    // drop it, and (below) take the twist from the static accelerometers
-                    removed.push(axis_s.0);
-                    if from_pose {
-                        static_twist.push(axis_s.0);
                     }
                 }
-            }
-            if model.joints[j].parent == BodyRef::Root {
-                let a_w = model.joints[j]
-                    .rot_parent_joint
-                    .mul_vec(&model.joints[j].axis);
-                let g = Vec3(model.gravity);
-                let cosang = (a_w.dot(&g) / g.norm()).abs();
-                if cosang > 0.999 {
+                TwistKind::VerticalAxis => {
                     undetermined.push(Undetermined::VerticalAxisTwist {
-                        joint: model.joint_info[j].name.clone(),
+                        joint: model.joint_info[tw.joint].name.clone(),
                     });
-                    removed.push(axis_s.0);
+                    removed.push(tw.axis_sensor);
                 }
             }
         }
@@ -300,15 +278,7 @@ pub fn calibrate(
         }
         if let Some((pred, meas)) = &statics {
             for u in &static_twist {
-                // the twist about u that turns the predicted static reading into the mean
-                // measured one: readings are C^T f, so C' = C Exp(theta u) maps p to Exp(-theta u) p
-                let p = corr.tr_mul_vec(&Vec3(pred[k]));
-                let m = Vec3(meas[k]);
-                let uu = Vec3(*u);
-                let pp = p - uu.scale(uu.dot(&p));
-                let mp = m - uu.scale(uu.dot(&m));
-                let theta = mp.cross(&pp).dot(&uu).atan2(mp.dot(&pp));
-                corr = corr.mul_mat(&Mat3::from_rotation_vector(&uu.scale(theta)));
+                corr = with_static_twist(&corr, &pred[k], &meas[k], u);
             }
         }
         let angle = corr.to_rotation_vector().norm();
@@ -326,6 +296,127 @@ pub fn calibrate(
         ));
     }
     Ok(Calibration { imus, q0: q0v })
+}
+
+/// The static start of a trial: per IMU the accelerometer reading predicted at pose `q`
+/// (model registration, at rest) and the mean measured one over the static samples at the
+/// start; `None` unless every IMU has at least 10 static samples.
+pub fn static_start_readings(
+    model: &LoadedModel,
+    trial: &Trial,
+    q: &[f64],
+) -> Option<StaticReadings> {
+    let (meas, count) = crate::init::static_accelerometer_means(model, trial).ok()?;
+    if count.iter().any(|&c| c < 10) || q.len() != model.dof() {
+        return None;
+    }
+    let mut hm = dynamocap_codegen::HostModel::<f64>::from_loaded(model);
+    let z = vec![0.0; q.len()];
+    let mut y = vec![0.0; 6 * model.imus.len() + 3 * model.markers.len()];
+    use dynamocap_estimator::DynamicsModel;
+    hm.sensors(q, &z, &z, &mut y).ok()?;
+    let pred = (0..model.imus.len())
+        .map(|i| [y[6 * i + 3], y[6 * i + 4], y[6 * i + 5]])
+        .collect();
+    Some((pred, meas))
+}
+
+/// Turns registration correction `corr` about the unit sensor axis `u` so that the static
+/// accelerometer reading predicted at the start pose (`pred`, model registration) matches the
+/// mean measured one (`meas`) about that axis. Readings are `C^T f`, so `C' = C Exp(theta u)`
+/// maps the prediction `p` to `Exp(-theta u) p`.
+pub fn with_static_twist(
+    corr: &Mat3<f64>,
+    pred: &[f64; 3],
+    meas: &[f64; 3],
+    u: &[f64; 3],
+) -> Mat3<f64> {
+    let p = corr.tr_mul_vec(&Vec3(*pred));
+    let m = Vec3(*meas);
+    let uu = Vec3(*u);
+    let pp = p - uu.scale(uu.dot(&p));
+    let mp = m - uu.scale(uu.dot(&m));
+    let theta = mp.cross(&pp).dot(&uu).atan2(mp.dot(&pp));
+    corr.mul_mat(&Mat3::from_rotation_vector(&uu.scale(theta)))
+}
+
+/// Which structural twist a registration cannot take from the data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TwistKind {
+    /// About the IMU's own joint axis, with no distal IMU behind a non-parallel joint: it
+    /// trades one-for-one with that joint's angle offset.
+    JointAxis,
+    /// About a vertical first joint at a fixed base: gravity does not observe it.
+    VerticalAxis,
+}
+
+/// A registration direction that the model's structure leaves undetermined.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StructuralTwist {
+    /// Which kind.
+    pub kind: TwistKind,
+    /// The joint it trades with.
+    pub joint: usize,
+    /// Unit axis in the sensor frame (of the model's registration).
+    pub axis_sensor: [f64; 3],
+}
+
+/// The directions of IMU `k`'s registration that no data can determine, from the model's
+/// structure alone (the gravity direction and the joint axes at the zero pose).
+pub fn structural_twists(model: &LoadedModel, k: usize) -> Vec<StructuralTwist> {
+    let mut out = Vec::new();
+    let mount = &model.imus[k];
+    let BodyRef::Joint(j) = mount.body else {
+        return out;
+    };
+    let axis_s = mount.rot_link_sensor.tr_mul_vec(&model.joints[j].axis);
+    // The twist about the own joint axis trades with that joint's angle offset unless a
+    // distal IMU sits behind a joint whose axis is not parallel to this one (in a planar
+    // chain, offsetting q_j and -q_(j+1) leaves every distal reading alone).
+    let axis_w = model.joints[j].axis;
+    let disambiguated = (0..model.imus.len()).any(|o| {
+        o != k
+            && model.imus[o].body != mount.body
+            && is_descendant_or_self(model, model.imus[o].body, j)
+            && {
+                let mut b = model.imus[o].body;
+                let mut nonparallel = false;
+                while let BodyRef::Joint(i) = b {
+                    if i == j {
+                        break;
+                    }
+                    // axis of joint i expressed in body j's frame
+                    let a = axis_in_body(model, i, j);
+                    if a.dot(&axis_w).abs() < 0.999 {
+                        nonparallel = true;
+                    }
+                    b = model.joints[i].parent;
+                }
+                nonparallel
+            }
+    });
+    if !disambiguated {
+        out.push(StructuralTwist {
+            kind: TwistKind::JointAxis,
+            joint: j,
+            axis_sensor: axis_s.0,
+        });
+    }
+    if model.joints[j].parent == BodyRef::Root {
+        let a_w = model.joints[j]
+            .rot_parent_joint
+            .mul_vec(&model.joints[j].axis);
+        let g = Vec3(model.gravity);
+        let cosang = (a_w.dot(&g) / g.norm()).abs();
+        if cosang > 0.999 {
+            out.push(StructuralTwist {
+                kind: TwistKind::VerticalAxis,
+                joint: j,
+                axis_sensor: axis_s.0,
+            });
+        }
+    }
+    out
 }
 
 /// Axis of joint `i` in the frame of body `j` (an ancestor of `i`), at the zero pose.
@@ -508,10 +599,22 @@ pub fn write_calibrated_model(
                 .map(|row| toml::Value::Array(row.iter().map(|v| toml::Value::Float(*v)).collect()))
                 .collect();
             t.insert("rotation".into(), toml::Value::Array(rows));
+            let k = cal.imus.iter().position(|c| c.name == name);
+            match k.and_then(|k| cal.rotation_std(k)) {
+                Some(sd) => {
+                    t.insert(
+                        "rotation_std_deg".into(),
+                        toml::Value::Float(sd.to_degrees()),
+                    );
+                }
+                None => {
+                    t.remove("rotation_std_deg");
+                }
+            }
         }
     }
     let header = format!(
-        "# Calibrated by `dynamocap calibrate` from {}.\n# IMU rotations re-estimated from IMU data; everything else as in the original.\n",
+        "# Calibrated by `dynamocap calibrate` from {}.\n# IMU rotations re-estimated from IMU data (rotation_std_deg: their uncertainty, the prior of\n# the filter's registration states); everything else as in the original.\n",
         src.display()
     );
     let body = toml::to_string_pretty(&doc).map_err(|e| RunError(e.to_string()))?;

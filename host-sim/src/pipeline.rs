@@ -6,7 +6,7 @@ use crate::config::{InitialPose, RunConfig, ZeroTorqueMode};
 use crate::io::Trial;
 use dynamocap_codegen::{HostModel, LoadedModel};
 use dynamocap_estimator::filter::{FilterCounters, StepDiagnostics};
-use dynamocap_estimator::{DynamicsModel, FilterDims, Iekf, Mat3, Measurements, Real};
+use dynamocap_estimator::{DynamicsModel, FilterDims, Iekf, Mat3, Measurements, Real, Vec3};
 
 /// Arithmetic of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -395,6 +395,84 @@ fn to_r<R: Real>(v: f64) -> R {
     R::from_f64(v)
 }
 
+/// The registration prior of a pinned direction, as a fraction of `initial.imu_rotation_std`.
+pub const PINNED_REGISTRATION_RATIO: f64 = 0.01;
+
+/// The structural twists of IMU `k` that the registration states keep (almost) fixed: all
+/// of them, except the twist about the IMU's own joint when the start pose is precise
+/// (`initial.q_std` at most [`crate::calibrate::MAX_POSE_STD_FOR_REGISTRATION`]).
+fn pinned_twists(
+    model: &LoadedModel,
+    cfg: &RunConfig,
+    k: usize,
+) -> Vec<crate::calibrate::StructuralTwist> {
+    use crate::calibrate::{structural_twists, TwistKind, MAX_POSE_STD_FOR_REGISTRATION};
+    structural_twists(model, k)
+        .into_iter()
+        .filter(|tw| {
+            tw.kind != TwistKind::JointAxis || cfg.initial.q_std > MAX_POSE_STD_FOR_REGISTRATION
+        })
+        .collect()
+}
+
+/// The prior covariance (rad^2, sensor frame) of IMU `k`'s registration error: the
+/// registration's own uncertainty squared (model.toml's `rotation_std_deg`, written by
+/// calibrate), else `initial.imu_rotation_std^2`, in every direction except those the model's structure leaves
+/// undetermined ([`crate::calibrate::structural_twists`]), which get
+/// [`PINNED_REGISTRATION_RATIO`] of that std. Free, such a direction trades with a joint
+/// angle offset (or the unobserved vertical angle) and drifts (development run on the
+/// simulated KUKA trial with exact registration: joint 6 off by 2.5 deg). The twist about the
+/// IMU's own joint is left free when the start pose is precise (`initial.q_std` at most
+/// [`crate::calibrate::MAX_POSE_STD_FOR_REGISTRATION`]): the start pose then determines it.
+/// `corr`: a registration correction already applied (the axes turn with it).
+pub fn registration_prior(
+    model: &LoadedModel,
+    cfg: &RunConfig,
+    k: usize,
+    corr: Option<&Mat3<f64>>,
+) -> Mat3<f64> {
+    let s = model
+        .imu_info
+        .get(k)
+        .and_then(|i| i.rotation_std)
+        .unwrap_or(cfg.initial.imu_rotation_std);
+    let mut pinned: Vec<Vec3<f64>> = Vec::new();
+    for tw in pinned_twists(model, cfg, k) {
+        let a = Vec3(tw.axis_sensor);
+        let mut u = match corr {
+            Some(c) => c.tr_mul_vec(&a),
+            None => a,
+        };
+        // Gram-Schmidt against the axes already pinned (the vertical first joint is also the
+        // first IMU's own joint axis)
+        for p in &pinned {
+            u = u - p.scale(p.dot(&u));
+        }
+        let nu = u.norm();
+        if nu > 0.1 {
+            pinned.push(u.scale(1.0 / nu));
+        }
+    }
+    let mut c = Mat3::<f64>::identity();
+    let shrink = 1.0 - PINNED_REGISTRATION_RATIO * PINNED_REGISTRATION_RATIO;
+    for i in 0..3 {
+        for j in 0..3 {
+            let mut v = if i == j { 1.0 } else { 0.0 };
+            for u in &pinned {
+                v -= shrink * u.0[i] * u.0[j];
+            }
+            c.0[i][j] = s * s * v;
+        }
+    }
+    // exact symmetry for the filter's check
+    for i in 0..3 {
+        for j in 0..i {
+            c.0[j][i] = c.0[i][j];
+        }
+    }
+    c
+}
+
 fn run_generic<R: Real>(
     model: &LoadedModel,
     trial: &Trial,
@@ -463,6 +541,28 @@ fn run_generic<R: Real>(
     if let Some(reg) = &opts.registration {
         for (k, r) in reg.iter().enumerate() {
             f.set_imu_registration(k, &convert_mat(r));
+        }
+    }
+    if dims.imu_rotation {
+        let statics = crate::calibrate::static_start_readings(model, trial, &q0);
+        for k in 0..dims.imus {
+            let mut corr = opts.registration.as_ref().and_then(|r| r.get(k).copied());
+            if let Some((pred, meas)) = &statics {
+                // a pinned twist about the IMU's own joint is taken from the static start
+                // at the start pose (as calibrate does with a known start pose)
+                for tw in pinned_twists(model, cfg, k) {
+                    if tw.kind == crate::calibrate::TwistKind::JointAxis {
+                        let c0 = corr.unwrap_or_else(Mat3::identity);
+                        let u = c0.tr_mul_vec(&Vec3(tw.axis_sensor)).0;
+                        let c = crate::calibrate::with_static_twist(&c0, &pred[k], &meas[k], &u);
+                        f.set_imu_registration(k, &convert_mat(&c));
+                        corr = Some(c);
+                    }
+                }
+            }
+            let cov = registration_prior(model, cfg, k, corr.as_ref());
+            f.set_registration_prior(k, &convert_mat(&cov))
+                .map_err(|e| RunError(format!("registration prior of IMU {k}: {e}")))?;
         }
     }
     let t = trial.t();

@@ -3,10 +3,17 @@
 //! columns alone, the undetermined directions are reported, and a trial without motion is
 //! rejected with a message instead of a wrong answer.
 
-use dynamocap_codegen::{load_from_text, LoadedModel};
+use dynamocap_codegen::{load_from_text, load_model_dir, LoadedModel};
 use dynamocap_estimator::{Mat3, Vec3};
-use dynamocap_host_sim::calibrate::{calibrate, Undetermined};
+use dynamocap_host_sim::calibrate::{
+    calibrate, remove_twist, structural_twists, with_static_twist, write_calibrated_model,
+    TwistKind, Undetermined,
+};
 use dynamocap_host_sim::config::RunConfig;
+use dynamocap_host_sim::io::Trial;
+use dynamocap_host_sim::pipeline::{
+    registration_prior, run_trial, Precision, RunOptions, RunOutput, PINNED_REGISTRATION_RATIO,
+};
 use dynamocap_host_sim::simulate::{simulate, Motion, NoiseModel, SimOptions};
 use std::path::Path;
 
@@ -63,22 +70,16 @@ fn sim_trial(model: &LoadedModel, amplitude: f64) -> dynamocap_host_sim::io::Tri
     simulate(model, &opts).unwrap()
 }
 
-#[test]
-fn recovers_injected_rotation_errors() {
-    let (toml, urdf) = arm6_text();
-    let truth = load(&toml, &urdf);
-    let trial = sim_trial(&truth, 0.6);
-    // errors of 5-20 deg about mixed axes on every IMU but the first (whose twist about the
-    // vertical base joint is undetermined by construction)
-    let errs: [(usize, [f64; 3]); 5] = [
-        (1, [0.05, -0.08, 0.03]),
-        (2, [0.2, 0.1, -0.15]),
-        (3, [-0.1, 0.25, 0.05]),
-        (4, [0.3, -0.1, 0.1]),
-        (5, [0.0, 0.12, -0.2]),
-    ];
+/// The model with IMU rotation errors `errs` (index, rotation vector in the sensor frame)
+/// injected into its model.toml, and per error (name, injected rotation, index).
+fn injected_model(
+    toml: &str,
+    urdf: &str,
+    truth: &LoadedModel,
+    errs: &[(usize, [f64; 3])],
+) -> (LoadedModel, Vec<(String, Mat3<f64>, usize)>) {
     let mut rots = Vec::new();
-    for (k, e) in errs {
+    for &(k, e) in errs {
         let name = truth.imu_info[k].name.clone();
         // model.toml rotation of this IMU in its link frame = mount rotation when the link is
         // the body (all arm6 IMUs sit on moving links except the tool one, which is re-attached)
@@ -88,7 +89,7 @@ fn recovers_injected_rotation_errors() {
         rots.push((name, inj, k));
     }
     let toml_text_rots: Vec<(String, Mat3<f64>)> = {
-        let doc: toml::Value = toml::from_str(&toml).unwrap();
+        let doc: toml::Value = toml::from_str(toml).unwrap();
         rots.iter()
             .map(|(name, inj, _)| {
                 let entry = doc["imu"]
@@ -116,7 +117,180 @@ fn recovers_injected_rotation_errors() {
             })
             .collect()
     };
-    let wrong = load(&with_rotations(&toml, &toml_text_rots), &urdf);
+    (load(&with_rotations(toml, &toml_text_rots), urdf), rots)
+}
+
+/// Rotation errors of 5-20 deg about mixed axes on every IMU but the first (whose twist
+/// about the vertical base joint is undetermined by construction).
+const INJECTED: [(usize, [f64; 3]); 5] = [
+    (1, [0.05, -0.08, 0.03]),
+    (2, [0.2, 0.1, -0.15]),
+    (3, [-0.1, 0.25, 0.05]),
+    (4, [0.3, -0.1, 0.1]),
+    (5, [0.0, 0.12, -0.2]),
+];
+
+/// Per joint q RMSD (deg) against the trial's truth after `t_from` seconds.
+fn q_rmsd_deg(model: &LoadedModel, trial: &Trial, out: &RunOutput, t_from: f64) -> Vec<f64> {
+    (0..model.dof())
+        .map(|j| {
+            let truth = trial
+                .column(&format!("{}.q", model.joint_info[j].name))
+                .unwrap();
+            let (mut s, mut c) = (0.0, 0);
+            for (k, t) in out.t.iter().enumerate() {
+                if *t >= t_from {
+                    s += (out.q[k][j] - truth[k]).powi(2);
+                    c += 1;
+                }
+            }
+            (s / c as f64).sqrt().to_degrees()
+        })
+        .collect()
+}
+
+#[test]
+fn online_registration_states_absorb_injected_errors() {
+    let (toml, urdf) = arm6_text();
+    let truth = load(&toml, &urdf);
+    let trial = sim_trial(&truth, 0.6);
+    let (wrong, _) = injected_model(&toml, &urdf, &truth, &INJECTED);
+    let opts = RunOptions {
+        precision: Precision::F64,
+        q0: None,
+        registration: None,
+    };
+    let mut cfg = RunConfig::default();
+    cfg.estimate.imu_rotation = false;
+    let off = run_trial(&wrong, &trial, &cfg, &opts).unwrap();
+    cfg.estimate.imu_rotation = true;
+    let on = run_trial(&wrong, &trial, &cfg, &opts).unwrap();
+    let e_off = q_rmsd_deg(&wrong, &trial, &off, 5.0);
+    let e_on = q_rmsd_deg(&wrong, &trial, &on, 5.0);
+    for j in 0..wrong.dof() {
+        eprintln!(
+            "{}: q RMSD after 5 s {:.3} deg without registration states, {:.3} with",
+            wrong.joint_info[j].name, e_off[j], e_on[j]
+        );
+    }
+    // The tool IMU's twist about its own joint is pinned (it trades with that joint's angle
+    // and this trial does not start at rest): that joint keeps the injected twist as an
+    // offset, every other joint is recovered.
+    let tool = INJECTED.len();
+    let tw = structural_twists(&wrong, tool);
+    let own = tw
+        .iter()
+        .find(|t| t.kind == TwistKind::JointAxis)
+        .expect("the tool IMU's own-axis twist is structural");
+    let inj = Mat3::from_rotation_vector(&Vec3(INJECTED[tool - 1].1));
+    // the injected error seen from the wrong registration: truth = wrong * inj^T
+    let swing = remove_twist(&inj, &inj.mul_vec(&Vec3(own.axis_sensor)).0);
+    let twist_deg = swing
+        .transpose()
+        .mul_mat(&inj)
+        .to_rotation_vector()
+        .norm()
+        .to_degrees();
+    let worst_off = e_off.iter().cloned().fold(0.0, f64::max);
+    assert!(
+        worst_off > 1.0,
+        "the injected errors must matter: {worst_off:.3} deg"
+    );
+    for (j, (e, info)) in e_on.iter().zip(&wrong.joint_info).enumerate() {
+        if j == own.joint {
+            assert!(
+                (e - twist_deg).abs() < 0.5,
+                "{}: {e:.3} deg, the pinned twist is {twist_deg:.3} deg",
+                info.name
+            );
+        } else {
+            assert!(*e < 0.5, "{}: {e:.3} deg", info.name);
+        }
+    }
+}
+
+#[test]
+fn registration_prior_pins_the_structural_twists() {
+    let (toml, urdf) = arm6_text();
+    let model = load(&toml, &urdf);
+    let cfg = RunConfig::default();
+    let s = cfg.initial.imu_rotation_std;
+    let tw = structural_twists(&model, 0);
+    assert!(
+        tw.iter().any(|t| t.kind == TwistKind::VerticalAxis),
+        "{tw:?}"
+    );
+    let c = registration_prior(&model, &cfg, 0, None);
+    let along = |u: &[f64; 3]| -> f64 {
+        (0..3)
+            .map(|i| (0..3).map(|j| u[i] * c.0[i][j] * u[j]).sum::<f64>())
+            .sum()
+    };
+    let u = tw[0].axis_sensor;
+    let pinned = (PINNED_REGISTRATION_RATIO * s).powi(2);
+    assert!((along(&u) - pinned).abs() < 1e-12 * s * s, "{}", along(&u));
+    // a direction perpendicular to it keeps the full prior
+    let a = if u[0].abs() < 0.9 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let d: f64 = (0..3).map(|i| a[i] * u[i]).sum();
+    let mut p = [a[0] - d * u[0], a[1] - d * u[1], a[2] - d * u[2]];
+    let np = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+    p.iter_mut().for_each(|v| *v /= np);
+    assert!((along(&p) - s * s).abs() < 1e-12, "{}", along(&p));
+    // a model.toml uncertainty replaces the configured prior
+    let mut m2 = model.clone();
+    m2.imu_info[0].rotation_std = Some(0.01);
+    let c2 = registration_prior(&m2, &cfg, 0, None);
+    assert!(
+        (c2.0[0][0] + c2.0[1][1] + c2.0[2][2] - (2.0 + PINNED_REGISTRATION_RATIO.powi(2)) * 1e-4)
+            .abs()
+            < 1e-12
+    );
+}
+
+#[test]
+fn calibrated_model_carries_its_uncertainty() {
+    let (toml, urdf) = arm6_text();
+    let model = load(&toml, &urdf);
+    let trial = sim_trial(&model, 0.6);
+    let q0: Vec<f64> = model
+        .joint_info
+        .iter()
+        .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
+        .collect();
+    let cal = calibrate(&model, &trial, &RunConfig::default(), Some(&q0)).unwrap();
+    let dir = std::env::temp_dir().join(format!("dynamocap-calibrated-{}", std::process::id()));
+    write_calibrated_model(&model, &cal, &dir).unwrap();
+    let loaded = load_model_dir(&dir, Default::default()).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let applied = cal.apply(&model);
+    for k in 0..model.imus.len() {
+        let sd = cal
+            .rotation_std(k)
+            .expect("every IMU has a determined direction");
+        assert!(sd > 0.0 && sd < 0.01, "{}: {sd}", cal.imus[k].name);
+        let l = loaded.imu_info[k].rotation_std.unwrap();
+        assert!((l - sd).abs() < 1e-9 * sd, "{l} vs {sd}");
+        assert_eq!(applied.imu_info[k].rotation_std, Some(sd));
+        let d = angle_deg(
+            &loaded.imus[k].rot_link_sensor,
+            &applied.imus[k].rot_link_sensor,
+        );
+        assert!(d < 1e-6, "{}: {d} deg", cal.imus[k].name);
+    }
+}
+
+#[test]
+fn recovers_injected_rotation_errors() {
+    let (toml, urdf) = arm6_text();
+    let truth = load(&toml, &urdf);
+    let trial = sim_trial(&truth, 0.6);
+    // errors of 5-20 deg about mixed axes on every IMU but the first (whose twist about the
+    // vertical base joint is undetermined by construction)
+    let (wrong, rots) = injected_model(&toml, &urdf, &truth, &INJECTED);
     let q0: Vec<f64> = truth
         .joint_info
         .iter()
@@ -200,4 +374,27 @@ fn rejects_a_trial_without_motion() {
     let q0 = vec![0.0; model.dof()];
     let err = calibrate(&model, &trial, &RunConfig::default(), Some(&q0)).unwrap_err();
     assert!(err.0.contains("too little motion"), "{err}");
+}
+
+#[test]
+fn static_twist_turns_the_prediction_onto_the_reading() {
+    let u = Vec3([0.0, 0.6, 0.8]);
+    let truth = Mat3::from_rotation_vector(&u.scale(0.2));
+    let pred = [1.0, -2.0, 9.5];
+    let meas = truth.tr_mul_vec(&Vec3(pred)).0;
+    let c = with_static_twist(&Mat3::identity(), &pred, &meas, &u.0);
+    assert!(
+        angle_deg(&c, &truth) < 1e-9,
+        "{} deg",
+        angle_deg(&c, &truth)
+    );
+    // on top of an existing correction, only the twist about u changes
+    let c0 = Mat3::from_rotation_vector(&Vec3([0.05, 0.0, 0.0]));
+    let c = with_static_twist(
+        &c0,
+        &pred,
+        &c0.mul_mat(&truth).tr_mul_vec(&Vec3(pred)).0,
+        &u.0,
+    );
+    assert!(angle_deg(&c, &c0.mul_mat(&truth)) < 1e-9);
 }

@@ -306,3 +306,107 @@ fn wrong_dimensions_are_errors_not_panics() {
     let d = f.step(f64::NAN, &Measurements::none()).unwrap();
     assert!(d.health & health::TIME_NOT_INCREASING != 0);
 }
+
+#[test]
+fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
+    use dynamocap_estimator::{Mat3, Vec3};
+    let m = model();
+    let n = m.dof();
+    let dims = FilterDims {
+        dof: n,
+        imus: m.imus.len(),
+        markers: m.markers.len(),
+        gyro_bias: false,
+        imu_rotation: true,
+    };
+    let nx = dims.state_len();
+    let ro = dims.rotation_offset();
+    let mo = motion(&m, 200, 0.01);
+    let x0: Vec<f64> = mo.q[0]
+        .iter()
+        .copied()
+        .chain(vec![0.0; n])
+        .chain(mo.tau[0].iter().copied())
+        .collect();
+    let mut buf = vec![0.0; dims.buffer_len()];
+    let mut f = Iekf::new(
+        HostModel::<f64>::from_loaded(&m),
+        dims,
+        config(),
+        &mut buf,
+        &x0,
+    )
+    .unwrap();
+    // pin the direction u of IMU 0 to 1% of the prior std
+    let u = Vec3([0.6, 0.0, 0.8]);
+    let (s, sp) = (0.1f64, 0.001f64);
+    let mut c = Mat3::<f64>::identity();
+    for i in 0..3 {
+        for j in 0..3 {
+            let d = if i == j { 1.0 } else { 0.0 };
+            c.0[i][j] = s * s * d - (s * s - sp * sp) * u.0[i] * u.0[j];
+        }
+    }
+    f.set_registration_prior(0, &c).unwrap();
+    let var_along = |f: &Iekf<'_, f64, HostModel<f64>>| {
+        let p = f.covariance();
+        let mut v = 0.0;
+        for i in 0..3 {
+            for j in 0..3 {
+                v += u.0[i] * p[(ro + i) * nx + ro + j] * u.0[j];
+            }
+        }
+        v
+    };
+    assert!((var_along(&f) - sp * sp).abs() < 1e-15);
+    // rejected: singular, not symmetric, not finite, out of range, and without the states
+    let mut singular = c;
+    for i in 0..3 {
+        for j in 0..3 {
+            singular.0[i][j] -= sp * sp * u.0[i] * u.0[j];
+        }
+    }
+    assert!(f.set_registration_prior(0, &singular).is_err());
+    let mut skew = c;
+    skew.0[0][1] += 1e-3;
+    assert!(f.set_registration_prior(0, &skew).is_err());
+    let mut nan = c;
+    nan.0[2][2] = f64::NAN;
+    assert!(f.set_registration_prior(0, &nan).is_err());
+    assert!(f.set_registration_prior(m.imus.len(), &c).is_err());
+    // the pinned direction stays pinned while the data move the others
+    for k in 1..mo.t.len() {
+        let meas = Measurements {
+            gyro: &mo.gyro[k],
+            acc: &mo.acc[k],
+            markers: &[],
+            encoders: &[],
+            zero_torque: &[],
+        };
+        f.step(mo.t[k], &meas).unwrap();
+    }
+    assert!(var_along(&f) <= sp * sp * 1.0001, "{}", var_along(&f));
+    // and a reset restores the prior set, not the configured one
+    f.reset(&x0).unwrap();
+    assert!((var_along(&f) - sp * sp).abs() < 1e-15);
+    let mut plain = vec![
+        0.0;
+        FilterDims {
+            imu_rotation: false,
+            ..dims
+        }
+        .buffer_len()
+    ];
+    let mut g = Iekf::new(
+        HostModel::<f64>::from_loaded(&m),
+        FilterDims {
+            imu_rotation: false,
+            ..dims
+        },
+        config(),
+        &mut plain,
+        &x0,
+    )
+    .unwrap();
+    assert!(g.set_registration_prior(0, &c).is_err());
+}

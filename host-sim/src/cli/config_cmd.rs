@@ -199,7 +199,9 @@ zero_torque = "{}"
 # Optional extra states.
 # A gyroscope bias per IMU.
 gyro_bias = {}
-# A registration rotation per IMU (its orientation on the link).
+# A registration rotation per IMU (its orientation on the link), estimated online: prior
+# initial.imu_rotation_std, or the registration's own rotation_std_deg when model.toml has one
+# (calibrate writes it); the directions the model's structure leaves undetermined are pinned.
 imu_rotation = {}
 "#,
         f(p.q),

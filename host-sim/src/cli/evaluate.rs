@@ -228,12 +228,8 @@ pub fn evaluate_all(
                         .map_err(|e| {
                             CliError::bad(format!("{}: calibrate: {e}", path.display()))
                         })?;
-                    let copts = RunOptions {
-                        precision,
-                        q0: None,
-                        registration: Some(cal.corrections()),
-                    };
-                    let out = run_with_progress(&model, &trial, &cfg, &copts, "")?;
+                    let calibrated = cal.apply(&model);
+                    let out = run_with_progress(&calibrated, &trial, &cfg, &opts, "")?;
                     entries.push(Entry {
                         model: name.clone(),
                         trial: n,
