@@ -541,7 +541,7 @@ fn replay(out: &Path, root: &Path) {
     if cfg.estimate.imu_rotation {
         // The firmware runs with the registration it is built with: calibrate on the host
         // and build from the calibrated model directory. Online registration states (3 per IMU,
-        // nx 36 -> 54 for the KUKA) would take the step far over the MCU budget.
+        // nx 36 -> 54 for the KUKA) would not fit the MCU budget (1.25 M of 1.5 M at nx 36).
         println!(
             "cargo:warning=replay: estimate.imu_rotation is a host option; the firmware uses the model's registration as built (run `dynamocap calibrate` and build from its output)"
         );

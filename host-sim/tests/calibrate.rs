@@ -288,8 +288,6 @@ fn recovers_injected_rotation_errors() {
     let (toml, urdf) = arm6_text();
     let truth = load(&toml, &urdf);
     let trial = sim_trial(&truth, 0.6);
-    // errors of 5-20 deg about mixed axes on every IMU but the first (whose twist about the
-    // vertical base joint is undetermined by construction)
     let (wrong, rots) = injected_model(&toml, &urdf, &truth, &INJECTED);
     let q0: Vec<f64> = truth
         .joint_info

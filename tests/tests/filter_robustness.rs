@@ -66,6 +66,17 @@ fn motion(m: &LoadedModel, steps: usize, dt: f64) -> Motion {
     out
 }
 
+/// The filter dimensions of model `m` with the optional states chosen.
+fn dims_of(m: &LoadedModel, gyro_bias: bool, imu_rotation: bool) -> FilterDims {
+    FilterDims {
+        dof: m.dof(),
+        imus: m.imus.len(),
+        markers: m.markers.len(),
+        gyro_bias,
+        imu_rotation,
+    }
+}
+
 fn config() -> FilterConfig<f64> {
     let mut c = FilterConfig::<f64>::default_imu();
     c.gyro_std = 0.005;
@@ -84,13 +95,7 @@ fn run_with(
     mut edit: impl FnMut(usize, &mut f64, &mut Vec<[f64; 3]>, &mut Vec<[f64; 3]>),
 ) -> (f64, FilterCounters, Vec<u16>) {
     let n = m.dof();
-    let dims = FilterDims {
-        dof: n,
-        imus: m.imus.len(),
-        markers: m.markers.len(),
-        gyro_bias: false,
-        imu_rotation: false,
-    };
+    let dims = dims_of(m, false, false);
     let mut buf = vec![0.0; dims.buffer_len()];
     let x0: Vec<f64> = mo.q[0]
         .iter()
@@ -251,13 +256,7 @@ fn long_gap_is_integrated_and_flagged() {
 fn wrong_dimensions_are_errors_not_panics() {
     let m = model();
     let n = m.dof();
-    let dims = FilterDims {
-        dof: n,
-        imus: m.imus.len(),
-        markers: m.markers.len(),
-        gyro_bias: true,
-        imu_rotation: true,
-    };
+    let dims = dims_of(&m, true, true);
     let mut small = vec![0.0; dims.buffer_len() - 1];
     let x0 = vec![0.0; 3 * n];
     let r = Iekf::new(
@@ -312,13 +311,7 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
     use dynamocap_estimator::{Mat3, Vec3};
     let m = model();
     let n = m.dof();
-    let dims = FilterDims {
-        dof: n,
-        imus: m.imus.len(),
-        markers: m.markers.len(),
-        gyro_bias: false,
-        imu_rotation: true,
-    };
+    let dims = dims_of(&m, false, true);
     let nx = dims.state_len();
     let ro = dims.rotation_offset();
     let mo = motion(&m, 200, 0.01);
