@@ -637,10 +637,11 @@ fn replay(out: &Path, root: &Path) {
     let _ = writeln!(w, "/// Degrees of freedom.\npub const DOF: usize = {n};");
     let _ = writeln!(
         w,
-        "/// Filter dimensions.\npub const DIMS: FilterDims = FilterDims {{ dof: {n}, imus: {nimu}, markers: {}, gyro_bias: {}, imu_rotation: {} }};",
+        "/// Filter dimensions.\npub const DIMS: FilterDims = FilterDims {{ dof: {n}, imus: {nimu}, markers: {}, gyro_bias: {}, imu_rotation: {}, torque_rate: {} }};",
         model.markers.len(),
         cfg.estimate.gyro_bias,
-        cfg.estimate.imu_rotation
+        cfg.estimate.imu_rotation,
+        cfg.estimate.torque_rate
     );
     let _ = writeln!(w, "/// Storage the filter needs, f32 elements.\npub const BUFFER_LEN: usize = DIMS.buffer_len();");
     let _ = writeln!(w, "/// Initial state `[q0, qd0 (initial.velocity), tau0 = torque holding q0, qd0 without acceleration]`.\npub static X0: [f32; 3 * DOF] = [{}];", x0.join(", "));

@@ -126,9 +126,14 @@ pub struct ProcessSection {
     pub gyro_bias: f64,
     /// Registration random walk, rad/sqrt(s).
     pub imu_rotation: f64,
+    /// Torque-rate random walk, N m/s/sqrt(s) (when `estimate.torque_rate`).
+    pub torque_rate: f64,
     /// Inertia-shaped torque random walk, rad/s^2/sqrt(s) (adds `dt sigma^2 M M^T` to the
     /// torque covariance: the torque changes an acceleration random walk needs).
     pub tau_accel: f64,
+    /// Inertia-shaped torque-rate random walk, rad/s^3/sqrt(s) (with `estimate.torque_rate`:
+    /// adds `dt sigma^2 M M^T` to the torque-rate covariance).
+    pub tau_jerk: f64,
 }
 
 impl Default for ProcessSection {
@@ -139,7 +144,9 @@ impl Default for ProcessSection {
             tau: 5.0,
             gyro_bias: 1e-4,
             imu_rotation: 0.0,
+            torque_rate: 0.0,
             tau_accel: 0.0,
+            tau_jerk: 0.0,
         }
     }
 }
@@ -175,6 +182,8 @@ pub struct InitialSection {
     pub gyro_bias_std: f64,
     /// Std of the registration errors, rad.
     pub imu_rotation_std: f64,
+    /// Std of the torque rates, N m/s (when `estimate.torque_rate`).
+    pub torque_rate_std: f64,
     /// Std of a known start pose (`--q0`, or the first sample of a trial), rad: encoders
     /// give about 0.002; marker-based poses about 0.02. Registration directions that only
     /// the start pose determines are taken from it when this is at most 0.005 rad, and kept
@@ -192,6 +201,7 @@ impl Default for InitialSection {
             tau_std: 10.0,
             gyro_bias_std: 0.02,
             imu_rotation_std: 0.3,
+            torque_rate_std: 5.0,
             known_pose_std: 0.002,
         }
     }
@@ -234,6 +244,8 @@ pub struct EstimateSection {
     pub gyro_bias: bool,
     /// A registration rotation per IMU.
     pub imu_rotation: bool,
+    /// The torque rate per joint (the torque as an integrated random walk).
+    pub torque_rate: bool,
 }
 
 /// A configuration problem.
@@ -277,6 +289,7 @@ impl RunConfig {
             ("initial.tau_std", self.initial.tau_std),
             ("initial.gyro_bias_std", self.initial.gyro_bias_std),
             ("initial.imu_rotation_std", self.initial.imu_rotation_std),
+            ("initial.torque_rate_std", self.initial.torque_rate_std),
             ("initial.known_pose_std", self.initial.known_pose_std),
         ];
         for (k, v) in pos {
@@ -292,7 +305,9 @@ impl RunConfig {
             ("process.tau", self.process.tau),
             ("process.gyro_bias", self.process.gyro_bias),
             ("process.imu_rotation", self.process.imu_rotation),
+            ("process.torque_rate", self.process.torque_rate),
             ("process.tau_accel", self.process.tau_accel),
+            ("process.tau_jerk", self.process.tau_jerk),
             ("filter.gate_chi2_3", self.filter.gate_chi2_3),
             ("filter.gate_chi2_1", self.filter.gate_chi2_1),
             ("filter.adaptive_noise", self.filter.adaptive_noise),
@@ -352,7 +367,9 @@ impl RunConfig {
                 tau: self.process.tau,
                 gyro_bias: self.process.gyro_bias,
                 imu_rotation: self.process.imu_rotation,
+                torque_rate: self.process.torque_rate,
                 tau_accel: self.process.tau_accel,
+                tau_jerk: self.process.tau_jerk,
             },
             initial: InitialStd {
                 q: self.initial.q_std,
@@ -360,6 +377,7 @@ impl RunConfig {
                 tau: self.initial.tau_std,
                 gyro_bias: self.initial.gyro_bias_std,
                 imu_rotation: self.initial.imu_rotation_std,
+                torque_rate: self.initial.torque_rate_std,
             },
             gate_chi2_3: self.filter.gate_chi2_3,
             gate_chi2_1: self.filter.gate_chi2_1,

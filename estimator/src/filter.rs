@@ -1,8 +1,11 @@
 //! The tightly coupled iterated extended Kalman filter.
 //!
-//! State `x = [q, qd, tau, b_1..b_K, d_1..d_K]`: joint angles, velocities and torques, and
-//! optionally a gyroscope bias `b_k` and a small rotation `d_k` of each IMU's registration
-//! (sensor frame; the filter folds it into its registration after every step and resets it).
+//! State `x = [q, qd, tau, b_1..b_K, d_1..d_K, taudot]`: joint angles, velocities and
+//! torques, and optionally a gyroscope bias `b_k` and a small rotation `d_k` of each IMU's
+//! registration (sensor frame; the filter folds it into its registration after every step
+//! and resets it), and the torque rates (the torque then is an integrated random walk:
+//! smooth torques need far less noise per step than a plain random walk that can follow
+//! them, so the innovations are consistent with their predicted covariance).
 //!
 //! - **Prediction**: the forward dynamics integrated over the sample interval with the
 //!   acceleration held constant, `q+ = q + dt qd + dt^2/2 qdd`, `qd+ = qd + dt qdd`
@@ -45,6 +48,9 @@ pub struct FilterDims {
     pub gyro_bias: bool,
     /// Estimate a registration rotation error per IMU (3 states each).
     pub imu_rotation: bool,
+    /// Estimate the torque rate per joint (n states): the torque becomes an integrated
+    /// random walk, `tau+ = tau + h taudot`, with the random walk on `taudot`.
+    pub torque_rate: bool,
 }
 
 impl FilterDims {
@@ -53,6 +59,7 @@ impl FilterDims {
         3 * self.dof
             + if self.gyro_bias { 3 * self.imus } else { 0 }
             + if self.imu_rotation { 3 * self.imus } else { 0 }
+            + if self.torque_rate { self.dof } else { 0 }
     }
     /// Length of the model's sensor vector.
     pub const fn sensor_len(&self) -> usize {
@@ -69,6 +76,10 @@ impl FilterDims {
     /// Index of the first registration state.
     pub const fn rotation_offset(&self) -> usize {
         3 * self.dof + if self.gyro_bias { 3 * self.imus } else { 0 }
+    }
+    /// Index of the first torque-rate state.
+    pub const fn rate_offset(&self) -> usize {
+        self.rotation_offset() + if self.imu_rotation { 3 * self.imus } else { 0 }
     }
     /// Number of scalars of the storage the filter needs.
     pub const fn buffer_len(&self) -> usize {
@@ -106,11 +117,20 @@ pub struct ProcessNoise<R> {
     pub gyro_bias: R,
     /// On registration errors, rad/sqrt(s).
     pub imu_rotation: R,
+    /// On torque rates (when estimated), N m/s/sqrt(s): a white torque acceleration of this
+    /// intensity, discretized exactly (it also adds `h^3/3` and `h^2/2` of its variance to
+    /// the torque and the torque-rate covariance).
+    pub torque_rate: R,
     /// Inertia-shaped torque random walk, rad/s^2/sqrt(s): adds `h sigma^2 M M^T` to the
     /// torque block, i.e. the torque changes that an acceleration random walk of this
     /// intensity needs. Light distal joints get small torque noise, heavy proximal ones
     /// large, without tuning per joint. 0 disables.
     pub tau_accel: R,
+    /// Inertia-shaped torque-rate random walk (with torque-rate states), rad/s^3/sqrt(s):
+    /// adds `h sigma^2 M M^T` to the torque-rate block, the torque-rate changes that a jerk
+    /// random walk of this intensity needs (the same acceleration-space shaping as
+    /// `tau_accel`, one derivative up). 0 disables.
+    pub tau_jerk: R,
 }
 
 /// Initial standard deviations.
@@ -126,6 +146,8 @@ pub struct InitialStd<R> {
     pub gyro_bias: R,
     /// Registration errors, rad.
     pub imu_rotation: R,
+    /// Torque rates, N m/s.
+    pub torque_rate: R,
 }
 
 /// Filter settings. Per-IMU noise overrides are set with [`Iekf::set_imu_noise`].
@@ -196,7 +218,9 @@ impl<R: Real> FilterConfig<R> {
                 tau: f(5.0),
                 gyro_bias: f(1e-4),
                 imu_rotation: f(0.0),
+                torque_rate: f(0.0),
                 tau_accel: f(0.0),
+                tau_jerk: f(0.0),
             },
             initial: InitialStd {
                 q: f(0.05),
@@ -204,6 +228,7 @@ impl<R: Real> FilterConfig<R> {
                 tau: f(10.0),
                 gyro_bias: f(0.02),
                 imu_rotation: f(0.3),
+                torque_rate: f(5.0),
             },
             gate_chi2_3: f(0.0),
             gate_chi2_1: f(0.0),
@@ -549,7 +574,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         Ok(())
     }
 
-    fn group_value(&self, i: usize, q: R, qd: R, tau: R, bias: R, rot: R) -> R {
+    #[allow(clippy::too_many_arguments)]
+    fn group_value(&self, i: usize, q: R, qd: R, tau: R, bias: R, rot: R, rate: R) -> R {
         let n = self.dims.dof;
         if i < n {
             q
@@ -559,8 +585,10 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             tau
         } else if i < self.dims.rotation_offset() {
             bias
-        } else {
+        } else if i < self.dims.rate_offset() {
             rot
+        } else {
+            rate
         }
     }
 
@@ -834,7 +862,15 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let n = self.dims.dof;
         let pn = self.cfg.process;
         for i in 0..nx {
-            let s = self.group_value(i, pn.q, pn.qd, pn.tau, pn.gyro_bias, pn.imu_rotation);
+            let s = self.group_value(
+                i,
+                pn.q,
+                pn.qd,
+                pn.tau,
+                pn.gyro_bias,
+                pn.imu_rotation,
+                pn.torque_rate,
+            );
             self.b.p[i * nx + i] += s * s * h;
         }
         let a = pn.qd * pn.qd;
@@ -846,6 +882,20 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 self.b.p[i * nx + i] += qq;
                 self.b.p[i * nx + n + i] += qqd;
                 self.b.p[(n + i) * nx + i] += qqd;
+            }
+        }
+        // the torque-rate walk moves the torque within the interval the same way
+        let j = pn.torque_rate * pn.torque_rate;
+        if self.dims.torque_rate && j > R::from_f64(0.0) {
+            let h2 = h * h;
+            let tt = j * h2 * h * R::from_f64(1.0 / 3.0);
+            let tr = j * h2 * R::from_f64(0.5);
+            let ro = self.dims.rate_offset();
+            for i in 0..n {
+                let t = 2 * n + i;
+                self.b.p[t * nx + t] += tt;
+                self.b.p[t * nx + ro + i] += tr;
+                self.b.p[(ro + i) * nx + t] += tr;
             }
         }
     }
@@ -926,6 +976,23 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             }
         }
         b.p.copy_from_slice(b.pbar);
+        if self.dims.torque_rate {
+            // tau+ = tau + h taudot (the dynamics above held tau over the interval): P <- T P
+            // T^T with T = I + h E, rows then columns
+            let ro = self.dims.rate_offset();
+            for i in 0..n {
+                let (t, r) = (2 * n + i, ro + i);
+                for c in 0..nx {
+                    let v = b.p[r * nx + c];
+                    b.p[t * nx + c] += h * v;
+                }
+                for rr in 0..nx {
+                    let v = b.p[rr * nx + r];
+                    b.p[rr * nx + t] += h * v;
+                }
+                b.x[t] += h * b.x[r];
+            }
+        }
         symmetrize(b.p, nx);
         // state
         let half = R::from_f64(0.5);
@@ -989,9 +1056,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         b.trans.copy_from_slice(&b.ap[..2 * n * nx]);
     }
 
-    /// The first `2n` rows of the Jacobian of the last prediction (the rest is identity),
-    /// `2n x nx` row-major; `[I | 0]` when no prediction was made. Needs
-    /// `record_transition`.
+    /// The first `2n` rows of the Jacobian of the last prediction (the rest is identity,
+    /// except with torque-rate states: not supported by this accessor), `2n x nx` row-major;
+    /// `[I | 0]` when no prediction was made. Needs `record_transition`.
     pub fn transition(&self) -> &[R] {
         self.b.trans
     }
@@ -1001,12 +1068,20 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         (self.b.xbar, self.b.pbar)
     }
 
-    /// `P_tau,tau += h sigma^2 M M^T` with `M = L L^T` from the last forward dynamics.
+    /// `P_tau,tau += h sigma_a^2 M M^T` and, with torque-rate states, `P_rate,rate += h
+    /// sigma_j^2 M M^T`, with `M = L L^T` from the last forward dynamics.
     fn add_inertia_shaped_torque_noise(&mut self, h: R) {
         let sig = self.cfg.process.tau_accel;
-        if !(sig > R::from_f64(0.0)) {
+        let sj = if self.dims.torque_rate {
+            self.cfg.process.tau_jerk
+        } else {
+            R::from_f64(0.0)
+        };
+        let zero = R::from_f64(0.0);
+        if !(sig > zero) && !(sj > zero) {
             return;
         }
+        let ro = self.dims.rate_offset();
         let n = self.dims.dof;
         let nx = self.dims.state_len();
         let b = &mut self.b;
@@ -1022,6 +1097,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             }
         }
         let w = sig * sig * h;
+        let wj = sj * sj * h;
         let _ = rest;
         for i in 0..n {
             for j in 0..n {
@@ -1029,7 +1105,12 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 for k in 0..n {
                     s += m[i * n + k] * m[j * n + k];
                 }
-                b.p[(2 * n + i) * nx + 2 * n + j] += w * s;
+                if w > zero {
+                    b.p[(2 * n + i) * nx + 2 * n + j] += w * s;
+                }
+                if wj > zero {
+                    b.p[(ro + i) * nx + ro + j] += wj * s;
+                }
             }
         }
     }
@@ -1634,7 +1715,15 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let ini = self.cfg.initial;
         self.b.p.fill(R::from_f64(0.0));
         for i in 0..nx {
-            let s = self.group_value(i, ini.q, ini.qd, ini.tau, ini.gyro_bias, ini.imu_rotation);
+            let s = self.group_value(
+                i,
+                ini.q,
+                ini.qd,
+                ini.tau,
+                ini.gyro_bias,
+                ini.imu_rotation,
+                ini.torque_rate,
+            );
             self.b.p[i * nx + i] = s * s;
         }
         if self.dims.imu_rotation {

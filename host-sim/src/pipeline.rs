@@ -482,6 +482,12 @@ fn run_generic<R: Real>(
     mut record: Option<&mut SmootherRecord>,
 ) -> Result<RunOutput, RunError> {
     cfg.validate().map_err(|e| RunError(e.0))?;
+    if record.is_some() && cfg.estimate.torque_rate {
+        return Err(RunError(
+            "the smoother (--smooth) does not support estimate.torque_rate yet: turn one off"
+                .into(),
+        ));
+    }
     let cols = TrialColumns::resolve(model, trial, cfg)?;
     let n = model.dof();
     let dims = FilterDims {
@@ -490,6 +496,7 @@ fn run_generic<R: Real>(
         markers: model.markers.len(),
         gyro_bias: cfg.estimate.gyro_bias,
         imu_rotation: cfg.estimate.imu_rotation,
+        torque_rate: cfg.estimate.torque_rate,
     };
     let q0 = match &opts.q0 {
         Some(q) => {
@@ -746,7 +753,9 @@ pub fn convert_config<R: Real>(
             tau: f(c.process.tau),
             gyro_bias: f(c.process.gyro_bias),
             imu_rotation: f(c.process.imu_rotation),
+            torque_rate: f(c.process.torque_rate),
             tau_accel: f(c.process.tau_accel),
+            tau_jerk: f(c.process.tau_jerk),
         },
         initial: InitialStd {
             q: f(c.initial.q),
@@ -754,6 +763,7 @@ pub fn convert_config<R: Real>(
             tau: f(c.initial.tau),
             gyro_bias: f(c.initial.gyro_bias),
             imu_rotation: f(c.initial.imu_rotation),
+            torque_rate: f(c.initial.torque_rate),
         },
         gate_chi2_3: f(c.gate_chi2_3),
         gate_chi2_1: f(c.gate_chi2_1),

@@ -396,3 +396,33 @@ fn static_twist_turns_the_prediction_onto_the_reading() {
     );
     assert!(angle_deg(&c, &c0.mul_mat(&truth)) < 1e-9);
 }
+
+#[test]
+fn torque_rate_states_run_and_the_smoother_refuses_them_clearly() {
+    let (toml, urdf) = arm6_text();
+    let model = load(&toml, &urdf);
+    let trial = sim_trial(&model, 0.6);
+    let mut cfg = RunConfig::default();
+    cfg.estimate.torque_rate = true;
+    cfg.process.tau = 0.0;
+    cfg.process.tau_accel = 5.0;
+    cfg.process.tau_jerk = 100.0;
+    let opts = RunOptions {
+        precision: Precision::F64,
+        q0: None,
+        registration: None,
+    };
+    let out = run_trial(&model, &trial, &cfg, &opts).unwrap();
+    let e = q_rmsd_deg(&model, &trial, &out, 1.0);
+    assert!(e.iter().all(|v| *v < 0.5), "{e:?}");
+    let err = dynamocap_host_sim::pipeline::run_trial_smoothed(
+        &model,
+        &trial,
+        &cfg,
+        &opts,
+        &mut |_, _| {},
+    )
+    .err()
+    .expect("the smoother rejects torque-rate states");
+    assert!(err.to_string().contains("torque_rate"), "{err}");
+}

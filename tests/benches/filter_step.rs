@@ -97,6 +97,7 @@ fn bench_dims<R: Real, M: DynamicsModel<R> + Clone>(
         markers: 0,
         gyro_bias,
         imu_rotation: false,
+        torque_rate: false,
     };
     let gyro: Vec<Vec<[R; 3]>> = s
         .gyro

@@ -74,6 +74,7 @@ fn dims_of(m: &LoadedModel, gyro_bias: bool, imu_rotation: bool) -> FilterDims {
         markers: m.markers.len(),
         gyro_bias,
         imu_rotation,
+        torque_rate: false,
     }
 }
 

@@ -22,9 +22,14 @@ fn sim_config(meta: &serde_json::Value) -> RunConfig {
     cfg.noise.gyro = get("gyro_std", get("gyro", 0.005));
     cfg.noise.acc = get("acc_std", get("acc", 0.05));
     cfg.noise.marker = get("marker_std", get("marker", 0.001)).max(1e-4);
-    // Process noise from the expected motion (the documented procedure): an acceleration
-    // random walk of intensity a_typ * sqrt(2 pi f_max), with a_typ = A (2 pi f_max)^2 the
-    // typical angular acceleration of motions of amplitude A up to f_max.
+    // Process noise from the expected motion (the documented procedure). The torque is an
+    // integrated random walk (torque-rate states): its rate follows an inertia-shaped jerk
+    // random walk of intensity j_typ * sqrt(2 pi f_max), with j_typ = A (2 pi f_max)^3 the
+    // typical jerk of motions of amplitude A up to f_max; the torque itself gets the
+    // acceleration change within a sample interval, A w^3 sqrt(2 h), inertia-shaped, and no
+    // isotropic walk (the 2: with A w^3 sqrt(h) the torque NEES was 1.1-1.4 on the KUKA
+    // track, overconfident). A plain random walk wide enough to follow the torque made the
+    // distal accelerometers' NIS 0.5-0.7 against 3.
     let amp = meta["torque"]["amp"]
         .as_array()
         .map(|a| a.iter().filter_map(|v| v.as_f64()).fold(0.0, f64::max))
@@ -39,12 +44,14 @@ fn sim_config(meta: &serde_json::Value) -> RunConfig {
         })
         .unwrap_or(0.8);
     let w = 2.0 * std::f64::consts::PI * f_max;
-    cfg.process.tau_accel = amp * w * w * w.sqrt();
-    cfg.process.tau = 0.5;
+    let h = 1.0 / meta["out_rate_hz"].as_f64().unwrap_or(100.0);
+    cfg.estimate.torque_rate = true;
+    cfg.process.tau_jerk = amp * w.powi(3) * w.sqrt();
+    cfg.process.tau_accel = amp * w.powi(3) * (2.0 * h).sqrt();
+    cfg.process.tau = 0.0;
     // The constant-acceleration step misses the change of the acceleration within a sample
     // interval h: a velocity error of j h^2 / 2 per step for a jerk j, i.e. a white
     // acceleration of intensity sigma = j h^(3/2) / 2, with the typical jerk j = A w^3.
-    let h = 1.0 / meta["out_rate_hz"].as_f64().unwrap_or(100.0);
     cfg.process.qd = amp * w.powi(3) * h.powf(1.5) / 2.0;
     cfg
 }
@@ -162,9 +169,9 @@ fn chi2_mean_interval(k: f64) -> (f64, f64) {
 /// up to 2x in variance. A state the measurements do not inform (its standard deviation still
 /// above half its prior at the end, e.g. the angle of a vertical first joint, which no IMU
 /// observes) is printed but not tested: its NEES only measures the prior. Per measurement
-/// block the mean NIS (expectation 3) must lie within [0.25, 9] and the median over the
-/// blocks within [1.5, 6]: the distal accelerometers run at 0.4-0.7, pessimistic, because
-/// their prediction carries the (upper-estimate) torque random walk through M^-1.
+/// block the mean NIS (expectation 3) must lie within [1, 6] and the median over the blocks
+/// within [1.5, 4.5] (a chi-square interval for 3000 independent innovations would be 3 +-
+/// 4%: not met; the procedure's noise is an upper estimate, so the blocks run 1.3-3.2).
 fn check_consistency(case: &Case, out: &RunOutput) {
     let n = case.model.dof();
     let prior = [
@@ -214,8 +221,8 @@ fn check_consistency(case: &Case, out: &RunOutput) {
             continue;
         }
         eprintln!("NIS {name}: {nis:.3} over {used} steps (expect 3)");
-        if !(*nis > 0.25 && *nis < 9.0) {
-            failures.push(format!("{name}: mean NIS {nis:.3} outside [0.25, 9]"));
+        if !(*nis > 1.0 && *nis < 6.0) {
+            failures.push(format!("{name}: mean NIS {nis:.3} outside [1, 6]"));
         }
         all.push(*nis);
     }
@@ -224,8 +231,8 @@ fn check_consistency(case: &Case, out: &RunOutput) {
     eprintln!("median block NIS {median:.3}");
     assert!(failures.is_empty(), "{}", failures.join("; "));
     assert!(
-        median > 1.5 && median < 6.0,
-        "median block NIS {median:.3} outside [1.5, 6]"
+        median > 1.5 && median < 4.5,
+        "median block NIS {median:.3} outside [1.5, 4.5]"
     );
 }
 
@@ -319,6 +326,9 @@ fn kuka_sim_with_gyro_biases_within_bounds_with_shipped_config() {
     case.cfg.process.qd = derived.process.qd;
     case.cfg.process.tau = derived.process.tau;
     case.cfg.process.tau_accel = derived.process.tau_accel;
+    // the procedure's torque model (torque-rate states) goes with its noise
+    case.cfg.estimate.torque_rate = derived.estimate.torque_rate;
+    case.cfg.process.tau_jerk = derived.process.tau_jerk;
     assert!(
         case.cfg.estimate.gyro_bias,
         "the shipped KUKA configuration estimates gyro biases"

@@ -154,9 +154,15 @@ tau = {}
 gyro_bias = {}
 # IMU registration random walk, rad/sqrt(s) (when estimate.imu_rotation = true).
 imu_rotation = {}
+# Torque-rate random walk, N m/s/sqrt(s) (when estimate.torque_rate = true): how fast the
+# torque rates may change (the torque is then smooth: an integrated random walk).
+torque_rate = {}
 # Inertia-shaped torque random walk, rad/s^2/sqrt(s): adds dt sigma^2 M M^T to the torque
 # covariance (the torque changes that an acceleration random walk needs). 0 disables.
 tau_accel = {}
+# Inertia-shaped torque-rate random walk, rad/s^3/sqrt(s) (when estimate.torque_rate = true):
+# adds dt sigma^2 M M^T to the torque-rate covariance (what a jerk random walk needs). 0 disables.
+tau_jerk = {}
 
 [initial]
 # Initial joint angles: "first_sample" (the trial's <joint>.q at its first row), "zero",
@@ -176,6 +182,8 @@ tau_std = {}
 gyro_bias_std = {}
 # IMU registration errors, rad.
 imu_rotation_std = {}
+# Torque rates, N m/s (when estimate.torque_rate = true).
+torque_rate_std = {}
 # A known start pose (--q0 of calibrate, or a trial's first sample), rad: encoders give about
 # 0.002, marker-based poses about 0.02. Registration directions that only the start pose
 # determines are taken from it when this is at most 0.005, else kept from model.toml.
@@ -203,19 +211,25 @@ gyro_bias = {}
 # initial.imu_rotation_std, or the registration's own rotation_std_deg when model.toml has one
 # (calibrate writes it); the directions the model's structure leaves undetermined are pinned.
 imu_rotation = {}
+# The torque rate per joint: the torque becomes an integrated random walk (smooth torques
+# need far less noise per step; the innovations match their predicted covariance).
+torque_rate = {}
 "#,
         f(p.q),
         f(p.qd),
         f(p.tau),
         f(p.gyro_bias),
         f(p.imu_rotation),
+        f(p.torque_rate),
         f(p.tau_accel),
+        f(p.tau_jerk),
         i.velocity,
         f(i.q_std),
         f(i.qd_std),
         f(i.tau_std),
         f(i.gyro_bias_std),
         f(i.imu_rotation_std),
+        f(i.torque_rate_std),
         f(i.known_pose_std),
         m.gyro,
         m.acc,
@@ -224,6 +238,7 @@ imu_rotation = {}
         m.zero_torque,
         e.gyro_bias,
         e.imu_rotation,
+        e.torque_rate,
     ));
     s
 }

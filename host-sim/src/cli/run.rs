@@ -427,6 +427,19 @@ pub fn run(a: &RunArgs) -> CliResult {
                 "blocks skipped {}, rejected {}; time anomalies {}; recoveries {}; NaN measurement cells {nan_cells} (treated as missing)",
                 c.skipped_blocks, c.rejected_blocks, c.time_anomalies, c.recoveries
             );
+            // the consistency diagnostic (filter.block_nis): expectation = block size
+            let nis: Vec<String> = out
+                .block_nis
+                .iter()
+                .filter(|(_, n, m)| *n > 0 && m.is_finite())
+                .map(|(name, _, m)| format!("{name} {m:.2}"))
+                .collect();
+            if !nis.is_empty() {
+                println!(
+                    "mean NIS per block (expect 3 for gyro/acc/marker, 1 for encoder/zero torque): {}",
+                    nis.join(", ")
+                );
+            }
             for (p, what) in [
                 (&a.out, "estimates"),
                 (&a.mot, "OpenSim angles"),
