@@ -8,6 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::{EstimatesTable, OpenSimTable};
 use serde_json::Value;
 
@@ -544,8 +545,23 @@ fn calibrate_from_imu_columns_only() {
     }
     assert!(text.contains("undetermined:"), "{text}");
     assert!(cal.join("model.toml").is_file() && cal.join("model.urdf").is_file());
-    // the calibrated directory is a model directory
+    // the calibrated directory is a model directory, with the configuration it was made with
     ok(&run(&["model", "show", "--model-dir", s(&cal)], None));
+    let mut written = RunConfig::read(&cal.join("filter.toml")).unwrap();
+    // per-IMU noise tables are written with their keys commented out
+    written
+        .noise
+        .imu
+        .retain(|_, v| v.gyro.is_some() || v.acc.is_some());
+    let shipped =
+        RunConfig::read(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/kuka_iiwa7.toml"))
+            .unwrap();
+    assert_eq!(
+        written, shipped,
+        "calibrate writes the configuration it used"
+    );
+    let model = std::fs::read_to_string(cal.join("model.toml")).unwrap();
+    assert_eq!(model.matches("rotation_std_deg =").count(), 6, "{model}");
     // wrong --q0 length
     let o = run(
         &[

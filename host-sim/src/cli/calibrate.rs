@@ -38,7 +38,9 @@ pub struct CalibrateArgs {
         allow_negative_numbers = true
     )]
     pub q0: Option<Vec<f64>>,
-    /// Filter configuration (TOML) [default: the shipped one for the model directory's name].
+    /// Filter configuration (TOML) [default: the model directory's filter.toml if it has one,
+    /// else the shipped one for the directory's name]. Written to OUT_DIR/filter.toml, which
+    /// `run` and `calibrate` then use for OUT_DIR by default.
     #[arg(long, value_name = "F")]
     pub config: Option<PathBuf>,
     /// Refuse a trial whose time stamps do not strictly increase.
@@ -66,8 +68,10 @@ pub fn calibrate(a: &CalibrateArgs) -> CliResult {
     let full = read_trial(&a.trial, a.strict_time)?;
     let mut cfg = match &a.config {
         Some(p) => read_config(Some(p))?,
-        None => super::config_cmd::parse_shipped(&super::dir_name(&a.model_dir))?,
+        None => super::default_config(&a.model_dir)?,
     };
+    // the configuration as given, written beside the calibrated model.toml
+    let used = cfg.clone();
     cfg.measurements.markers = false;
     cfg.measurements.encoders = false;
     cfg.measurements.zero_torque = "none".into();
@@ -99,6 +103,16 @@ pub fn calibrate(a: &CalibrateArgs) -> CliResult {
     let result = (|| -> CliResult {
         crate::calibrate::write_calibrated_model(&model, &cal, &tmp)
             .map_err(|e| CliError::bad(e.to_string()))?;
+        let header = format!(
+            "Filter configuration written by `dynamocap calibrate` with this calibrated model\n(from {}); `dynamocap run --model-dir` on this directory uses it by default.",
+            match &a.config {
+                Some(p) => p.display().to_string(),
+                None => format!("the default for {}", a.model_dir.display()),
+            }
+        );
+        let text = super::config_cmd::commented_config(&used, &model.imu_names(), &header);
+        let dst = tmp.join(super::MODEL_DIR_CONFIG);
+        std::fs::write(&dst, text).map_err(|e| CliError::bad(format!("{}: {e}", dst.display())))?;
         let entries = std::fs::read_dir(&tmp)
             .map_err(|e| CliError::internal(format!("{}: {e}", tmp.display())))?;
         for e in entries.flatten() {

@@ -264,6 +264,22 @@ pub fn locate_header(e: crate::io::TrialError) -> String {
 }
 
 /// Reads a configuration file, or the defaults when `path` is `None`.
+/// The file name of a model directory's own filter configuration (calibrate writes it).
+pub const MODEL_DIR_CONFIG: &str = "filter.toml";
+
+/// The configuration a command uses without `--config`: `<model dir>/filter.toml` when the
+/// directory has one (calibrate writes the configuration it used beside its model.toml, so a
+/// calibrated directory keeps its system's settings whatever it is called), else the shipped
+/// one for the directory's name.
+pub fn default_config(model_dir: &Path) -> CliResult<RunConfig> {
+    let p = model_dir.join(MODEL_DIR_CONFIG);
+    if p.is_file() {
+        return read_config(Some(&p));
+    }
+    config_cmd::parse_shipped(&dir_name(model_dir))
+}
+
+/// Reads a filter configuration file (`None`: the built-in defaults).
 pub fn read_config(path: Option<&Path>) -> CliResult<RunConfig> {
     match path {
         Some(p) => RunConfig::read(p).map_err(|e| CliError::bad(e.to_string())),

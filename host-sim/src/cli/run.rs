@@ -56,8 +56,9 @@ pub struct RunArgs {
     /// Trial CSV (columns by name; unknown columns are ignored).
     #[arg(long, value_name = "TRIAL.csv")]
     pub trial: PathBuf,
-    /// Filter configuration (TOML) [default: the shipped one for the model directory's name,
-    /// printed by `dynamocap config`].
+    /// Filter configuration (TOML) [default: the model directory's filter.toml if it has one
+    /// (calibrate writes it), else the shipped one for the directory's name, printed by
+    /// `dynamocap config`].
     #[arg(long, value_name = "FILTER.toml")]
     pub config: Option<PathBuf>,
     /// Write the estimates CSV here.
@@ -348,7 +349,7 @@ pub fn run(a: &RunArgs) -> CliResult {
     let trial = read_trial(&a.trial, a.strict_time)?;
     let cfg = match &a.config {
         Some(p) => read_config(Some(p))?,
-        None => super::config_cmd::parse_shipped(&super::dir_name(&a.model_dir))?,
+        None => super::default_config(&a.model_dir)?,
     };
     check_model_matches_trial(&model, &trial, &a.trial, &cfg, a.config.as_deref())?;
     if let Some(p) = &a.plot {
