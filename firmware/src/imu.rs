@@ -34,6 +34,46 @@ pub struct FullScale {
     pub acc: f32,
 }
 
+impl FullScale {
+    /// The magnitudes of a +32767 count at these scales (rad/s and m/s^2 per count).
+    pub fn of_scales(gyro_scale: f32, acc_scale: f32) -> Self {
+        FullScale {
+            gyro: 32767.0 * gyro_scale,
+            acc: 32767.0 * acc_scale,
+        }
+    }
+}
+
+/// Raw register counts of one sample (16-bit two's complement per axis, as both supported
+/// parts deliver them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RawSample {
+    /// Gyro X, Y, Z counts.
+    pub gyro: [i16; 3],
+    /// Accelerometer X, Y, Z counts.
+    pub acc: [i16; 3],
+}
+
+impl RawSample {
+    /// In SI units at the given scales (rad/s and m/s^2 per count).
+    pub fn to_si(&self, gyro_scale: f32, acc_scale: f32) -> ImuSample {
+        ImuSample {
+            gyro: self.gyro.map(|v| v as f32 * gyro_scale),
+            acc: self.acc.map(|v| v as f32 * acc_scale),
+        }
+    }
+}
+
+/// `Err(NotInitialized)` unless the part has been initialized: the guard of every
+/// [`Imu`] operation but `init`.
+pub fn require_initialized(initialized: bool) -> Result<(), ImuError> {
+    if initialized {
+        Ok(())
+    } else {
+        Err(ImuError::NotInitialized)
+    }
+}
+
 /// The kind of a bus error, independent of the HAL's concrete error type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BusErrorKind {

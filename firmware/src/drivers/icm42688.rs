@@ -5,7 +5,7 @@
 //! `ACCEL_DATA_X1..GYRO_DATA_Z0`). Register bank 0 only; FIFO and APEX features unused.
 
 use super::Odr;
-use crate::imu::{BusErrorKind, FullScale, Imu, ImuError, ImuSample};
+use crate::imu::{require_initialized, BusErrorKind, FullScale, Imu, ImuError, ImuSample};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::spi::{Operation, SpiDevice};
 
@@ -244,14 +244,8 @@ impl<E: embedded_hal::spi::Error> From<Error<E>> for ImuError {
     }
 }
 
-/// Raw register counts of one sample.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct RawSample {
-    /// Accelerometer X, Y, Z counts.
-    pub acc: [i16; 3],
-    /// Gyro X, Y, Z counts.
-    pub gyro: [i16; 3],
-}
+/// Raw register counts of one sample (shared by the drivers).
+pub use crate::imu::RawSample;
 
 /// How many times `init` polls for RESET_DONE (1 ms apart).
 pub const RESET_POLLS: usize = 3;
@@ -363,11 +357,7 @@ impl<SPI: SpiDevice> Icm42688<SPI> {
 
     /// Converts raw counts to SI units at the configured ranges.
     pub fn convert(&self, raw: &RawSample) -> ImuSample {
-        let (gs, as_) = (self.config.gyro_scale(), self.config.accel_scale());
-        ImuSample {
-            gyro: raw.gyro.map(|v| v as f32 * gs),
-            acc: raw.acc.map(|v| v as f32 * as_),
-        }
+        raw.to_si(self.config.gyro_scale(), self.config.accel_scale())
     }
 }
 
@@ -376,22 +366,15 @@ impl<SPI: SpiDevice> Imu for Icm42688<SPI> {
         self.init_part(delay).map_err(ImuError::from)
     }
     fn data_ready(&mut self) -> Result<bool, ImuError> {
-        if !self.initialized {
-            return Err(ImuError::NotInitialized);
-        }
+        require_initialized(self.initialized)?;
         self.is_data_ready().map_err(ImuError::from)
     }
     fn read_sample(&mut self) -> Result<ImuSample, ImuError> {
-        if !self.initialized {
-            return Err(ImuError::NotInitialized);
-        }
+        require_initialized(self.initialized)?;
         let raw = self.read_raw().map_err(ImuError::from)?;
         Ok(self.convert(&raw))
     }
     fn full_scale(&self) -> FullScale {
-        FullScale {
-            gyro: 32767.0 * self.config.gyro_scale(),
-            acc: 32767.0 * self.config.accel_scale(),
-        }
+        FullScale::of_scales(self.config.gyro_scale(), self.config.accel_scale())
     }
 }

@@ -6,7 +6,9 @@
 //! The sensitivities are the data-sheet values (e.g. 70 mdps/LSB at ±2000 °/s), not FS/32768.
 
 use super::Odr;
-use crate::imu::{BusErrorKind, FullScale, Imu, ImuError, ImuSample, STANDARD_GRAVITY};
+use crate::imu::{
+    require_initialized, BusErrorKind, FullScale, Imu, ImuError, ImuSample, STANDARD_GRAVITY,
+};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::I2c;
 
@@ -228,14 +230,8 @@ impl<E: embedded_hal::i2c::Error> From<Error<E>> for ImuError {
     }
 }
 
-/// Raw register counts of one sample.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct RawSample {
-    /// Gyro X, Y, Z counts.
-    pub gyro: [i16; 3],
-    /// Accelerometer X, Y, Z counts.
-    pub acc: [i16; 3],
-}
+/// Raw register counts of one sample (shared by the drivers).
+pub use crate::imu::RawSample;
 
 /// How many times `init` polls SW_RESET (100 µs apart).
 pub const RESET_POLLS: usize = 5;
@@ -347,11 +343,7 @@ impl<I2C: I2c> Lsm6dsox<I2C> {
 
     /// Converts raw counts to SI units at the configured ranges.
     pub fn convert(&self, raw: &RawSample) -> ImuSample {
-        let (gs, as_) = (self.config.gyro_scale(), self.config.accel_scale());
-        ImuSample {
-            gyro: raw.gyro.map(|v| v as f32 * gs),
-            acc: raw.acc.map(|v| v as f32 * as_),
-        }
+        raw.to_si(self.config.gyro_scale(), self.config.accel_scale())
     }
 }
 
@@ -360,22 +352,15 @@ impl<I2C: I2c> Imu for Lsm6dsox<I2C> {
         self.init_part(delay).map_err(ImuError::from)
     }
     fn data_ready(&mut self) -> Result<bool, ImuError> {
-        if !self.initialized {
-            return Err(ImuError::NotInitialized);
-        }
+        require_initialized(self.initialized)?;
         self.is_data_ready().map_err(ImuError::from)
     }
     fn read_sample(&mut self) -> Result<ImuSample, ImuError> {
-        if !self.initialized {
-            return Err(ImuError::NotInitialized);
-        }
+        require_initialized(self.initialized)?;
         let raw = self.read_raw().map_err(ImuError::from)?;
         Ok(self.convert(&raw))
     }
     fn full_scale(&self) -> FullScale {
-        FullScale {
-            gyro: 32767.0 * self.config.gyro_scale(),
-            acc: 32767.0 * self.config.accel_scale(),
-        }
+        FullScale::of_scales(self.config.gyro_scale(), self.config.accel_scale())
     }
 }
