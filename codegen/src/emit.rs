@@ -516,6 +516,14 @@ fn seeded(value: Sym, dir: usize) -> Sym {
 fn val(s: Sym) -> Ex {
     with(|c| c.value(s))
 }
+/// The outputs `name[i] = values[i]`.
+fn indexed_outputs(name: &str, values: &[Sym]) -> Vec<(String, Ex)> {
+    values
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (format!("{name}[{i}]"), val(*v)))
+        .collect()
+}
 fn hint(s: Sym, h: String) {
     with(|c| {
         let v = c.value(s);
@@ -1622,43 +1630,34 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
     });
 
     // inverse dynamics
-    let (id_body, id_ops) = build(0, || {
+    // the inputs (q, qd, qdd) and the kinematic pass that inverse dynamics and the sensors
+    // share
+    let moving_links = || {
         let q = inputs(n, "q", &names, None);
         let qd = inputs(n, "qd", &names, None);
         let qdd = inputs(n, "qdd", &names, None);
         let mut links = fresh_links();
         kinematics::positions(&mbody, &q, &mut links);
         kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
+        (q, links)
+    };
+    let (id_body, id_ops) = build(0, || {
+        let (q, mut links) = moving_links();
         let mut tau = vec![cst(0.0); n];
         rnea::backward(&mbody, &mut links, &mut tau);
         hint_trig(&q, &names);
         hint_links(&links, &names, &["w", "al", "a", "f", "m"]);
-        let o = tau
-            .iter()
-            .enumerate()
-            .map(|(i, t)| (format!("tau[{i}]"), val(*t)))
-            .collect();
-        Body::new(o)
+        Body::new(indexed_outputs("tau", &tau))
     });
 
     // sensors
     let (sens_body, sens_ops) = build(0, || {
-        let q = inputs(n, "q", &names, None);
-        let qd = inputs(n, "qd", &names, None);
-        let qdd = inputs(n, "qdd", &names, None);
-        let mut links = fresh_links();
-        kinematics::positions(&mbody, &q, &mut links);
-        kinematics::motion(&mbody, Some(&qd), &qdd, true, &mut links);
+        let (q, links) = moving_links();
         let mut y = vec![cst(0.0); ny];
         sensors::readings(&mbody, &links, &mut y);
         hint_trig(&q, &names);
         hint_links(&links, &names, &["p", "w", "al", "a"]);
-        let o = y
-            .iter()
-            .enumerate()
-            .map(|(i, t)| (format!("y[{i}]"), val(*t)))
-            .collect();
-        Body::new(o)
+        Body::new(indexed_outputs("y", &y))
     });
 
     // forward dynamics
