@@ -264,7 +264,10 @@ pub fn run_trial_with_progress(
 
 /// Runs the trial through the filter and then a fixed-interval Rauch-Tung-Striebel smoother
 /// (offline analysis): every estimate then uses the whole trial. The smoother runs in f64
-/// on the filter's recorded posteriors, priors and transition Jacobians.
+/// on the filter's recorded posteriors, priors and transition Jacobians. With registration
+/// states, the registration is taken as the filter had it at each step (the filter folds
+/// those states into it after every step), so only joint states and biases are smoothed;
+/// torque-rate states are refused (their transition is not recorded).
 pub fn run_trial_smoothed(
     model: &LoadedModel,
     trial: &Trial,
