@@ -1,5 +1,6 @@
 //! Host time of one filter step (predict + iterated update) on the KUKA model with 6 IMUs,
-//! f64 and f32, 1-3 iterations, without and with gyro-bias states (nx 18 / 36): the run-time
+//! f64 and f32, 1-3 iterations, without and with gyro-bias states (nx 18 / 36) and with
+//! bias and registration states (nx 54, the shipped KUKA file on the host): the run-time
 //! model (`HostModel`, any URDF) and the code generated for this URDF. Inputs: the first
 //! 500 samples of the real KUKA trial_1, cycled with increasing time stamps. Needs ../shared
 //! (skips with a message otherwise).
@@ -73,30 +74,31 @@ fn bench_model<R: Real, M: DynamicsModel<R> + Clone>(
     model: M,
     s: &Samples,
 ) {
-    for gyro_bias in [false, true] {
-        let name = if gyro_bias {
-            format!("{name}_gyro_bias")
-        } else {
-            name.to_string()
-        };
-        bench_dims(c, &name, model.clone(), s, gyro_bias);
+    for (gyro_bias, imu_rotation, suffix) in [
+        (false, false, ""),
+        (true, false, "_gyro_bias"),
+        (true, true, "_gyro_bias_registration"),
+    ] {
+        let name = format!("{name}{suffix}");
+        bench_dims(c, &name, model.clone(), s, gyro_bias, imu_rotation);
     }
 }
 
-/// One benchmark group: the shipped KUKA filter settings, with or without gyro-bias states.
+/// One benchmark group: the shipped KUKA filter settings, with the optional states chosen.
 fn bench_dims<R: Real, M: DynamicsModel<R> + Clone>(
     c: &mut Criterion,
     name: &str,
     model: M,
     s: &Samples,
     gyro_bias: bool,
+    imu_rotation: bool,
 ) {
     let dims = FilterDims {
         dof: 6,
         imus: 6,
         markers: 0,
         gyro_bias,
-        imu_rotation: false,
+        imu_rotation,
         torque_rate: false,
     };
     let gyro: Vec<Vec<[R; 3]>> = s
