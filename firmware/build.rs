@@ -596,8 +596,7 @@ fn replay(out: &Path, root: &Path) {
                     .collect()
             })
             .unwrap_or_default();
-        dynamocap_codegen::velocity_from_gyros(&model, &q0, &gyro, None)
-            .unwrap_or_else(|| vec![0.0; n])
+        dynamocap_codegen::velocity_from_gyros(&model, &q0, &gyro).unwrap_or_else(|| vec![0.0; n])
     } else {
         vec![0.0; n]
     };

@@ -237,8 +237,7 @@ impl<R: Real> DerivativeBuffers<R> {
 }
 
 /// Joint velocities that best explain one sample of gyroscope readings at the pose `q0`: a
-/// gyroscope reads `G_k^T J_k(q0) qd` (linear in `qd`; `G_k` the registration correction of
-/// IMU `k`, identity when `registration` is `None`), so `qd0` is a linear least-squares fit.
+/// gyroscope reads `J_k(q0) qd` (linear in `qd`), so `qd0` is a linear least-squares fit.
 /// `gyro[k]` is IMU `k`'s reading in rad/s (`None` or non-finite: not used). `None` when the
 /// usable readings do not determine every joint velocity (fewer rows than joints, or a joint
 /// that no gyroscope sees): the caller then starts at rest.
@@ -246,7 +245,6 @@ pub fn velocity_from_gyros(
     model: &LoadedModel,
     q0: &[f64],
     gyro: &[Option<[f64; 3]>],
-    registration: Option<&[Mat3<f64>]>,
 ) -> Option<Vec<f64>> {
     let n = model.dof();
     let ny = 6 * model.imu_info.len() + 3 * model.marker_info.len();
@@ -265,19 +263,8 @@ pub fn velocity_from_gyros(
         let Some(g) = g.filter(|g| g.iter().all(|v| v.is_finite())) else {
             continue;
         };
-        let reg = registration.and_then(|r| r.get(k)).copied();
         for (r, &gr) in g.iter().enumerate() {
-            // row r of G^T J: sum_i G[i][r] J[i]
-            let row: Vec<f64> = (0..n)
-                .map(|c| {
-                    (0..3)
-                        .map(|i| {
-                            let gir = reg.map_or(if i == r { 1.0 } else { 0.0 }, |m| m.0[i][r]);
-                            gir * buf.dy_dqd[(6 * k + i) * n + c]
-                        })
-                        .sum()
-                })
-                .collect();
+            let row = &buf.dy_dqd[(6 * k + r) * n..(6 * k + r + 1) * n];
             for i in 0..n {
                 atb[i] += row[i] * gr;
                 for j in 0..n {
@@ -315,14 +302,14 @@ mod tests {
         let gyro: Vec<Option<[f64; 3]>> = (0..model.imu_info.len())
             .map(|k| Some([y[6 * k], y[6 * k + 1], y[6 * k + 2]]))
             .collect();
-        let got = velocity_from_gyros(&model, &q0, &gyro, None).expect("determined");
+        let got = velocity_from_gyros(&model, &q0, &gyro).expect("determined");
         for (g, w) in got.iter().zip(&qd) {
             assert!((g - w).abs() < 1e-9, "{got:?} vs {qd:?}");
         }
         // no usable readings: undetermined
         let none = vec![None; model.imu_info.len()];
-        assert_eq!(velocity_from_gyros(&model, &q0, &none, None), None);
+        assert_eq!(velocity_from_gyros(&model, &q0, &none), None);
         let nan = vec![Some([f64::NAN, 0.0, 0.0]); model.imu_info.len()];
-        assert_eq!(velocity_from_gyros(&model, &q0, &nan, None), None);
+        assert_eq!(velocity_from_gyros(&model, &q0, &nan), None);
     }
 }

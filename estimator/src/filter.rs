@@ -540,9 +540,13 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             counters: FilterCounters::default(),
             last: StepDiagnostics::default(),
         };
+        // registration priors: initial.imu_rotation^2 I per IMU until set otherwise
         let s2 = cfg.initial.imu_rotation * cfg.initial.imu_rotation;
-        for (i, v) in f.b.rot_prior.iter_mut().enumerate() {
-            *v = if i % 9 % 4 == 0 { s2 } else { R::from_f64(0.0) };
+        f.b.rot_prior.fill(R::from_f64(0.0));
+        for block in f.b.rot_prior.chunks_exact_mut(9) {
+            for d in 0..3 {
+                block[4 * d] = s2;
+            }
         }
         for k in 0..dims.imus {
             f.set_imu_registration(k, &Mat3::identity());
@@ -873,30 +877,18 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             );
             self.b.p[i * nx + i] += s * s * h;
         }
-        let a = pn.qd * pn.qd;
-        if a > R::from_f64(0.0) {
-            let h2 = h * h;
-            let qq = a * h2 * h * R::from_f64(1.0 / 3.0);
-            let qqd = a * h2 * R::from_f64(0.5);
-            for i in 0..n {
-                self.b.p[i * nx + i] += qq;
-                self.b.p[i * nx + n + i] += qqd;
-                self.b.p[(n + i) * nx + i] += qqd;
-            }
-        }
+        add_integrated_noise(self.b.p, nx, n, 0, n, pn.qd, h);
         // the torque-rate walk moves the torque within the interval the same way
-        let j = pn.torque_rate * pn.torque_rate;
-        if self.dims.torque_rate && j > R::from_f64(0.0) {
-            let h2 = h * h;
-            let tt = j * h2 * h * R::from_f64(1.0 / 3.0);
-            let tr = j * h2 * R::from_f64(0.5);
-            let ro = self.dims.rate_offset();
-            for i in 0..n {
-                let t = 2 * n + i;
-                self.b.p[t * nx + t] += tt;
-                self.b.p[t * nx + ro + i] += tr;
-                self.b.p[(ro + i) * nx + t] += tr;
-            }
+        if self.dims.torque_rate {
+            add_integrated_noise(
+                self.b.p,
+                nx,
+                n,
+                2 * n,
+                self.dims.rate_offset(),
+                pn.torque_rate,
+                h,
+            );
         }
     }
 
@@ -1564,9 +1556,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     }
 
     /// Adds block `hb` (rows `sz`, weight `w`, residual `rb`, columns from [`block_columns`])
-    /// to the information matrix (upper triangle) and the gradient. The rows are dense over `(q, qd, tau)` and have a
-    /// few entries among the optional states (a bias, a rotation), so the work is the dense
-    /// `3n x 3n` part plus those columns, not `nx^2` per row.
+    /// to the information matrix (upper triangle) and the gradient. The rows are dense over
+    /// `(q, qd, tau)` and have a few entries among the optional states (a bias, a rotation),
+    /// so the work is the dense `3n x 3n` part plus those columns, not `nx^2` per row.
     #[inline(never)]
     fn accumulate_block(&mut self, sz: usize, w: R, (d3, ex, nex): BlockColumns) {
         let nx = self.dims.state_len();
@@ -1804,6 +1796,34 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
 enum XSel {
     X,
     Trial,
+}
+
+/// The part of a white noise of intensity `sigma^2` on the rates `x[rate..rate + n]` that
+/// integrates into the values `x[value..value + n]` over an interval `h` (exact
+/// discretization: `sigma^2 h^3/3` on each value, `sigma^2 h^2/2` between it and its rate;
+/// the `sigma^2 h` on the rate itself is the plain random walk).
+fn add_integrated_noise<R: Real>(
+    p: &mut [R],
+    nx: usize,
+    n: usize,
+    value: usize,
+    rate: usize,
+    sigma: R,
+    h: R,
+) {
+    let a = sigma * sigma;
+    if !(a > R::from_f64(0.0)) {
+        return;
+    }
+    let h2 = h * h;
+    let vv = a * h2 * h * R::from_f64(1.0 / 3.0);
+    let vr = a * h2 * R::from_f64(0.5);
+    for i in 0..n {
+        let (v, r) = (value + i, rate + i);
+        p[v * nx + v] += vv;
+        p[v * nx + r] += vr;
+        p[r * nx + v] += vr;
+    }
 }
 
 /// The columns that block rows `hb[..sz]` can touch: `(d, ex, nex)` = a dense range `0..d`

@@ -99,11 +99,6 @@ pub struct Calibration {
 }
 
 impl Calibration {
-    /// The corrections in IMU order, for [`RunOptions::registration`].
-    pub fn corrections(&self) -> Vec<Mat3<f64>> {
-        self.imus.iter().map(|c| c.correction).collect()
-    }
-
     /// The registration uncertainty of IMU `k` (rad): the posterior std of its determined
     /// directions; `None` when no direction was determined (the registration is then the
     /// original one).
@@ -206,7 +201,6 @@ pub fn calibrate(
         &RunOptions {
             precision: Precision::F64,
             q0: Some(q0v.clone()),
-            registration: None,
         },
     )?;
     let prior = cfg.initial.imu_rotation_std;

@@ -159,7 +159,6 @@ pub fn initial_velocity(
     trial: &Trial,
     cfg: &RunConfig,
     q0: &[f64],
-    registration: Option<&[Mat3<f64>]>,
 ) -> Result<Vec<f64>, RunError> {
     let n = model.dof();
     if cfg.initial.velocity != "gyros" || !cfg.measurements.gyro {
@@ -176,10 +175,7 @@ pub fn initial_velocity(
         let saturated = g.iter().any(|v| v.abs() >= cfg.filter.gyro_range);
         gyro.push((!saturated).then_some(g));
     }
-    Ok(
-        dynamocap_codegen::velocity_from_gyros(model, q0, &gyro, registration)
-            .unwrap_or_else(|| vec![0.0; n]),
-    )
+    Ok(dynamocap_codegen::velocity_from_gyros(model, q0, &gyro).unwrap_or_else(|| vec![0.0; n]))
 }
 
 /// The initial joint angles the configuration asks for.
@@ -233,8 +229,6 @@ pub struct RunOptions {
     pub precision: Precision,
     /// Initial joint angles (rad); `None`: from the configuration.
     pub q0: Option<Vec<f64>>,
-    /// Registration corrections per IMU applied from the start.
-    pub registration: Option<Vec<Mat3<f64>>>,
 }
 
 /// Runs the trial through the filter.
@@ -420,8 +414,8 @@ fn pinned_twists(
 
 /// The prior covariance (rad^2, sensor frame) of IMU `k`'s registration error: the
 /// registration's own uncertainty squared (model.toml's `rotation_std_deg`, written by
-/// calibrate), else `initial.imu_rotation_std^2`, in every direction except those the model's structure leaves
-/// undetermined ([`crate::calibrate::structural_twists`]), which get
+/// calibrate), else `initial.imu_rotation_std^2`, in every direction except those the
+/// model's structure leaves undetermined ([`crate::calibrate::structural_twists`]), which get
 /// [`PINNED_REGISTRATION_RATIO`] of that std. Free, such a direction trades with a joint
 /// angle offset (or the unobserved vertical angle) and drifts (development run on the
 /// simulated KUKA trial with exact registration: joint 6 off by 2.5 deg). The twist about the
@@ -456,6 +450,7 @@ pub fn registration_prior(
             pinned.push(u.scale(1.0 / nu));
         }
     }
+    // s^2 (I - (1 - ratio^2) sum u u^T)
     let mut c = Mat3::<f64>::identity();
     let shrink = 1.0 - PINNED_REGISTRATION_RATIO * PINNED_REGISTRATION_RATIO;
     for i in 0..3 {
@@ -467,7 +462,8 @@ pub fn registration_prior(
             c.0[i][j] = s * s * v;
         }
     }
-    // exact symmetry for the filter's check
+    // exact symmetry for the filter's check ((shrink u_i) u_j and (shrink u_j) u_i round
+    // differently)
     for i in 0..3 {
         for j in 0..i {
             c.0[j][i] = c.0[i][j];
@@ -513,7 +509,7 @@ fn run_generic<R: Real>(
         }
         None => initial_pose(model, trial, cfg)?,
     };
-    let qd0 = initial_velocity(model, trial, cfg, &q0, opts.registration.as_deref())?;
+    let qd0 = initial_velocity(model, trial, cfg, &q0)?;
     // tau0 holds the pose and velocity without acceleration: the gravity and Coriolis torque
     let mut hm = HostModel::<f64>::from_loaded(model);
     let mut g0 = vec![0.0; n];
@@ -548,21 +544,16 @@ fn run_generic<R: Real>(
             )));
         }
     }
-    if let Some(reg) = &opts.registration {
-        for (k, r) in reg.iter().enumerate() {
-            f.set_imu_registration(k, &convert_mat(r));
-        }
-    }
     if dims.imu_rotation {
         let statics = crate::calibrate::static_start_readings(model, trial, &q0);
         for k in 0..dims.imus {
-            let mut corr = opts.registration.as_ref().and_then(|r| r.get(k).copied());
+            let mut corr = None;
             if let Some((pred, meas)) = &statics {
                 // a pinned twist about the IMU's own joint is taken from the static start
                 // at the start pose (as calibrate does with a known start pose)
                 for tw in pinned_twists(model, cfg, k) {
                     if tw.kind == crate::calibrate::TwistKind::JointAxis {
-                        let c0 = corr.unwrap_or_else(Mat3::identity);
+                        let c0: Mat3<f64> = corr.unwrap_or_else(Mat3::identity);
                         let u = c0.tr_mul_vec(&Vec3(tw.axis_sensor)).0;
                         let c = crate::calibrate::with_static_twist(&c0, &pred[k], &meas[k], &u);
                         f.set_imu_registration(k, &convert_mat(&c));

@@ -158,7 +158,6 @@ fn online_registration_states_absorb_injected_errors() {
     let opts = RunOptions {
         precision: Precision::F64,
         q0: None,
-        registration: None,
     };
     let mut cfg = RunConfig::default();
     cfg.estimate.imu_rotation = false;
@@ -221,6 +220,15 @@ fn registration_prior_pins_the_structural_twists() {
         "{tw:?}"
     );
     let c = registration_prior(&model, &cfg, 0, None);
+    // exactly symmetric for every IMU (the filter refuses anything else)
+    for k in 0..model.imus.len() {
+        let ck = registration_prior(&model, &cfg, k, None);
+        for i in 0..3 {
+            for j in 0..3 {
+                assert_eq!(ck.0[i][j], ck.0[j][i], "IMU {k} [{i}][{j}]");
+            }
+        }
+    }
     let along = |u: &[f64; 3]| -> f64 {
         (0..3)
             .map(|i| (0..3).map(|j| u[i] * c.0[i][j] * u[j]).sum::<f64>())
@@ -410,7 +418,6 @@ fn torque_rate_states_run_and_the_smoother_refuses_them_clearly() {
     let opts = RunOptions {
         precision: Precision::F64,
         q0: None,
-        registration: None,
     };
     let out = run_trial(&model, &trial, &cfg, &opts).unwrap();
     let e = q_rmsd_deg(&model, &trial, &out, 1.0);

@@ -1225,16 +1225,16 @@ fn start_velocity_is_fitted_to_the_first_gyroscope_sample() {
     );
     let mut cfg = RunConfig::default();
     assert_eq!(cfg.initial.velocity, "gyros");
-    let qd0 = initial_velocity(&model, &out.trial, &cfg, &q0, None).unwrap();
+    let qd0 = initial_velocity(&model, &out.trial, &cfg, &q0).unwrap();
     for (a, b) in qd0.iter().zip(&qd_true) {
         assert!((a - b).abs() < 1e-9, "{qd0:?} vs {qd_true:?}");
     }
     // every reading at or beyond the gyro range (saturated): nothing to fit, start at rest
     let mut sat = cfg.clone();
     sat.filter.gyro_range = 1e-3;
-    let rest = initial_velocity(&model, &out.trial, &sat, &q0, None).unwrap();
+    let rest = initial_velocity(&model, &out.trial, &sat, &q0).unwrap();
     assert!(rest.iter().all(|v| *v == 0.0), "{rest:?}");
     cfg.initial.velocity = "zero".into();
-    let rest = initial_velocity(&model, &out.trial, &cfg, &q0, None).unwrap();
+    let rest = initial_velocity(&model, &out.trial, &cfg, &q0).unwrap();
     assert!(rest.iter().all(|v| *v == 0.0));
 }

@@ -94,7 +94,6 @@ fn run(case: &Case, precision: Precision) -> RunOutput {
         &RunOptions {
             precision,
             q0: None,
-            registration: None,
         },
     )
     .expect("run")
@@ -274,7 +273,6 @@ fn f32_matches_f64_on_real_kuka_trial() {
     let opts = |precision| RunOptions {
         precision,
         q0: None,
-        registration: None,
     };
     let a = run_trial(&model, &trial, &cfg, &opts(Precision::F64)).unwrap();
     let b = run_trial(&model, &trial, &cfg, &opts(Precision::F32)).unwrap();

@@ -207,7 +207,6 @@ pub fn evaluate_all(
             let opts = RunOptions {
                 precision,
                 q0: None,
-                registration: None,
             };
             for set in measurement_sets(&model, &trial) {
                 let cfg = config_for(&base, set);

@@ -263,7 +263,6 @@ pub fn locate_header(e: crate::io::TrialError) -> String {
     }
 }
 
-/// Reads a configuration file, or the defaults when `path` is `None`.
 /// The file name of a model directory's own filter configuration (calibrate writes it).
 pub const MODEL_DIR_CONFIG: &str = "filter.toml";
 

@@ -365,7 +365,6 @@ pub fn run(a: &RunArgs) -> CliResult {
     let opts = RunOptions {
         precision,
         q0: None,
-        registration: None,
     };
     let out = if a.smooth {
         let mut bar = Progress::new("run", trial.len(), 20_000);
