@@ -49,6 +49,10 @@ pub struct FilterSection {
     /// Adaptive IMU noise forgetting factor per step (0 disables); the `[noise]` values are
     /// then the floors (the sensor noise from a static interval).
     pub adaptive_noise: f64,
+    /// Include the jerk in the prediction step (`h^2/2 j` of velocity, `h^3/6 j` of angle,
+    /// `j` from the dynamics' derivatives and the torque rate): a step error of order `h^3`
+    /// instead of `h^2`.
+    pub jerk_step: bool,
     /// Compute the per-block normalized innovation squared (a diagnostic; the firmware turns
     /// it off to save about `nx^2` multiply-adds per measurement row).
     pub block_nis: bool,
@@ -66,6 +70,7 @@ impl Default for FilterSection {
             gyro_range: 34.9,
             acc_range: 156.9,
             adaptive_noise: 0.0,
+            jerk_step: false,
             block_nis: true,
         }
     }
@@ -134,6 +139,13 @@ pub struct ProcessSection {
     /// Inertia-shaped torque-rate random walk, rad/s^3/sqrt(s) (with `estimate.torque_rate`:
     /// adds `dt sigma^2 M M^T` to the torque-rate covariance).
     pub tau_jerk: f64,
+    /// Pose-shaped torque random walk, rad/s/sqrt(s) (adds `dt sigma^2 K K^T` to the torque
+    /// covariance, `K = dID/dq`: the torque changes a velocity random walk needs when the
+    /// motion is held, e.g. gravity along a path).
+    pub tau_pose: f64,
+    /// Pose-shaped torque-rate random walk, rad/s^2/sqrt(s) (with `estimate.torque_rate`:
+    /// adds `dt sigma^2 K K^T` to the torque-rate covariance).
+    pub tau_pose_rate: f64,
 }
 
 impl Default for ProcessSection {
@@ -147,6 +159,8 @@ impl Default for ProcessSection {
             torque_rate: 0.0,
             tau_accel: 0.0,
             tau_jerk: 0.0,
+            tau_pose: 0.0,
+            tau_pose_rate: 0.0,
         }
     }
 }
@@ -308,6 +322,8 @@ impl RunConfig {
             ("process.torque_rate", self.process.torque_rate),
             ("process.tau_accel", self.process.tau_accel),
             ("process.tau_jerk", self.process.tau_jerk),
+            ("process.tau_pose", self.process.tau_pose),
+            ("process.tau_pose_rate", self.process.tau_pose_rate),
             ("filter.gate_chi2_3", self.filter.gate_chi2_3),
             ("filter.gate_chi2_1", self.filter.gate_chi2_1),
             ("filter.adaptive_noise", self.filter.adaptive_noise),
@@ -370,6 +386,8 @@ impl RunConfig {
                 torque_rate: self.process.torque_rate,
                 tau_accel: self.process.tau_accel,
                 tau_jerk: self.process.tau_jerk,
+                tau_pose: self.process.tau_pose,
+                tau_pose_rate: self.process.tau_pose_rate,
             },
             initial: InitialStd {
                 q: self.initial.q_std,
@@ -387,6 +405,7 @@ impl RunConfig {
             max_substeps: self.filter.max_substeps,
             variance_floor: 1e-14,
             adaptive_noise: self.filter.adaptive_noise,
+            jerk_step: self.filter.jerk_step,
             record_transition: false,
             block_nis: self.filter.block_nis,
         }

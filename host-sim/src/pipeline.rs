@@ -52,6 +52,9 @@ pub struct RunOutput {
     /// Per measurement block (filter block order): its name, the number of steps it was
     /// used, and the mean normalized innovation squared over those steps.
     pub block_nis: Vec<(String, usize, f64)>,
+    /// The normalized innovation squared per sample and block (`[sample][block]`, block
+    /// order as `block_nis`): NaN where the block was not used or `filter.block_nis` is off.
+    pub step_nis: Vec<Vec<f64>>,
 }
 
 /// A problem that stops a run (bad inputs; data problems inside a trial are not errors).
@@ -591,6 +594,7 @@ fn run_generic<R: Real>(
         rotation_cov: Vec::new(),
         filter_seconds: 0.0,
         block_nis: Vec::new(),
+        step_nis: Vec::with_capacity(steps),
     };
     let nb = dims.block_count();
     let mut nis_sum = vec![0.0f64; nb];
@@ -625,13 +629,19 @@ fn run_generic<R: Real>(
             zero_torque: &zt,
         };
         let d = f.step(t[k], &meas).map_err(|e| RunError(e.to_string()))?;
-        for b in 0..nb {
+        let mut row = vec![f64::NAN; nb];
+        for (b, v) in row.iter_mut().enumerate() {
             let (st, nis) = f.block_status(b);
-            if st == dynamocap_estimator::filter::BlockStatus::Used && k > 0 {
-                nis_sum[b] += nis.to_f64();
-                nis_cnt[b] += 1;
+            if st == dynamocap_estimator::filter::BlockStatus::Used {
+                *v = nis.to_f64();
+                // the first sample has no prediction step: its innovation is the prior's
+                if k > 0 {
+                    nis_sum[b] += *v;
+                    nis_cnt[b] += 1;
+                }
             }
         }
+        out.step_nis.push(row);
         if let Some(rec) = record.as_deref_mut() {
             let to64 = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
             rec.nx = dims.state_len();
@@ -750,6 +760,8 @@ pub fn convert_config<R: Real>(
             torque_rate: f(c.process.torque_rate),
             tau_accel: f(c.process.tau_accel),
             tau_jerk: f(c.process.tau_jerk),
+            tau_pose: f(c.process.tau_pose),
+            tau_pose_rate: f(c.process.tau_pose_rate),
         },
         initial: InitialStd {
             q: f(c.initial.q),
@@ -771,6 +783,7 @@ pub fn convert_config<R: Real>(
             c.variance_floor
         }),
         adaptive_noise: f(c.adaptive_noise),
+        jerk_step: c.jerk_step,
         record_transition: c.record_transition,
         block_nis: c.block_nis,
     }

@@ -105,6 +105,10 @@ pub enum Motion {
     Track,
     /// Static hold, then passive swing under gravity (RK4), with a `free_swing` column.
     Release,
+    /// The filter's own process model: from rest at a pose, the torque follows a random walk
+    /// (`--torque-walk` N m/sqrt(s) per joint) around the torque that holds that pose (RK4).
+    /// For testing the filter's consistency: the truth then is what the filter assumes.
+    Walk,
 }
 
 impl fmt::Display for Motion {
@@ -113,6 +117,7 @@ impl fmt::Display for Motion {
             Motion::Sines => "sines",
             Motion::Track => "track",
             Motion::Release => "release",
+            Motion::Walk => "walk",
         })
     }
 }
@@ -121,8 +126,9 @@ impl fmt::Display for Motion {
 /// `--model-dir` and `--out`); convert with [`SimOptions::from_args`].
 #[derive(clap::Args, Clone, Debug)]
 pub struct SimulateArgs {
-    /// Motion: sines (prescribed, exact), track (computed-torque tracking, RK4) or release
-    /// (hold, then passive swing, RK4).
+    /// Motion: sines (prescribed, exact), track (computed-torque tracking, RK4), release
+    /// (hold, then passive swing, RK4) or walk (a torque random walk from rest, RK4: the
+    /// filter's own process model).
     #[arg(long, value_enum, default_value_t = Motion::Sines)]
     pub motion: Motion,
     /// Trial length, s (samples at 0, 1/rate, ..., duration).
@@ -203,8 +209,8 @@ pub struct SimulateArgs {
     /// track: closed-loop bandwidth, Hz (Kp = (2 pi f)^2, Kd = 2 (2 pi f), critically damped).
     #[arg(long, default_value_t = 2.0)]
     pub track_bandwidth: f64,
-    /// release: the held pose, one value per joint, comma separated [default: drawn from the
-    /// seed, within +-0.9 rad and the joint limits].
+    /// release/walk: the held (walk: start) pose, one value per joint, comma separated
+    /// [default: drawn from the seed, within +-0.9 rad (walk: +-0.2) and the joint limits].
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub release_pose: Option<Vec<f64>>,
     /// release: how long the pose is held still before the release, s.
@@ -213,6 +219,15 @@ pub struct SimulateArgs {
     /// Viscous joint damping, N m s/rad (extra force -d qd, not in the tau column).
     #[arg(long, default_value_t = 0.0)]
     pub damping: f64,
+    /// walk: intensity of the torque random walk, N m/sqrt(s) per joint (the variance grows
+    /// by torque_walk^2 per second; the filter's process.tau).
+    #[arg(long, default_value_t = 0.0)]
+    pub torque_walk: f64,
+    /// walk: intensity of the inertia-shaped torque random walk, rad/s^2/sqrt(s): torque
+    /// increments M(q) torque_walk_accel sqrt(dt) xi, i.e. the acceleration walks equally on
+    /// every joint whatever its inertia (the filter's process.tau_accel).
+    #[arg(long, default_value_t = 0.5)]
+    pub torque_walk_accel: f64,
 }
 
 /// The sensor error model. Every value is a standard deviation or a step; 0 turns that error
@@ -389,12 +404,17 @@ pub struct SimOptions {
     pub components: usize,
     /// track: closed-loop bandwidth, Hz.
     pub track_bandwidth: f64,
-    /// release: the held pose (one value per joint); `None`: drawn from the seed.
+    /// release/walk: the held (walk: start) pose (one value per joint); `None`: drawn from
+    /// the seed.
     pub release_pose: Option<Vec<f64>>,
     /// release: hold time before the release, s (rounded to the integration step).
     pub hold: f64,
     /// Viscous joint damping, N m s/rad (not in `tau`).
     pub damping: f64,
+    /// walk: torque random-walk intensity, N m/sqrt(s) per joint.
+    pub torque_walk: f64,
+    /// walk: inertia-shaped torque random-walk intensity, rad/s^2/sqrt(s).
+    pub torque_walk_accel: f64,
 }
 
 impl Default for SimOptions {
@@ -415,6 +435,8 @@ impl Default for SimOptions {
             release_pose: None,
             hold: 1.0,
             damping: 0.0,
+            torque_walk: 0.0,
+            torque_walk_accel: 0.5,
         }
     }
 }
@@ -459,6 +481,8 @@ impl SimOptions {
             release_pose: a.release_pose.clone(),
             hold: a.hold,
             damping: a.damping,
+            torque_walk: a.torque_walk,
+            torque_walk_accel: a.torque_walk_accel,
         }
     }
 }
@@ -731,8 +755,11 @@ pub struct SimReport {
     pub gains: Option<(f64, f64)>,
     /// Largest `|q - q_ref|` per joint over the trial (track).
     pub tracking_error_max: Option<Vec<f64>>,
-    /// Held pose (release).
+    /// Held pose (release) or start pose (walk).
     pub release_pose: Option<Vec<f64>>,
+    /// Torque random-walk intensities (walk): isotropic, N m/sqrt(s), and inertia-shaped,
+    /// rad/s^2/sqrt(s).
+    pub torque_walk: Option<(f64, f64)>,
     /// Time of the release, s (release).
     pub release_time: Option<f64>,
     /// Initial state `(q0, qd0)`.
@@ -1012,7 +1039,17 @@ fn check_options(model: &LoadedModel, opts: &SimOptions) -> Result<Timing, SimEr
                 }
             }
         }
-        Motion::Release => {
+        Motion::Release | Motion::Walk => {
+            if opts.motion == Motion::Walk {
+                for (name, v) in [
+                    ("torque-walk", opts.torque_walk),
+                    ("torque-walk-accel", opts.torque_walk_accel),
+                ] {
+                    if !(v.is_finite() && v >= 0.0) {
+                        return bad(name, format!("must be a finite number >= 0, got {v}"));
+                    }
+                }
+            }
             if !(opts.hold.is_finite() && opts.hold >= 0.0) {
                 return bad(
                     "hold",
@@ -1087,15 +1124,16 @@ fn draw_reference(model: &LoadedModel, opts: &SimOptions, rng: &mut Rng) -> Sine
     r
 }
 
-/// Draws a release pose (motion stream).
-fn draw_release_pose(model: &LoadedModel, rng: &mut Rng) -> Vec<f64> {
+/// Draws a release pose (motion stream): within `+-span` rad (revolute joints; prismatic
+/// `+-0.05` m) and the inner 80 % of the joint limits.
+fn draw_release_pose(model: &LoadedModel, rng: &mut Rng, span: f64) -> Vec<f64> {
     model
         .joint_info
         .iter()
         .enumerate()
         .map(|(i, j)| {
             let prismatic = model.joints[i].kind == JointKind::Prismatic;
-            let span = if prismatic { 0.05 } else { 0.9 };
+            let span = if prismatic { 0.05 } else { span };
             let mut v = rng.uniform_in(-span, span);
             if let Some((lo, hi)) = j.limits {
                 let m = 0.1 * (hi - lo);
@@ -1350,6 +1388,60 @@ fn run_release(
     Ok(truth)
 }
 
+/// From rest at `pose`, the torque a random walk around the holding torque (increments
+/// `sqrt(h) (sigma xi_1 + sigma_a M(q) xi_2)` per integration step of length `h`, `xi`
+/// standard normal per joint, drawn from `rng`), RK4.
+fn run_walk(
+    model: &LoadedModel,
+    host: &mut HostModel<f64>,
+    pose: &[f64],
+    opts: &SimOptions,
+    timing: &Timing,
+    rng: &mut Rng,
+) -> Result<Truth, SimError> {
+    let n = model.dof();
+    let h = 1.0 / timing.sim_rate;
+    let zero = vec![0.0; n];
+    let mut tau = vec![0.0; n];
+    host.inverse_dynamics(pose, &zero, &zero, &mut tau)
+        .map_err(dyn_err(0.0))?;
+    let (mut q, mut qd) = (pose.to_vec(), zero.clone());
+    let (mut qdd, mut force) = (vec![0.0; n], vec![0.0; n]);
+    let mut rk = Rk4::new(n);
+    let mut truth = Truth::with_capacity(timing.samples);
+    let step = opts.torque_walk * h.sqrt();
+    let step_a = opts.torque_walk_accel * h.sqrt();
+    let (mut mass, mut xi) = (vec![0.0; n * n], vec![0.0; n]);
+    let steps = (timing.samples - 1) * timing.substeps;
+    for j in 0..=steps {
+        let t = j as f64 / timing.sim_rate;
+        Rk4::accel(host, &q, &qd, &tau, opts.damping, &mut force, &mut qdd).map_err(dyn_err(t))?;
+        if j % timing.substeps == 0 {
+            truth.push(&q, &qd, &qdd, &tau);
+        }
+        if j == steps {
+            break;
+        }
+        rk.step(host, &mut q, &mut qd, &qdd, &tau, opts.damping, h)
+            .map_err(dyn_err(t))?;
+        check_finite(model, t + h, &q, &qd)?;
+        if step_a > 0.0 {
+            host.mass_matrix(&q, &mut mass).map_err(dyn_err(t + h))?;
+        }
+        for x in &mut xi {
+            *x = rng.normal();
+        }
+        for i in 0..n {
+            let mut d = step * rng.normal();
+            if step_a > 0.0 {
+                d += step_a * (0..n).map(|c| mass[i * n + c] * xi[c]).sum::<f64>();
+            }
+            tau[i] += d;
+        }
+    }
+    Ok(truth)
+}
+
 /// Kinetic and gravitational potential energy at `(q, qd)`.
 fn energy(
     model: &LoadedModel,
@@ -1486,7 +1578,7 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
             tr
         }
         Motion::Release => {
-            let drawn = draw_release_pose(model, &mut motion_rng);
+            let drawn = draw_release_pose(model, &mut motion_rng, 0.9);
             let pose = opts.release_pose.clone().unwrap_or(drawn);
             let release_step = (opts.hold * timing.sim_rate).round() as usize;
             let tr = run_release(model, &mut host, &pose, opts, &timing, release_step)?;
@@ -1497,6 +1589,15 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
                     opts.hold
                 ));
             }
+            release_pose = Some(pose);
+            tr
+        }
+        Motion::Walk => {
+            // near the zero pose: a hanging chain held by constant torques far from it can be
+            // unstable (it then spins up under the walk)
+            let drawn = draw_release_pose(model, &mut motion_rng, 0.2);
+            let pose = opts.release_pose.clone().unwrap_or(drawn);
+            let tr = run_walk(model, &mut host, &pose, opts, &timing, &mut motion_rng)?;
             release_pose = Some(pose);
             tr
         }
@@ -1744,6 +1845,8 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
         tracking_error_max,
         release_pose,
         release_time,
+        torque_walk: (opts.motion == Motion::Walk)
+            .then_some((opts.torque_walk, opts.torque_walk_accel)),
         q0: truth.q[0].clone(),
         qd0: truth.qd[0].clone(),
         q_min,

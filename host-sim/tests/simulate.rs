@@ -1238,3 +1238,83 @@ fn start_velocity_is_fitted_to_the_first_gyroscope_sample() {
     let rest = initial_velocity(&model, &out.trial, &cfg, &q0).unwrap();
     assert!(rest.iter().all(|v| *v == 0.0));
 }
+
+#[test]
+fn walk_starts_held_and_its_torque_increments_have_the_stated_spread() {
+    let model = arm2();
+    let n = model.dof();
+    let (sigma, sigma_a) = (0.3, 0.5);
+    let opts = SimOptions {
+        seed: 5,
+        torque_walk: sigma,
+        torque_walk_accel: 0.0,
+        release_pose: Some(vec![0.2, -0.3]),
+        ..clean_opts(Motion::Walk, 60.0)
+    };
+    let out = simulate_full(&model, &opts).unwrap();
+    let names = model.joint_names();
+    // from rest, held: the torque at t = 0 is the gravity torque of the pose
+    let mut hm = HostModel::<f64>::from_loaded(&model);
+    let (zero, mut hold) = (vec![0.0; n], vec![0.0; n]);
+    hm.inverse_dynamics(&[0.2, -0.3], &zero, &zero, &mut hold)
+        .unwrap();
+    for (i, j) in names.iter().enumerate() {
+        assert!(col(&out.trial, &format!("{j}.qd"))[0].abs() < 1e-15);
+        assert!((col(&out.trial, &format!("{j}.tau"))[0] - hold[i]).abs() < 1e-12);
+    }
+    // isotropic: increments of sigma sqrt(h) per joint and sample interval
+    let want = sigma * (0.01f64).sqrt();
+    for j in &names {
+        let tau = col(&out.trial, &format!("{j}.tau"));
+        let inc: Vec<f64> = tau.windows(2).map(|w| w[1] - w[0]).collect();
+        let s = std_dev(&inc);
+        assert!(
+            (s / want - 1.0).abs() < 0.05,
+            "{j}: increment std {s}, want {want}"
+        );
+    }
+    assert_eq!(out.report.torque_walk, Some((sigma, 0.0)));
+
+    // inertia-shaped: M^-1 times the increment has sigma_a sqrt(h) on every joint
+    let opts = SimOptions {
+        torque_walk: 0.0,
+        torque_walk_accel: sigma_a,
+        ..opts
+    };
+    let out = simulate_full(&model, &opts).unwrap();
+    let rows = |f: &str| joint_rows(&model, &out.trial, f);
+    let (q, tau) = (rows("q"), rows("tau"));
+    let mut acc_inc = vec![Vec::new(); n];
+    let mut mass = vec![0.0; n * n];
+    for k in 0..q.len() - 1 {
+        hm.mass_matrix(&q[k], &mut mass).unwrap();
+        let d: Vec<f64> = (0..n).map(|i| tau[k + 1][i] - tau[k][i]).collect();
+        // solve the 2x2 M a = d
+        let det = mass[0] * mass[3] - mass[1] * mass[2];
+        let a = [
+            (mass[3] * d[0] - mass[1] * d[1]) / det,
+            (-mass[2] * d[0] + mass[0] * d[1]) / det,
+        ];
+        for i in 0..n {
+            acc_inc[i].push(a[i]);
+        }
+    }
+    let want = sigma_a * (0.01f64).sqrt();
+    for (i, inc) in acc_inc.iter().enumerate() {
+        let s = std_dev(inc);
+        assert!(
+            (s / want - 1.0).abs() < 0.05,
+            "joint {i}: acceleration increment std {s}, want {want}"
+        );
+    }
+
+    // a negative intensity is an option error naming the flag
+    let bad = SimOptions {
+        torque_walk: -1.0,
+        ..opts
+    };
+    match simulate_full(&model, &bad) {
+        Err(SimError::InvalidOption { name, .. }) => assert_eq!(name, "torque-walk"),
+        other => panic!("expected an option error, got {:?}", other.map(|_| ())),
+    }
+}

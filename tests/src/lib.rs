@@ -25,6 +25,116 @@ pub fn shared_dir(test: &str) -> Option<PathBuf> {
     None
 }
 
+/// Effective number of independent samples of the mean of `e^2` for a Gaussian series `e`:
+/// `N / (1 + 2 sum_k rho_k^2)`, the autocorrelations summed up to the first lag where they
+/// fall below 0.05 (estimation errors of a filter are strongly time-correlated).
+pub fn effective_samples(e: &[f64]) -> f64 {
+    let n = e.len();
+    let mean = e.iter().sum::<f64>() / n as f64;
+    let var = e.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+    if var.is_nan() || var <= 0.0 {
+        return n as f64;
+    }
+    let mut tau = 1.0;
+    for lag in 1..n / 2 {
+        let rho = (0..n - lag)
+            .map(|k| (e[k] - mean) * (e[k + lag] - mean))
+            .sum::<f64>()
+            / ((n - lag) as f64 * var);
+        if rho < 0.05 {
+            break;
+        }
+        tau += 2.0 * rho * rho;
+    }
+    n as f64 / tau
+}
+
+/// Two-sided 99% interval of `chi2(k) / k` (Wilson-Hilferty).
+pub fn chi2_mean_interval(k: f64) -> (f64, f64) {
+    chi2_mean_interval_at(k, 0.01)
+}
+
+/// Two-sided interval of `chi2(k) / k` that holds with probability `1 - alpha`
+/// (Wilson-Hilferty; for `m` checks at a family-wise level, pass `alpha / m`).
+pub fn chi2_mean_interval_at(k: f64, alpha: f64) -> (f64, f64) {
+    let z = normal_quantile(1.0 - 0.5 * alpha);
+    let q = |z: f64| (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3);
+    (q(-z), q(z))
+}
+
+/// The standard normal quantile (Acklam's rational approximation, relative error below
+/// 1.2e-9), for `0 < p < 1`.
+pub fn normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.38357751867269e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e1,
+        1.615858368580409e2,
+        -1.556989798598866e2,
+        6.680131188771972e1,
+        -1.328068155288572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
+    const D: [f64; 4] = [
+        7.784695709041462e-3,
+        3.224671290700398e-1,
+        2.445134137142996,
+        3.754408661907416,
+    ];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    if p < 0.02425 {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - 0.02425 {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
+}
+
+/// Effective number of independent samples of the mean of a series `x` (e.g. per-step NIS
+/// values): `N / (1 + 2 sum_k rho_k)`, the autocorrelations of `x` summed up to the first lag
+/// where they fall below 0.05. White series (the innovations of a consistent filter) give
+/// about `N`.
+pub fn effective_samples_of_series(x: &[f64]) -> f64 {
+    let n = x.len();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+    if var.is_nan() || var <= 0.0 {
+        return n as f64;
+    }
+    let mut tau = 1.0;
+    for lag in 1..n / 2 {
+        let rho = (0..n - lag)
+            .map(|k| (x[k] - mean) * (x[k + lag] - mean))
+            .sum::<f64>()
+            / ((n - lag) as f64 * var);
+        if rho < 0.05 {
+            break;
+        }
+        tau += 2.0 * rho;
+    }
+    n as f64 / tau
+}
+
 /// Reads a JSON file.
 pub fn read_json(path: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

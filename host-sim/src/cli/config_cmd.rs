@@ -90,6 +90,10 @@ acc_range = {}
 # Adaptive IMU noise: forgetting factor per step (0 disables); the [noise] values are then
 # the floors (the sensor noise of a static interval).
 adaptive_noise = {}
+# Include the jerk in the prediction step (h^2/2 j of velocity, h^3/6 j of angle, with j the
+# change of the acceleration along the motion, from the dynamics' derivatives and the torque
+# rate): the step's error drops from order h^2 to h^3, so process.qd can be far smaller.
+jerk_step = {}
 # Compute the per-block normalized innovation squared (a diagnostic, about nx^2
 # multiply-adds per measurement row; the firmware always turns it off).
 block_nis = {}
@@ -116,6 +120,7 @@ zero_torque = {}
         f(fl.gyro_range),
         f(fl.acc_range),
         f(fl.adaptive_noise),
+        fl.jerk_step,
         fl.block_nis,
         f(n.gyro),
         f(n.acc),
@@ -163,6 +168,13 @@ tau_accel = {}
 # Inertia-shaped torque-rate random walk, rad/s^3/sqrt(s) (when estimate.torque_rate = true):
 # adds dt sigma^2 M M^T to the torque-rate covariance (what a jerk random walk needs). 0 disables.
 tau_jerk = {}
+# Pose-shaped torque random walk, rad/s/sqrt(s): adds dt sigma^2 K K^T to the torque
+# covariance, K = dID/dq (the torque changes that a velocity random walk needs when the motion
+# is held: gravity along a path). 0 disables.
+tau_pose = {}
+# Pose-shaped torque-rate random walk, rad/s^2/sqrt(s) (when estimate.torque_rate = true):
+# adds dt sigma^2 K K^T to the torque-rate covariance. 0 disables.
+tau_pose_rate = {}
 
 [initial]
 # Initial joint angles: "first_sample" (the trial's <joint>.q at its first row), "zero",
@@ -223,6 +235,8 @@ torque_rate = {}
         f(p.torque_rate),
         f(p.tau_accel),
         f(p.tau_jerk),
+        f(p.tau_pose),
+        f(p.tau_pose_rate),
         i.velocity,
         f(i.q_std),
         f(i.qd_std),

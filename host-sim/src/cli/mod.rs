@@ -69,7 +69,7 @@ pub enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Simulate a trial (IMU readings and ground truth) for a model.
     #[command(after_help = simulate::AFTER_HELP)]
-    Simulate(simulate::SimulateCmd),
+    Simulate(Box<simulate::SimulateCmd>),
     /// Simulate, estimate and plot with a built-in model: needs nothing else.
     #[command(after_help = demo::AFTER_HELP)]
     Demo(demo::DemoArgs),

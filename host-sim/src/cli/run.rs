@@ -23,7 +23,9 @@ Example:
 The estimates CSV has `t`, per joint `<joint>.q`, `.qd`, `.tau` and `.q_std`, `.qd_std`,
 `.tau_std` (rad, rad/s, N m), and per-step diagnostics: iterations, cost_before, cost_after,
 blocks_used, blocks_skipped, blocks_rejected, health, dt, nan_cells (NaN measurement cells of
-the row, treated as missing measurements). --mot also writes the torques next to it as .sto.
+the row, treated as missing measurements), and with filter.block_nis the normalized innovation
+squared of each measurement block, `<imu>.gyro.nis`, `<imu>.acc.nis`, .. (NaN where the block
+was not used). --mot also writes the torques next to it as .sto.
 
 --format json prints {\"rmsd\": {\"<joint>\": {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..},
 \"steps\", \"seconds\" (wall-clock time in the filter), \"realtime_factor\" (trial duration /
@@ -168,6 +170,14 @@ pub fn estimates_table(
         ("dt".into(), col(&|k| d[k].dt)),
         ("nan_cells".into(), nan_cells_per_row(model, trial, cfg)),
     ];
+    // the consistency diagnostic per block, when computed
+    if cfg.filter.block_nis {
+        for (b, (name, _, _)) in out.block_nis.iter().enumerate() {
+            table
+                .diagnostics
+                .push((format!("{name}.nis"), col(&|k| out.step_nis[k][b])));
+        }
+    }
     table
 }
 
