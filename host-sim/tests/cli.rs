@@ -763,3 +763,123 @@ fn codegen_show_config_and_help() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
 }
+
+#[test]
+fn walk_trial_run_writes_per_block_nis_and_checks_new_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = models_dir().join("pendulum3");
+    let trial = dir.path().join("walk.csv");
+    let meta = dir.path().join("walk.meta.json");
+    let noise = [
+        "--gyro-bias",
+        "0",
+        "--acc-bias",
+        "0",
+        "--gyro-bias-walk",
+        "0",
+        "--acc-bias-walk",
+        "0",
+        "--scale-error",
+        "0",
+        "--misalignment",
+        "0",
+        "--gyro-lsb",
+        "0",
+        "--acc-lsb",
+        "0",
+        "--gyro-range",
+        "0",
+        "--acc-range",
+        "0",
+    ];
+    let mut args = vec![
+        "simulate",
+        "--model-dir",
+        s(&model),
+        "--motion",
+        "walk",
+        "--torque-walk-accel",
+        "0.5",
+        "--duration",
+        "10",
+        "--seed",
+        "1",
+        "--out",
+        s(&trial),
+        "--meta",
+        s(&meta),
+    ];
+    args.extend(noise);
+    ok(&run(&args, None));
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(&meta).unwrap()).unwrap();
+    assert_eq!(report["motion"], "walk");
+    assert_eq!(report["torque_walk"][1].as_f64(), Some(0.5));
+    // the filter told the truth, with the per-block NIS in the estimates
+    let cfg = dir.path().join("walk.toml");
+    std::fs::write(
+        &cfg,
+        "[filter]\njerk_step = true\nblock_nis = true\n[noise]\ngyro = 0.005\nacc = 0.05\n\
+         [process]\nqd = 0.0\ntau = 0.0\ntau_accel = 0.5\n",
+    )
+    .unwrap();
+    let est = dir.path().join("est.csv");
+    let out = ok(&run(
+        &[
+            "run",
+            "--model-dir",
+            s(&model),
+            "--trial",
+            s(&trial),
+            "--config",
+            s(&cfg),
+            "--out",
+            s(&est),
+        ],
+        None,
+    ));
+    assert!(out.contains("mean NIS per block"), "{out}");
+    let table = EstimatesTable::read_csv(&est).unwrap();
+    for imu in ["imu_bar1", "imu_bar2", "imu_bar3", "imu_bracket"] {
+        for kind in ["gyro", "acc"] {
+            let c = table
+                .diagnostic(&format!("{imu}.{kind}.nis"))
+                .unwrap_or_else(|| panic!("{imu}.{kind}.nis missing"));
+            let v: Vec<f64> = c[100..].to_vec();
+            assert!(v.iter().all(|x| x.is_finite() && *x >= 0.0));
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            // 900 white chi2(3) values: 3 +- 0.35 at 99.9%
+            assert!((mean - 3.0).abs() < 0.35, "{imu}.{kind}: mean NIS {mean}");
+        }
+    }
+    // the new keys are validated like the others
+    std::fs::write(&cfg, "[process]\ntau_pose = -1.0\n").unwrap();
+    let o = run(
+        &[
+            "run",
+            "--model-dir",
+            s(&model),
+            "--trial",
+            s(&trial),
+            "--config",
+            s(&cfg),
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("process.tau_pose"), "{}", stderr(&o));
+    std::fs::write(&cfg, "[filter]\njerk_step = 1\n").unwrap();
+    let o = run(
+        &[
+            "run",
+            "--model-dir",
+            s(&model),
+            "--trial",
+            s(&trial),
+            "--config",
+            s(&cfg),
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("jerk_step"), "{}", stderr(&o));
+}
