@@ -995,33 +995,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 b.pbar[r * nx + cc] = b.ap[r * nx + cc];
             }
         }
-        for r in 2 * n..nx {
-            for cc in 0..2 * n {
-                b.pbar[r * nx + cc] = b.pbar[cc * nx + r];
-            }
-            for cc in 2 * n..nx {
-                b.pbar[r * nx + cc] = b.p[r * nx + cc];
-            }
-        }
-        b.p.copy_from_slice(b.pbar);
-        if self.dims.torque_rate {
-            // tau+ = tau + h taudot (the dynamics above held tau over the interval): P <- T P
-            // T^T with T = I + h E, rows then columns
-            let ro = self.dims.rate_offset();
-            for i in 0..n {
-                let (t, r) = (2 * n + i, ro + i);
-                for c in 0..nx {
-                    let v = b.p[r * nx + c];
-                    b.p[t * nx + c] += h * v;
-                }
-                for rr in 0..nx {
-                    let v = b.p[rr * nx + r];
-                    b.p[rr * nx + t] += h * v;
-                }
-                b.x[t] += h * b.x[r];
-            }
-        }
-        symmetrize(b.p, nx);
+        self.complete_propagation(h);
+        let b = &mut self.b;
         // state
         let half = R::from_f64(0.5);
         for i in 0..n {
@@ -1122,31 +1097,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 b.pbar[r * nx + cc] = b.ap[r * nx + cc];
             }
         }
-        for r in 2 * n..nx {
-            for cc in 0..2 * n {
-                b.pbar[r * nx + cc] = b.pbar[cc * nx + r];
-            }
-            for cc in 2 * n..nx {
-                b.pbar[r * nx + cc] = b.p[r * nx + cc];
-            }
-        }
-        b.p.copy_from_slice(b.pbar);
-        if rate {
-            // tau+ = tau + h taudot: P <- T P T^T with T = I + h E
-            for i in 0..n {
-                let (t, r) = (2 * n + i, ro + i);
-                for c in 0..nx {
-                    let v = b.p[r * nx + c];
-                    b.p[t * nx + c] += h * v;
-                }
-                for rr in 0..nx {
-                    let v = b.p[rr * nx + r];
-                    b.p[rr * nx + t] += h * v;
-                }
-                b.x[t] += h * b.x[r];
-            }
-        }
-        symmetrize(b.p, nx);
+        self.complete_propagation(h);
+        let b = &mut self.b;
         for i in 0..n {
             let (qd_old, j) = (b.x[n + i], b.tmpx[i]);
             b.x[i] += h * qd_old + h2h * b.qdd[i] + h3s * j;
@@ -1176,6 +1128,41 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             }
         }
         b.trans.copy_from_slice(&b.ap[..2 * n * nx]);
+    }
+
+    /// Completes `P+ = F P F^T` once `pbar` holds its first `2n` rows (the rest of `F` is
+    /// identity), then applies the torque-rate step `tau+ = tau + h taudot` (`P <- T P T^T`, `T
+    /// = I + h E`, rows then columns; the dynamics held tau over the interval) to the
+    /// covariance and the state, and symmetrizes.
+    fn complete_propagation(&mut self, h: R) {
+        let n = self.dims.dof;
+        let nx = self.dims.state_len();
+        let b = &mut self.b;
+        for r in 2 * n..nx {
+            for cc in 0..2 * n {
+                b.pbar[r * nx + cc] = b.pbar[cc * nx + r];
+            }
+            for cc in 2 * n..nx {
+                b.pbar[r * nx + cc] = b.p[r * nx + cc];
+            }
+        }
+        b.p.copy_from_slice(b.pbar);
+        if self.dims.torque_rate {
+            let ro = self.dims.rate_offset();
+            for i in 0..n {
+                let (t, r) = (2 * n + i, ro + i);
+                for c in 0..nx {
+                    let v = b.p[r * nx + c];
+                    b.p[t * nx + c] += h * v;
+                }
+                for rr in 0..nx {
+                    let v = b.p[rr * nx + r];
+                    b.p[rr * nx + t] += h * v;
+                }
+                b.x[t] += h * b.x[r];
+            }
+        }
+        symmetrize(b.p, nx);
     }
 
     /// `trans = [I_2n | 0]`: the first 2n rows of an identity transition.
@@ -1246,7 +1233,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     /// M^-1 S` and `B = A M^-T`, `P_qd,tau += A h^2/2`, `P_qd,qd += B h^3/3`, `P_q,tau += A
     /// h^3/6`, `P_q,qd += B h^4/8`, `P_q,q += B h^5/20` (leaving it out made the velocities
     /// overconfident on data from the filter's own model). With torque-rate states the rate
-    /// block gets `h (sigma_j^2 M M^T + sigma_pr^2 K K^T)`.
+    /// block gets `h (sigma_j^2 M M^T + sigma_pr^2 K K^T)`; the rate walk's own effect on the
+    /// torque within the interval is in [`add_integrated_noise`], its effect on the motion
+    /// (order `h^4` in the velocity) is left out.
     fn add_torque_noise(&mut self, h: R) {
         let pn = self.cfg.process;
         let zero = R::from_f64(0.0);

@@ -39,9 +39,14 @@ fn state(m: &LoadedModel) -> Vec<f64> {
     x
 }
 
-/// Covariance after one prediction of length `h` from `x0` with an (almost) exact initial
-/// state, no measurements: the process noise of one interval, `Q`.
-fn one_step_covariance(m: &LoadedModel, cfg: FilterConfig<f64>, x0: &[f64], h: f64) -> Vec<f64> {
+/// State and covariance after one prediction of length `h` from `x0`, no measurements (with
+/// an almost exact initial state the covariance is the process noise of one interval, `Q`).
+fn predict_one_step(
+    m: &LoadedModel,
+    cfg: FilterConfig<f64>,
+    x0: &[f64],
+    h: f64,
+) -> (Vec<f64>, Vec<f64>) {
     let d = dims(m);
     let mut buf = vec![0.0; d.buffer_len()];
     let mut f = Iekf::new(HostModel::<f64>::from_loaded(m), d, cfg, &mut buf, x0).unwrap();
@@ -54,7 +59,11 @@ fn one_step_covariance(m: &LoadedModel, cfg: FilterConfig<f64>, x0: &[f64], h: f
     };
     f.step(0.0, &none).unwrap();
     f.step(h, &none).unwrap();
-    f.covariance().to_vec()
+    (f.state().to_vec(), f.covariance().to_vec())
+}
+
+fn one_step_covariance(m: &LoadedModel, cfg: FilterConfig<f64>, x0: &[f64], h: f64) -> Vec<f64> {
+    predict_one_step(m, cfg, x0, h).1
 }
 
 fn quiet_config() -> FilterConfig<f64> {
@@ -214,23 +223,12 @@ fn rk4(m: &LoadedModel, x0: &[f64], t: f64, steps: usize) -> Vec<f64> {
 /// Largest velocity error of one prediction of length `h` against the reference.
 fn one_step_velocity_error(m: &LoadedModel, x0: &[f64], h: f64, jerk: bool) -> f64 {
     let n = m.dof();
-    let d = dims(m);
     let mut cfg = quiet_config();
     cfg.jerk_step = jerk;
-    let mut buf = vec![0.0; d.buffer_len()];
-    let mut f = Iekf::new(HostModel::<f64>::from_loaded(m), d, cfg, &mut buf, x0).unwrap();
-    let none = Measurements {
-        gyro: &[],
-        acc: &[],
-        markers: &[],
-        encoders: &[],
-        zero_torque: &[],
-    };
-    f.step(0.0, &none).unwrap();
-    f.step(h, &none).unwrap();
+    let (x, _) = predict_one_step(m, cfg, x0, h);
     let truth = rk4(m, x0, h, 200);
     (0..n)
-        .map(|i| (f.state()[n + i] - truth[n + i]).abs())
+        .map(|i| (x[n + i] - truth[n + i]).abs())
         .fold(0.0, f64::max)
 }
 
