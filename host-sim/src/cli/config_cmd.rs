@@ -319,9 +319,10 @@ mod tests {
                 p.noise.gyro,
                 p.noise.acc,
                 p.process.qd,
+                p.process.tau,
                 p.initial.known_pose_std
             ),
-            (0.01, 0.1, 0.1, 0.02)
+            (0.01, 0.1, 0.05, 0.3, 0.02)
         );
         assert_eq!(parse_shipped("x").unwrap(), RunConfig::default());
     }
