@@ -5,8 +5,9 @@
 //! must follow their chi-square distributions: mean NIS per measurement block and mean NEES
 //! per joint and state, pooled over several seeds, inside the two-sided chi-square intervals
 //! of their effective sample counts, at a family-wise level of 99% over all the checks
-//! (Bonferroni: 17 checks for the pendulum, each at 1 - 0.01/17). A filter with a mis-stated torque noise must
-//! fail the same checks. Needs nothing from ../shared.
+//! (Bonferroni: 17 checks for the pendulum, each at 1 - 0.01/17). A filter with a mis-stated
+//! torque noise must fail the same checks. The smoother, which reuses the prediction's
+//! Jacobian, must improve on the filter there. Needs nothing from ../shared.
 
 use dynamocap_codegen::{load_model_dir, LoadedModel};
 use dynamocap_host_sim::config::RunConfig;
@@ -233,5 +234,37 @@ fn filter_is_consistent_on_its_own_process_model() {
             outside > 0,
             "torque noise x{scale}: every check passed; the test has no power"
         );
+    }
+}
+
+/// The smoother uses the Jacobian the jerk step propagated with: on the filter's own model it
+/// must improve on the filter everywhere (more data per estimate, same model).
+#[test]
+fn smoother_with_the_jerk_step_improves_on_the_filter() {
+    let model = pendulum();
+    let trial = walk_trial(&model, 1);
+    let cfg = matched_config(TORQUE_WALK_ACCEL);
+    let opts = RunOptions {
+        precision: Precision::F64,
+        q0: None,
+    };
+    let filtered = run(&model, &trial, &cfg);
+    let smoothed = dynamocap_host_sim::pipeline::run_trial_smoothed(
+        &model,
+        &trial,
+        &cfg,
+        &opts,
+        &mut |_, _| {},
+    )
+    .expect("smoother");
+    let f = dynamocap_host_sim::pipeline::rmsd(&model, &trial, &filtered, T_FROM, None).unwrap();
+    let s = dynamocap_host_sim::pipeline::rmsd(&model, &trial, &smoothed, T_FROM, None).unwrap();
+    for (a, b) in f.iter().zip(&s) {
+        eprintln!(
+            "{}: q {:.4} -> {:.4} deg, tau {:.4} -> {:.4} N m",
+            a.joint, a.q_deg, b.q_deg, a.tau_nm, b.tau_nm
+        );
+        assert!(b.q_deg < a.q_deg, "{}: smoothed q worse", a.joint);
+        assert!(b.tau_nm < a.tau_nm, "{}: smoothed tau worse", a.joint);
     }
 }
