@@ -1112,7 +1112,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         Ok(())
     }
 
-    /// `trans <- F_sub trans` with the sub-step's rows already in `fsub`.
+    /// `trans <- F_sub trans` with the sub-step's rows already in `fsub`: `new = fsub[:, :2n]
+    /// trans + [0 | fsub[:, 2n:]]`.
     fn accumulate_built_transition(&mut self) {
         let n = self.dims.dof;
         let nx = self.dims.state_len();
@@ -1199,17 +1200,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 b.fsub[r * nx + n + i] += one;
             }
         }
-        // new = fsub[:, :2n] * trans + [0 | fsub[:, 2n:]]
-        for r in 0..2 * n {
-            for c in 0..nx {
-                let mut v = if c >= 2 * n { b.fsub[r * nx + c] } else { zero };
-                for k in 0..2 * n {
-                    v += b.fsub[r * nx + k] * b.trans[k * nx + c];
-                }
-                b.ap[r * nx + c] = v;
-            }
-        }
-        b.trans.copy_from_slice(&b.ap[..2 * n * nx]);
+        self.accumulate_built_transition();
     }
 
     /// The first `2n` rows of the Jacobian of the last prediction (the rest is identity,
