@@ -106,8 +106,9 @@ pub enum Motion {
     /// Static hold, then passive swing under gravity (RK4), with a `free_swing` column.
     Release,
     /// The filter's own process model: from rest at a pose, the torque follows a random walk
-    /// (`--torque-walk` N m/sqrt(s) per joint) around the torque that holds that pose (RK4).
-    /// For testing the filter's consistency: the truth then is what the filter assumes.
+    /// (isotropic `--torque-walk`, inertia-shaped `--torque-walk-accel`) around the torque
+    /// that holds that pose (RK4). For testing the filter's consistency: the truth then is
+    /// what the filter assumes.
     Walk,
 }
 
