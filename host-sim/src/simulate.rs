@@ -1291,6 +1291,47 @@ fn run_sines(
     Ok(truth)
 }
 
+/// RK4 under the torque that `torque(j, t, host, q, qd, tau)` sets at integration step `j`
+/// (time `t`, state `q`, `qd`), held over that step; the truth recorded at every sample.
+fn integrate_under_torque(
+    model: &LoadedModel,
+    host: &mut HostModel<f64>,
+    (q0, qd0): (&[f64], &[f64]),
+    opts: &SimOptions,
+    timing: &Timing,
+    mut torque: impl FnMut(
+        usize,
+        f64,
+        &mut HostModel<f64>,
+        &[f64],
+        &[f64],
+        &mut [f64],
+    ) -> Result<(), SimError>,
+) -> Result<Truth, SimError> {
+    let n = model.dof();
+    let h = 1.0 / timing.sim_rate;
+    let (mut q, mut qd) = (q0.to_vec(), qd0.to_vec());
+    let (mut tau, mut qdd, mut force) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut rk = Rk4::new(n);
+    let mut truth = Truth::with_capacity(timing.samples);
+    let steps = (timing.samples - 1) * timing.substeps;
+    for j in 0..=steps {
+        let t = j as f64 / timing.sim_rate;
+        torque(j, t, host, &q, &qd, &mut tau)?;
+        Rk4::accel(host, &q, &qd, &tau, opts.damping, &mut force, &mut qdd).map_err(dyn_err(t))?;
+        if j % timing.substeps == 0 {
+            truth.push(&q, &qd, &qdd, &tau);
+        }
+        if j == steps {
+            break;
+        }
+        rk.step(host, &mut q, &mut qd, &qdd, &tau, opts.damping, h)
+            .map_err(dyn_err(t))?;
+        check_finite(model, t + h, &q, &qd)?;
+    }
+    Ok(truth)
+}
+
 /// Computed-torque tracking, RK4, torque held per integration step. Returns the truth and the
 /// largest tracking error per joint.
 fn run_track(
@@ -1303,40 +1344,31 @@ fn run_track(
 ) -> Result<(Truth, Vec<f64>), SimError> {
     let n = model.dof();
     let (kp, kd) = gains;
-    let h = 1.0 / timing.sim_rate;
     let (mut qr, mut qdr, mut qddr) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     reference.eval(0.0, &mut qr, &mut qdr, &mut qddr);
-    let (mut q, mut qd) = (qr.clone(), qdr.clone());
-    let (mut v, mut tau, mut qdd, mut force) =
-        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let mut rk = Rk4::new(n);
-    let mut truth = Truth::with_capacity(timing.samples);
+    let (q0, qd0) = (qr.clone(), qdr.clone());
+    let mut v = vec![0.0; n];
     let mut err_max = vec![0.0f64; n];
-    let steps = (timing.samples - 1) * timing.substeps;
-    for j in 0..=steps {
-        let t = j as f64 / timing.sim_rate;
-        reference.eval(t, &mut qr, &mut qdr, &mut qddr);
-        for i in 0..n {
-            let e = qr[i] - q[i];
-            err_max[i] = err_max[i].max(e.abs());
-            v[i] = qddr[i] + kp * e + kd * (qdr[i] - qd[i]);
-        }
-        host.inverse_dynamics(&q, &qd, &v, &mut tau)
-            .map_err(dyn_err(t))?;
-        for i in 0..n {
-            tau[i] += opts.damping * qd[i];
-        }
-        Rk4::accel(host, &q, &qd, &tau, opts.damping, &mut force, &mut qdd).map_err(dyn_err(t))?;
-        if j % timing.substeps == 0 {
-            truth.push(&q, &qd, &qdd, &tau);
-        }
-        if j == steps {
-            break;
-        }
-        rk.step(host, &mut q, &mut qd, &qdd, &tau, opts.damping, h)
-            .map_err(dyn_err(t))?;
-        check_finite(model, t + h, &q, &qd)?;
-    }
+    let truth = integrate_under_torque(
+        model,
+        host,
+        (&q0, &qd0),
+        opts,
+        timing,
+        |_, t, host, q, qd, tau| {
+            reference.eval(t, &mut qr, &mut qdr, &mut qddr);
+            for i in 0..n {
+                let e = qr[i] - q[i];
+                err_max[i] = err_max[i].max(e.abs());
+                v[i] = qddr[i] + kp * e + kd * (qdr[i] - qd[i]);
+            }
+            host.inverse_dynamics(q, qd, &v, tau).map_err(dyn_err(t))?;
+            for i in 0..n {
+                tau[i] += opts.damping * qd[i];
+            }
+            Ok(())
+        },
+    )?;
     Ok((truth, err_max))
 }
 
@@ -1403,44 +1435,37 @@ fn run_walk(
     let n = model.dof();
     let h = 1.0 / timing.sim_rate;
     let zero = vec![0.0; n];
-    let mut tau = vec![0.0; n];
-    host.inverse_dynamics(pose, &zero, &zero, &mut tau)
-        .map_err(dyn_err(0.0))?;
-    let (mut q, mut qd) = (pose.to_vec(), zero.clone());
-    let (mut qdd, mut force) = (vec![0.0; n], vec![0.0; n]);
-    let mut rk = Rk4::new(n);
-    let mut truth = Truth::with_capacity(timing.samples);
     let step = opts.torque_walk * h.sqrt();
     let step_a = opts.torque_walk_accel * h.sqrt();
     let (mut mass, mut xi) = (vec![0.0; n * n], vec![0.0; n]);
-    let steps = (timing.samples - 1) * timing.substeps;
-    for j in 0..=steps {
-        let t = j as f64 / timing.sim_rate;
-        Rk4::accel(host, &q, &qd, &tau, opts.damping, &mut force, &mut qdd).map_err(dyn_err(t))?;
-        if j % timing.substeps == 0 {
-            truth.push(&q, &qd, &qdd, &tau);
-        }
-        if j == steps {
-            break;
-        }
-        rk.step(host, &mut q, &mut qd, &qdd, &tau, opts.damping, h)
-            .map_err(dyn_err(t))?;
-        check_finite(model, t + h, &q, &qd)?;
-        if step_a > 0.0 {
-            host.mass_matrix(&q, &mut mass).map_err(dyn_err(t + h))?;
-        }
-        for x in &mut xi {
-            *x = rng.normal();
-        }
-        for i in 0..n {
-            let mut d = step * rng.normal();
-            if step_a > 0.0 {
-                d += step_a * (0..n).map(|c| mass[i * n + c] * xi[c]).sum::<f64>();
+    integrate_under_torque(
+        model,
+        host,
+        (pose, &zero),
+        opts,
+        timing,
+        |j, t, host, q, _, tau| {
+            if j == 0 {
+                return host
+                    .inverse_dynamics(pose, &zero, &zero, tau)
+                    .map_err(dyn_err(0.0));
             }
-            tau[i] += d;
-        }
-    }
-    Ok(truth)
+            if step_a > 0.0 {
+                host.mass_matrix(q, &mut mass).map_err(dyn_err(t))?;
+            }
+            for x in &mut xi {
+                *x = rng.normal();
+            }
+            for i in 0..n {
+                let mut d = step * rng.normal();
+                if step_a > 0.0 {
+                    d += step_a * (0..n).map(|c| mass[i * n + c] * xi[c]).sum::<f64>();
+                }
+                tau[i] += d;
+            }
+            Ok(())
+        },
+    )
 }
 
 /// Kinetic and gravitational potential energy at `(q, qd)`.
