@@ -40,7 +40,9 @@
 //! filter runs without heap on the MCU (a static array) and for any model on the host.
 
 use crate::dynamics::{Derivatives, DynamicsError, DynamicsModel};
-use crate::linalg::{factor_equilibrated, inverse_equilibrated, solve_equilibrated, symmetrize};
+use crate::linalg::{
+    factor_equilibrated, inverse_equilibrated, mul, mul_transposed, solve_equilibrated, symmetrize,
+};
 use crate::scalar::Real;
 use crate::spatial::{Mat3, Vec3};
 
@@ -1267,14 +1269,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             }
         }
         if pose {
-            for i in 0..n {
-                for j in 0..n {
-                    let mut s = zero;
-                    for k in 0..n {
-                        s += m[i * n + k] * b.dqdd_dq[k * n + j];
-                    }
-                    k_pose[i * n + j] = -s;
-                }
+            mul(m, b.dqdd_dq, k_pose, n);
+            for v in k_pose.iter_mut() {
+                *v = -*v;
             }
         }
         let var = |s: R| if on(s) { s * s } else { zero };
@@ -1285,28 +1282,25 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             var(spr),
             var(pn.tau),
         );
-        for i in 0..n {
-            for j in 0..n {
-                let (mut st, mut sr) = (zero, zero);
-                if inertia {
-                    let mut s = zero;
-                    for k in 0..n {
-                        s += m[i * n + k] * m[j * n + k];
-                    }
-                    st += va * s;
-                    sr += vj * s;
-                }
-                if pose {
-                    let mut s = zero;
-                    for k in 0..n {
-                        s += k_pose[i * n + k] * k_pose[j * n + k];
-                    }
-                    st += vp * s;
-                    sr += vpr * s;
-                }
-                s_tau[i * n + j] = st;
-                s_rate[i * n + j] = sr;
+        // M M^T and K K^T in the scratch that A and B take over below
+        if inertia {
+            mul_transposed(m, m, a_m, n);
+        }
+        if pose {
+            mul_transposed(k_pose, k_pose, b_m, n);
+        }
+        for ij in 0..nn {
+            let (mut st, mut sr) = (zero, zero);
+            if inertia {
+                st += va * a_m[ij];
+                sr += vj * a_m[ij];
             }
+            if pose {
+                st += vp * b_m[ij];
+                sr += vpr * b_m[ij];
+            }
+            s_tau[ij] = st;
+            s_rate[ij] = sr;
         }
         for i in 0..n {
             for j in 0..n {
@@ -1319,24 +1313,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             s_tau[i * n + i] += vt;
         }
         // A = M^-1 S, B = A M^-T
-        for i in 0..n {
-            for j in 0..n {
-                let mut s = zero;
-                for k in 0..n {
-                    s += minv[i * n + k] * s_tau[k * n + j];
-                }
-                a_m[i * n + j] = s;
-            }
-        }
-        for i in 0..n {
-            for j in 0..n {
-                let mut s = zero;
-                for k in 0..n {
-                    s += a_m[i * n + k] * minv[j * n + k];
-                }
-                b_m[i * n + j] = s;
-            }
-        }
+        mul(minv, s_tau, a_m, n);
+        mul_transposed(a_m, minv, b_m, n);
         let h2 = h * h;
         let h3 = h2 * h;
         let c_qd_tau = h2 * R::from_f64(0.5);

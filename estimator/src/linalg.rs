@@ -88,6 +88,32 @@ pub fn axpy<R: Real>(y: &mut [R], a: R, x: &[R]) {
     }
 }
 
+/// `out = a b` for `n x n` row-major matrices (sums in index order, from zero).
+pub fn mul<R: Real>(a: &[R], b: &[R], out: &mut [R], n: usize) {
+    for i in 0..n {
+        for j in 0..n {
+            let mut s = R::from_f64(0.0);
+            for k in 0..n {
+                s += a[i * n + k] * b[k * n + j];
+            }
+            out[i * n + j] = s;
+        }
+    }
+}
+
+/// `out = a b^T` for `n x n` row-major matrices (sums in index order, from zero).
+pub fn mul_transposed<R: Real>(a: &[R], b: &[R], out: &mut [R], n: usize) {
+    for i in 0..n {
+        for j in 0..n {
+            let mut s = R::from_f64(0.0);
+            for k in 0..n {
+                s += a[i * n + k] * b[j * n + k];
+            }
+            out[i * n + j] = s;
+        }
+    }
+}
+
 /// In-place Cholesky `A = L L^T` of the `n x n` row-major matrix `a`; the lower triangle
 /// receives `L`, the strict upper triangle is zeroed. Fails on a pivot `<= tol * max|diag|`.
 /// Only the lower triangle of `a` is read.
