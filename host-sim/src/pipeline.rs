@@ -431,13 +431,24 @@ pub fn registration_prior(
     k: usize,
     corr: Option<&Mat3<f64>>,
 ) -> Mat3<f64> {
+    prior_pinning(model, cfg, k, corr, &pinned_twists(model, cfg, k))
+}
+
+/// [`registration_prior`] with IMU `k`'s pinned twists already at hand.
+fn prior_pinning(
+    model: &LoadedModel,
+    cfg: &RunConfig,
+    k: usize,
+    corr: Option<&Mat3<f64>>,
+    twists: &[crate::calibrate::StructuralTwist],
+) -> Mat3<f64> {
     let s = model
         .imu_info
         .get(k)
         .and_then(|i| i.rotation_std)
         .unwrap_or(cfg.initial.imu_rotation_std);
     let mut pinned: Vec<Vec3<f64>> = Vec::new();
-    for tw in pinned_twists(model, cfg, k) {
+    for tw in twists {
         let a = Vec3(tw.axis_sensor);
         let mut u = match corr {
             Some(c) => c.tr_mul_vec(&a),
@@ -550,11 +561,12 @@ fn run_generic<R: Real>(
     if dims.imu_rotation {
         let statics = crate::calibrate::static_start_readings(model, trial, &q0);
         for k in 0..dims.imus {
+            let twists = pinned_twists(model, cfg, k);
             let mut corr = None;
             if let Some((pred, meas)) = &statics {
                 // a pinned twist about the IMU's own joint is taken from the static start
                 // at the start pose (as calibrate does with a known start pose)
-                for tw in pinned_twists(model, cfg, k) {
+                for tw in &twists {
                     if tw.kind == crate::calibrate::TwistKind::JointAxis {
                         let c0: Mat3<f64> = corr.unwrap_or_else(Mat3::identity);
                         let u = c0.tr_mul_vec(&Vec3(tw.axis_sensor)).0;
@@ -564,7 +576,7 @@ fn run_generic<R: Real>(
                     }
                 }
             }
-            let cov = registration_prior(model, cfg, k, corr.as_ref());
+            let cov = prior_pinning(model, cfg, k, corr.as_ref(), &twists);
             f.set_registration_prior(k, &convert_mat(&cov))
                 .map_err(|e| RunError(format!("registration prior of IMU {k}: {e}")))?;
         }
