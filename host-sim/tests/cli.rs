@@ -852,34 +852,26 @@ fn walk_trial_run_writes_per_block_nis_and_checks_new_keys() {
         }
     }
     // the new keys are validated like the others
+    let run_with_config = || {
+        run(
+            &[
+                "run",
+                "--model-dir",
+                s(&model),
+                "--trial",
+                s(&trial),
+                "--config",
+                s(&cfg),
+            ],
+            None,
+        )
+    };
     std::fs::write(&cfg, "[process]\ntau_pose = -1.0\n").unwrap();
-    let o = run(
-        &[
-            "run",
-            "--model-dir",
-            s(&model),
-            "--trial",
-            s(&trial),
-            "--config",
-            s(&cfg),
-        ],
-        None,
-    );
+    let o = run_with_config();
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("process.tau_pose"), "{}", stderr(&o));
     std::fs::write(&cfg, "[filter]\njerk_step = 1\n").unwrap();
-    let o = run(
-        &[
-            "run",
-            "--model-dir",
-            s(&model),
-            "--trial",
-            s(&trial),
-            "--config",
-            s(&cfg),
-        ],
-        None,
-    );
+    let o = run_with_config();
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("jerk_step"), "{}", stderr(&o));
 }

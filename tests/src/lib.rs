@@ -29,22 +29,28 @@ pub fn shared_dir(test: &str) -> Option<PathBuf> {
 /// `N / (1 + 2 sum_k rho_k^2)`, the autocorrelations summed up to the first lag where they
 /// fall below 0.05 (estimation errors of a filter are strongly time-correlated).
 pub fn effective_samples(e: &[f64]) -> f64 {
-    let n = e.len();
-    let mean = e.iter().sum::<f64>() / n as f64;
-    let var = e.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+    effective_count(e, |rho| rho * rho)
+}
+
+/// `N / (1 + 2 sum_k w(rho_k))` over the autocorrelations `rho_k` of `x`, summed up to the first
+/// lag where they fall below 0.05; `N` for a constant or non-finite series.
+fn effective_count(x: &[f64], w: impl Fn(f64) -> f64) -> f64 {
+    let n = x.len();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
     if var.is_nan() || var <= 0.0 {
         return n as f64;
     }
     let mut tau = 1.0;
     for lag in 1..n / 2 {
         let rho = (0..n - lag)
-            .map(|k| (e[k] - mean) * (e[k + lag] - mean))
+            .map(|k| (x[k] - mean) * (x[k + lag] - mean))
             .sum::<f64>()
             / ((n - lag) as f64 * var);
         if rho < 0.05 {
             break;
         }
-        tau += 2.0 * rho * rho;
+        tau += 2.0 * w(rho);
     }
     n as f64 / tau
 }
@@ -115,24 +121,7 @@ pub fn normal_quantile(p: f64) -> f64 {
 /// where they fall below 0.05. White series (the innovations of a consistent filter) give
 /// about `N`.
 pub fn effective_samples_of_series(x: &[f64]) -> f64 {
-    let n = x.len();
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
-    if var.is_nan() || var <= 0.0 {
-        return n as f64;
-    }
-    let mut tau = 1.0;
-    for lag in 1..n / 2 {
-        let rho = (0..n - lag)
-            .map(|k| (x[k] - mean) * (x[k + lag] - mean))
-            .sum::<f64>()
-            / ((n - lag) as f64 * var);
-        if rho < 0.05 {
-            break;
-        }
-        tau += 2.0 * rho;
-    }
-    n as f64 / tau
+    effective_count(x, |rho| rho)
 }
 
 /// Reads a JSON file.

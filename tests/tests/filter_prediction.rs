@@ -50,15 +50,8 @@ fn predict_one_step(
     let d = dims(m);
     let mut buf = vec![0.0; d.buffer_len()];
     let mut f = Iekf::new(HostModel::<f64>::from_loaded(m), d, cfg, &mut buf, x0).unwrap();
-    let none = Measurements {
-        gyro: &[],
-        acc: &[],
-        markers: &[],
-        encoders: &[],
-        zero_torque: &[],
-    };
-    f.step(0.0, &none).unwrap();
-    f.step(h, &none).unwrap();
+    f.step(0.0, &Measurements::none()).unwrap();
+    f.step(h, &Measurements::none()).unwrap();
     (f.state().to_vec(), f.covariance().to_vec())
 }
 
