@@ -938,12 +938,12 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 crate::linalg::FactorError::NotFinite,
             ));
         }
-        let h2 = h * h;
-        let h2h = h2 * R::from_f64(0.5);
-        let zero = R::from_f64(0.0);
         if self.cfg.jerk_step {
             return self.predict_once_with_jerk(h);
         }
+        let h2 = h * h;
+        let h2h = h2 * R::from_f64(0.5);
+        let zero = R::from_f64(0.0);
         // A: the first 2n rows of the discrete-step Jacobian F (the rest of F is identity).
         //   q+  = q + h qd + h^2/2 qdd -> [I + h^2/2 Aq, h I + h^2/2 Aqd, h^2/2 Minv, 0]
         //   qd+ = qd + h qdd           -> [h Aq, I + h Aqd, h Minv, 0]
