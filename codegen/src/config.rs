@@ -260,6 +260,10 @@ pub struct EstimateSection {
     pub imu_rotation: bool,
     /// The torque rate per joint (the torque as an integrated random walk).
     pub torque_rate: bool,
+    /// `dynamocap calibrate` also estimates the gravity direction in the root frame (the
+    /// base's tilt), by maximum likelihood over the calibration pass's innovations. Not a
+    /// filter state: `run` uses the gravity that model.toml gives (calibrate writes it).
+    pub gravity_tilt: bool,
 }
 
 /// A configuration problem.

@@ -8,6 +8,13 @@
 //! kept from model.toml (or taken from the start pose, when it is known), and said so.
 //! Gyroscope-only hinge-axis fitting was not used: on recordings where all joints follow one
 //! velocity profile it is ill-posed.
+//!
+//! Optionally (`estimate.gravity_tilt`) the gravity direction in the root frame is estimated
+//! first, by maximum likelihood over calibration passes ([`estimate_gravity`]): a base a degree
+//! off level gives a vertical first joint a gravity torque that a level model lacks, and the
+//! accelerometers see the tilt. The twist about a vertical first joint stays pinned to
+//! model.toml: the heading a 1 deg tilt adds is weak (measured 1.5-2.3 deg std on the KUKA,
+//! the two trials' estimates 5 deg apart), so it is not taken from it.
 
 use crate::config::{InitialPose, RunConfig};
 use crate::io::Trial;
@@ -96,6 +103,43 @@ pub struct Calibration {
     pub imus: Vec<ImuCalibration>,
     /// The start pose used, rad.
     pub q0: Vec<f64>,
+    /// The estimated gravity direction (`estimate.gravity_tilt`), else `None`.
+    pub gravity: Option<GravityCalibration>,
+}
+
+/// The largest base tilt (deg) calibrate accepts: beyond it model.toml's gravity is kept and
+/// said so (a mounting that far off is a modelling error, not a calibration).
+pub const MAX_TILT_DEG: f64 = 5.0;
+/// A tilt direction whose standard deviation exceeds this (deg) is undetermined: kept from
+/// model.toml.
+pub const MAX_TILT_STD_DEG: f64 = 0.5;
+/// Stencil spacing (deg) of the first tilt search step; later steps halve it down to a
+/// quarter.
+const TILT_GRID_DEG: f64 = 1.0;
+/// Newton steps of the tilt search at most.
+const TILT_SEARCH_STEPS: usize = 8;
+
+/// The gravity direction in the root frame estimated by [`calibrate`]: the base's tilt.
+#[derive(Clone, Debug)]
+pub struct GravityCalibration {
+    /// model.toml's gravity, m/s^2.
+    pub given: [f64; 3],
+    /// The estimated gravity (same magnitude), m/s^2: written to the calibrated model.toml.
+    pub gravity: [f64; 3],
+    /// Angle between the two, degrees.
+    pub tilt_deg: f64,
+    /// Standard deviations (deg) of the tilt about `axes` (root frame, perpendicular to
+    /// gravity): the principal directions of its covariance.
+    pub std_deg: [f64; 2],
+    /// The principal directions, unit vectors in the root frame.
+    pub axes: [[f64; 3]; 2],
+    /// Which principal directions were determined (the others are kept from model.toml).
+    pub determined: [bool; 2],
+    /// Calibration passes the search ran.
+    pub passes: usize,
+    /// Why the estimate was not used, when it was not (the search did not converge, or the
+    /// tilt exceeded [`MAX_TILT_DEG`]); model.toml's gravity is kept then.
+    pub rejected: Option<String>,
 }
 
 impl Calibration {
@@ -114,6 +158,9 @@ impl Calibration {
     /// loading it gives): each IMU's rotation corrected and its uncertainty set.
     pub fn apply(&self, model: &LoadedModel) -> LoadedModel {
         let mut m = model.clone();
+        if let Some(g) = &self.gravity {
+            m.gravity = g.gravity;
+        }
         for (k, c) in self.imus.iter().enumerate() {
             if let (Some(mount), Some(info)) = (m.imus.get_mut(k), m.imu_info.get_mut(k)) {
                 mount.rot_link_sensor = mount.rot_link_sensor.mul_mat(&c.correction);
@@ -194,6 +241,17 @@ pub fn calibrate(
             crate::pipeline::initial_pose(model, trial, &c1)?
         }
     };
+    let gravity = if cfg.estimate.gravity_tilt {
+        Some(estimate_gravity(model, trial, &c1, &q0v)?)
+    } else {
+        None
+    };
+    // the model with the estimated gravity (the registration below is relative to it)
+    let mut tilted = model.clone();
+    if let Some(g) = &gravity {
+        tilted.gravity = g.gravity;
+    }
+    let model = &tilted;
     let out = run_trial(
         model,
         trial,
@@ -289,7 +347,264 @@ pub fn calibrate(
             "too little motion to calibrate the registration: no IMU has two observed rotation directions in this trial".into(),
         ));
     }
-    Ok(Calibration { imus, q0: q0v })
+    Ok(Calibration {
+        imus,
+        q0: q0v,
+        gravity,
+    })
+}
+
+/// Two unit vectors perpendicular to `g` and to each other (the tilt axes).
+fn tilt_axes(g: &[f64; 3]) -> [Vec3<f64>; 2] {
+    let z = Vec3(*g).scale(1.0 / Vec3(*g).norm());
+    // the root axis least aligned with gravity seeds the first tilt axis
+    let seed = if z.0[0].abs() < 0.9 {
+        Vec3([1.0, 0.0, 0.0])
+    } else {
+        Vec3([0.0, 1.0, 0.0])
+    };
+    let e1 = seed - z.scale(z.dot(&seed));
+    let e1 = e1.scale(1.0 / e1.norm());
+    [e1, z.cross(&e1)]
+}
+
+/// The sum over the trial of every measurement block's normalized innovation squared in a
+/// calibration pass with gravity `g`.
+fn innovation_cost(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    q0: &[f64],
+    g: [f64; 3],
+) -> Result<(f64, usize), RunError> {
+    let mut m = model.clone();
+    m.gravity = g;
+    let out = run_trial(
+        &m,
+        trial,
+        cfg,
+        &RunOptions {
+            precision: Precision::F64,
+            q0: Some(q0.to_vec()),
+        },
+    )?;
+    let (mut sum, mut count) = (0.0, 0);
+    // the first sample has no prediction: its innovation is the prior's
+    for row in out.step_nis.iter().skip(1) {
+        for v in row.iter().filter(|v| v.is_finite()) {
+            sum += v;
+            count += 1;
+        }
+    }
+    Ok((sum, count))
+}
+
+/// [`innovation_cost`] at several gravity vectors, on the machine's cores.
+fn innovation_costs(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    q0: &[f64],
+    gs: &[[f64; 3]],
+) -> Result<Vec<(f64, usize)>, RunError> {
+    let threads = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        .clamp(1, gs.len().max(1));
+    let mut results: Vec<Option<Result<(f64, usize), RunError>>> = vec![None; gs.len()];
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                s.spawn(move || {
+                    (t..gs.len())
+                        .step_by(threads)
+                        .map(|i| (i, innovation_cost(model, trial, cfg, q0, gs[i])))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        // a pass that panicked (a bug) leaves its slots empty: an error below, not a crash
+        for v in handles.into_iter().filter_map(|h| h.join().ok()) {
+            for (i, r) in v {
+                results[i] = Some(r);
+            }
+        }
+    });
+    results
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err(RunError("a calibration pass failed".into()))))
+        .collect()
+}
+
+/// Estimates the gravity direction (the base's tilt) by maximum likelihood: the sum of the
+/// calibration pass's normalized innovations squared (minus twice the log-likelihood up to
+/// terms that barely move with a degree of tilt) is minimized over the two tilt angles by
+/// Newton steps on quadratics through six passes each (1 deg spacing, halved each step down
+/// to 0.25 deg), until a step gains less than 0.01 in the scaled log-likelihood. The
+/// covariance is twice the inverse curvature, scaled by the mean innovation per degree of
+/// freedom (the configured noise need not be the true one, as in least squares). Directions with a standard deviation above [`MAX_TILT_STD_DEG`] keep
+/// model.toml's gravity; a search that does not converge in eight steps, or a tilt beyond
+/// [`MAX_TILT_DEG`], is rejected (model.toml's gravity kept) and said so.
+pub fn estimate_gravity(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    q0: &[f64],
+) -> Result<GravityCalibration, RunError> {
+    let given = model.gravity;
+    let gnorm = Vec3(given).norm();
+    if !gnorm.is_finite() || gnorm <= 0.0 {
+        return Err(RunError(
+            "estimate.gravity_tilt: model.toml's gravity is zero; there is no direction to estimate".into(),
+        ));
+    }
+    let mut c = cfg.clone();
+    c.filter.block_nis = true;
+    let axes = tilt_axes(&given);
+    let gravity_at = |d: [f64; 2]| -> [f64; 3] {
+        let rv = axes[0].scale(d[0]) + axes[1].scale(d[1]);
+        Mat3::from_rotation_vector(&rv).mul_vec(&Vec3(given)).0
+    };
+    let mut center = [0.0f64; 2];
+    let mut h = TILT_GRID_DEG.to_radians();
+    let mut passes = 0;
+    // the last fit: Hessian (rad^-2), cost at the minimum, innovation degrees of freedom
+    let mut hess = [[0.0; 2]; 2];
+    let mut jmin = 0.0;
+    let mut dof = 0usize;
+    let mut converged = false;
+    let mut last_step_deg = 0.0;
+    for _ in 0..TILT_SEARCH_STEPS {
+        // six passes fix a quadratic exactly: the centre, +-1 along each axis, one diagonal
+        let pts: [[f64; 2]; 6] = [
+            [0.0, 0.0],
+            [1.0, 0.0],
+            [-1.0, 0.0],
+            [0.0, 1.0],
+            [0.0, -1.0],
+            [1.0, 1.0],
+        ];
+        let gs: Vec<[f64; 3]> = pts
+            .iter()
+            .map(|p| gravity_at([center[0] + h * p[0], center[1] + h * p[1]]))
+            .collect();
+        let costs = innovation_costs(model, trial, &c, q0, &gs)?;
+        passes += gs.len();
+        let j: Vec<f64> = costs.iter().map(|c| c.0).collect();
+        // the calibration pass uses IMU blocks only: three degrees of freedom each
+        dof = 3 * costs[0].1;
+        // cost ~ j0 + g.u + u^T H u / 2 in grid units
+        let (g1, g2) = ((j[1] - j[2]) / 2.0, (j[3] - j[4]) / 2.0);
+        let (h11, h22) = (j[1] + j[2] - 2.0 * j[0], j[3] + j[4] - 2.0 * j[0]);
+        let h12 = j[5] - j[0] - g1 - g2 - 0.5 * (h11 + h22);
+        let hu = [[h11, h12], [h12, h22]];
+        let det = hu[0][0] * hu[1][1] - hu[0][1] * hu[1][0];
+        let convex = hu[0][0] > 0.0 && det > 0.0;
+        let step = if convex {
+            let s = [
+                -(hu[1][1] * g1 - hu[0][1] * g2) / det,
+                -(-hu[1][0] * g1 + hu[0][0] * g2) / det,
+            ];
+            let n = (s[0] * s[0] + s[1] * s[1]).sqrt();
+            // trust region: at most two grid spacings per step
+            let k = if n > 2.0 { 2.0 / n } else { 1.0 };
+            [s[0] * k, s[1] * k]
+        } else {
+            // not convex here: a grid spacing downhill
+            let n = (g1 * g1 + g2 * g2).sqrt().max(1e-300);
+            [-g1 / n, -g2 / n]
+        };
+        let pred = j[0]
+            + g1 * step[0]
+            + g2 * step[1]
+            + 0.5
+                * (hu[0][0] * step[0] * step[0]
+                    + 2.0 * hu[0][1] * step[0] * step[1]
+                    + hu[1][1] * step[1] * step[1]);
+        jmin = pred.min(j[0]);
+        hess = [
+            [hu[0][0] / (h * h), hu[0][1] / (h * h)],
+            [hu[1][0] / (h * h), hu[1][1] / (h * h)],
+        ];
+        center = [center[0] + h * step[0], center[1] + h * step[1]];
+        last_step_deg = h.to_degrees() * (step[0] * step[0] + step[1] * step[1]).sqrt();
+        // converged when the step gains less than a hundredth of a unit of the (scaled)
+        // log-likelihood
+        let gain = (j[0] - pred) / (j[0] / dof.max(1) as f64).max(1e-12);
+        if convex && gain < 0.01 {
+            converged = true;
+            break;
+        }
+        h = (h * 0.5).max(0.25 * TILT_GRID_DEG.to_radians());
+    }
+    // covariance: 2 H^-1 scaled by the mean innovation per degree of freedom
+    let scale = if dof > 0 {
+        (jmin / dof as f64).max(1e-12)
+    } else {
+        1.0
+    };
+    let (evals, evecs) = symmetric_eigen2(&hess);
+    let mut std_deg = [0.0; 2];
+    let mut determined = [false; 2];
+    let mut axes_out = [[0.0; 3]; 2];
+    let mut kept = [0.0f64; 2];
+    for i in 0..2 {
+        let e = evecs[i];
+        axes_out[i] = (axes[0].scale(e[0]) + axes[1].scale(e[1])).0;
+        if evals[i] > 0.0 {
+            std_deg[i] = (2.0 * scale / evals[i]).sqrt().to_degrees();
+            determined[i] = std_deg[i] <= MAX_TILT_STD_DEG;
+        } else {
+            std_deg[i] = f64::INFINITY;
+        }
+        if determined[i] {
+            let along = center[0] * e[0] + center[1] * e[1];
+            kept[0] += along * e[0];
+            kept[1] += along * e[1];
+        }
+    }
+    let mut gravity = gravity_at(kept);
+    let mut tilt_deg = (kept[0] * kept[0] + kept[1] * kept[1]).sqrt().to_degrees();
+    let mut rejected = None;
+    if !converged {
+        rejected = Some(format!(
+            "the tilt search did not converge in {TILT_SEARCH_STEPS} steps (at {tilt_deg:.2} deg, last step {last_step_deg:.3} deg): model.toml's gravity kept (a base this far off level, or too little motion to tell)"
+        ));
+    } else if tilt_deg > MAX_TILT_DEG {
+        rejected = Some(format!(
+            "the estimated tilt is {tilt_deg:.2} deg, beyond the {MAX_TILT_DEG} deg a base can plausibly be off: model.toml's gravity kept (check the model's base frame)"
+        ));
+    }
+    if rejected.is_some() {
+        gravity = given;
+        tilt_deg = 0.0;
+    }
+    // keep the given magnitude exactly
+    let n = Vec3(gravity).norm();
+    let gravity = Vec3(gravity).scale(gnorm / n).0;
+    Ok(GravityCalibration {
+        given,
+        gravity,
+        tilt_deg,
+        std_deg,
+        axes: axes_out,
+        determined,
+        passes,
+        rejected,
+    })
+}
+
+/// Eigenvalues and unit eigenvectors of a symmetric 2 x 2 matrix, ascending.
+fn symmetric_eigen2(a: &[[f64; 2]; 2]) -> ([f64; 2], [[f64; 2]; 2]) {
+    let (p, q, r) = (a[0][0], 0.5 * (a[0][1] + a[1][0]), a[1][1]);
+    let m = 0.5 * (p + r);
+    let d = (0.25 * (p - r) * (p - r) + q * q).sqrt();
+    let (l1, l2) = (m - d, m + d);
+    let theta = 0.5 * (2.0 * q).atan2(p - r);
+    // the larger eigenvalue's direction is at theta
+    let v2 = [theta.cos(), theta.sin()];
+    let v1 = [-v2[1], v2[0]];
+    ([l1, l2], [v1, v2])
 }
 
 /// The static start of a trial: per IMU the accelerometer reading predicted at pose `q`
@@ -569,6 +884,12 @@ pub fn write_calibrated_model(
         .as_table_mut()
         .ok_or_else(|| RunError("model.toml is not a table".into()))?;
     table.insert("urdf".into(), toml::Value::String(urdf_name));
+    if let Some(g) = cal.gravity.as_ref().filter(|g| g.rejected.is_none()) {
+        table.insert(
+            "gravity".into(),
+            toml::Value::Array(g.gravity.iter().map(|v| toml::Value::Float(*v)).collect()),
+        );
+    }
     if let Some(toml::Value::Array(imus)) = table.get_mut("imu") {
         for entry in imus.iter_mut() {
             let Some(t) = entry.as_table_mut() else {
@@ -608,8 +929,15 @@ pub fn write_calibrated_model(
         }
     }
     let header = format!(
-        "# Calibrated by `dynamocap calibrate` from {}.\n# IMU rotations re-estimated from IMU data (rotation_std_deg: their uncertainty, the prior of\n# the filter's registration states); everything else as in the original.\n",
-        src.display()
+        "# Calibrated by `dynamocap calibrate` from {}.\n# IMU rotations re-estimated from IMU data (rotation_std_deg: their uncertainty, the prior of\n# the filter's registration states){}; everything else as in the original.\n",
+        src.display(),
+        match cal.gravity.as_ref().filter(|g| g.rejected.is_none()) {
+            Some(g) => format!(
+                ",\n# gravity re-estimated (base tilt {:.3} deg from the original's)",
+                g.tilt_deg
+            ),
+            None => String::new(),
+        }
     );
     let body = toml::to_string_pretty(&doc).map_err(|e| RunError(e.to_string()))?;
     let dst = out_dir.join("model.toml");

@@ -434,3 +434,84 @@ fn torque_rate_states_run_and_the_smoother_refuses_them_clearly() {
     };
     assert!(err.to_string().contains("torque_rate"), "{err}");
 }
+
+/// arm6 with its gravity turned by the rotation vector `rv` (root frame, rad).
+fn tilted(model: &LoadedModel, rv: [f64; 3]) -> LoadedModel {
+    let mut m = model.clone();
+    m.gravity = Mat3::from_rotation_vector(&Vec3(rv))
+        .mul_vec(&Vec3(model.gravity))
+        .0;
+    m
+}
+
+fn gravity_angle_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    let (a, b) = (Vec3(*a), Vec3(*b));
+    a.cross(&b).norm().atan2(a.dot(&b)).to_degrees()
+}
+
+#[test]
+fn recovers_an_injected_base_tilt_and_writes_it() {
+    let (toml, urdf) = arm6_text();
+    let level = load(&toml, &urdf);
+    let mut cfg = RunConfig::default();
+    cfg.estimate.gravity_tilt = true;
+    // 1.4 deg about a horizontal axis between -x and y, and a level control
+    for (rv, what) in [([-0.018, 0.016, 0.0], "tilted"), ([0.0; 3], "level")] {
+        let truth = tilted(&level, rv);
+        let trial = sim_trial(&truth, 0.6);
+        let q0: Vec<f64> = level
+            .joint_info
+            .iter()
+            .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
+            .collect();
+        let cal = calibrate(&level, &trial, &cfg, Some(&q0)).expect("calibration");
+        let g = cal.gravity.as_ref().expect("gravity estimated");
+        assert!(g.rejected.is_none(), "{what}: {:?}", g.rejected);
+        assert_eq!(g.determined, [true, true], "{what}: {g:?}");
+        let injected = gravity_angle_deg(&level.gravity, &truth.gravity);
+        let err = gravity_angle_deg(&g.gravity, &truth.gravity);
+        eprintln!(
+            "{what}: injected {injected:.3} deg, estimated {:.3} deg, {err:.4} deg off (std {:.4} {:.4}), {} passes",
+            g.tilt_deg, g.std_deg[0], g.std_deg[1], g.passes
+        );
+        assert!(err < 0.05, "{what}: tilt {err:.4} deg off");
+        assert!((Vec3(g.gravity).norm() - Vec3(level.gravity).norm()).abs() < 1e-12);
+        // the calibrated model carries the gravity, in memory and in the written model.toml
+        assert_eq!(cal.apply(&level).gravity, g.gravity);
+        let dir = tempfile::tempdir().unwrap();
+        write_calibrated_model(&level, &cal, dir.path()).unwrap();
+        let back = load_model_dir(dir.path(), Default::default()).unwrap();
+        assert!(gravity_angle_deg(&back.gravity, &g.gravity) < 1e-9);
+        // and the IMU rotations stay where they were (the truth has the model's registration)
+        for (k, c) in cal.imus.iter().enumerate() {
+            let est = level.imus[k].rot_link_sensor.mul_mat(&c.correction);
+            let d = angle_deg(&est, &truth.imus[k].rot_link_sensor);
+            assert!(d < 0.5, "{what} {}: {d:.3} deg", c.name);
+        }
+    }
+}
+
+#[test]
+fn a_tilt_beyond_the_plausible_keeps_the_given_gravity_and_says_so() {
+    let (toml, urdf) = arm6_text();
+    let level = load(&toml, &urdf);
+    let truth = tilted(&level, [0.14, 0.0, 0.0]); // 8 deg
+    let trial = sim_trial(&truth, 0.6);
+    let q0: Vec<f64> = level
+        .joint_info
+        .iter()
+        .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
+        .collect();
+    let mut cfg = RunConfig::default();
+    cfg.estimate.gravity_tilt = true;
+    let cal = calibrate(&level, &trial, &cfg, Some(&q0)).expect("calibration");
+    let g = cal.gravity.as_ref().unwrap();
+    let why = g.rejected.as_deref().expect("rejected");
+    eprintln!("{why}");
+    assert!(why.contains("gravity kept"), "{why}");
+    assert_eq!(g.gravity, level.gravity);
+    assert_eq!(cal.apply(&level).gravity, level.gravity);
+    // without the option nothing about gravity is estimated
+    let cal = calibrate(&level, &trial, &RunConfig::default(), Some(&q0)).unwrap();
+    assert!(cal.gravity.is_none());
+}

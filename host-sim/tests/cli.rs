@@ -562,6 +562,16 @@ fn calibrate_from_imu_columns_only() {
     );
     let model = std::fs::read_to_string(cal.join("model.toml")).unwrap();
     assert_eq!(model.matches("rotation_std_deg =").count(), 6, "{model}");
+    // the shipped KUKA configuration estimates the base tilt: printed, and written as gravity
+    assert!(
+        text.contains("gravity: [") && text.contains("base tilt"),
+        "{text}"
+    );
+    let loaded =
+        dynamocap_codegen::load_model_dir(&cal, Default::default()).expect("calibrated model");
+    let g = loaded.gravity;
+    let tilt = (g[0].hypot(g[1])).atan2(-g[2]).to_degrees();
+    assert!((0.5..3.0).contains(&tilt), "tilt {tilt} deg: {g:?}");
     // wrong --q0 length
     let o = run(
         &[

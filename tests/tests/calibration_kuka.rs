@@ -1,6 +1,7 @@
 //! `calibrate` on copies of the recorded KUKA trials that hold only `t` and the IMU columns
 //! (plus the known start pose): every IMU rotation within 2 deg of the encoder-fitted
-//! oracle_imu_rotations.toml, which is read here for the comparison only.
+//! oracle_imu_rotations.toml, which is read here for the comparison only; and the base tilt
+//! that the shipped configuration estimates agrees between the two trials.
 
 use dynamocap_codegen::{load_from_text, load_model_dir};
 use dynamocap_host_sim::calibrate::calibrate;
@@ -30,6 +31,7 @@ fn kuka_calibration_matches_oracle_rotations() {
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/configs/kuka_iiwa7.toml"),
     )
     .unwrap();
+    let mut tilts = Vec::new();
     for trial_name in ["trial_1.csv", "trial_3.csv"] {
         let full = Trial::read(dir.join(trial_name)).unwrap();
         let q0: Vec<f64> = model
@@ -46,6 +48,14 @@ fn kuka_calibration_matches_oracle_rotations() {
         let imu_only = Trial::from_columns(full.t().to_vec(), imu_cols).unwrap();
         assert!(imu_only.columns().iter().all(|c| c.starts_with("imu_")));
         let cal = calibrate(&model, &imu_only, &cfg, Some(&q0)).unwrap();
+        // the shipped configuration estimates the base's tilt as well
+        let g = cal.gravity.as_ref().expect("gravity estimated");
+        assert!(g.rejected.is_none(), "{trial_name}: {:?}", g.rejected);
+        eprintln!(
+            "{trial_name}: gravity {:?}, base tilt {:.3} deg (std {:.3} {:.3})",
+            g.gravity, g.tilt_deg, g.std_deg[0], g.std_deg[1]
+        );
+        tilts.push(g.gravity);
         for (k, c) in cal.imus.iter().enumerate() {
             let est = model.imus[k].rot_link_sensor.mul_mat(&c.correction);
             let d = est
@@ -72,4 +82,12 @@ fn kuka_calibration_matches_oracle_rotations() {
             );
         }
     }
+    // one robot, one base: the two trials' tilts (about 1.2 deg) agree to a fraction of it
+    let (a, b) = (
+        dynamocap_estimator::Vec3(tilts[0]),
+        dynamocap_estimator::Vec3(tilts[1]),
+    );
+    let apart = a.cross(&b).norm().atan2(a.dot(&b)).to_degrees();
+    eprintln!("the two trials' gravity directions are {apart:.3} deg apart");
+    assert!(apart < 0.25, "{apart:.3} deg apart");
 }

@@ -16,7 +16,10 @@ Example:
 Reads only `t` and the model's IMU columns (never ground truth, encoders or markers). Without
 --q0 the start pose comes from the configuration's initial.pose (\"first_sample\" is replaced by
 \"static\"). Writes OUT_DIR/model.toml (IMU rotations re-estimated, everything else as given)
-and a copy of the URDF.";
+and a copy of the URDF. With `estimate.gravity_tilt = true` in the configuration it also
+estimates the gravity direction (the base's tilt, two angles, from the same IMU columns) and
+writes it as model.toml's `gravity`; a search that does not converge, or a tilt over 5 deg,
+keeps the given gravity and says so.";
 
 /// Flags of `dynamocap calibrate`.
 #[derive(clap::Args, Debug, Clone)]
@@ -152,6 +155,37 @@ pub fn calibrate(a: &CalibrateArgs) -> CliResult {
         );
         for u in &c.undetermined {
             println!("{:w$}    undetermined: {u}", "");
+        }
+    }
+    if let Some(g) = &cal.gravity {
+        let v = |x: &[f64; 3]| format!("[{:.4}, {:.4}, {:.4}]", x[0], x[1], x[2]);
+        match &g.rejected {
+            Some(why) => println!("gravity: {why}"),
+            None => println!(
+                "gravity: {} m/s^2 (model.toml {}): base tilt {:.3} deg, {} calibration passes",
+                v(&g.gravity),
+                v(&g.given),
+                g.tilt_deg,
+                g.passes
+            ),
+        }
+        for i in 0..2 {
+            let a = &g.axes[i];
+            if g.determined[i] {
+                println!(
+                    "  tilt about [{:.3}, {:.3}, {:.3}]: std {:.3} deg",
+                    a[0], a[1], a[2], g.std_deg[i]
+                );
+            } else {
+                println!(
+                    "  tilt about [{:.3}, {:.3}, {:.3}]: undetermined (std {:.3} deg > {} deg): kept from model.toml",
+                    a[0],
+                    a[1],
+                    a[2],
+                    g.std_deg[i],
+                    crate::calibrate::MAX_TILT_STD_DEG
+                );
+            }
         }
     }
     println!("wrote {}", a.out.join("model.toml").display());

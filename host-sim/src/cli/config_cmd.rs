@@ -226,6 +226,10 @@ imu_rotation = {}
 # The torque rate per joint: the torque becomes an integrated random walk (smooth torques
 # need far less noise per step; the innovations match their predicted covariance).
 torque_rate = {}
+# `dynamocap calibrate` also estimates the gravity direction (the base's tilt about the two
+# horizontal axes) from the IMU data, and writes it to the calibrated model.toml. With a known
+# start pose, a tilt also determines the first IMU's rotation about a vertical first joint.
+gravity_tilt = {}
 "#,
         f(p.q),
         f(p.qd),
@@ -253,6 +257,7 @@ torque_rate = {}
         e.gyro_bias,
         e.imu_rotation,
         e.torque_rate,
+        e.gravity_tilt,
     ));
     s
 }

@@ -1,0 +1,106 @@
+//! The accuracy issue's bounds on the authors' recorded trials (../shared/data), with the
+//! shipped configurations, through the same `evaluate_all` that `dynamocap evaluate` runs:
+//!
+//! - calibrated registration, IMU only, start pose from the first sample: KUKA q RMSD mean at
+//!   most 1.0 deg per trial, every joint at or below the larger of the paper's value and
+//!   2.0 deg, torque at or below the paper's on every joint; pendulum every joint at or below
+//!   the larger of the paper's value and the authors'-filter value;
+//! - registration as given: at or below the authors' filter on every listed joint.
+//!
+//! Both the whole trial and the trial without its first second are checked. Needs ../shared.
+
+use dynamocap_host_sim::cli::evaluate::{evaluate_all, Entry, MeasurementSet};
+use dynamocap_host_sim::pipeline::{JointRmsd, Precision};
+use dynamocap_host_sim::reference_numbers::{lookup, AUTHORS_FILTER, PAPER_IMU_ONLY};
+use dynamocap_tests::shared_dir;
+
+/// Every (whole trial, after 1 s) score of an entry, labelled.
+fn scores(e: &Entry) -> Vec<(&'static str, &Vec<JointRmsd>)> {
+    let mut v = Vec::new();
+    if let Some(w) = &e.rmsd.whole {
+        v.push(("whole trial", w));
+    }
+    if let Some(a) = &e.rmsd.after_1s {
+        v.push(("after 1 s", a));
+    }
+    assert_eq!(v.len(), 2, "{} trial {}: no ground truth", e.model, e.trial);
+    v
+}
+
+#[test]
+fn recorded_trials_meet_the_accuracy_bounds() {
+    let Some(shared) = shared_dir("recorded_trials_meet_the_accuracy_bounds") else {
+        return;
+    };
+    let entries = evaluate_all(&shared.join("data"), None, Precision::F64).expect("evaluate");
+    let mut failures = Vec::new();
+    let mut checked = 0;
+    for e in entries
+        .iter()
+        .filter(|e| e.measurements == MeasurementSet::Imu)
+    {
+        let paper = lookup(PAPER_IMU_ONLY, &e.model, e.trial);
+        let authors = lookup(AUTHORS_FILTER, &e.model, e.trial);
+        for (span, r) in scores(e) {
+            let label = format!(
+                "{} trial {} ({}, {span})",
+                e.model,
+                e.trial,
+                if e.calibrated { "calibrated" } else { "given" }
+            );
+            let mut check = |ok: bool, what: String| {
+                checked += 1;
+                eprintln!("{} {label}: {what}", if ok { "ok  " } else { "FAIL" });
+                if !ok {
+                    failures.push(format!("{label}: {what}"));
+                }
+            };
+            if !e.calibrated {
+                if let Some(q) = authors.and_then(|a| a.q_deg) {
+                    for (j, b) in r.iter().zip(q) {
+                        check(
+                            j.q_deg <= *b,
+                            format!("{} q {:.3} deg vs authors' filter {b}", j.joint, j.q_deg),
+                        );
+                    }
+                }
+                continue;
+            }
+            let paper = paper.expect("paper numbers for every recorded trial");
+            let pq = paper.q_deg.unwrap();
+            if e.model == "kuka_iiwa7" {
+                let mean = r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64;
+                check(mean <= 1.0, format!("mean q {mean:.3} deg vs 1.0"));
+                for (j, p) in r.iter().zip(pq) {
+                    let b = p.max(2.0);
+                    check(
+                        j.q_deg <= b,
+                        format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
+                    );
+                }
+                for (j, p) in r.iter().zip(paper.tau_nm.unwrap()) {
+                    check(
+                        j.tau_nm <= *p,
+                        format!("{} tau {:.3} N m vs paper {p}", j.joint, j.tau_nm),
+                    );
+                }
+            } else {
+                let aq = authors.and_then(|a| a.q_deg).unwrap();
+                for ((j, p), a) in r.iter().zip(pq).zip(aq) {
+                    let b = p.max(*a);
+                    check(
+                        j.q_deg <= b,
+                        format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
+                    );
+                }
+            }
+        }
+    }
+    assert!(checked > 100, "only {checked} checks: trials missing?");
+    assert!(
+        failures.is_empty(),
+        "{} of {checked} bounds not met:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
