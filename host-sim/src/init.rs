@@ -79,11 +79,13 @@ pub fn static_accelerometer_means(
     Ok((mean, count))
 }
 
-/// Estimates the start pose from the accelerometers of the first samples (at rest).
+/// Estimates the start pose from the accelerometers of the first samples (at rest); an error
+/// naming the joints that the static accelerometers do not determine (other than a vertical
+/// first joint, whose angle is a choice of heading and stays at zero).
 pub fn static_pose(
     model: &LoadedModel,
     trial: &Trial,
-    _cfg: &RunConfig,
+    cfg: &RunConfig,
 ) -> Result<Vec<f64>, String> {
     let n = model.dof();
     let nimu = model.imus.len();
@@ -121,13 +123,17 @@ pub fn static_pose(
         c + prior_w * q.iter().map(|v| v * v).sum::<f64>()
     };
     let mut c_cur = cost(&mut hm, &q);
-    for _ in 0..50 {
+    let jacobian = |hm: &mut HostModel<f64>,
+                    buf: &mut DerivativeBuffers<f64>,
+                    mm: &mut [f64],
+                    q: &[f64]|
+     -> Result<(Vec<f64>, Vec<f64>), String> {
         let mut tau = vec![0.0; n];
-        hm.inverse_dynamics(&q, &zero, &zero, &mut tau)
+        hm.inverse_dynamics(q, &zero, &zero, &mut tau)
             .map_err(|e| e.to_string())?;
-        hm.derivatives(&q, &zero, &tau, &mut buf.view())
+        hm.derivatives(q, &zero, &tau, &mut buf.view())
             .map_err(|e| e.to_string())?;
-        hm.mass_matrix(&q, &mut mm).map_err(|e| e.to_string())?;
+        hm.mass_matrix(q, mm).map_err(|e| e.to_string())?;
         // d y / d q at fixed qdd = total - (dy/dtau M) dqdd/dq
         let mut jac = vec![0.0; 3 * nimu * n];
         let mut res = vec![0.0; 3 * nimu];
@@ -152,6 +158,10 @@ pub fn static_pose(
                 }
             }
         }
+        Ok((jac, res))
+    };
+    for _ in 0..50 {
+        let (jac, res) = jacobian(&mut hm, &mut buf, &mut mm, &q)?;
         let mut a = vec![0.0; n * n];
         let mut g = vec![0.0; n];
         for i in 0..n {
@@ -184,5 +194,54 @@ pub fn static_pose(
             }
         }
     }
+    // which joints the static accelerometers determine: marginal std of each angle from the
+    // information J^T J / noise.acc^2 at the fit (a joint whose axis is vertical at rest, or
+    // lines up with another joint's, is not observed by gravity and would wander)
+    let (jac, _) = jacobian(&mut hm, &mut buf, &mut mm, &q)?;
+    let sigma2 = cfg.noise.acc * cfg.noise.acc;
+    let mut info = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            info[i * n + j] = (0..3 * nimu)
+                .map(|r| jac[r * n + i] * jac[r * n + j])
+                .sum::<f64>()
+                / sigma2;
+        }
+        info[i * n + i] += UNOBSERVED_INFO;
+    }
+    let mut inv = vec![0.0; n * n];
+    let mut col = vec![0.0; n];
+    if dynamocap_estimator::linalg::cholesky_in_place(&mut info, n).is_err() {
+        return Err("static pose fit: singular information matrix".into());
+    }
+    dynamocap_estimator::linalg::cholesky_inverse(&info, n, &mut inv, &mut col);
+    let undetermined: Vec<String> = (0..n)
+        .filter(|&j| inv[j * n + j].sqrt() > MAX_STATIC_POSE_STD && !vertical_root_joint(model, j))
+        .map(|j| model.joint_info[j].name.clone())
+        .collect();
+    if !undetermined.is_empty() {
+        return Err(format!(
+            "initial.pose = \"static\": the accelerometers at rest do not determine {} (std above {MAX_STATIC_POSE_STD} rad: at this pose their axes are vertical or line up with another joint's, so gravity does not see them); give the start pose (calibrate --q0, or initial.pose = [..])",
+            undetermined.join(", ")
+        ));
+    }
     Ok(q)
+}
+
+/// The largest standard deviation (rad) of a start-pose angle fitted to static accelerometers.
+pub const MAX_STATIC_POSE_STD: f64 = 0.1;
+/// Information (rad^-2) added to every angle so that unobserved ones show a large but finite
+/// standard deviation (1000 rad).
+const UNOBSERVED_INFO: f64 = 1e-6;
+
+/// A joint at the fixed base whose axis is vertical: gravity never observes its angle, which
+/// is a choice of heading (kept at zero) rather than a missing measurement.
+fn vertical_root_joint(model: &LoadedModel, j: usize) -> bool {
+    let joint = &model.joints[j];
+    if joint.parent != dynamocap_estimator::BodyRef::Root {
+        return false;
+    }
+    let a = joint.rot_parent_joint.mul_vec(&joint.axis);
+    let g = dynamocap_estimator::Vec3(model.gravity);
+    (a.dot(&g) / g.norm()).abs() > 0.999
 }

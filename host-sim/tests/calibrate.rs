@@ -10,6 +10,7 @@ use dynamocap_host_sim::calibrate::{
     TwistKind, Undetermined,
 };
 use dynamocap_host_sim::config::RunConfig;
+use dynamocap_host_sim::init::static_pose;
 use dynamocap_host_sim::io::Trial;
 use dynamocap_host_sim::pipeline::{
     registration_prior, run_trial, Precision, RunOptions, RunOutput, PINNED_REGISTRATION_RATIO,
@@ -129,6 +130,15 @@ const INJECTED: [(usize, [f64; 3]); 5] = [
     (4, [0.3, -0.1, 0.1]),
     (5, [0.0, 0.12, -0.2]),
 ];
+
+/// The trial's true pose at its first sample, tool joint order.
+fn first_pose(model: &LoadedModel, trial: &Trial) -> Vec<f64> {
+    model
+        .joint_info
+        .iter()
+        .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
+        .collect()
+}
 
 /// Per joint q RMSD (deg) against the trial's truth after `t_from` seconds.
 fn q_rmsd_deg(model: &LoadedModel, trial: &Trial, out: &RunOutput, t_from: f64) -> Vec<f64> {
@@ -264,11 +274,7 @@ fn calibrated_model_carries_its_uncertainty() {
     let (toml, urdf) = arm6_text();
     let model = load(&toml, &urdf);
     let trial = sim_trial(&model, 0.6);
-    let q0: Vec<f64> = model
-        .joint_info
-        .iter()
-        .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
-        .collect();
+    let q0 = first_pose(&model, &trial);
     let cal = calibrate(&model, &trial, &RunConfig::default(), Some(&q0)).unwrap();
     let dir = std::env::temp_dir().join(format!("dynamocap-calibrated-{}", std::process::id()));
     write_calibrated_model(&model, &cal, &dir).unwrap();
@@ -297,11 +303,7 @@ fn recovers_injected_rotation_errors() {
     let truth = load(&toml, &urdf);
     let trial = sim_trial(&truth, 0.6);
     let (wrong, rots) = injected_model(&toml, &urdf, &truth, &INJECTED);
-    let q0: Vec<f64> = truth
-        .joint_info
-        .iter()
-        .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
-        .collect();
+    let q0 = first_pose(&truth, &trial);
     let cfg = RunConfig::default();
     let cal = calibrate(&wrong, &trial, &cfg, Some(&q0)).expect("calibration");
     for (_, _, k) in &rots {
@@ -332,11 +334,7 @@ fn reports_undetermined_directions() {
     let trial = sim_trial(&model, 0.6);
     // no known start pose: the configuration gives the filter's starting values only
     let mut cfg = RunConfig::default();
-    let q0: Vec<f64> = model
-        .joint_info
-        .iter()
-        .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
-        .collect();
+    let q0 = first_pose(&model, &trial);
     cfg.initial.pose = dynamocap_host_sim::config::InitialPose::Values(q0);
     let cal = calibrate(&model, &trial, &cfg, None).expect("calibration");
     // the first IMU sits on the vertical base joint: its twist about that axis is not observed
@@ -459,11 +457,7 @@ fn recovers_an_injected_base_tilt_and_writes_it() {
     for (rv, what) in [([-0.018, 0.016, 0.0], "tilted"), ([0.0; 3], "level")] {
         let truth = tilted(&level, rv);
         let trial = sim_trial(&truth, 0.6);
-        let q0: Vec<f64> = level
-            .joint_info
-            .iter()
-            .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
-            .collect();
+        let q0 = first_pose(&level, &trial);
         let cal = calibrate(&level, &trial, &cfg, Some(&q0)).expect("calibration");
         let g = cal.gravity.as_ref().expect("gravity estimated");
         assert!(g.rejected.is_none(), "{what}: {:?}", g.rejected);
@@ -497,11 +491,7 @@ fn a_tilt_beyond_the_plausible_keeps_the_given_gravity_and_says_so() {
     let level = load(&toml, &urdf);
     let truth = tilted(&level, [0.14, 0.0, 0.0]); // 8 deg
     let trial = sim_trial(&truth, 0.6);
-    let q0: Vec<f64> = level
-        .joint_info
-        .iter()
-        .map(|j| trial.column(&format!("{}.q", j.name)).unwrap()[0])
-        .collect();
+    let q0 = first_pose(&level, &trial);
     let mut cfg = RunConfig::default();
     cfg.estimate.gravity_tilt = true;
     let cal = calibrate(&level, &trial, &cfg, Some(&q0)).expect("calibration");
@@ -514,4 +504,48 @@ fn a_tilt_beyond_the_plausible_keeps_the_given_gravity_and_says_so() {
     // without the option nothing about gravity is estimated
     let cal = calibrate(&level, &trial, &RunConfig::default(), Some(&q0)).unwrap();
     assert!(cal.gravity.is_none());
+}
+
+/// A trial held still at `pose` for its first second, then released.
+fn held_trial(model: &LoadedModel, pose: &[f64]) -> Trial {
+    let opts = SimOptions {
+        motion: Motion::Release,
+        duration: 3.0,
+        rate: 100.0,
+        seed: 3,
+        noise: NoiseModel::white(0.005, 0.05, 0.0),
+        release_pose: Some(pose.to_vec()),
+        hold: 1.0,
+        ..SimOptions::default()
+    };
+    simulate(model, &opts).unwrap()
+}
+
+#[test]
+fn static_start_pose_names_the_joints_gravity_does_not_see() {
+    let (toml, urdf) = arm6_text();
+    let arm = load(&toml, &urdf);
+    // upright: the two roll joints turn about the vertical, like the first one
+    let trial = held_trial(&arm, &[0.0; 6]);
+    let err = static_pose(&arm, &trial, &RunConfig::default()).unwrap_err();
+    eprintln!("{err}");
+    assert!(
+        err.contains("do not determine wrist_roll, flange_roll") && err.contains("--q0"),
+        "{err}"
+    );
+    assert!(!err.contains("base_yaw"), "{err}");
+    // calibrate without a start pose then stops with that message
+    let mut cfg = RunConfig::default();
+    cfg.initial.pose = dynamocap_host_sim::config::InitialPose::Named("static".into());
+    let e = calibrate(&arm, &trial, &cfg, None).unwrap_err();
+    assert!(e.0.contains("wrist_roll"), "{e}");
+    // the bundled pendulum hangs with its axes horizontal: every angle is seen, and found
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pendulum3");
+    let pendulum = load_model_dir(&dir, Default::default()).unwrap();
+    let pose = [0.3, -0.2, 0.25];
+    let trial = held_trial(&pendulum, &pose);
+    let q = static_pose(&pendulum, &trial, &RunConfig::default()).unwrap();
+    for (a, b) in q.iter().zip(pose) {
+        assert!((a - b).abs() < 0.01, "{q:?} vs {pose:?}");
+    }
 }

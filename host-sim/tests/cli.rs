@@ -518,7 +518,8 @@ fn calibrate_from_imu_columns_only() {
         .collect();
     assert_eq!(keep.len(), 37);
     let mut out = String::new();
-    for l in std::iter::once(header.join(",").as_str()).chain(lines) {
+    let head = header.join(",");
+    for l in std::iter::once(head.as_str()).chain(lines) {
         let cells: Vec<&str> = l.split(',').collect();
         out.push_str(&keep.iter().map(|&i| cells[i]).collect::<Vec<_>>().join(","));
         out.push('\n');
@@ -527,6 +528,8 @@ fn calibrate_from_imu_columns_only() {
     let trial = dir.path().join("imu_only.csv");
     std::fs::write(&trial, out).unwrap();
     let cal = dir.path().join("cal");
+    // without --q0: the static start at the KUKA's home pose (arm upright) cannot tell joints
+    // 3 and 5 apart from joint 1, and calibrate says so instead of calibrating from a wrong pose
     let o = run(
         &[
             "calibrate",
@@ -536,6 +539,40 @@ fn calibrate_from_imu_columns_only() {
             s(&trial),
             "--out",
             s(&cal),
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stdout(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("do not determine joint_3, joint_5") && err.contains("--q0"),
+        "{err}"
+    );
+    assert!(!cal.join("model.toml").exists());
+    // with the robot's start pose (here the encoders' first sample, as a robot's home pose)
+    let q0: Vec<String> = {
+        let first: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+        (1..=6)
+            .map(|k| {
+                let i = header
+                    .iter()
+                    .position(|c| *c == format!("joint_{k}.q"))
+                    .unwrap();
+                first[i].to_string()
+            })
+            .collect()
+    };
+    let q0_arg = format!("--q0={}", q0.join(","));
+    let o = run(
+        &[
+            "calibrate",
+            "--model-dir",
+            s(&sh.join("data/kuka_iiwa7")),
+            "--trial",
+            s(&trial),
+            "--out",
+            s(&cal),
+            &q0_arg,
         ],
         None,
     );
@@ -570,8 +607,18 @@ fn calibrate_from_imu_columns_only() {
     let loaded =
         dynamocap_codegen::load_model_dir(&cal, Default::default()).expect("calibrated model");
     let g = loaded.gravity;
-    let tilt = (g[0].hypot(g[1])).atan2(-g[2]).to_degrees();
-    assert!((0.5..3.0).contains(&tilt), "tilt {tilt} deg: {g:?}");
+    let printed: Vec<f64> = text
+        .lines()
+        .find_map(|l| l.strip_prefix("gravity: ["))
+        .and_then(|l| l.split(']').next())
+        .map(|v| v.split(',').map(|x| x.trim().parse().unwrap()).collect())
+        .unwrap();
+    for i in 0..3 {
+        assert!((printed[i] - g[i]).abs() < 1e-4, "{printed:?} vs {g:?}");
+    }
+    assert!(((g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() - 9.81).abs() < 1e-9);
+    let tilt = g[0].hypot(g[1]).atan2(-g[2]).to_degrees();
+    assert!((1.0..1.5).contains(&tilt), "tilt {tilt} deg: {g:?}");
     // wrong --q0 length
     let o = run(
         &[

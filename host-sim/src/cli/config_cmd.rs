@@ -178,7 +178,8 @@ tau_pose_rate = {}
 
 [initial]
 # Initial joint angles: "first_sample" (the trial's <joint>.q at its first row), "zero",
-# "static" (fitted to the accelerometers of the first samples), or a list of values, rad.
+# "static" (fitted to the accelerometers of the first samples; an error naming the joints they
+# do not determine, e.g. the wrist rolls of an upright arm), or a list of values, rad.
 pose = {pose}
 # Initial joint velocities: "gyros" (least squares on the first sample's gyroscopes, for a
 # trial that starts in motion; at rest if they do not determine every joint) or "zero".
