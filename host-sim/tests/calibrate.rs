@@ -549,3 +549,17 @@ fn static_start_pose_names_the_joints_gravity_does_not_see() {
         assert!((a - b).abs() < 0.01, "{q:?} vs {pose:?}");
     }
 }
+
+#[test]
+fn a_model_without_gravity_has_no_tilt_to_estimate() {
+    let (toml, urdf) = arm6_text();
+    let level = load(&toml, &urdf);
+    let trial = sim_trial(&level, 0.6);
+    let q0 = first_pose(&level, &trial);
+    let mut weightless = level.clone();
+    weightless.gravity = [0.0; 3];
+    let mut cfg = RunConfig::default();
+    cfg.estimate.gravity_tilt = true;
+    let e = calibrate(&weightless, &trial, &cfg, Some(&q0)).unwrap_err();
+    assert!(e.0.contains("gravity is zero"), "{e}");
+}

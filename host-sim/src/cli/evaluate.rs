@@ -31,7 +31,8 @@ the files shipped in host-sim/configs/.
 
 --format json prints {\"trials\": [{\"model\", \"trial\", \"measurements\": \"imu\" | \"imu+markers\" |
 \"imu+markers+zero_torque\", \"registration\": \"given\" | \"calibrated\", \"rmsd\": {\"<joint>\":
-{\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..}}, ..]}.";
+{\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..}, \"gravity_tilt_deg\": the base tilt
+calibrate estimated for a calibrated run (estimate.gravity_tilt), else null}, ..]}.";
 
 /// Output format of `evaluate`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -94,6 +95,8 @@ pub struct Entry {
     pub calibrated: bool,
     /// The scores.
     pub rmsd: RmsdSet,
+    /// The base tilt (deg) calibrate estimated and used (`estimate.gravity_tilt`), else `None`.
+    pub gravity_tilt_deg: Option<f64>,
 }
 
 /// Trial files `trial_N.csv` of a directory, sorted by N.
@@ -217,6 +220,7 @@ pub fn evaluate_all(
                     measurements: set,
                     calibrated: false,
                     rmsd: RmsdSet::of(&model, &trial, &out),
+                    gravity_tilt_deg: None,
                 });
                 if set == MeasurementSet::Imu {
                     // the registration from this trial's IMU data, started at its first-sample pose
@@ -235,6 +239,11 @@ pub fn evaluate_all(
                         measurements: set,
                         calibrated: true,
                         rmsd: RmsdSet::of(&model, &trial, &out),
+                        gravity_tilt_deg: cal
+                            .gravity
+                            .as_ref()
+                            .filter(|g| g.rejected.is_none())
+                            .map(|g| g.tilt_deg),
                     });
                 }
             }
@@ -257,6 +266,7 @@ pub fn entries_json(entries: &[Entry]) -> Value {
                 "registration": if e.calibrated { "calibrated" } else { "given" },
                 "rmsd": rmsd_json(&e.rmsd.whole),
                 "rmsd_after_1s": rmsd_json(&e.rmsd.after_1s),
+                "gravity_tilt_deg": e.gravity_tilt_deg,
             })
         })
         .collect();
@@ -351,6 +361,19 @@ pub fn entries_markdown(entries: &[Entry]) -> String {
             cell(after.and_then(|a| mean(a.iter().map(|r| r.tau_nm))), 2),
             cell(refmean(paper, false), 2),
             cell(refmean(authors, false), 2),
+        ));
+    }
+    let tilts: Vec<String> = entries
+        .iter()
+        .filter_map(|e| {
+            e.gravity_tilt_deg
+                .map(|t| format!("{} trial {} {t:.3} deg", e.model, e.trial))
+        })
+        .collect();
+    if !tilts.is_empty() {
+        s.push_str(&format!(
+            "\nBase tilt estimated by calibrate (`estimate.gravity_tilt`) and used in the calibrated runs: {}.\n",
+            tilts.join(", ")
         ));
     }
     s
