@@ -528,20 +528,23 @@ fn calibrate_from_imu_columns_only() {
     let trial = dir.path().join("imu_only.csv");
     std::fs::write(&trial, out).unwrap();
     let cal = dir.path().join("cal");
-    // without --q0: the static start at the KUKA's home pose (arm upright) cannot tell joints
-    // 3 and 5 apart from joint 1, and calibrate says so instead of calibrating from a wrong pose
-    let o = run(
-        &[
+    let model_dir = sh.join("data/kuka_iiwa7");
+    let calibrate_with = |extra: &[&str]| {
+        let mut a = vec![
             "calibrate",
             "--model-dir",
-            s(&sh.join("data/kuka_iiwa7")),
+            s(&model_dir),
             "--trial",
             s(&trial),
             "--out",
             s(&cal),
-        ],
-        None,
-    );
+        ];
+        a.extend_from_slice(extra);
+        run(&a, None)
+    };
+    // without --q0: the static start at the KUKA's home pose (arm upright) cannot tell joints
+    // 3 and 5 apart from joint 1, and calibrate says so instead of calibrating from a wrong pose
+    let o = calibrate_with(&[]);
     assert_eq!(o.status.code(), Some(2), "{}", stdout(&o));
     let err = stderr(&o);
     assert!(
@@ -563,19 +566,7 @@ fn calibrate_from_imu_columns_only() {
             .collect()
     };
     let q0_arg = format!("--q0={}", q0.join(","));
-    let o = run(
-        &[
-            "calibrate",
-            "--model-dir",
-            s(&sh.join("data/kuka_iiwa7")),
-            "--trial",
-            s(&trial),
-            "--out",
-            s(&cal),
-            &q0_arg,
-        ],
-        None,
-    );
+    let o = calibrate_with(&[&q0_arg]);
     let text = ok(&o);
     for k in 1..=6 {
         assert!(text.contains(&format!("imu_{k} ")), "{text}");
@@ -620,20 +611,7 @@ fn calibrate_from_imu_columns_only() {
     let tilt = g[0].hypot(g[1]).atan2(-g[2]).to_degrees();
     assert!((1.0..1.5).contains(&tilt), "tilt {tilt} deg: {g:?}");
     // wrong --q0 length
-    let o = run(
-        &[
-            "calibrate",
-            "--model-dir",
-            s(&sh.join("data/kuka_iiwa7")),
-            "--trial",
-            s(&trial),
-            "--out",
-            s(&cal),
-            "--q0",
-            "0,-0.1",
-        ],
-        None,
-    );
+    let o = calibrate_with(&["--q0", "0,-0.1"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
 
