@@ -1,12 +1,16 @@
 //! `calibrate` on copies of the recorded KUKA trials that hold only `t` and the IMU columns
 //! (plus the known start pose): every IMU rotation within 2 deg of the encoder-fitted
 //! oracle_imu_rotations.toml, which is read here for the comparison only; and the base tilt
-//! that the shipped configuration estimates agrees between the two trials.
+//! that the shipped configuration estimates agrees between the two trials; and each trial's
+//! calibration meets the accuracy bounds on the other trial.
 
 use dynamocap_codegen::{load_from_text, load_model_dir};
 use dynamocap_host_sim::calibrate::calibrate;
+use dynamocap_host_sim::cli::run::RmsdSet;
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
+use dynamocap_host_sim::pipeline::{run_trial, Precision, RunOptions};
+use dynamocap_host_sim::reference_numbers::{lookup, PAPER_IMU_ONLY};
 use dynamocap_tests::shared_dir;
 use std::path::Path;
 
@@ -32,6 +36,7 @@ fn kuka_calibration_matches_oracle_rotations() {
     )
     .unwrap();
     let mut tilts = Vec::new();
+    let mut calibrated = Vec::new();
     for trial_name in ["trial_1.csv", "trial_3.csv"] {
         let full = Trial::read(dir.join(trial_name)).unwrap();
         let q0: Vec<f64> = model
@@ -56,6 +61,7 @@ fn kuka_calibration_matches_oracle_rotations() {
             g.gravity, g.tilt_deg, g.std_deg[0], g.std_deg[1]
         );
         tilts.push(g.gravity);
+        calibrated.push((trial_name, cal.apply(&model), full));
         for (k, c) in cal.imus.iter().enumerate() {
             let est = model.imus[k].rot_link_sensor.mul_mat(&c.correction);
             let d = est
@@ -90,4 +96,55 @@ fn kuka_calibration_matches_oracle_rotations() {
     let apart = a.cross(&b).norm().atan2(a.dot(&b)).to_degrees();
     eprintln!("the two trials' gravity directions are {apart:.3} deg apart");
     assert!(apart < 0.25, "{apart:.3} deg apart");
+    // calibrated on one trial, scored on the other (start pose from its first sample): the
+    // accuracy bounds still hold, so the calibration is the robot's, not the trial's
+    for (from, cal_model, _) in &calibrated {
+        for (to, _, trial) in &calibrated {
+            if from == to {
+                continue;
+            }
+            let out = run_trial(
+                cal_model,
+                trial,
+                &cfg,
+                &RunOptions {
+                    precision: Precision::F64,
+                    q0: None,
+                },
+            )
+            .unwrap();
+            let r = RmsdSet::of(cal_model, trial, &out).whole.unwrap();
+            let mean = r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64;
+            let n: u32 = to[6..7].parse().unwrap();
+            let paper = lookup(PAPER_IMU_ONLY, "kuka_iiwa7", n).unwrap();
+            eprintln!(
+                "calibrated on {from}, run on {to}: q {:.3} deg mean, per joint {:?}, tau {:?}",
+                mean,
+                r.iter()
+                    .map(|j| (j.q_deg * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>(),
+                r.iter()
+                    .map(|j| (j.tau_nm * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>()
+            );
+            assert!(mean <= 1.0, "{from} -> {to}: {mean:.3} deg");
+            for (j, (pq, pt)) in r
+                .iter()
+                .zip(paper.q_deg.unwrap().iter().zip(paper.tau_nm.unwrap()))
+            {
+                assert!(
+                    j.q_deg <= pq.max(2.0),
+                    "{from} -> {to} {}: {:.3} deg",
+                    j.joint,
+                    j.q_deg
+                );
+                assert!(
+                    j.tau_nm <= *pt,
+                    "{from} -> {to} {}: {:.3} N m",
+                    j.joint,
+                    j.tau_nm
+                );
+            }
+        }
+    }
 }
