@@ -108,7 +108,7 @@ impl FilterDims {
             + if self.imu_rotation { 9 * self.imus } else { 0 }
             + 4 * self.imus
             + 4 * n * nx
-            + 2 * nb
+            + 3 * nb
     }
 }
 
@@ -473,6 +473,7 @@ struct Bufs<'a, R> {
     noise_imu: &'a mut [R],
     noise_floor: &'a mut [R],
     nis: &'a mut [R],
+    s_det: &'a mut [R],
     status: &'a mut [R],
 }
 
@@ -563,6 +564,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             noise_imu: carve(&mut rest, 2 * dims.imus),
             noise_floor: carve(&mut rest, 2 * dims.imus),
             nis: carve(&mut rest, nb),
+            s_det: carve(&mut rest, nb),
             status: carve(&mut rest, nb),
         };
         let mut f = Iekf {
@@ -749,6 +751,18 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         } else {
             (BlockKind::ZeroTorque, b - 2 * d.imus - d.markers - d.dof)
         }
+    }
+
+    /// Determinant of block `b`'s innovation covariance `S` (at the prior) in the last step,
+    /// when its NIS was computed (else NaN): with the NIS it gives the block's Gaussian
+    /// log-likelihood `-(nis + ln det S + size ln 2 pi) / 2`, for tuning noise by maximum
+    /// likelihood.
+    pub fn block_innovation_det(&self, b: usize) -> R {
+        self.b
+            .s_det
+            .get(b)
+            .copied()
+            .unwrap_or(R::from_f64(f64::NAN))
     }
 
     /// Status and normalized innovation squared (at the prior) of block `b` in the last step.
@@ -1612,6 +1626,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let mut any = false;
         for blk in 0..nb {
             self.b.nis[blk] = zero;
+            self.b.s_det[blk] = R::from_f64(f64::NAN);
             self.b.status[blk] = R::from_f64(match self.measured_block(meas, blk, &mut ym) {
                 None => STATUS_ABSENT,
                 Some(false) => {
@@ -1874,18 +1889,21 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         }
         let mut rr = [zero; 3];
         rr[..sz].copy_from_slice(&b.rb[..sz]);
-        let nis = if crate::linalg::cholesky_in_place(&mut sm[..sz * sz], sz).is_ok() {
+        let (nis, det) = if crate::linalg::cholesky_in_place(&mut sm[..sz * sz], sz).is_ok() {
             let mut v = rr;
             crate::linalg::cholesky_solve(&sm[..sz * sz], sz, &mut v[..sz]);
             let mut q = zero;
+            let mut det = R::from_f64(1.0);
             for i in 0..sz {
                 q += v[i] * rr[i];
+                det *= sm[i * sz + i] * sm[i * sz + i];
             }
-            q
+            (q, det)
         } else {
-            R::from_f64(f64::INFINITY)
+            (R::from_f64(f64::INFINITY), R::from_f64(f64::INFINITY))
         };
         b.nis[blk] = nis;
+        b.s_det[blk] = det;
         let gated = matches!(
             kind,
             BlockKind::Gyro | BlockKind::Acc | BlockKind::Marker | BlockKind::Encoder

@@ -55,6 +55,9 @@ pub struct RunOutput {
     /// The normalized innovation squared per sample and block (`[sample][block]`, block
     /// order as `block_nis`): NaN where the block was not used or `filter.block_nis` is off.
     pub step_nis: Vec<Vec<f64>>,
+    /// The natural log of the determinant of each block's innovation covariance per sample
+    /// (`[sample][block]`, NaN as in `step_nis`): with the NIS, the block's log-likelihood.
+    pub step_log_det_s: Vec<Vec<f64>>,
 }
 
 /// A problem that stops a run (bad inputs; data problems inside a trial are not errors).
@@ -607,6 +610,7 @@ fn run_generic<R: Real>(
         filter_seconds: 0.0,
         block_nis: Vec::new(),
         step_nis: Vec::with_capacity(steps),
+        step_log_det_s: Vec::with_capacity(steps),
     };
     let nb = dims.block_count();
     let mut nis_sum = vec![0.0f64; nb];
@@ -642,10 +646,12 @@ fn run_generic<R: Real>(
         };
         let d = f.step(t[k], &meas).map_err(|e| RunError(e.to_string()))?;
         let mut row = vec![f64::NAN; nb];
+        let mut log_det = vec![f64::NAN; nb];
         for (b, v) in row.iter_mut().enumerate() {
             let (st, nis) = f.block_status(b);
             if st == dynamocap_estimator::filter::BlockStatus::Used {
                 *v = nis.to_f64();
+                log_det[b] = f.block_innovation_det(b).to_f64().ln();
                 // the first sample has no prediction step: its innovation is the prior's
                 if k > 0 {
                     nis_sum[b] += *v;
@@ -654,6 +660,7 @@ fn run_generic<R: Real>(
             }
         }
         out.step_nis.push(row);
+        out.step_log_det_s.push(log_det);
         if let Some(rec) = record.as_deref_mut() {
             let to64 = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
             rec.nx = dims.state_len();

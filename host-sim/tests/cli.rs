@@ -884,6 +884,18 @@ fn walk_trial_run_writes_per_block_nis_and_checks_new_keys() {
             let mean = v.iter().sum::<f64>() / v.len() as f64;
             // 900 white chi2(3) values: 3 +- 0.35 at 99.9%
             assert!((mean - 3.0).abs() < 0.35, "{imu}.{kind}: mean NIS {mean}");
+            // S = H P H^T + R: its log-determinant is at least R's (3 ln sigma^2), and with
+            // the state well estimated not much more (within 2, a factor 2 per axis)
+            let ld = table
+                .diagnostic(&format!("{imu}.{kind}.log_det_s"))
+                .unwrap_or_else(|| panic!("{imu}.{kind}.log_det_s missing"));
+            let sigma: f64 = if kind == "gyro" { 0.005 } else { 0.05 };
+            let floor = 6.0 * sigma.ln();
+            let ld: Vec<f64> = ld[100..].to_vec();
+            let ld_mean = ld.iter().sum::<f64>() / ld.len() as f64;
+            eprintln!("{imu}.{kind}: mean ln det S {ld_mean:.3}, ln det R {floor:.3}");
+            assert!(ld.iter().all(|x| *x >= floor - 1e-9), "{imu}.{kind}");
+            assert!(ld_mean < floor + 2.0, "{imu}.{kind}: {ld_mean} vs {floor}");
         }
     }
     // the new keys are validated like the others

@@ -24,8 +24,9 @@ The estimates CSV has `t`, per joint `<joint>.q`, `.qd`, `.tau` and `.q_std`, `.
 `.tau_std` (rad, rad/s, N m), and per-step diagnostics: iterations, cost_before, cost_after,
 blocks_used, blocks_skipped, blocks_rejected, health, dt, nan_cells (NaN measurement cells of
 the row, treated as missing measurements), and with filter.block_nis the normalized innovation
-squared of each measurement block, `<imu>.gyro.nis`, `<imu>.acc.nis`, .. (NaN where the block
-was not used). --mot also writes the torques next to it as .sto.
+squared of each measurement block, `<imu>.gyro.nis`, `<imu>.acc.nis`, .., and the natural log
+of its innovation covariance's determinant, `<imu>.gyro.log_det_s`, .. (NaN where the block was
+not used; a block's log-likelihood is -(nis + log_det_s + size ln 2 pi) / 2). --mot also writes the torques next to it as .sto.
 
 --format json prints {\"rmsd\": {\"<joint>\": {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..},
 \"steps\", \"seconds\" (wall-clock time in the filter), \"realtime_factor\" (trial duration /
@@ -176,6 +177,10 @@ pub fn estimates_table(
             table
                 .diagnostics
                 .push((format!("{name}.nis"), col(&|k| out.step_nis[k][b])));
+            table.diagnostics.push((
+                format!("{name}.log_det_s"),
+                col(&|k| out.step_log_det_s[k][b]),
+            ));
         }
     }
     table
