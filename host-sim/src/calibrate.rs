@@ -368,15 +368,23 @@ fn tilt_axes(g: &[f64; 3]) -> [Vec3<f64>; 2] {
     [e1, z.cross(&e1)]
 }
 
-/// The sum over the trial of every measurement block's normalized innovation squared in a
-/// calibration pass with gravity `g`.
+/// A calibration pass's innovations, summed over its samples and blocks.
+#[derive(Clone, Copy, Debug, Default)]
+struct InnovationCost {
+    /// The normalized innovations squared.
+    nis: f64,
+    /// Block updates summed.
+    blocks: usize,
+}
+
+/// The innovations of a calibration pass with gravity `g`.
 fn innovation_cost(
     model: &LoadedModel,
     trial: &Trial,
     cfg: &RunConfig,
     q0: &[f64],
     g: [f64; 3],
-) -> Result<(f64, usize), RunError> {
+) -> Result<InnovationCost, RunError> {
     let mut m = model.clone();
     m.gravity = g;
     let out = run_trial(
@@ -388,15 +396,15 @@ fn innovation_cost(
             q0: Some(q0.to_vec()),
         },
     )?;
-    let (mut sum, mut count) = (0.0, 0);
+    let mut c = InnovationCost::default();
     // the first sample has no prediction: its innovation is the prior's
     for row in out.step_nis.iter().skip(1) {
         for v in row.iter().filter(|v| v.is_finite()) {
-            sum += v;
-            count += 1;
+            c.nis += v;
+            c.blocks += 1;
         }
     }
-    Ok((sum, count))
+    Ok(c)
 }
 
 /// [`innovation_cost`] at several gravity vectors, on the machine's cores.
@@ -406,12 +414,12 @@ fn innovation_costs(
     cfg: &RunConfig,
     q0: &[f64],
     gs: &[[f64; 3]],
-) -> Result<Vec<(f64, usize)>, RunError> {
+) -> Result<Vec<InnovationCost>, RunError> {
     let threads = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
         .clamp(1, gs.len().max(1));
-    let mut results: Vec<Option<Result<(f64, usize), RunError>>> = vec![None; gs.len()];
+    let mut results: Vec<Option<Result<InnovationCost, RunError>>> = vec![None; gs.len()];
     std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|t| {
@@ -437,14 +445,16 @@ fn innovation_costs(
 }
 
 /// Estimates the gravity direction (the base's tilt) by maximum likelihood: the sum of the
-/// calibration pass's normalized innovations squared (minus twice the log-likelihood up to
-/// terms that barely move with a degree of tilt) is minimized over the two tilt angles by
+/// calibration pass's normalized innovations squared over its blocks and samples (minus twice
+/// the log-likelihood up to `ln det S`, which barely moves with a degree of tilt; the blocks
+/// summed as a composite likelihood) is minimized over the two tilt angles by
 /// Newton steps on quadratics through six passes each (1 deg spacing, halved each step down
 /// to 0.25 deg), until a step gains less than 0.01 in the scaled log-likelihood. The
-/// covariance is twice the inverse curvature, scaled by the mean innovation per degree of
-/// freedom (the configured noise need not be the true one, as in least squares). Directions with a standard deviation above [`MAX_TILT_STD_DEG`] keep
-/// model.toml's gravity; a search that does not converge in eight steps, or a tilt beyond
-/// [`MAX_TILT_DEG`], is rejected (model.toml's gravity kept) and said so.
+/// covariance is twice the inverse curvature, scaled by the mean NIS per degree of freedom
+/// (the configured noise need not be the true one, as in least squares). Directions
+/// with a standard deviation above [`MAX_TILT_STD_DEG`] keep model.toml's gravity; a search
+/// that does not converge in eight steps, or a tilt beyond [`MAX_TILT_DEG`], is rejected
+/// (model.toml's gravity kept) and said so.
 pub fn estimate_gravity(
     model: &LoadedModel,
     trial: &Trial,
@@ -468,10 +478,10 @@ pub fn estimate_gravity(
     let mut center = [0.0f64; 2];
     let mut h = TILT_GRID_DEG.to_radians();
     let mut passes = 0;
-    // the last fit: Hessian (rad^-2), cost at the minimum, innovation degrees of freedom
+    // the last fit: Hessian (rad^-2), innovation degrees of freedom, mean NIS per degree
     let mut hess = [[0.0; 2]; 2];
-    let mut jmin = 0.0;
     let mut dof = 0usize;
+    let mut nis_per_dof = 1.0;
     let mut converged = false;
     let mut last_step_deg = 0.0;
     for _ in 0..TILT_SEARCH_STEPS {
@@ -490,9 +500,12 @@ pub fn estimate_gravity(
             .collect();
         let costs = innovation_costs(model, trial, &c, q0, &gs)?;
         passes += gs.len();
-        let j: Vec<f64> = costs.iter().map(|c| c.0).collect();
+        // the NIS only: ln det S barely moves with the tilt, and adding it made the two KUKA
+        // trials' estimates disagree more (development runs), so it is left out
+        let j: Vec<f64> = costs.iter().map(|c| c.nis).collect();
         // the calibration pass uses IMU blocks only: three degrees of freedom each
-        dof = 3 * costs[0].1;
+        dof = 3 * costs[0].blocks;
+        nis_per_dof = costs[0].nis / dof.max(1) as f64;
         // cost ~ j0 + g.u + u^T H u / 2 in grid units
         let (g1, g2) = ((j[1] - j[2]) / 2.0, (j[3] - j[4]) / 2.0);
         let (h11, h22) = (j[1] + j[2] - 2.0 * j[0], j[3] + j[4] - 2.0 * j[0]);
@@ -521,7 +534,6 @@ pub fn estimate_gravity(
                 * (hu[0][0] * step[0] * step[0]
                     + 2.0 * hu[0][1] * step[0] * step[1]
                     + hu[1][1] * step[1] * step[1]);
-        jmin = pred.min(j[0]);
         hess = [
             [hu[0][0] / (h * h), hu[0][1] / (h * h)],
             [hu[1][0] / (h * h), hu[1][1] / (h * h)],
@@ -530,19 +542,15 @@ pub fn estimate_gravity(
         last_step_deg = h.to_degrees() * (step[0] * step[0] + step[1] * step[1]).sqrt();
         // converged when the step gains less than a hundredth of a unit of the (scaled)
         // log-likelihood
-        let gain = (j[0] - pred) / (j[0] / dof.max(1) as f64).max(1e-12);
+        let gain = (j[0] - pred) / nis_per_dof.max(1e-12);
         if convex && gain < 0.01 {
             converged = true;
             break;
         }
         h = (h * 0.5).max(0.25 * TILT_GRID_DEG.to_radians());
     }
-    // covariance: 2 H^-1 scaled by the mean innovation per degree of freedom
-    let scale = if dof > 0 {
-        (jmin / dof as f64).max(1e-12)
-    } else {
-        1.0
-    };
+    // covariance: 2 H^-1 scaled by the mean NIS per degree of freedom
+    let scale = if dof > 0 { nis_per_dof.max(1e-12) } else { 1.0 };
     let (evals, evecs) = symmetric_eigen2(&hess);
     let mut std_deg = [0.0; 2];
     let mut determined = [false; 2];
