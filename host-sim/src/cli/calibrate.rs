@@ -16,11 +16,12 @@ Example:
 Reads only `t` and the model's IMU columns (never ground truth, encoders or markers). Without
 --q0 the start pose comes from the configuration's initial.pose (\"first_sample\" is replaced by
 \"static\": fitted to the accelerometers at rest; where gravity does not see a joint, e.g. the
-wrist rolls of an upright arm, calibrate stops and names the joints: give --q0). Writes OUT_DIR/model.toml (IMU rotations re-estimated, everything else as given)
-and a copy of the URDF. With `estimate.gravity_tilt = true` in the configuration it also
-estimates the gravity direction (the base's tilt, two angles, from the same IMU columns) and
-writes it as model.toml's `gravity`; a search that does not converge, or a tilt over 5 deg,
-keeps the given gravity and says so.";
+wrist rolls of an upright arm, calibrate stops and names the joints: give --q0). Writes
+OUT_DIR/model.toml (IMU rotations re-estimated, everything else as given) and a copy of the
+URDF. With `estimate.gravity_tilt = true` in the configuration it also estimates the gravity
+direction (the base's tilt, two angles, from the same IMU columns) and writes it as
+model.toml's `gravity`; a search that does not converge, or a tilt over 5 deg, keeps the given
+gravity and says so.";
 
 /// Flags of `dynamocap calibrate`.
 #[derive(clap::Args, Debug, Clone)]

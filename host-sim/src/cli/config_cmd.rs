@@ -228,8 +228,8 @@ imu_rotation = {}
 # need far less noise per step; the innovations match their predicted covariance).
 torque_rate = {}
 # `dynamocap calibrate` also estimates the gravity direction (the base's tilt about the two
-# horizontal axes) from the IMU data, and writes it to the calibrated model.toml. With a known
-# start pose, a tilt also determines the first IMU's rotation about a vertical first joint.
+# horizontal axes) from the IMU data, and writes it to the calibrated model.toml (`run` uses
+# the gravity model.toml gives; this key does not change the filter).
 gravity_tilt = {}
 "#,
         f(p.q),
