@@ -998,6 +998,47 @@ mod tests {
     }
 
     #[test]
+    fn eigen2_reconstructs_and_orders() {
+        for a in [
+            [[2.0, 0.3], [0.3, 1.0]],
+            [[1.0, -0.7], [-0.7, 1.0]],
+            [[0.5, 0.0], [0.0, 3.0]],
+        ] {
+            let (e, v) = symmetric_eigen2(&a);
+            assert!(e[0] <= e[1]);
+            for k in 0..2 {
+                let n = v[k][0].hypot(v[k][1]);
+                assert!((n - 1.0).abs() < 1e-12);
+                for i in 0..2 {
+                    let av = a[i][0] * v[k][0] + a[i][1] * v[k][1];
+                    assert!((av - e[k] * v[k][i]).abs() < 1e-12, "{a:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tilt_axes_are_orthonormal_and_horizontal() {
+        for g in [
+            [0.0, 0.0, -9.81],
+            [9.81, 0.0, 0.0],
+            [0.3, -0.2, -9.8],
+            [0.0, -9.81, 0.0],
+        ] {
+            let [a, b] = tilt_axes(&g);
+            let gv = Vec3(g);
+            for (x, y) in [(a, a), (b, b)] {
+                assert!((x.dot(&y) - 1.0).abs() < 1e-12);
+            }
+            assert!(a.dot(&b).abs() < 1e-12);
+            assert!(
+                a.dot(&gv).abs() < 1e-12 && b.dot(&gv).abs() < 1e-12,
+                "{g:?}"
+            );
+        }
+    }
+
+    #[test]
     fn eigen3_reconstructs() {
         let a = [[2.0, 0.3, -0.1], [0.3, 1.0, 0.2], [-0.1, 0.2, 0.5]];
         let (e, v) = symmetric_eigen3(&a);
