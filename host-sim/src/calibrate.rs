@@ -719,21 +719,26 @@ pub fn structural_twists(model: &LoadedModel, k: usize) -> Vec<StructuralTwist> 
             axis_sensor: axis_s.0,
         });
     }
-    if model.joints[j].parent == BodyRef::Root {
-        let a_w = model.joints[j]
-            .rot_parent_joint
-            .mul_vec(&model.joints[j].axis);
-        let g = Vec3(model.gravity);
-        let cosang = (a_w.dot(&g) / g.norm()).abs();
-        if cosang > 0.999 {
-            out.push(StructuralTwist {
-                kind: TwistKind::VerticalAxis,
-                joint: j,
-                axis_sensor: axis_s.0,
-            });
-        }
+    if is_vertical_root_joint(model, j) {
+        out.push(StructuralTwist {
+            kind: TwistKind::VerticalAxis,
+            joint: j,
+            axis_sensor: axis_s.0,
+        });
     }
     out
+}
+
+/// Whether joint `j` sits at the fixed base with its axis along gravity (within 2.6 deg):
+/// gravity never observes its angle, which is a choice of heading.
+pub fn is_vertical_root_joint(model: &LoadedModel, j: usize) -> bool {
+    let joint = &model.joints[j];
+    if joint.parent != BodyRef::Root {
+        return false;
+    }
+    let a_w = joint.rot_parent_joint.mul_vec(&joint.axis);
+    let g = Vec3(model.gravity);
+    (a_w.dot(&g) / g.norm()).abs() > 0.999
 }
 
 /// Axis of joint `i` in the frame of body `j` (an ancestor of `i`), at the zero pose.

@@ -162,14 +162,9 @@ pub fn static_pose(
     };
     for _ in 0..50 {
         let (jac, res) = jacobian(&mut hm, &mut buf, &mut mm, &q)?;
-        let mut a = vec![0.0; n * n];
+        let mut a = normal_matrix(&jac, n);
         let mut g = vec![0.0; n];
         for i in 0..n {
-            for j in 0..n {
-                a[i * n + j] = (0..3 * nimu)
-                    .map(|r| jac[r * n + i] * jac[r * n + j])
-                    .sum::<f64>();
-            }
             a[i * n + i] += prior_w + lambda * (1.0 + a[i * n + i]);
             g[i] = (0..3 * nimu).map(|r| jac[r * n + i] * res[r]).sum::<f64>() - prior_w * q[i];
         }
@@ -199,15 +194,12 @@ pub fn static_pose(
     // lines up with another joint's, is not observed by gravity and would wander)
     let (jac, _) = jacobian(&mut hm, &mut buf, &mut mm, &q)?;
     let sigma2 = cfg.noise.acc * cfg.noise.acc;
-    let mut info = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..n {
-            info[i * n + j] = (0..3 * nimu)
-                .map(|r| jac[r * n + i] * jac[r * n + j])
-                .sum::<f64>()
-                / sigma2;
+    let mut info = normal_matrix(&jac, n);
+    for (ij, v) in info.iter_mut().enumerate() {
+        *v /= sigma2;
+        if ij % (n + 1) == 0 {
+            *v += UNOBSERVED_INFO;
         }
-        info[i * n + i] += UNOBSERVED_INFO;
     }
     let mut inv = vec![0.0; n * n];
     let mut col = vec![0.0; n];
@@ -216,7 +208,10 @@ pub fn static_pose(
     }
     dynamocap_estimator::linalg::cholesky_inverse(&info, n, &mut inv, &mut col);
     let undetermined: Vec<String> = (0..n)
-        .filter(|&j| inv[j * n + j].sqrt() > MAX_STATIC_POSE_STD && !vertical_root_joint(model, j))
+        .filter(|&j| {
+            inv[j * n + j].sqrt() > MAX_STATIC_POSE_STD
+                && !crate::calibrate::is_vertical_root_joint(model, j)
+        })
         .map(|j| model.joint_info[j].name.clone())
         .collect();
     if !undetermined.is_empty() {
@@ -234,14 +229,16 @@ pub const MAX_STATIC_POSE_STD: f64 = 0.1;
 /// standard deviation (1000 rad).
 const UNOBSERVED_INFO: f64 = 1e-6;
 
-/// A joint at the fixed base whose axis is vertical: gravity never observes its angle, which
-/// is a choice of heading (kept at zero) rather than a missing measurement.
-fn vertical_root_joint(model: &LoadedModel, j: usize) -> bool {
-    let joint = &model.joints[j];
-    if joint.parent != dynamocap_estimator::BodyRef::Root {
-        return false;
+/// `J^T J` of a row-major Jacobian with `n` columns.
+fn normal_matrix(jac: &[f64], n: usize) -> Vec<f64> {
+    let rows = jac.len() / n;
+    let mut a = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            a[i * n + j] = (0..rows)
+                .map(|r| jac[r * n + i] * jac[r * n + j])
+                .sum::<f64>();
+        }
     }
-    let a = joint.rot_parent_joint.mul_vec(&joint.axis);
-    let g = dynamocap_estimator::Vec3(model.gravity);
-    (a.dot(&g) / g.norm()).abs() > 0.999
+    a
 }

@@ -26,7 +26,8 @@ blocks_used, blocks_skipped, blocks_rejected, health, dt, nan_cells (NaN measure
 the row, treated as missing measurements), and with filter.block_nis the normalized innovation
 squared of each measurement block, `<imu>.gyro.nis`, `<imu>.acc.nis`, .., and the natural log
 of its innovation covariance's determinant, `<imu>.gyro.log_det_s`, .. (NaN where the block was
-not used; a block's log-likelihood is -(nis + log_det_s + size ln 2 pi) / 2). --mot also writes the torques next to it as .sto.
+not used; a block's log-likelihood is -(nis + log_det_s + size ln 2 pi) / 2). --mot also writes
+the torques next to it as .sto.
 
 --format json prints {\"rmsd\": {\"<joint>\": {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..},
 \"steps\", \"seconds\" (wall-clock time in the filter), \"realtime_factor\" (trial duration /
