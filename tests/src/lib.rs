@@ -281,3 +281,48 @@ pub fn check_reference<M: DynamicsModel<f64>>(
         close_rel(&format!("sample {k} L L^T"), &llt, &mref, 1e-10);
     }
 }
+
+/// The accuracy issue's bounds for a run with the calibrated registration, IMU only, on
+/// recorded trial `trial` of `model` (`kuka_iiwa7` or `pendulum3`), as (met, description)
+/// per check: KUKA q mean at most 1.0 deg, every joint at most the larger of the paper's and
+/// 2.0 deg, torque at most the paper's on every joint; pendulum every joint at most the larger
+/// of the paper's and the authors'-filter value.
+pub fn calibrated_bounds(
+    model: &str,
+    trial: u32,
+    r: &[dynamocap_host_sim::pipeline::JointRmsd],
+) -> Vec<(bool, String)> {
+    use dynamocap_host_sim::reference_numbers::{lookup, AUTHORS_FILTER, PAPER_IMU_ONLY};
+    let paper = lookup(PAPER_IMU_ONLY, model, trial).expect("paper numbers for the trial");
+    let pq = paper.q_deg.unwrap();
+    let mut out = Vec::new();
+    if model == "kuka_iiwa7" {
+        let mean = r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64;
+        out.push((mean <= 1.0, format!("mean q {mean:.3} deg vs 1.0")));
+        for (j, p) in r.iter().zip(pq) {
+            let b = p.max(2.0);
+            out.push((
+                j.q_deg <= b,
+                format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
+            ));
+        }
+        for (j, p) in r.iter().zip(paper.tau_nm.unwrap()) {
+            out.push((
+                j.tau_nm <= *p,
+                format!("{} tau {:.3} N m vs paper {p}", j.joint, j.tau_nm),
+            ));
+        }
+    } else {
+        let aq = lookup(AUTHORS_FILTER, model, trial)
+            .and_then(|a| a.q_deg)
+            .expect("authors' numbers for the trial");
+        for ((j, p), a) in r.iter().zip(pq).zip(aq) {
+            let b = p.max(*a);
+            out.push((
+                j.q_deg <= b,
+                format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
+            ));
+        }
+    }
+    out
+}

@@ -11,8 +11,8 @@
 
 use dynamocap_host_sim::cli::evaluate::{evaluate_all, Entry, MeasurementSet};
 use dynamocap_host_sim::pipeline::{JointRmsd, Precision};
-use dynamocap_host_sim::reference_numbers::{lookup, AUTHORS_FILTER, PAPER_IMU_ONLY};
-use dynamocap_tests::shared_dir;
+use dynamocap_host_sim::reference_numbers::{lookup, AUTHORS_FILTER};
+use dynamocap_tests::{calibrated_bounds, shared_dir};
 
 /// Every (whole trial, after 1 s) score of an entry, labelled.
 fn scores(e: &Entry) -> Vec<(&'static str, &Vec<JointRmsd>)> {
@@ -39,7 +39,6 @@ fn recorded_trials_meet_the_accuracy_bounds() {
         .iter()
         .filter(|e| e.measurements == MeasurementSet::Imu)
     {
-        let paper = lookup(PAPER_IMU_ONLY, &e.model, e.trial);
         let authors = lookup(AUTHORS_FILTER, &e.model, e.trial);
         for (span, r) in scores(e) {
             let label = format!(
@@ -66,33 +65,8 @@ fn recorded_trials_meet_the_accuracy_bounds() {
                 }
                 continue;
             }
-            let paper = paper.expect("paper numbers for every recorded trial");
-            let pq = paper.q_deg.unwrap();
-            if e.model == "kuka_iiwa7" {
-                let mean = r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64;
-                check(mean <= 1.0, format!("mean q {mean:.3} deg vs 1.0"));
-                for (j, p) in r.iter().zip(pq) {
-                    let b = p.max(2.0);
-                    check(
-                        j.q_deg <= b,
-                        format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
-                    );
-                }
-                for (j, p) in r.iter().zip(paper.tau_nm.unwrap()) {
-                    check(
-                        j.tau_nm <= *p,
-                        format!("{} tau {:.3} N m vs paper {p}", j.joint, j.tau_nm),
-                    );
-                }
-            } else {
-                let aq = authors.and_then(|a| a.q_deg).unwrap();
-                for ((j, p), a) in r.iter().zip(pq).zip(aq) {
-                    let b = p.max(*a);
-                    check(
-                        j.q_deg <= b,
-                        format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
-                    );
-                }
+            for (ok, what) in calibrated_bounds(&e.model, e.trial, r) {
+                check(ok, what);
             }
         }
     }

@@ -10,8 +10,7 @@ use dynamocap_host_sim::cli::run::RmsdSet;
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
 use dynamocap_host_sim::pipeline::{run_trial, Precision, RunOptions};
-use dynamocap_host_sim::reference_numbers::{lookup, PAPER_IMU_ONLY};
-use dynamocap_tests::shared_dir;
+use dynamocap_tests::{calibrated_bounds, shared_dir};
 use std::path::Path;
 
 #[test]
@@ -116,7 +115,6 @@ fn kuka_calibration_matches_oracle_rotations() {
             let r = RmsdSet::of(cal_model, trial, &out).whole.unwrap();
             let mean = r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64;
             let n: u32 = to[6..7].parse().unwrap();
-            let paper = lookup(PAPER_IMU_ONLY, "kuka_iiwa7", n).unwrap();
             eprintln!(
                 "calibrated on {from}, run on {to}: q {:.3} deg mean, per joint {:?}, tau {:?}",
                 mean,
@@ -127,23 +125,8 @@ fn kuka_calibration_matches_oracle_rotations() {
                     .map(|j| (j.tau_nm * 100.0).round() / 100.0)
                     .collect::<Vec<_>>()
             );
-            assert!(mean <= 1.0, "{from} -> {to}: {mean:.3} deg");
-            for (j, (pq, pt)) in r
-                .iter()
-                .zip(paper.q_deg.unwrap().iter().zip(paper.tau_nm.unwrap()))
-            {
-                assert!(
-                    j.q_deg <= pq.max(2.0),
-                    "{from} -> {to} {}: {:.3} deg",
-                    j.joint,
-                    j.q_deg
-                );
-                assert!(
-                    j.tau_nm <= *pt,
-                    "{from} -> {to} {}: {:.3} N m",
-                    j.joint,
-                    j.tau_nm
-                );
+            for (ok, what) in calibrated_bounds("kuka_iiwa7", n, &r) {
+                assert!(ok, "{from} -> {to}: {what}");
             }
         }
     }
