@@ -154,11 +154,17 @@ impl Calibration {
             .map(f64::to_radians)
     }
 
+    /// The estimated gravity when it was accepted (`estimate.gravity_tilt` on and the
+    /// estimate not rejected): what `apply` and the written model.toml use.
+    pub fn accepted_gravity(&self) -> Option<&GravityCalibration> {
+        self.gravity.as_ref().filter(|g| g.rejected.is_none())
+    }
+
     /// `model` with the calibrated registration (what `write_calibrated_model` writes and
     /// loading it gives): each IMU's rotation corrected and its uncertainty set.
     pub fn apply(&self, model: &LoadedModel) -> LoadedModel {
         let mut m = model.clone();
-        if let Some(g) = &self.gravity {
+        if let Some(g) = self.accepted_gravity() {
             m.gravity = g.gravity;
         }
         for (k, c) in self.imus.iter().enumerate() {
@@ -897,7 +903,7 @@ pub fn write_calibrated_model(
         .as_table_mut()
         .ok_or_else(|| RunError("model.toml is not a table".into()))?;
     table.insert("urdf".into(), toml::Value::String(urdf_name));
-    if let Some(g) = cal.gravity.as_ref().filter(|g| g.rejected.is_none()) {
+    if let Some(g) = cal.accepted_gravity() {
         table.insert(
             "gravity".into(),
             toml::Value::Array(g.gravity.iter().map(|v| toml::Value::Float(*v)).collect()),
@@ -944,7 +950,7 @@ pub fn write_calibrated_model(
     let header = format!(
         "# Calibrated by `dynamocap calibrate` from {}.\n# IMU rotations re-estimated from IMU data (rotation_std_deg: their uncertainty, the prior of\n# the filter's registration states){}; everything else as in the original.\n",
         src.display(),
-        match cal.gravity.as_ref().filter(|g| g.rejected.is_none()) {
+        match cal.accepted_gravity() {
             Some(g) => format!(
                 ",\n# gravity re-estimated (base tilt {:.3} deg from the original's)",
                 g.tilt_deg

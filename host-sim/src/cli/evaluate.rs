@@ -239,11 +239,7 @@ pub fn evaluate_all(
                         measurements: set,
                         calibrated: true,
                         rmsd: RmsdSet::of(&model, &trial, &out),
-                        gravity_tilt_deg: cal
-                            .gravity
-                            .as_ref()
-                            .filter(|g| g.rejected.is_none())
-                            .map(|g| g.tilt_deg),
+                        gravity_tilt_deg: cal.accepted_gravity().map(|g| g.tilt_deg),
                     });
                 }
             }
