@@ -765,6 +765,24 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             .unwrap_or(R::from_f64(f64::NAN))
     }
 
+    /// Predicted value of measurement block `b` at the current state (after the last step's
+    /// update), written to `out`; returns the block size, or `None` for a block the filter
+    /// does not have or a state whose dynamics fail. For held-out validation: the reading of
+    /// a sensor the filter was not given, predicted from the state the other sensors
+    /// estimated. Uses the derivative buffers as scratch; every step refills them before use.
+    pub fn predicted_block(&mut self, b: usize, out: &mut [R; 3]) -> Option<usize> {
+        if b >= self.dims.block_count() {
+            return None;
+        }
+        let n = self.dims.dof;
+        let bb = &mut self.b;
+        let (q, qd, tau) = (&bb.x[..n], &bb.x[n..2 * n], &bb.x[2 * n..3 * n]);
+        self.model.forward_dynamics(q, qd, tau, bb.qdd).ok()?;
+        self.model.sensors(q, qd, bb.qdd, bb.y).ok()?;
+        let size = Self::predict_block(&self.dims, bb.reg, bb.x, bb.y, b, out);
+        out[..size].iter().all(|v| v.is_finite()).then_some(size)
+    }
+
     /// Status and normalized innovation squared (at the prior) of block `b` in the last step.
     pub fn block_status(&self, b: usize) -> (BlockStatus, R) {
         if b >= self.dims.block_count() {

@@ -265,6 +265,7 @@ pub fn calibrate(
         &RunOptions {
             precision: Precision::F64,
             q0: Some(q0v.clone()),
+            hold_out: Vec::new(),
         },
     )?;
     let prior = cfg.initial.imu_rotation_std;
@@ -400,6 +401,7 @@ fn innovation_cost(
         &RunOptions {
             precision: Precision::F64,
             q0: Some(q0.to_vec()),
+            hold_out: Vec::new(),
         },
     )?;
     let mut c = InnovationCost::default();

@@ -13,3 +13,4 @@ pub mod pipeline;
 pub mod plot;
 pub mod reference_numbers;
 pub mod simulate;
+pub mod tune;

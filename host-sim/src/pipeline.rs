@@ -58,6 +58,66 @@ pub struct RunOutput {
     /// The natural log of the determinant of each block's innovation covariance per sample
     /// (`[sample][block]`, NaN as in `step_nis`): with the NIS, the block's log-likelihood.
     pub step_log_det_s: Vec<Vec<f64>>,
+    /// The blocks of [`RunOptions::hold_out`], in its order, with their residuals.
+    pub held_out: Vec<HeldOutBlock>,
+}
+
+/// An IMU block held out of the filter's update and predicted from its state.
+#[derive(Clone, Debug)]
+pub struct HeldOutBlock {
+    /// `<imu>.gyro` or `<imu>.acc`.
+    pub name: String,
+    /// Measured minus predicted per sample (rad/s or m/s^2, sensor frame), the prediction
+    /// at the state after the sample's update with the other blocks; NaN where the reading
+    /// is missing or saturated, or the state's dynamics failed.
+    pub residual: Vec<[f64; 3]>,
+}
+
+impl HeldOutBlock {
+    /// Root mean square of the residual's norm over the samples at or after `t_from` (s)
+    /// with a finite residual; NaN if there are none.
+    pub fn rms_from(&self, t: &[f64], t_from: f64) -> f64 {
+        let (mut sum, mut cnt) = (0.0, 0usize);
+        for (r, tk) in self.residual.iter().zip(t) {
+            if *tk >= t_from && r.iter().all(|v| v.is_finite()) {
+                sum += r.iter().map(|v| v * v).sum::<f64>();
+                cnt += 1;
+            }
+        }
+        if cnt == 0 {
+            f64::NAN
+        } else {
+            (sum / cnt as f64).sqrt()
+        }
+    }
+}
+
+/// The (IMU index, is accelerometer) of each held-out block name; an error naming a name
+/// that is not `<imu>.gyro` or `<imu>.acc` of one of the model's IMUs, or one given twice.
+fn held_out_blocks(model: &LoadedModel, names: &[String]) -> Result<Vec<(usize, bool)>, RunError> {
+    let mut out: Vec<(usize, bool)> = Vec::new();
+    for name in names {
+        let parsed = name.rsplit_once('.').and_then(|(imu, kind)| {
+            let k = model.imu_info.iter().position(|s| s.name == imu)?;
+            match kind {
+                "gyro" => Some((k, false)),
+                "acc" => Some((k, true)),
+                _ => None,
+            }
+        });
+        let Some(b) = parsed else {
+            let imus: Vec<&str> = model.imu_info.iter().map(|s| s.name.as_str()).collect();
+            return Err(RunError(format!(
+                "held-out block \"{name}\": expected <imu>.gyro or <imu>.acc with an IMU of the model ({})",
+                imus.join(", ")
+            )));
+        };
+        if out.contains(&b) {
+            return Err(RunError(format!("held-out block \"{name}\" given twice")));
+        }
+        out.push(b);
+    }
+    Ok(out)
 }
 
 /// A problem that stops a run (bad inputs; data problems inside a trial are not errors).
@@ -235,6 +295,10 @@ pub struct RunOptions {
     pub precision: Precision,
     /// Initial joint angles (rad); `None`: from the configuration.
     pub q0: Option<Vec<f64>>,
+    /// IMU blocks held out of the update (`<imu>.gyro`, `<imu>.acc`): the filter never sees
+    /// them and each sample's reading is predicted from the state instead
+    /// ([`RunOutput::held_out`]), a validation that needs no ground truth.
+    pub hold_out: Vec<String>,
 }
 
 /// Runs the trial through the filter.
@@ -505,6 +569,7 @@ fn run_generic<R: Real>(
         ));
     }
     let cols = TrialColumns::resolve(model, trial, cfg)?;
+    let hold = held_out_blocks(model, &opts.hold_out)?;
     let n = model.dof();
     let dims = FilterDims {
         dof: n,
@@ -611,7 +676,16 @@ fn run_generic<R: Real>(
         block_nis: Vec::new(),
         step_nis: Vec::with_capacity(steps),
         step_log_det_s: Vec::with_capacity(steps),
+        held_out: opts
+            .hold_out
+            .iter()
+            .map(|name| HeldOutBlock {
+                name: name.clone(),
+                residual: Vec::with_capacity(steps),
+            })
+            .collect(),
     };
+    let mut held = vec![[0.0f64; 3]; hold.len()];
     let nb = dims.block_count();
     let mut nis_sum = vec![0.0f64; nb];
     let mut nis_cnt = vec![0usize; nb];
@@ -624,6 +698,14 @@ fn run_generic<R: Real>(
             for a in 0..3 {
                 gyro[i][a] = to_r(cols.gyro[i][a][k]);
                 acc[i][a] = to_r(cols.acc[i][a][k]);
+            }
+        }
+        // a held-out reading goes to the comparison, the filter sees it missing
+        for (h, &(i, is_acc)) in held.iter_mut().zip(&hold) {
+            let src = if is_acc { &mut acc[i] } else { &mut gyro[i] };
+            for a in 0..3 {
+                h[a] = src[a].to_f64();
+                src[a] = R::from_f64(f64::NAN);
             }
         }
         for (i, m) in cols.markers.iter().enumerate() {
@@ -661,6 +743,19 @@ fn run_generic<R: Real>(
         }
         out.step_nis.push(row);
         out.step_log_det_s.push(log_det);
+        let (gyro_range, acc_range) = (cfg.filter.gyro_range, cfg.filter.acc_range);
+        for ((h, &(i, is_acc)), o) in held.iter().zip(&hold).zip(out.held_out.iter_mut()) {
+            let range = if is_acc { acc_range } else { gyro_range };
+            let valid = h
+                .iter()
+                .all(|v| v.is_finite() && (range <= 0.0 || v.abs() < range));
+            let mut p = [R::from_f64(0.0); 3];
+            let r = match f.predicted_block(2 * i + usize::from(is_acc), &mut p) {
+                Some(_) if valid => [0, 1, 2].map(|a| h[a] - p[a].to_f64()),
+                _ => [f64::NAN; 3],
+            };
+            o.residual.push(r);
+        }
         if let Some(rec) = record.as_deref_mut() {
             let to64 = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
             rec.nx = dims.state_len();

@@ -168,6 +168,7 @@ fn online_registration_states_absorb_injected_errors() {
     let opts = RunOptions {
         precision: Precision::F64,
         q0: None,
+        hold_out: Vec::new(),
     };
     let mut cfg = RunConfig::default();
     cfg.estimate.imu_rotation = false;
@@ -416,6 +417,7 @@ fn torque_rate_states_run_and_the_smoother_refuses_them_clearly() {
     let opts = RunOptions {
         precision: Precision::F64,
         q0: None,
+        hold_out: Vec::new(),
     };
     let out = run_trial(&model, &trial, &cfg, &opts).unwrap();
     let e = q_rmsd_deg(&model, &trial, &out, 1.0);

@@ -799,34 +799,14 @@ fn codegen_show_config_and_help() {
     assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
 }
 
-#[test]
-fn walk_trial_run_writes_per_block_nis_and_checks_new_keys() {
-    let dir = tempfile::tempdir().unwrap();
+/// A pendulum trial driven by the filter's own process model (`simulate --motion walk`, an
+/// inertia-shaped torque walk of 0.5 rad/s^2/sqrt(s)), white sensor noise only (gyro 0.005
+/// rad/s, acc 0.05 m/s^2): written to `dir/<name>.csv` with its `.meta.json`.
+fn walk_trial(dir: &Path, name: &str, seed: u64, duration: f64) -> (PathBuf, PathBuf) {
     let model = models_dir().join("pendulum3");
-    let trial = dir.path().join("walk.csv");
-    let meta = dir.path().join("walk.meta.json");
-    let noise = [
-        "--gyro-bias",
-        "0",
-        "--acc-bias",
-        "0",
-        "--gyro-bias-walk",
-        "0",
-        "--acc-bias-walk",
-        "0",
-        "--scale-error",
-        "0",
-        "--misalignment",
-        "0",
-        "--gyro-lsb",
-        "0",
-        "--acc-lsb",
-        "0",
-        "--gyro-range",
-        "0",
-        "--acc-range",
-        "0",
-    ];
+    let trial = dir.join(format!("{name}.csv"));
+    let meta = dir.join(format!("{name}.meta.json"));
+    let (seed, duration) = (seed.to_string(), duration.to_string());
     let mut args = vec![
         "simulate",
         "--model-dir",
@@ -836,27 +816,49 @@ fn walk_trial_run_writes_per_block_nis_and_checks_new_keys() {
         "--torque-walk-accel",
         "0.5",
         "--duration",
-        "10",
+        &duration,
         "--seed",
-        "1",
+        &seed,
         "--out",
         s(&trial),
         "--meta",
         s(&meta),
     ];
-    args.extend(noise);
+    // no sensor errors but white noise
+    for flag in [
+        "--gyro-bias",
+        "--acc-bias",
+        "--gyro-bias-walk",
+        "--acc-bias-walk",
+        "--scale-error",
+        "--misalignment",
+        "--gyro-lsb",
+        "--acc-lsb",
+        "--gyro-range",
+        "--acc-range",
+    ] {
+        args.extend([flag, "0"]);
+    }
     ok(&run(&args, None));
+    (trial, meta)
+}
+
+/// The filter told the truth about a [`walk_trial`].
+const WALK_CONFIG: &str =
+    "[filter]\njerk_step = true\nblock_nis = true\n[noise]\ngyro = 0.005\nacc = 0.05\n\
+     [process]\nqd = 0.0\ntau = 0.0\ntau_accel = 0.5\n";
+
+#[test]
+fn walk_trial_run_writes_per_block_nis_and_checks_new_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = models_dir().join("pendulum3");
+    let (trial, meta) = walk_trial(dir.path(), "walk", 1, 10.0);
     let report: Value = serde_json::from_str(&std::fs::read_to_string(&meta).unwrap()).unwrap();
     assert_eq!(report["motion"], "walk");
     assert_eq!(report["torque_walk"][1].as_f64(), Some(0.5));
     // the filter told the truth, with the per-block NIS in the estimates
     let cfg = dir.path().join("walk.toml");
-    std::fs::write(
-        &cfg,
-        "[filter]\njerk_step = true\nblock_nis = true\n[noise]\ngyro = 0.005\nacc = 0.05\n\
-         [process]\nqd = 0.0\ntau = 0.0\ntau_accel = 0.5\n",
-    )
-    .unwrap();
+    std::fs::write(&cfg, WALK_CONFIG).unwrap();
     let est = dir.path().join("est.csv");
     let out = ok(&run(
         &[
@@ -921,4 +923,128 @@ fn walk_trial_run_writes_per_block_nis_and_checks_new_keys() {
     let o = run_with_config();
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("jerk_step"), "{}", stderr(&o));
+}
+
+#[test]
+fn run_hold_out_predicts_the_left_out_sensor() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = models_dir().join("pendulum3");
+    let (trial, _) = walk_trial(dir.path(), "walk", 2, 10.0);
+    let cfg = dir.path().join("walk.toml");
+    std::fs::write(&cfg, WALK_CONFIG).unwrap();
+    let est = dir.path().join("est.csv");
+    let run_held = |block: &str, extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--model-dir",
+            s(&model),
+            "--trial",
+            s(&trial),
+            "--config",
+            s(&cfg),
+            "--hold-out",
+            block,
+        ];
+        args.extend_from_slice(extra);
+        run(&args, None)
+    };
+    let v: Value = serde_json::from_str(&ok(&run_held(
+        "imu_bar2.gyro",
+        &["--format", "json", "--out", s(&est)],
+    )))
+    .unwrap();
+    // the prediction does not see the reading, so the residual holds at least the sensor's
+    // own noise (sqrt(3) 0.005 rad/s for the norm), and little more where the other sensors
+    // determine the state
+    let rms = v["held_out"]["imu_bar2.gyro"]["rms_after_1s"]
+        .as_f64()
+        .unwrap();
+    let floor = 3f64.sqrt() * 0.005;
+    eprintln!("held-out imu_bar2.gyro residual RMS {rms:.5} rad/s, sensor noise {floor:.5}");
+    assert!(rms > 0.9 * floor && rms < 1.5 * floor, "{rms} vs {floor}");
+    assert!(v["skipped_blocks"].as_u64().unwrap() >= 900, "{v}");
+    let table = EstimatesTable::read_csv(&est).unwrap();
+    for axis in ["x", "y", "z"] {
+        let c = table
+            .diagnostic(&format!("imu_bar2.gyro.held_out_{axis}"))
+            .unwrap_or_else(|| panic!("imu_bar2.gyro.held_out_{axis} missing"));
+        assert!(c[100..].iter().all(|x| x.is_finite()));
+    }
+    // unknown blocks, a block twice and the smoother are refused with a message
+    for (block, extra, want) in [
+        ("imu_nope.acc", &[][..], "imu_bar1, imu_bar2"),
+        ("imu_bar2.mag", &[][..], "<imu>.gyro or <imu>.acc"),
+        (
+            "imu_bar2.acc",
+            &["--hold-out", "imu_bar2.acc"][..],
+            "given twice",
+        ),
+        ("imu_bar2.acc", &["--smooth"][..], "--smooth"),
+    ] {
+        let o = run_held(block, extra);
+        assert_eq!(o.status.code(), Some(2), "{block} {extra:?}");
+        assert!(stderr(&o).contains(want), "{block}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn tune_writes_the_most_consistent_setting_and_needs_two_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = models_dir().join("pendulum3");
+    let (a, _) = walk_trial(dir.path(), "a", 1, 10.0);
+    let (b, _) = walk_trial(dir.path(), "b", 2, 10.0);
+    let cfg = dir.path().join("walk.toml");
+    std::fs::write(&cfg, WALK_CONFIG).unwrap();
+    let tuned = dir.path().join("tuned.toml");
+    let tune = |trials: &[&PathBuf], grid: &str, extra: &[&str]| {
+        let mut args = vec!["tune", "--model-dir", s(&model), "--config", s(&cfg)];
+        for t in trials {
+            args.extend(["--trial", s(t)]);
+        }
+        args.extend(["--grid", grid]);
+        args.extend_from_slice(extra);
+        run(&args, None)
+    };
+    let v: Value = serde_json::from_str(&ok(&tune(
+        &[&a, &b],
+        "process.tau_accel=0.05,0.5",
+        &["--format", "json", "--out", s(&tuned)],
+    )))
+    .unwrap();
+    let scores = v["scores"].as_array().unwrap();
+    assert_eq!(scores.len(), 2);
+    for sc in scores {
+        assert!(sc["score_deg"].as_f64().unwrap() >= 0.0, "{sc}");
+        for imu in ["imu_bar1", "imu_bar2", "imu_bar3"] {
+            assert!(sc["per_imu_deg"][imu].is_number(), "{sc}");
+        }
+        assert!(
+            sc["per_imu_deg"]["imu_bracket"].is_null(),
+            "the base IMU is not scored"
+        );
+    }
+    assert!(scores[0]["score_deg"].as_f64() <= scores[1]["score_deg"].as_f64());
+    assert_eq!(v["best"], scores[0]["setting"]);
+    let best = v["best"]["process.tau_accel"].as_f64().unwrap();
+    let written = RunConfig::read(&tuned).unwrap();
+    assert_eq!(written.process.tau_accel, best);
+    // everything else as in the base configuration
+    assert_eq!(written.noise.gyro, 0.005);
+    assert!(written.filter.jerk_step);
+    let text = std::fs::read_to_string(&tuned).unwrap();
+    assert!(
+        text.starts_with("# Filter configuration chosen by `dynamocap tune`"),
+        "{text}"
+    );
+
+    for (trials, grid, want) in [
+        (&[&a][..], "process.tau=1", "two or more trials"),
+        (&[&a, &b][..], "process.nope=1,2", "process.nope"),
+        (&[&a, &b][..], "process.tau", "section.key=v1,v2"),
+        (&[&a, &b][..], "noise.gyro=-1", "noise.gyro"),
+    ] {
+        let o = tune(trials, grid, &[]);
+        assert_eq!(o.status.code(), Some(2), "{grid}");
+        assert!(stderr(&o).contains(want), "{grid}: {}", stderr(&o));
+    }
 }

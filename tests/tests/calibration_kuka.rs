@@ -109,6 +109,7 @@ fn kuka_calibration_matches_oracle_rotations() {
                 &RunOptions {
                     precision: Precision::F64,
                     q0: None,
+                    hold_out: Vec::new(),
                 },
             )
             .unwrap();

@@ -83,6 +83,7 @@ fn run(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> RunOutput {
         &RunOptions {
             precision: Precision::F64,
             q0: None,
+            hold_out: Vec::new(),
         },
     )
     .expect("run")
@@ -247,6 +248,7 @@ fn smoother_with_the_jerk_step_improves_on_the_filter() {
     let opts = RunOptions {
         precision: Precision::F64,
         q0: None,
+        hold_out: Vec::new(),
     };
     let filtered = run(&model, &trial, &cfg);
     let smoothed = dynamocap_host_sim::pipeline::run_trial_smoothed(

@@ -98,6 +98,7 @@ fn run(case: &Case, precision: Precision) -> RunOutput {
         &RunOptions {
             precision,
             q0: None,
+            hold_out: Vec::new(),
         },
     )
     .expect("run")
@@ -252,6 +253,7 @@ fn f32_matches_f64_on_real_kuka_trial() {
     let opts = |precision| RunOptions {
         precision,
         q0: None,
+        hold_out: Vec::new(),
     };
     let a = run_trial(&model, &trial, &cfg, &opts(Precision::F64)).unwrap();
     let b = run_trial(&model, &trial, &cfg, &opts(Precision::F32)).unwrap();

@@ -110,6 +110,7 @@ pub fn demo(a: &DemoArgs) -> CliResult {
     let opts = RunOptions {
         precision: Precision::F64,
         q0: None,
+        hold_out: Vec::new(),
     };
     let out = run_with_progress(&model, &trial, &cfg, &opts, "demo")?;
     let table = estimates_table(&model, &trial, &cfg, &out);

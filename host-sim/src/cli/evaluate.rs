@@ -210,6 +210,7 @@ pub fn evaluate_all(
             let opts = RunOptions {
                 precision,
                 q0: None,
+                hold_out: Vec::new(),
             };
             for set in measurement_sets(&model, &trial) {
                 let cfg = config_for(&base, set);

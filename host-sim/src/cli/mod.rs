@@ -27,6 +27,7 @@ pub mod evaluate;
 pub mod model;
 pub mod run;
 pub mod simulate;
+pub mod tune;
 
 /// Shown at the end of `dynamocap --help`.
 const TOP_AFTER_HELP: &str = "\
@@ -36,6 +37,7 @@ Examples:
   dynamocap evaluate --data ../shared/data --format markdown
   dynamocap simulate --model-dir models/arm6 --motion track --duration 20 --rate 100 --seed 1 --out sim.csv
   dynamocap calibrate --model-dir ../shared/data/kuka_iiwa7 --trial trial_1.csv --out calibrated/
+  dynamocap tune --model-dir ../shared/data/pendulum3 --trial trial_1.csv --trial trial_3.csv --grid process.tau=0.3,1,2
   dynamocap config --model-dir ../shared/data/kuka_iiwa7 > kuka.toml
   dynamocap model show --model-dir ../shared/data/pendulum3
   dynamocap model eval --model-dir ../shared/reference/test_arm3 --states states.json
@@ -85,6 +87,10 @@ pub enum Command {
     /// Estimate the IMU registration (rotation on its link) from a trial's IMU data.
     #[command(after_help = calibrate::AFTER_HELP)]
     Calibrate(calibrate::CalibrateArgs),
+    /// Choose filter noise without ground truth: the grid setting under which trials agree
+    /// best on their calibrated registration.
+    #[command(after_help = tune::AFTER_HELP)]
+    Tune(tune::TuneArgs),
     /// Decode a hub's link byte stream (file or serial device) into an estimates CSV.
     #[command(after_help = decode::AFTER_HELP)]
     Decode(decode::DecodeArgs),
@@ -173,6 +179,7 @@ pub fn dispatch(cmd: Command) -> CliResult {
         Command::Model(m) => model::model(&m),
         Command::Codegen(a) => codegen::codegen(&a),
         Command::Calibrate(a) => calibrate::calibrate(&a),
+        Command::Tune(a) => tune::tune(&a),
         Command::Decode(a) => decode::decode(&a),
     }
 }

@@ -31,7 +31,13 @@ the torques next to it as .sto.
 
 --format json prints {\"rmsd\": {\"<joint>\": {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..},
 \"steps\", \"seconds\" (wall-clock time in the filter), \"realtime_factor\" (trial duration /
-seconds), \"skipped_blocks\", \"rejected_blocks\"}; rmsd objects are empty without ground truth.";
+seconds), \"skipped_blocks\", \"rejected_blocks\", \"held_out\": {\"<block>\": {\"rms\", \"rms_after_1s\"}}};
+rmsd objects are empty without ground truth.
+
+--hold-out <imu>.gyro | <imu>.acc (repeatable) keeps that block out of the update and predicts
+its reading from the state after each sample's update with the other blocks (ground-truth-free
+validation; the block counts as skipped). --out then has `<block>.held_out_x/y/z`, measured
+minus predicted; the start pose and velocity may still use the block's first readings.";
 
 /// Arithmetic of a run.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -87,6 +93,11 @@ pub struct RunArgs {
     /// smoother, so every estimate uses the whole trial (not real time).
     #[arg(long)]
     pub smooth: bool,
+    /// Hold an IMU block out of the update and predict it from the state instead
+    /// (`<imu>.gyro` or `<imu>.acc`; repeatable): a check of the estimates that needs no
+    /// ground truth (the summary gives the residual's RMS, --out its columns).
+    #[arg(long, value_name = "BLOCK")]
+    pub hold_out: Vec<String>,
 }
 
 /// RMSD per joint over the whole trial, without its first second, and over the
@@ -184,7 +195,33 @@ pub fn estimates_table(
             ));
         }
     }
+    for h in &out.held_out {
+        for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+            table.diagnostics.push((
+                format!("{}.held_out_{axis}", h.name),
+                col(&|k| h.residual[k][a]),
+            ));
+        }
+    }
     table
+}
+
+/// `{"<block>": {"rms", "rms_after_1s"}}` of the held-out blocks (the residual norm's RMS,
+/// rad/s or m/s^2; null where no sample had a residual).
+pub fn held_out_json(out: &RunOutput) -> Value {
+    let t0 = out.t.first().copied().unwrap_or(0.0);
+    let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
+    let mut m = Map::new();
+    for h in &out.held_out {
+        m.insert(
+            h.name.clone(),
+            json!({
+                "rms": num(h.rms_from(&out.t, f64::NEG_INFINITY)),
+                "rms_after_1s": num(h.rms_from(&out.t, t0 + 1.0)),
+            }),
+        );
+    }
+    Value::Object(m)
 }
 
 /// NaN cells per row in the measurement columns the run uses (IMUs, and markers when
@@ -381,7 +418,13 @@ pub fn run(a: &RunArgs) -> CliResult {
     let opts = RunOptions {
         precision,
         q0: None,
+        hold_out: a.hold_out.clone(),
     };
+    if a.smooth && !a.hold_out.is_empty() {
+        return Err(CliError::bad(
+            "--hold-out scores the filter's own estimates; it does not go with --smooth",
+        ));
+    }
     let out = if a.smooth {
         let mut bar = Progress::new("run", trial.len(), 20_000);
         crate::pipeline::run_trial_smoothed(&model, &trial, &cfg, &opts, &mut |d, t| {
@@ -418,6 +461,7 @@ pub fn run(a: &RunArgs) -> CliResult {
                 "realtime_factor": if secs > 0.0 { duration(&out) / secs } else { 0.0 },
                 "skipped_blocks": out.counters.skipped_blocks,
                 "rejected_blocks": out.counters.rejected_blocks,
+                "held_out": held_out_json(&out),
             });
             println!("{}", super::to_json_pretty(&v));
             if nan_cells > 0.0 {
@@ -454,6 +498,20 @@ pub fn run(a: &RunArgs) -> CliResult {
                 println!(
                     "mean NIS per block (expect 3 for gyro/acc/marker, 1 for encoder/zero torque): {}",
                     nis.join(", ")
+                );
+            }
+            for h in &out.held_out {
+                let t0 = out.t.first().copied().unwrap_or(0.0);
+                println!(
+                    "held out {}: residual RMS {:.4} (after 1 s {:.4}) {}",
+                    h.name,
+                    h.rms_from(&out.t, f64::NEG_INFINITY),
+                    h.rms_from(&out.t, t0 + 1.0),
+                    if h.name.ends_with(".acc") {
+                        "m/s^2"
+                    } else {
+                        "rad/s"
+                    }
                 );
             }
             for (p, what) in [

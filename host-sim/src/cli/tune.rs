@@ -1,0 +1,266 @@
+//! `dynamocap tune`: filter noise chosen without ground truth, by the cross-trial consistency
+//! of the calibrated registration (see [`crate::tune`]).
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use serde_json::{json, Map, Value};
+
+use super::{
+    check_model_matches_trial, load_model, read_config, read_trial, CliError, CliResult, Format,
+    Progress, Staged,
+};
+use crate::tune::{first_sample_pose, settings, tune as tune_settings, GridAxis, SettingScore};
+
+/// Shown at the end of `dynamocap tune --help`.
+pub const AFTER_HELP: &str = "\
+Example:
+  dynamocap tune --model-dir ../shared/data/pendulum3 \\
+      --trial ../shared/data/pendulum3/trial_1.csv --trial ../shared/data/pendulum3/trial_3.csv \\
+      --trial ../shared/data/pendulum3/trial_5.csv \\
+      --grid process.tau=0.3,0.5,1,2 --grid process.tau_accel=1,2,3,5,10 --out tuned.toml
+
+For every combination of the grid's values it runs `calibrate` on every trial (IMU columns
+only) and scores the setting by how well the trials agree on what is constant across them:
+each IMU's rotation on its link (IMUs on moving links) and, with estimate.gravity_tilt, the
+gravity direction. Score: the RMS over trial pairs and those constants of the angle between
+two trials' estimates, in degrees; lower is better. Needs two or more trials of one sensor
+mounting; reads no ground truth. The start pose of each trial is its first-sample joint
+angles where it has `<joint>.q` columns (--start first-sample, as `evaluate` does: a robot's
+encoders at the start), else what `calibrate` uses without --q0.
+
+A velocity noise (process.qd) that is too large leaves the registration consistent while the
+angles degrade: keep it at its a-priori value (0: the dynamics carry the velocity) rather than
+on the grid. --out writes the base configuration with the best setting, commented.
+
+--format json prints {\"scores\": [{\"setting\": {\"<key>\": value}, \"score_deg\", \"per_imu_deg\":
+{\"<imu>\": deg}, \"gravity_deg\": deg | null, \"error\": text | null}, ..] (best first),
+\"best\": {\"<key>\": value}}.";
+
+/// Where each trial's start pose comes from.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StartPose {
+    /// The trial's first-sample `<joint>.q` columns where present.
+    FirstSample,
+    /// What `calibrate` uses without --q0 (the configuration's pose or a static fit).
+    Config,
+}
+
+/// Flags of `dynamocap tune`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct TuneArgs {
+    /// Model directory (model.toml + URDF).
+    #[arg(long, value_name = "DIR")]
+    pub model_dir: PathBuf,
+    /// Trial CSV with the model's IMU columns (two or more, one sensor mounting; repeat the
+    /// flag).
+    #[arg(long, value_name = "TRIAL.csv", required = true)]
+    pub trial: Vec<PathBuf>,
+    /// Base filter configuration [default: the model directory's filter.toml if it has one,
+    /// else the shipped one for the directory's name].
+    #[arg(long, value_name = "F")]
+    pub config: Option<PathBuf>,
+    /// A grid axis, `section.key=v1,v2,..` (TOML values; repeat for more axes).
+    #[arg(long, value_name = "KEY=V1,V2,..", required = true)]
+    pub grid: Vec<String>,
+    /// Start pose of each trial.
+    #[arg(long, value_enum, default_value_t = StartPose::FirstSample)]
+    pub start: StartPose,
+    /// Write the base configuration with the best setting here (commented TOML).
+    #[arg(long, value_name = "TUNED.toml")]
+    pub out: Option<PathBuf>,
+    /// Output format of the ranking on stdout.
+    #[arg(long, value_enum, default_value_t = Format::Table)]
+    pub format: Format,
+    /// Calibrations run at once [default: the machine's cores].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+}
+
+fn setting_json(axes: &[GridAxis], s: &SettingScore) -> Value {
+    let mut m = Map::new();
+    for (a, l) in axes.iter().zip(&s.labels) {
+        let v: Value = l
+            .parse::<f64>()
+            .map(|x| json!(x))
+            .unwrap_or_else(|_| json!(l));
+        m.insert(a.key.clone(), v);
+    }
+    Value::Object(m)
+}
+
+/// `dynamocap tune`.
+pub fn tune(a: &TuneArgs) -> CliResult {
+    let model = load_model(&a.model_dir, false)?;
+    let mut base = match &a.config {
+        Some(p) => read_config(Some(p))?,
+        None => super::default_config(&a.model_dir)?,
+    };
+    let axes: Vec<GridAxis> = a
+        .grid
+        .iter()
+        .map(|g| GridAxis::parse(g).map_err(CliError::bad))
+        .collect::<CliResult<_>>()?;
+    for (i, ax) in axes.iter().enumerate() {
+        if axes[..i].iter().any(|b| b.key == ax.key) {
+            return Err(CliError::bad(format!("--grid {}: given twice", ax.key)));
+        }
+    }
+    // what the tuned file is written from: the base as given, the best values set
+    let written_base = base.clone();
+    base.measurements.markers = false;
+    base.measurements.encoders = false;
+    base.measurements.zero_torque = "none".into();
+    let grid = settings(&base, &axes).map_err(|e| CliError::bad(format!("--grid {e}")))?;
+    let mut trials = Vec::new();
+    let mut q0 = Vec::new();
+    for p in &a.trial {
+        let full = read_trial(p, false)?;
+        check_model_matches_trial(&model, &full, p, &base, a.config.as_deref())?;
+        q0.push(match a.start {
+            StartPose::FirstSample => first_sample_pose(&model, &full, &base),
+            StartPose::Config => None,
+        });
+        trials.push(super::calibrate::imu_only(&full, &model.imu_names())?);
+    }
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    if threads == 0 {
+        return Err(CliError::bad("--threads must be at least 1"));
+    }
+    let bar = Mutex::new(Progress::new("tune", grid.len() * trials.len(), 1));
+    let scores = tune_settings(&model, &trials, &q0, &grid, threads, &|d, t| {
+        if let Ok(mut b) = bar.lock() {
+            b.update(d, t);
+        }
+    })
+    .map_err(|e| CliError::bad(e.to_string()))?;
+    let best = scores
+        .first()
+        .filter(|s| s.score_deg.is_finite())
+        .ok_or_else(|| {
+            let why = scores
+                .first()
+                .and_then(|s| s.error.clone())
+                .unwrap_or_default();
+            CliError::bad(format!(
+                "no setting could be calibrated on every trial ({why})"
+            ))
+        })?;
+    // a best value at the end of its axis may lie beyond the grid
+    for (ax, label) in axes.iter().zip(&best.labels) {
+        let n = ax.values.len();
+        if n >= 3 && (ax.values[0].to_string() == *label || ax.values[n - 1].to_string() == *label)
+        {
+            super::warn(format!(
+                "the best {} = {label} is at the end of its grid: the optimum may lie beyond it, extend the grid",
+                ax.key
+            ));
+        }
+    }
+    if let Some(out) = &a.out {
+        let mut cfg = written_base.clone();
+        for (ax, label) in axes.iter().zip(&best.labels) {
+            let v = ax
+                .values
+                .iter()
+                .find(|v| v.to_string() == *label)
+                .ok_or_else(|| CliError::internal("grid value lost"))?;
+            cfg = crate::tune::with_value(&cfg, &ax.key, v).map_err(CliError::bad)?;
+        }
+        let chosen: Vec<String> = axes
+            .iter()
+            .zip(&best.labels)
+            .map(|(ax, l)| format!("{} = {l}", ax.key))
+            .collect();
+        let header = format!(
+            "Filter configuration chosen by `dynamocap tune` for {}:\n{}\n(registration consistency {:.3} deg RMS across the trials {})\nover the grid {}.",
+            a.model_dir.display(),
+            chosen.join(", "),
+            best.score_deg,
+            a.trial
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            a.grid.join(" ")
+        );
+        let text = super::config_cmd::commented_config(&cfg, &model.imu_names(), &header);
+        let mut staged = Staged::new();
+        let tmp = staged.stage(out)?;
+        std::fs::write(&tmp, text).map_err(|e| CliError::bad(format!("{}: {e}", out.display())))?;
+        staged.commit()?;
+    }
+    match a.format {
+        Format::Json => {
+            let list: Vec<Value> = scores
+                .iter()
+                .map(|s| {
+                    let per: Map<String, Value> = s
+                        .per_imu
+                        .iter()
+                        .map(|(n, v)| (n.clone(), json!(v)))
+                        .collect();
+                    json!({
+                        "setting": setting_json(&axes, s),
+                        "score_deg": if s.score_deg.is_finite() { json!(s.score_deg) } else { Value::Null },
+                        "per_imu_deg": per,
+                        "gravity_deg": s.gravity_deg,
+                        "error": s.error,
+                    })
+                })
+                .collect();
+            let v = json!({"scores": list, "best": setting_json(&axes, best)});
+            println!("{}", super::to_json_pretty(&v));
+        }
+        Format::Table => {
+            println!(
+                "registration consistency across {} trials (RMS angle between trials' estimates, deg; lower is better)",
+                trials.len()
+            );
+            let imus: Vec<String> = best.per_imu.iter().map(|(n, _)| n.clone()).collect();
+            let grav = scores.iter().any(|s| s.gravity_deg.is_some());
+            let mut head: Vec<String> = axes.iter().map(|a| a.key.clone()).collect();
+            head.push("score".into());
+            head.extend(imus.iter().cloned());
+            if grav {
+                head.push("gravity".into());
+            }
+            println!("| {} |", head.join(" | "));
+            println!(
+                "|{}",
+                head.iter()
+                    .enumerate()
+                    .map(|(i, _)| if i < axes.len() { "---|" } else { "---:|" })
+                    .collect::<String>()
+            );
+            for s in &scores {
+                let mut row = s.labels.clone();
+                match &s.error {
+                    Some(e) => row.push(format!("failed: {e}")),
+                    None => {
+                        row.push(format!("{:.3}", s.score_deg));
+                        row.extend(s.per_imu.iter().map(|(_, v)| format!("{v:.3}")));
+                        if grav {
+                            row.push(s.gravity_deg.map(|g| format!("{g:.3}")).unwrap_or_default());
+                        }
+                    }
+                }
+                println!("| {} |", row.join(" | "));
+            }
+            let chosen: Vec<String> = axes
+                .iter()
+                .zip(&best.labels)
+                .map(|(ax, l)| format!("{} = {l}", ax.key))
+                .collect();
+            println!("best: {} ({:.3} deg)", chosen.join(", "), best.score_deg);
+            if let Some(out) = &a.out {
+                println!("wrote {}", out.display());
+            }
+        }
+    }
+    Ok(())
+}
