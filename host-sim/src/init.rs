@@ -5,7 +5,6 @@
 //! directions gravity does not observe (a vertical first joint) stay at zero instead of
 //! wandering.
 
-use crate::config::RunConfig;
 use crate::io::Trial;
 use dynamocap_codegen::{DerivativeBuffers, HostModel, LoadedModel};
 use dynamocap_estimator::DynamicsModel;
@@ -82,11 +81,7 @@ pub fn static_accelerometer_means(
 /// Estimates the start pose from the accelerometers of the first samples (at rest); an error
 /// naming the joints that the static accelerometers do not determine (other than a vertical
 /// first joint, whose angle is a choice of heading and stays at zero).
-pub fn static_pose(
-    model: &LoadedModel,
-    trial: &Trial,
-    cfg: &RunConfig,
-) -> Result<Vec<f64>, String> {
+pub fn static_pose(model: &LoadedModel, trial: &Trial) -> Result<Vec<f64>, String> {
     let n = model.dof();
     let nimu = model.imus.len();
     if nimu == 0 {
@@ -190,10 +185,12 @@ pub fn static_pose(
         }
     }
     // which joints the static accelerometers determine: marginal std of each angle from the
-    // information J^T J / noise.acc^2 at the fit (a joint whose axis is vertical at rest, or
-    // lines up with another joint's, is not observed by gravity and would wander)
+    // information J^T J / STATIC_POSE_ACC_STD^2 at the fit (a joint whose axis is vertical at
+    // rest, or lines up with another joint's, is not observed by gravity and would wander).
+    // A fixed error scale, not noise.acc: the filter's noise may be inflated for model error
+    // in motion, which a static mean does not have.
     let (jac, _) = jacobian(&mut hm, &mut buf, &mut mm, &q)?;
-    let sigma2 = cfg.noise.acc * cfg.noise.acc;
+    let sigma2 = STATIC_POSE_ACC_STD * STATIC_POSE_ACC_STD;
     let mut info = normal_matrix(&jac, n);
     for (ij, v) in info.iter_mut().enumerate() {
         *v /= sigma2;
@@ -225,6 +222,10 @@ pub fn static_pose(
 
 /// The largest standard deviation (rad) of a start-pose angle fitted to static accelerometers.
 pub const MAX_STATIC_POSE_STD: f64 = 0.1;
+/// The error (m/s^2 per axis) of a static accelerometer mean that the start-pose check assumes:
+/// a few degrees of registration error (0.3 m/s^2 is 1.8 deg of tilt), far above the sensor
+/// noise of a mean over the static interval.
+pub const STATIC_POSE_ACC_STD: f64 = 0.3;
 /// Information (rad^-2) added to every angle so that unobserved ones show a large but finite
 /// standard deviation (1000 rad).
 const UNOBSERVED_INFO: f64 = 1e-6;

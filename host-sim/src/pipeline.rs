@@ -263,7 +263,7 @@ pub fn initial_pose(
         }
         InitialPose::Named(s) if s == "zero" => Ok(vec![0.0; n]),
         InitialPose::Named(s) if s == "static" => {
-            crate::init::static_pose(model, trial, cfg).map_err(RunError)
+            crate::init::static_pose(model, trial).map_err(RunError)
         }
         InitialPose::Named(_) => {
             let mut q = Vec::with_capacity(n);

@@ -529,7 +529,7 @@ fn static_start_pose_names_the_joints_gravity_does_not_see() {
     let arm = load(&toml, &urdf);
     // upright: the two roll joints turn about the vertical, like the first one
     let trial = held_trial(&arm, &[0.0; 6]);
-    let err = static_pose(&arm, &trial, &RunConfig::default()).unwrap_err();
+    let err = static_pose(&arm, &trial).unwrap_err();
     eprintln!("{err}");
     assert!(
         err.contains("do not determine wrist_roll, flange_roll") && err.contains("--q0"),
@@ -546,7 +546,7 @@ fn static_start_pose_names_the_joints_gravity_does_not_see() {
     let pendulum = load_model_dir(&dir, Default::default()).unwrap();
     let pose = [0.3, -0.2, 0.25];
     let trial = held_trial(&pendulum, &pose);
-    let q = static_pose(&pendulum, &trial, &RunConfig::default()).unwrap();
+    let q = static_pose(&pendulum, &trial).unwrap();
     for (a, b) in q.iter().zip(pose) {
         assert!((a - b).abs() < 0.01, "{q:?} vs {pose:?}");
     }

@@ -93,6 +93,7 @@ fn check_run_json(text: &str, joints: &[&str]) -> Value {
     assert_eq!(
         keys,
         [
+            "held_out",
             "realtime_factor",
             "rejected_blocks",
             "rmsd",

@@ -315,9 +315,16 @@ mod tests {
         let text = commented_config(&RunConfig::default(), &[], "");
         assert_eq!(keys(&toml::from_str(&text).unwrap()), keys(&want));
         let k = parse_shipped("kuka_iiwa7").unwrap();
+        // the values `dynamocap tune` chose (the file's comments give the command)
         assert_eq!(
-            (k.noise.gyro, k.noise.acc, k.process.qd, k.process.tau),
-            (0.02, 0.3, 0.0, 5.0)
+            (
+                k.noise.gyro,
+                k.noise.acc,
+                k.process.qd,
+                k.process.tau,
+                k.process.tau_accel
+            ),
+            (0.2, 3.0, 0.0, 5.0, 5.0)
         );
         let p = parse_shipped("pendulum3").unwrap();
         assert_eq!(
@@ -326,9 +333,10 @@ mod tests {
                 p.noise.acc,
                 p.process.qd,
                 p.process.tau,
+                p.process.tau_accel,
                 p.initial.known_pose_std
             ),
-            (0.01, 0.1, 0.05, 0.3, 0.02)
+            (0.05, 0.1, 0.0, 1.0, 3.0, 0.02)
         );
         assert_eq!(parse_shipped("x").unwrap(), RunConfig::default());
     }
