@@ -418,6 +418,46 @@ pub struct SimOptions {
     pub torque_walk_accel: f64,
 }
 
+impl SimOptions {
+    /// The filter's own process model at 100 Hz (`Motion::Walk`): from rest, an inertia-shaped
+    /// torque walk of `torque_walk_accel` rad/s^2/sqrt(s) and nothing else, white sensor noise
+    /// only (gyro rad/s, acc m/s^2): data on which a filter told these values is exact.
+    pub fn own_model_walk(
+        duration: f64,
+        seed: u64,
+        gyro_std: f64,
+        acc_std: f64,
+        torque_walk_accel: f64,
+    ) -> Self {
+        SimOptions {
+            motion: Motion::Walk,
+            duration,
+            rate: 100.0,
+            seed,
+            noise: NoiseModel::white(gyro_std, acc_std, 0.0),
+            torque_walk: 0.0,
+            torque_walk_accel,
+            ..SimOptions::default()
+        }
+    }
+
+    /// The filter configuration that is exact for [`Self::own_model_walk`] data: its sensor
+    /// noise, its torque walks as the only process noise, and the jerk in the prediction step
+    /// (without it the constant-acceleration step's error, `j h^2/2` of velocity per interval,
+    /// makes the velocities overconfident at the IMU rate).
+    pub fn own_model_config(&self) -> crate::config::RunConfig {
+        let mut cfg = crate::config::RunConfig::default();
+        cfg.noise.gyro = self.noise.gyro_noise;
+        cfg.noise.acc = self.noise.acc_noise;
+        cfg.process.q = 0.0;
+        cfg.process.qd = 0.0;
+        cfg.process.tau = self.torque_walk;
+        cfg.process.tau_accel = self.torque_walk_accel;
+        cfg.filter.jerk_step = true;
+        cfg
+    }
+}
+
 impl Default for SimOptions {
     fn default() -> Self {
         SimOptions {

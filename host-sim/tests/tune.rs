@@ -13,7 +13,7 @@
 use dynamocap_codegen::{load_from_text, LoadedModel};
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::simulate::{simulate, Motion, NoiseModel, SimOptions};
+use dynamocap_host_sim::simulate::{simulate, SimOptions};
 use dynamocap_host_sim::tune::{first_sample_pose, settings, tune, with_value, GridAxis};
 use std::path::{Path, PathBuf};
 
@@ -67,31 +67,17 @@ fn model(toml_text: &str, urdf: &str) -> LoadedModel {
     load_from_text(&pendulum_dir(), toml_text, urdf, Default::default()).unwrap()
 }
 
-fn walk_trial(truth: &LoadedModel, seed: u64) -> Trial {
-    let opts = SimOptions {
-        motion: Motion::Walk,
-        duration: 20.0,
-        rate: 100.0,
-        seed,
-        noise: NoiseModel::white(GYRO_STD, ACC_STD, 0.0),
-        torque_walk: 0.0,
-        torque_walk_accel: TORQUE_WALK_ACCEL,
-        ..SimOptions::default()
-    };
-    simulate(truth, &opts).expect("simulate walk")
+fn walk_options(seed: u64) -> SimOptions {
+    SimOptions::own_model_walk(20.0, seed, GYRO_STD, ACC_STD, TORQUE_WALK_ACCEL)
 }
 
-/// The sensor noise as simulated, the torque walk as the only process noise (the grid sets
-/// its size).
+fn walk_trial(truth: &LoadedModel, seed: u64) -> Trial {
+    simulate(truth, &walk_options(seed)).expect("simulate walk")
+}
+
+/// The configuration that tells the truth about the trials (the grid sets the walk's size).
 fn base_config() -> RunConfig {
-    let mut cfg = RunConfig::default();
-    cfg.noise.gyro = GYRO_STD;
-    cfg.noise.acc = ACC_STD;
-    cfg.process.q = 0.0;
-    cfg.process.qd = 0.0;
-    cfg.process.tau = 0.0;
-    cfg.filter.jerk_step = true;
-    cfg
+    walk_options(1).own_model_config()
 }
 
 #[test]

@@ -13,7 +13,7 @@ use dynamocap_codegen::{load_model_dir, LoadedModel};
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
 use dynamocap_host_sim::pipeline::{run_trial, Precision, RunOptions, RunOutput};
-use dynamocap_host_sim::simulate::{simulate, Motion, NoiseModel, SimOptions};
+use dynamocap_host_sim::simulate::{simulate, SimOptions};
 use dynamocap_tests::{chi2_mean_interval_at, effective_samples, effective_samples_of_series};
 use std::path::Path;
 
@@ -35,16 +35,7 @@ fn pendulum() -> LoadedModel {
 }
 
 fn walk_trial(model: &LoadedModel, seed: u64) -> Trial {
-    let opts = SimOptions {
-        motion: Motion::Walk,
-        duration: 30.0,
-        rate: 100.0,
-        seed,
-        noise: NoiseModel::white(GYRO_STD, ACC_STD, 0.0),
-        torque_walk: 0.0,
-        torque_walk_accel: TORQUE_WALK_ACCEL,
-        ..SimOptions::default()
-    };
+    let opts = SimOptions::own_model_walk(30.0, seed, GYRO_STD, ACC_STD, TORQUE_WALK_ACCEL);
     let trial = simulate(model, &opts).expect("simulate walk");
     for info in &model.joint_info {
         let qd = trial.column(&format!("{}.qd", info.name)).unwrap();
@@ -58,19 +49,11 @@ fn walk_trial(model: &LoadedModel, seed: u64) -> Trial {
     trial
 }
 
-/// The filter told the truth: the simulated noise levels, the torque walk as its process
-/// noise, no other process noise, and the jerk in the prediction step (without it the
-/// constant-acceleration step's error, `j h^2/2` of velocity per interval, makes the
-/// velocities overconfident at the IMU rate).
+/// The filter told the truth (`SimOptions::own_model_config`), with the torque walk given and
+/// the per-block NIS computed.
 fn matched_config(torque_walk_accel: f64) -> RunConfig {
-    let mut cfg = RunConfig::default();
-    cfg.noise.gyro = GYRO_STD;
-    cfg.noise.acc = ACC_STD;
-    cfg.process.q = 0.0;
-    cfg.process.qd = 0.0;
-    cfg.process.tau = 0.0;
-    cfg.process.tau_accel = torque_walk_accel;
-    cfg.filter.jerk_step = true;
+    let mut cfg = SimOptions::own_model_walk(30.0, 1, GYRO_STD, ACC_STD, torque_walk_accel)
+        .own_model_config();
     cfg.filter.block_nis = true;
     cfg
 }
