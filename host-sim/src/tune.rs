@@ -11,12 +11,15 @@
 //! two or more trials of one sensor mounting and reads no ground truth (the start pose may
 //! come from each trial's first-sample joint angles, as `evaluate` does).
 //!
-//! Measured on the authors' recordings (BENCHMARKS.md section 2): it ranks the settings in
-//! the order of their ground-truth errors, where the innovation likelihood (scripts/noise-ml)
-//! rewards settings that chase unmodelled motion. It does not see a velocity noise that is
-//! too large (the registration stays consistent while the angles degrade): keep
-//! `process.qd` at its a-priori value (0: the dynamics carry the velocity) and do not put
-//! it on the grid.
+//! Measured on the authors' recordings (BENCHMARKS.md section 2): its ranking follows the
+//! ground-truth angle error (rank correlation 0.95 over a 27-setting KUKA grid, 0.44 over the
+//! 300-setting pendulum grid, where the best five by the score all meet every bound), while
+//! the innovation likelihood (scripts/noise-ml) rewards settings that chase unmodelled motion.
+//! It separates bad settings from good ones, not the best of the good. It does not see a
+//! velocity noise that is too large (the registration stays consistent while the angles
+//! degrade): keep `process.qd` at its a-priori value (0: the dynamics carry the velocity) and
+//! do not put it on the grid. Where the model is exact, too little process noise shows
+//! clearly and too much only as lost precision.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
