@@ -47,7 +47,7 @@ fn shipped_pendulum_noise_is_what_tune_chooses() {
     let mut trials = Vec::new();
     let mut q0 = Vec::new();
     for n in [1, 3, 5] {
-        let full = Trial::read(&dir.join(format!("trial_{n}.csv"))).expect("trial");
+        let full = Trial::read(dir.join(format!("trial_{n}.csv"))).expect("trial");
         q0.push(first_sample_pose(&model, &full, &base));
         trials.push(imu_only(&full, &model.imu_names()).expect("IMU columns"));
     }
