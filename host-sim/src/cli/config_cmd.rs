@@ -10,7 +10,9 @@ use crate::config::{InitialPose, RunConfig};
 pub const AFTER_HELP: &str = "\
 Example:
   dynamocap config --model-dir ../shared/data/kuka_iiwa7 > kuka.toml
-  dynamocap run --model-dir ../shared/data/kuka_iiwa7 --trial trial_1.csv --config kuka.toml";
+  dynamocap run --model-dir ../shared/data/kuka_iiwa7 --trial trial_1.csv --config kuka.toml
+
+To choose the noise values for your own recordings without ground truth, see `dynamocap tune`.";
 
 /// Flags of `dynamocap config`.
 #[derive(clap::Args, Debug, Clone)]
