@@ -54,15 +54,15 @@ impl GridAxis {
                 "grid \"{s}\": the key must be section.key (e.g. process.tau)"
             ));
         }
+        if vals.trim().is_empty() {
+            return Err(format!("grid \"{s}\": no values"));
+        }
         let mut values = Vec::new();
         for v in vals.split(',') {
             let v = v.trim();
             let parsed: toml::Table = toml::from_str(&format!("v = {v}"))
                 .map_err(|_| format!("grid \"{s}\": \"{v}\" is not a TOML value"))?;
             values.push(parsed["v"].clone());
-        }
-        if values.is_empty() || vals.trim().is_empty() {
-            return Err(format!("grid \"{s}\": no values"));
         }
         Ok(GridAxis {
             key: key.to_string(),

@@ -139,7 +139,11 @@ fn grid_and_trial_errors_name_the_problem() {
     );
     assert!(err("tau=1").contains("section.key"), "{}", err("tau=1"));
     assert!(err("process.tau=abc").contains("\"abc\" is not a TOML value"));
-    assert!(err("process.tau=").contains("no values") || err("process.tau=").contains("TOML"));
+    assert!(
+        err("process.tau=").contains("no values"),
+        "{}",
+        err("process.tau=")
+    );
     let ax = GridAxis::parse("noise.gyro = 0.01, 0.02").unwrap();
     assert_eq!(ax.key, "noise.gyro");
     assert_eq!(ax.values.len(), 2);

@@ -77,13 +77,16 @@ pub struct TuneArgs {
     pub threads: Option<usize>,
 }
 
+/// The setting as `{"<key>": value}` with the grid's TOML values as JSON values.
 fn setting_json(axes: &[GridAxis], s: &SettingScore) -> Value {
     let mut m = Map::new();
     for (a, l) in axes.iter().zip(&s.labels) {
-        let v: Value = l
-            .parse::<f64>()
-            .map(|x| json!(x))
-            .unwrap_or_else(|_| json!(l));
+        let v = a
+            .values
+            .iter()
+            .find(|v| v.to_string() == *l)
+            .and_then(|v| serde_json::to_value(v).ok())
+            .unwrap_or_else(|| json!(l));
         m.insert(a.key.clone(), v);
     }
     Value::Object(m)
