@@ -80,6 +80,11 @@ impl FilterDims {
     pub const fn block_count(&self) -> usize {
         2 * self.imus + self.markers + 2 * self.dof
     }
+    /// Index of IMU `imu`'s gyroscope block, or with `accelerometer` its accelerometer block
+    /// (the inverse of [`Iekf::block_info`] for IMU blocks).
+    pub const fn imu_block(&self, imu: usize, accelerometer: bool) -> usize {
+        2 * imu + accelerometer as usize
+    }
     /// Index of the first gyro-bias state.
     pub const fn bias_offset(&self) -> usize {
         3 * self.dof
@@ -1423,10 +1428,6 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     ) -> Option<bool> {
         let d = self.dims;
         let n = d.dof;
-        let vec_ok = |v: &[R; 3], range: R| {
-            v.iter()
-                .all(|x| x.is_finite() && (range <= R::from_f64(0.0) || x.abs() < range))
-        };
         if blk < 2 * d.imus {
             let k = blk / 2;
             let (src, range) = if blk.is_multiple_of(2) {
@@ -1438,13 +1439,13 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 return None;
             }
             *out = src[k];
-            Some(vec_ok(out, range))
+            Some(reading_usable(out, range))
         } else if blk < 2 * d.imus + d.markers {
             if meas.markers.is_empty() {
                 return None;
             }
             *out = meas.markers[blk - 2 * d.imus];
-            Some(vec_ok(out, R::from_f64(0.0)))
+            Some(reading_usable(out, R::from_f64(0.0)))
         } else if blk < 2 * d.imus + d.markers + n {
             if meas.encoders.is_empty() {
                 return None;
@@ -2137,6 +2138,13 @@ fn registration_total<R: Real>(reg: &[R], k: usize, xs: &[R], d: &FilterDims) ->
 
 /// A model reading `v` (in the model's sensor frame) expressed in the registered sensor
 /// frame: `G^T v`.
+/// Whether a sensor reading is usable: every component finite and, with a full-scale `range`
+/// above zero, below it in magnitude (a reading at full scale is saturated).
+pub fn reading_usable<R: Real>(v: &[R], range: R) -> bool {
+    v.iter()
+        .all(|x| x.is_finite() && (range <= R::from_f64(0.0) || x.abs() < range))
+}
+
 fn rotated<R: Real>(reg: &[R], k: usize, xs: &[R], d: &FilterDims, v: &Vec3<R>) -> Vec3<R> {
     registration_total(reg, k, xs, d).tr_mul_vec(v)
 }

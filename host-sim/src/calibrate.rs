@@ -177,13 +177,20 @@ impl Calibration {
     }
 }
 
-/// A configuration for the calibration pass: only IMU measurements, registration states on.
-fn calibration_config(cfg: &RunConfig, q0_known: bool) -> RunConfig {
+/// `cfg` with only the IMU measurements on (no markers, encoders or zero-torque
+/// pseudo-measurements): what calibration may read.
+pub fn imu_measurements_only(cfg: &RunConfig) -> RunConfig {
     let mut c = cfg.clone();
-    c.estimate.imu_rotation = true;
     c.measurements.markers = false;
     c.measurements.encoders = false;
     c.measurements.zero_torque = "none".into();
+    c
+}
+
+/// A configuration for the calibration pass: only IMU measurements, registration states on.
+fn calibration_config(cfg: &RunConfig, q0_known: bool) -> RunConfig {
+    let mut c = imu_measurements_only(cfg);
+    c.estimate.imu_rotation = true;
     if q0_known {
         // a known start pose pins the angle offsets that trade with registrations
         c.initial.q_std = c.initial.known_pose_std;
@@ -425,27 +432,14 @@ fn innovation_costs(
 ) -> Result<Vec<InnovationCost>, RunError> {
     let threads = std::thread::available_parallelism()
         .map(|n| n.get())
-        .unwrap_or(1)
-        .clamp(1, gs.len().max(1));
-    let mut results: Vec<Option<Result<InnovationCost, RunError>>> = vec![None; gs.len()];
-    std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                s.spawn(move || {
-                    (t..gs.len())
-                        .step_by(threads)
-                        .map(|i| (i, innovation_cost(model, trial, cfg, q0, gs[i])))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        // a pass that panicked (a bug) leaves its slots empty: an error below, not a crash
-        for v in handles.into_iter().filter_map(|h| h.join().ok()) {
-            for (i, r) in v {
-                results[i] = Some(r);
-            }
-        }
-    });
+        .unwrap_or(1);
+    let results = crate::jobs::run_jobs(
+        gs.len(),
+        threads,
+        |i| innovation_cost(model, trial, cfg, q0, gs[i]),
+        &|_, _| {},
+    );
+    // a pass that panicked (a bug) leaves its slot empty: an error, not a crash
     results
         .into_iter()
         .map(|r| r.unwrap_or_else(|| Err(RunError("a calibration pass failed".into()))))

@@ -9,6 +9,7 @@ pub mod cli;
 pub use dynamocap_codegen::config;
 pub mod init;
 pub mod io;
+pub mod jobs;
 pub mod pipeline;
 pub mod plot;
 pub mod reference_numbers;

@@ -74,6 +74,16 @@ pub struct HeldOutBlock {
 }
 
 impl HeldOutBlock {
+    /// The residual's RMS over the whole run and from one second after its first sample at
+    /// times `t` (see [`Self::rms_from`]).
+    pub fn rms_whole_and_after_1s(&self, t: &[f64]) -> (f64, f64) {
+        let t0 = t.first().copied().unwrap_or(0.0);
+        (
+            self.rms_from(t, f64::NEG_INFINITY),
+            self.rms_from(t, t0 + 1.0),
+        )
+    }
+
     /// Root mean square of the residual's norm over the samples at or after `t_from` (s)
     /// with a finite residual; NaN if there are none.
     pub fn rms_from(&self, t: &[f64], t_from: f64) -> f64 {
@@ -214,6 +224,15 @@ impl<'a> TrialColumns<'a> {
             nan_cells,
         })
     }
+}
+
+/// The start pose `evaluate` and `tune` calibrate from: the trial's first-sample joint angles
+/// when it has `<joint>.q` columns (a robot's encoders at the start), else `None` (calibrate
+/// then uses the configuration's start pose or a static fit).
+pub fn first_sample_pose(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> Option<Vec<f64>> {
+    let mut c = cfg.clone();
+    c.initial.pose = InitialPose::Named("first_sample".into());
+    initial_pose(model, trial, &c).ok()
 }
 
 /// The initial joint velocities of `initial.velocity`: `"gyros"` fits them to the first
@@ -743,18 +762,22 @@ fn run_generic<R: Real>(
         }
         out.step_nis.push(row);
         out.step_log_det_s.push(log_det);
-        let (gyro_range, acc_range) = (cfg.filter.gyro_range, cfg.filter.acc_range);
         for ((h, &(i, is_acc)), o) in held.iter().zip(&hold).zip(out.held_out.iter_mut()) {
-            let range = if is_acc { acc_range } else { gyro_range };
-            let valid = h
-                .iter()
-                .all(|v| v.is_finite() && (range <= 0.0 || v.abs() < range));
-            let mut p = [R::from_f64(0.0); 3];
-            let r = match f.predicted_block(2 * i + usize::from(is_acc), &mut p) {
-                Some(_) if valid => [0, 1, 2].map(|a| h[a] - p[a].to_f64()),
-                _ => [f64::NAN; 3],
+            let range = if is_acc {
+                cfg.filter.acc_range
+            } else {
+                cfg.filter.gyro_range
             };
-            o.residual.push(r);
+            // the filter's own test of a reading: a missing or saturated one is not compared
+            let mut p = [R::from_f64(0.0); 3];
+            let predicted = dynamocap_estimator::filter::reading_usable(h, range)
+                && f.predicted_block(dims.imu_block(i, is_acc), &mut p)
+                    .is_some();
+            o.residual.push(if predicted {
+                [0, 1, 2].map(|a| h[a] - p[a].to_f64())
+            } else {
+                [f64::NAN; 3]
+            });
         }
         if let Some(rec) = record.as_deref_mut() {
             let to64 = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();

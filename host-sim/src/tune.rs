@@ -21,16 +21,12 @@
 //! do not put it on the grid. Where the model is exact, too little process noise shows
 //! clearly and too much only as lost precision.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
-
 use crate::calibrate::{calibrate, Calibration};
-use crate::config::{InitialPose, RunConfig};
+use crate::config::RunConfig;
 use crate::io::Trial;
-use crate::pipeline::{initial_pose, RunError};
+use crate::pipeline::RunError;
 use dynamocap_codegen::LoadedModel;
 use dynamocap_estimator::BodyRef;
-use dynamocap_estimator::Mat3;
 
 /// One axis of a grid: a configuration key (`section.key`, e.g. `process.tau`, or a deeper
 /// path such as `noise.imu.imu_1.gyro`) and the values to try, as TOML literals.
@@ -96,19 +92,31 @@ pub fn with_value(base: &RunConfig, key: &str, value: &toml::Value) -> Result<Ru
     Ok(cfg)
 }
 
+/// One setting of a grid: the axes' values and `base` with them applied.
+#[derive(Clone, Debug)]
+pub struct Setting {
+    /// One value per axis, in the axes' order.
+    pub values: Vec<toml::Value>,
+    /// The configuration.
+    pub cfg: RunConfig,
+}
+
 /// Every combination of the axes' values (the last axis fastest), applied to `base`.
-pub fn settings(
-    base: &RunConfig,
-    axes: &[GridAxis],
-) -> Result<Vec<(Vec<String>, RunConfig)>, String> {
-    let mut out = vec![(Vec::new(), base.clone())];
+pub fn settings(base: &RunConfig, axes: &[GridAxis]) -> Result<Vec<Setting>, String> {
+    let mut out = vec![Setting {
+        values: Vec::new(),
+        cfg: base.clone(),
+    }];
     for axis in axes {
         let mut next = Vec::with_capacity(out.len() * axis.values.len());
-        for (labels, cfg) in &out {
+        for s in &out {
             for v in &axis.values {
-                let mut l = labels.clone();
-                l.push(v.to_string());
-                next.push((l, with_value(cfg, &axis.key, v)?));
+                let mut values = s.values.clone();
+                values.push(v.clone());
+                next.push(Setting {
+                    values,
+                    cfg: with_value(&s.cfg, &axis.key, v)?,
+                });
             }
         }
         out = next;
@@ -119,7 +127,9 @@ pub fn settings(
 /// The score of one setting.
 #[derive(Clone, Debug)]
 pub struct SettingScore {
-    /// The axis values, as written in the grid.
+    /// Its index in the settings given to [`tune`].
+    pub setting: usize,
+    /// The axis values as TOML text.
     pub labels: Vec<String>,
     /// RMS angle between the trials' estimates over pairs and constants, deg; infinite when a
     /// calibration failed.
@@ -132,12 +142,6 @@ pub struct SettingScore {
     pub gravity_deg: Option<f64>,
     /// Why a calibration failed, if one did.
     pub error: Option<String>,
-}
-
-/// The angle of a rotation matrix, deg.
-fn rotation_angle_deg(r: &Mat3<f64>) -> f64 {
-    let tr = r.0[0][0] + r.0[1][1] + r.0[2][2];
-    ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
 }
 
 fn angle_between_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -154,8 +158,14 @@ pub fn moving_imus(model: &LoadedModel) -> Vec<usize> {
         .collect()
 }
 
-/// The consistency score of one setting's calibrations (one per trial, same order).
-pub fn consistency(model: &LoadedModel, labels: Vec<String>, cals: &[Calibration]) -> SettingScore {
+/// The consistency score of setting `setting` (axis values `labels`) from its calibrations
+/// (one per trial, same order).
+pub fn consistency(
+    model: &LoadedModel,
+    setting: usize,
+    labels: Vec<String>,
+    cals: &[Calibration],
+) -> SettingScore {
     let imus = moving_imus(model);
     let mut per_imu = Vec::new();
     let mut all = Vec::new();
@@ -166,7 +176,14 @@ pub fn consistency(model: &LoadedModel, labels: Vec<String>, cals: &[Calibration
                 // the rotations are R_model C_a and R_model C_b: their difference is C_a^T C_b
                 let ca = &cals[a].imus[k].correction;
                 let cb = &cals[b].imus[k].correction;
-                sq.push(rotation_angle_deg(&ca.transpose().mul_mat(cb)).powi(2));
+                sq.push(
+                    ca.transpose()
+                        .mul_mat(cb)
+                        .to_rotation_vector()
+                        .norm()
+                        .to_degrees()
+                        .powi(2),
+                );
             }
         }
         all.extend_from_slice(&sq);
@@ -189,21 +206,13 @@ pub fn consistency(model: &LoadedModel, labels: Vec<String>, cals: &[Calibration
     });
     let score_deg = (all.iter().sum::<f64>() / all.len().max(1) as f64).sqrt();
     SettingScore {
+        setting,
         labels,
         score_deg,
         per_imu,
         gravity_deg,
         error: None,
     }
-}
-
-/// The start pose `evaluate` calibrates from: the trial's first-sample joint angles when it
-/// has `<joint>.q` columns (a robot's encoders at the start), else `None` (calibrate then
-/// uses the configuration's start pose or a static fit).
-pub fn first_sample_pose(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> Option<Vec<f64>> {
-    let mut c = cfg.clone();
-    c.initial.pose = InitialPose::Named("first_sample".into());
-    initial_pose(model, trial, &c).ok()
 }
 
 /// Scores every setting on the trials (two or more, one sensor mounting), `threads` at a
@@ -213,7 +222,7 @@ pub fn tune(
     model: &LoadedModel,
     trials: &[Trial],
     q0: &[Option<Vec<f64>>],
-    settings: &[(Vec<String>, RunConfig)],
+    settings: &[Setting],
     threads: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<SettingScore>, RunError> {
@@ -236,44 +245,33 @@ pub fn tune(
         ));
     }
     let nt = trials.len();
-    let total = settings.len() * nt;
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<Calibration, RunError>>>> = Mutex::new(vec![None; total]);
-    std::thread::scope(|s| {
-        for _ in 0..threads.max(1) {
-            s.spawn(|| loop {
-                let job = next.fetch_add(1, Ordering::Relaxed);
-                if job >= total {
-                    break;
-                }
-                let (si, ti) = (job / nt, job % nt);
-                let r = calibrate(model, &trials[ti], &settings[si].1, q0[ti].as_deref());
-                if let Ok(mut v) = results.lock() {
-                    v[job] = Some(r);
-                }
-                progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            });
-        }
-    });
-    let results = results
-        .into_inner()
-        .map_err(|_| RunError("a calibration thread panicked".into()))?;
+    let results = crate::jobs::run_jobs(
+        settings.len() * nt,
+        threads,
+        |job| {
+            let (si, ti) = (job / nt, job % nt);
+            calibrate(model, &trials[ti], &settings[si].cfg, q0[ti].as_deref())
+        },
+        progress,
+    );
     let mut scores = Vec::with_capacity(settings.len());
-    for (si, (labels, _)) in settings.iter().enumerate() {
+    for (si, setting) in settings.iter().enumerate() {
+        let labels: Vec<String> = setting.values.iter().map(|v| v.to_string()).collect();
         let mut cals = Vec::with_capacity(nt);
         let mut error = None;
         for ti in 0..nt {
             match &results[si * nt + ti] {
                 Some(Ok(c)) => cals.push(c.clone()),
                 Some(Err(e)) => error = Some(format!("trial {}: {e}", ti + 1)),
-                None => error = Some(format!("trial {}: not run", ti + 1)),
+                // its thread panicked (a bug)
+                None => error = Some(format!("trial {}: the calibration failed", ti + 1)),
             }
         }
         scores.push(match error {
-            None => consistency(model, labels.clone(), &cals),
+            None => consistency(model, si, labels, &cals),
             Some(e) => SettingScore {
-                labels: labels.clone(),
+                setting: si,
+                labels,
                 score_deg: f64::INFINITY,
                 per_imu: Vec::new(),
                 gravity_deg: None,

@@ -13,8 +13,9 @@
 use dynamocap_codegen::{load_from_text, LoadedModel};
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
+use dynamocap_host_sim::pipeline::first_sample_pose;
 use dynamocap_host_sim::simulate::{simulate, SimOptions};
-use dynamocap_host_sim::tune::{first_sample_pose, settings, tune, with_value, GridAxis};
+use dynamocap_host_sim::tune::{settings, tune, with_value, GridAxis};
 use std::path::{Path, PathBuf};
 
 /// Seeds of the three trials.

@@ -9,7 +9,8 @@ use dynamocap_codegen::load_model_dir;
 use dynamocap_host_sim::cli::calibrate::imu_only;
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::tune::{first_sample_pose, settings, tune, GridAxis};
+use dynamocap_host_sim::pipeline::first_sample_pose;
+use dynamocap_host_sim::tune::{settings, tune, GridAxis};
 use dynamocap_tests::shared_dir;
 use std::path::Path;
 
@@ -39,11 +40,8 @@ fn shipped_pendulum_noise_is_what_tune_chooses() {
             "the file's command has --grid {g}"
         );
     }
-    // tune's base: the shipped file as the IMU-only calibration uses it
-    let mut base = shipped.clone();
-    base.measurements.markers = false;
-    base.measurements.encoders = false;
-    base.measurements.zero_torque = "none".into();
+    // tune's base: the shipped file (calibrate uses its IMU measurements only)
+    let base = shipped.clone();
     let mut trials = Vec::new();
     let mut q0 = Vec::new();
     for n in [1, 3, 5] {

@@ -71,16 +71,14 @@ pub fn imu_only(trial: &Trial, names: &[String]) -> CliResult<Trial> {
 pub fn calibrate(a: &CalibrateArgs) -> CliResult {
     let model = load_model(&a.model_dir, false)?;
     let full = read_trial(&a.trial, a.strict_time)?;
-    let mut cfg = match &a.config {
+    // the configuration as given: calibrate uses its IMU measurements only, and it is written
+    // beside the calibrated model.toml
+    let cfg = match &a.config {
         Some(p) => read_config(Some(p))?,
         None => super::default_config(&a.model_dir)?,
     };
-    // the configuration as given, written beside the calibrated model.toml
-    let used = cfg.clone();
-    cfg.measurements.markers = false;
-    cfg.measurements.encoders = false;
-    cfg.measurements.zero_torque = "none".into();
-    check_model_matches_trial(&model, &full, &a.trial, &cfg, a.config.as_deref())?;
+    let imu_cfg = crate::calibrate::imu_measurements_only(&cfg);
+    check_model_matches_trial(&model, &full, &a.trial, &imu_cfg, a.config.as_deref())?;
     let trial = imu_only(&full, &model.imu_names())?;
     drop(full);
     if let Some(q) = &a.q0 {
@@ -115,7 +113,7 @@ pub fn calibrate(a: &CalibrateArgs) -> CliResult {
                 None => format!("the default for {}", a.model_dir.display()),
             }
         );
-        let text = super::config_cmd::commented_config(&used, &model.imu_names(), &header);
+        let text = super::config_cmd::commented_config(&cfg, &model.imu_names(), &header);
         let dst = tmp.join(super::MODEL_DIR_CONFIG);
         std::fs::write(&dst, text).map_err(|e| CliError::bad(format!("{}: {e}", dst.display())))?;
         let entries = std::fs::read_dir(&tmp)

@@ -10,9 +10,9 @@ use super::run::{rmsd_json, run_with_progress, RmsdSet};
 use super::{
     check_model_matches_trial, load_model, read_trial, warn, CliError, CliResult, Progress,
 };
-use crate::config::{InitialPose, RunConfig};
+use crate::config::RunConfig;
 use crate::io::Trial;
-use crate::pipeline::{initial_pose, JointRmsd, Precision, RunOptions};
+use crate::pipeline::{first_sample_pose, JointRmsd, Precision, RunOptions};
 use crate::reference_numbers::{lookup, TrialNumbers, AUTHORS_FILTER, PAPER_IMU_ONLY};
 use dynamocap_codegen::LoadedModel;
 
@@ -225,9 +225,7 @@ pub fn evaluate_all(
                 });
                 if set == MeasurementSet::Imu {
                     // the registration from this trial's IMU data, started at its first-sample pose
-                    let mut pose_cfg = cfg.clone();
-                    pose_cfg.initial.pose = InitialPose::Named("first_sample".into());
-                    let q0 = initial_pose(&model, &trial, &pose_cfg).ok();
+                    let q0 = first_sample_pose(&model, &trial, &cfg);
                     let cal = crate::calibrate::calibrate(&model, &trial, &cfg, q0.as_deref())
                         .map_err(|e| {
                             CliError::bad(format!("{}: calibrate: {e}", path.display()))

@@ -209,16 +209,13 @@ pub fn estimates_table(
 /// `{"<block>": {"rms", "rms_after_1s"}}` of the held-out blocks (the residual norm's RMS,
 /// rad/s or m/s^2; null where no sample had a residual).
 pub fn held_out_json(out: &RunOutput) -> Value {
-    let t0 = out.t.first().copied().unwrap_or(0.0);
     let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
     let mut m = Map::new();
     for h in &out.held_out {
+        let (whole, after_1s) = h.rms_whole_and_after_1s(&out.t);
         m.insert(
             h.name.clone(),
-            json!({
-                "rms": num(h.rms_from(&out.t, f64::NEG_INFINITY)),
-                "rms_after_1s": num(h.rms_from(&out.t, t0 + 1.0)),
-            }),
+            json!({"rms": num(whole), "rms_after_1s": num(after_1s)}),
         );
     }
     Value::Object(m)
@@ -501,12 +498,10 @@ pub fn run(a: &RunArgs) -> CliResult {
                 );
             }
             for h in &out.held_out {
-                let t0 = out.t.first().copied().unwrap_or(0.0);
+                let (whole, after_1s) = h.rms_whole_and_after_1s(&out.t);
                 println!(
-                    "held out {}: residual RMS {:.4} (after 1 s {:.4}) {}",
+                    "held out {}: residual RMS {whole:.4} (after 1 s {after_1s:.4}) {}",
                     h.name,
-                    h.rms_from(&out.t, f64::NEG_INFINITY),
-                    h.rms_from(&out.t, t0 + 1.0),
                     if h.name.ends_with(".acc") {
                         "m/s^2"
                     } else {

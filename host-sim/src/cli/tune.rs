@@ -10,7 +10,8 @@ use super::{
     check_model_matches_trial, load_model, read_config, read_trial, CliError, CliResult, Format,
     Progress, Staged,
 };
-use crate::tune::{first_sample_pose, settings, tune as tune_settings, GridAxis, SettingScore};
+use crate::pipeline::first_sample_pose;
+use crate::tune::{settings, tune as tune_settings, GridAxis, Setting};
 
 /// Shown at the end of `dynamocap tune --help`.
 pub const AFTER_HELP: &str = "\
@@ -78,16 +79,13 @@ pub struct TuneArgs {
 }
 
 /// The setting as `{"<key>": value}` with the grid's TOML values as JSON values.
-fn setting_json(axes: &[GridAxis], s: &SettingScore) -> Value {
+fn setting_json(axes: &[GridAxis], s: &Setting) -> Value {
     let mut m = Map::new();
-    for (a, l) in axes.iter().zip(&s.labels) {
-        let v = a
-            .values
-            .iter()
-            .find(|v| v.to_string() == *l)
-            .and_then(|v| serde_json::to_value(v).ok())
-            .unwrap_or_else(|| json!(l));
-        m.insert(a.key.clone(), v);
+    for (a, v) in axes.iter().zip(&s.values) {
+        m.insert(
+            a.key.clone(),
+            serde_json::to_value(v).unwrap_or_else(|_| json!(v.to_string())),
+        );
     }
     Value::Object(m)
 }
@@ -95,7 +93,7 @@ fn setting_json(axes: &[GridAxis], s: &SettingScore) -> Value {
 /// `dynamocap tune`.
 pub fn tune(a: &TuneArgs) -> CliResult {
     let model = load_model(&a.model_dir, false)?;
-    let mut base = match &a.config {
+    let base = match &a.config {
         Some(p) => read_config(Some(p))?,
         None => super::default_config(&a.model_dir)?,
     };
@@ -109,17 +107,15 @@ pub fn tune(a: &TuneArgs) -> CliResult {
             return Err(CliError::bad(format!("--grid {}: given twice", ax.key)));
         }
     }
-    // what the tuned file is written from: the base as given, the best values set
-    let written_base = base.clone();
-    base.measurements.markers = false;
-    base.measurements.encoders = false;
-    base.measurements.zero_torque = "none".into();
+    // the settings are the base as given with the grid's values (what --out writes);
+    // calibrate uses their IMU measurements only
     let grid = settings(&base, &axes).map_err(|e| CliError::bad(format!("--grid {e}")))?;
+    let imu_base = crate::calibrate::imu_measurements_only(&base);
     let mut trials = Vec::new();
     let mut q0 = Vec::new();
     for p in &a.trial {
         let full = read_trial(p, false)?;
-        check_model_matches_trial(&model, &full, p, &base, a.config.as_deref())?;
+        check_model_matches_trial(&model, &full, p, &imu_base, a.config.as_deref())?;
         q0.push(match a.start {
             StartPose::FirstSample => first_sample_pose(&model, &full, &base),
             StartPose::Config => None,
@@ -165,15 +161,7 @@ pub fn tune(a: &TuneArgs) -> CliResult {
         }
     }
     if let Some(out) = &a.out {
-        let mut cfg = written_base.clone();
-        for (ax, label) in axes.iter().zip(&best.labels) {
-            let v = ax
-                .values
-                .iter()
-                .find(|v| v.to_string() == *label)
-                .ok_or_else(|| CliError::internal("grid value lost"))?;
-            cfg = crate::tune::with_value(&cfg, &ax.key, v).map_err(CliError::bad)?;
-        }
+        let cfg = &grid[best.setting].cfg;
         let chosen: Vec<String> = axes
             .iter()
             .zip(&best.labels)
@@ -191,7 +179,7 @@ pub fn tune(a: &TuneArgs) -> CliResult {
                 .join(", "),
             a.grid.join(" ")
         );
-        let text = super::config_cmd::commented_config(&cfg, &model.imu_names(), &header);
+        let text = super::config_cmd::commented_config(cfg, &model.imu_names(), &header);
         let mut staged = Staged::new();
         let tmp = staged.stage(out)?;
         std::fs::write(&tmp, text).map_err(|e| CliError::bad(format!("{}: {e}", out.display())))?;
@@ -208,7 +196,7 @@ pub fn tune(a: &TuneArgs) -> CliResult {
                         .map(|(n, v)| (n.clone(), json!(v)))
                         .collect();
                     json!({
-                        "setting": setting_json(&axes, s),
+                        "setting": setting_json(&axes, &grid[s.setting]),
                         "score_deg": if s.score_deg.is_finite() { json!(s.score_deg) } else { Value::Null },
                         "per_imu_deg": per,
                         "gravity_deg": s.gravity_deg,
@@ -216,7 +204,7 @@ pub fn tune(a: &TuneArgs) -> CliResult {
                     })
                 })
                 .collect();
-            let v = json!({"scores": list, "best": setting_json(&axes, best)});
+            let v = json!({"scores": list, "best": setting_json(&axes, &grid[best.setting])});
             println!("{}", super::to_json_pretty(&v));
         }
         Format::Table => {
