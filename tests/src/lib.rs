@@ -326,3 +326,47 @@ pub fn calibrated_bounds(
     }
     out
 }
+
+/// The torque error of the model itself on a recorded trial, per joint (N m RMS, joint order
+/// of the model): the inverse dynamics of the ground-truth motion (q, qd; qdd by central
+/// differences of qd over +-5 samples) against the trial's `tau` columns, over the samples at
+/// or after `t_from` (s from the trial's start). An estimate built on this model reaches
+/// below it on a joint only where its own errors happen to cancel the model's. The same
+/// computation as `scripts/torque-floor`.
+pub fn model_torque_floor(
+    model_dir: &std::path::Path,
+    trial: &dynamocap_host_sim::io::Trial,
+    t_from: f64,
+) -> Vec<f64> {
+    use dynamocap_codegen::{load_model_dir, HostModel, LoadOptions};
+    let loaded = load_model_dir(model_dir, LoadOptions::default()).expect("model loads");
+    let names = loaded.joint_names();
+    let truth: Vec<_> = names
+        .iter()
+        .map(|j| trial.joint_truth(j).unwrap().expect("ground-truth columns"))
+        .collect();
+    let n = names.len();
+    let t = trial.t();
+    let mut model = HostModel::<f64>::from_loaded(&loaded);
+    let (mut q, mut qd, mut qdd, mut tau) =
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut sum, mut count) = (vec![0.0; n], 0usize);
+    let w = 5;
+    for k in w..t.len().saturating_sub(w) {
+        if t[k] < t[0] + t_from {
+            continue;
+        }
+        let dt = t[k + w] - t[k - w];
+        for (i, j) in truth.iter().enumerate() {
+            q[i] = j.q[k];
+            qd[i] = j.qd[k];
+            qdd[i] = (j.qd[k + w] - j.qd[k - w]) / dt;
+        }
+        model.inverse_dynamics(&q, &qd, &qdd, &mut tau).unwrap();
+        for (i, j) in truth.iter().enumerate() {
+            sum[i] += (tau[i] - j.tau[k]).powi(2);
+        }
+        count += 1;
+    }
+    sum.iter().map(|s| (s / count as f64).sqrt()).collect()
+}

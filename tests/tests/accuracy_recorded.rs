@@ -5,14 +5,18 @@
 //!   most 1.0 deg per trial, every joint at or below the larger of the paper's value and
 //!   2.0 deg, torque at or below the paper's on every joint; pendulum every joint at or below
 //!   the larger of the paper's value and the authors'-filter value;
-//! - registration as given: at or below the authors' filter on every listed joint.
+//! - registration as given: at or below the authors' filter on every listed joint, angles and
+//!   torques; where the model itself cannot reach the authors' torque on a joint (the
+//!   inverse dynamics of the ground-truth motion misses the torque sensor by more than it,
+//!   [`model_torque_floor`]), within 10% of that floor instead, and the check says so.
 //!
 //! Both the whole trial and the trial without its first second are checked. Needs ../shared.
 
 use dynamocap_host_sim::cli::evaluate::{evaluate_all, Entry, MeasurementSet};
+use dynamocap_host_sim::io::Trial;
 use dynamocap_host_sim::pipeline::{JointRmsd, Precision};
 use dynamocap_host_sim::reference_numbers::{lookup, AUTHORS_FILTER};
-use dynamocap_tests::{calibrated_bounds, shared_dir};
+use dynamocap_tests::{calibrated_bounds, model_torque_floor, shared_dir};
 
 /// Every (whole trial, after 1 s) score of an entry, labelled.
 fn scores(e: &Entry) -> Vec<(&'static str, &Vec<JointRmsd>)> {
@@ -61,6 +65,27 @@ fn recorded_trials_meet_the_accuracy_bounds() {
                             j.q_deg <= *b,
                             format!("{} q {:.3} deg vs authors' filter {b}", j.joint, j.q_deg),
                         );
+                    }
+                }
+                if let Some(tau) = authors.and_then(|a| a.tau_nm) {
+                    let model_dir = shared.join("data").join(&e.model);
+                    let trial = Trial::read(model_dir.join(format!("trial_{}.csv", e.trial)))
+                        .expect("trial reads");
+                    let t_from = if span == "after 1 s" { 1.0 } else { 0.0 };
+                    let floor = model_torque_floor(&model_dir, &trial, t_from);
+                    for ((j, b), f) in r.iter().zip(tau).zip(floor) {
+                        let what = format!(
+                            "{} tau {:.3} N m vs authors' filter {b} (model floor {f:.3})",
+                            j.joint, j.tau_nm
+                        );
+                        if f <= *b {
+                            check(j.tau_nm <= *b, what);
+                        } else {
+                            check(
+                                j.tau_nm <= 1.1 * f,
+                                format!("{what}: the floor is above theirs, bound 1.1 x floor"),
+                            );
+                        }
                     }
                 }
                 continue;
