@@ -49,10 +49,6 @@ pub struct FilterSection {
     /// Adaptive IMU noise forgetting factor per step (0 disables); the `[noise]` values are
     /// then the floors (the sensor noise from a static interval).
     pub adaptive_noise: f64,
-    /// With `adaptive_noise`: estimate each IMU block's full 3x3 noise covariance instead of
-    /// one variance for its three axes (a misfit confined to some directions, such as a
-    /// planar model's out-of-plane wobble, is then down-weighted there only).
-    pub adaptive_noise_full: bool,
     /// Include the jerk in the prediction step (`h^2/2 j` of velocity, `h^3/6 j` of angle,
     /// `j` from the dynamics' derivatives and the torque rate): a step error of order `h^3`
     /// instead of `h^2`.
@@ -74,7 +70,6 @@ impl Default for FilterSection {
             gyro_range: 34.9,
             acc_range: 156.9,
             adaptive_noise: 0.0,
-            adaptive_noise_full: false,
             jerk_step: false,
             block_nis: true,
         }
@@ -414,7 +409,6 @@ impl RunConfig {
             max_substeps: self.filter.max_substeps,
             variance_floor: 1e-14,
             adaptive_noise: self.filter.adaptive_noise,
-            adaptive_noise_full: self.filter.adaptive_noise_full,
             jerk_step: self.filter.jerk_step,
             record_transition: false,
             block_nis: self.filter.block_nis,

@@ -112,7 +112,6 @@ impl FilterDims {
             + 9 * self.imus
             + if self.imu_rotation { 9 * self.imus } else { 0 }
             + 4 * self.imus
-            + 36 * self.imus
             + 4 * n * nx
             + 3 * nb
     }
@@ -219,13 +218,6 @@ pub struct FilterConfig<R> {
     /// 100 times it as the ceiling. It absorbs what the model cannot explain (wobble,
     /// impacts, registration errors) without tuning per system. 0 disables.
     pub adaptive_noise: R,
-    /// With [`FilterConfig::adaptive_noise`]: estimate each IMU block's full 3x3 noise
-    /// covariance, `S2 = (1 - a) S2 + a clamp(r r^T - H Pbar H^T)` (eigenvalues clamped to
-    /// `[floor^2, 100^2 floor^2]`), instead of one variance for its three axes, so that a
-    /// misfit confined to some directions (a planar model's out-of-plane wobble) is
-    /// down-weighted there only. The block is whitened by the Cholesky factor of `S2`. Costs
-    /// two symmetric 3x3 eigen-decompositions per IMU block per step.
-    pub adaptive_noise_full: bool,
     /// Include the jerk in the prediction step: `q+ = q + h qd + h^2/2 qdd + h^3/6 j`, `qd+ =
     /// qd + h qdd + h^2/2 j`, with `j = dqdd/dq qd + dqdd/dqd qdd (+ M^-1 taudot)` the change of
     /// the acceleration along the motion, from the derivatives the step computes anyway (and
@@ -284,7 +276,6 @@ impl<R: Real> FilterConfig<R> {
             max_substeps: 50,
             variance_floor: f(1e-12),
             adaptive_noise: f(0.0),
-            adaptive_noise_full: false,
             jerk_step: false,
             record_transition: false,
             block_nis: true,
@@ -486,10 +477,6 @@ struct Bufs<'a, R> {
     rot_prior: &'a mut [R],
     noise_imu: &'a mut [R],
     noise_floor: &'a mut [R],
-    /// Per IMU block the full noise covariance (3x3 row-major) of `adaptive_noise_full`.
-    noise_cov: &'a mut [R],
-    /// Its lower Cholesky factor (3x3 row-major), which whitens the block.
-    noise_chol: &'a mut [R],
     nis: &'a mut [R],
     s_det: &'a mut [R],
     status: &'a mut [R],
@@ -581,8 +568,6 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             rot_prior: carve(&mut rest, if dims.imu_rotation { 9 * dims.imus } else { 0 }),
             noise_imu: carve(&mut rest, 2 * dims.imus),
             noise_floor: carve(&mut rest, 2 * dims.imus),
-            noise_cov: carve(&mut rest, 18 * dims.imus),
-            noise_chol: carve(&mut rest, 18 * dims.imus),
             nis: carve(&mut rest, nb),
             s_det: carve(&mut rest, nb),
             status: carve(&mut rest, nb),
@@ -606,7 +591,10 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         }
         for k in 0..dims.imus {
             f.set_imu_registration(k, &Mat3::identity());
-            f.set_imu_noise(k, cfg.gyro_std, cfg.acc_std);
+            f.b.noise_imu[2 * k] = cfg.gyro_std;
+            f.b.noise_imu[2 * k + 1] = cfg.acc_std;
+            f.b.noise_floor[2 * k] = cfg.gyro_std;
+            f.b.noise_floor[2 * k + 1] = cfg.acc_std;
         }
         f.reset(x0)?;
         Ok(f)
@@ -652,19 +640,10 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     /// Sets the noise of one IMU (rad/s, m/s^2), overriding the configured defaults.
     pub fn set_imu_noise(&mut self, imu: usize, gyro_std: R, acc_std: R) {
         if imu < self.dims.imus {
-            for (blk, std) in [(2 * imu, gyro_std), (2 * imu + 1, acc_std)] {
-                self.b.noise_imu[blk] = std;
-                self.b.noise_floor[blk] = std;
-                let zero = R::from_f64(0.0);
-                let cov = &mut self.b.noise_cov[9 * blk..9 * blk + 9];
-                let chol = &mut self.b.noise_chol[9 * blk..9 * blk + 9];
-                cov.fill(zero);
-                chol.fill(zero);
-                for d in 0..3 {
-                    cov[4 * d] = std * std;
-                    chol[4 * d] = std;
-                }
-            }
+            self.b.noise_imu[2 * imu] = gyro_std;
+            self.b.noise_imu[2 * imu + 1] = acc_std;
+            self.b.noise_floor[2 * imu] = gyro_std;
+            self.b.noise_floor[2 * imu + 1] = acc_std;
         }
     }
 
@@ -1483,14 +1462,6 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         }
     }
 
-    /// Whether IMU block `blk` is whitened by its full noise covariance's factor (with
-    /// `adaptive_noise_full`) instead of weighted by one variance.
-    fn whitened(&self, blk: usize) -> bool {
-        self.cfg.adaptive_noise_full
-            && self.cfg.adaptive_noise > R::from_f64(0.0)
-            && blk < 2 * self.dims.imus
-    }
-
     fn block_std(&self, blk: usize) -> R {
         let d = self.dims;
         if blk < 2 * d.imus {
@@ -1620,19 +1591,11 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 blk,
                 &mut yp,
             );
-            let mut e = [R::from_f64(0.0); 3];
+            let s = self.block_std(blk);
+            let w = R::from_f64(1.0) / (s * s);
             for r in 0..sz {
-                e[r] = ym[r] - yp[r];
-            }
-            let w = if self.whitened(blk) {
-                whiten(&self.b.noise_chol[9 * blk..9 * blk + 9], &mut e, None, 0);
-                R::from_f64(1.0)
-            } else {
-                let s = self.block_std(blk);
-                R::from_f64(1.0) / (s * s)
-            };
-            for v in &e[..sz] {
-                cost += *v * *v * w;
+                let e = ym[r] - yp[r];
+                cost += e * e * w;
             }
         }
         if cost.is_finite() {
@@ -1746,23 +1709,12 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 let sz =
                     Self::predict_block(&self.dims, self.b.reg, self.b.x, self.b.y, blk, &mut yp);
                 let _ = self.block_jacobian(blk, true);
+                let cols = block_columns(self.b.hb, nx, 3 * self.dims.dof, sz);
+                let s = self.block_std(blk);
+                let w = R::from_f64(1.0) / (s * s);
                 for r in 0..sz {
                     self.b.rb[r] = ym[r] - yp[r];
                 }
-                let w = if self.whitened(blk) {
-                    let b = &mut self.b;
-                    whiten(
-                        &b.noise_chol[9 * blk..9 * blk + 9],
-                        &mut b.rb[..3],
-                        Some(&mut b.hb[..3 * nx]),
-                        nx,
-                    );
-                    R::from_f64(1.0)
-                } else {
-                    let s = self.block_std(blk);
-                    R::from_f64(1.0) / (s * s)
-                };
-                let cols = block_columns(self.b.hb, nx, 3 * self.dims.dof, sz);
                 let needs_s = self.cfg.block_nis
                     || self.cfg.adaptive_noise > zero
                     || (if sz == 3 {
@@ -1920,10 +1872,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let (kind, _) = self.block_info(blk);
         let nx = self.dims.state_len();
         let zero = R::from_f64(0.0);
-        let full = self.whitened(blk);
         let b = &mut self.b;
-        // S = H Pbar H^T + R over the block's columns only (see `block_columns`); a whitened
-        // block's rows are L^-1 H, and its S is L^-1 S L^-T (the same NIS)
+        // S = H Pbar H^T + R over the block's columns only (see `block_columns`)
         let mut s = [[zero; 3]; 3];
         for r in 0..sz {
             let h = &b.hb[r * nx..(r + 1) * nx];
@@ -1972,14 +1922,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             (R::from_f64(f64::INFINITY), R::from_f64(f64::INFINITY))
         };
         b.nis[blk] = nis;
-        b.s_det[blk] = if full {
-            // det S = det(L)^2 det(L^-1 S L^-T)
-            let l = &b.noise_chol[9 * blk..9 * blk + 9];
-            let dl = l[0] * l[4] * l[8];
-            det * dl * dl
-        } else {
-            det
-        };
+        b.s_det[blk] = det;
         let gated = matches!(
             kind,
             BlockKind::Gyro | BlockKind::Acc | BlockKind::Marker | BlockKind::Encoder
@@ -1987,22 +1930,6 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         let reject = gated && thr > zero && !(nis <= thr);
         let alpha = self.cfg.adaptive_noise;
         if !reject
-            && alpha > zero
-            && matches!(kind, BlockKind::Gyro | BlockKind::Acc)
-            && nis.is_finite()
-            && full
-        {
-            adapt_full_covariance(
-                &mut b.noise_cov[9 * blk..9 * blk + 9],
-                &mut b.noise_chol[9 * blk..9 * blk + 9],
-                &s,
-                &rr,
-                b.noise_floor[blk],
-                alpha,
-            );
-            let cov = &b.noise_cov[9 * blk..9 * blk + 9];
-            b.noise_imu[blk] = ((cov[0] + cov[4] + cov[8]) / R::from_f64(3.0)).sqrt();
-        } else if !reject
             && alpha > zero
             && matches!(kind, BlockKind::Gyro | BlockKind::Acc)
             && nis.is_finite()
@@ -2188,79 +2115,6 @@ fn block_columns<R: Real>(hb: &[R], nx: usize, d3: usize, sz: usize) -> BlockCol
         }
     }
     (d3, ex, nex)
-}
-
-/// Forward substitution with the lower 3x3 factor `l` (row-major): `e = L^-1 e`, and, when
-/// given, the same for the three `nx`-long rows of `rows` (`H = L^-1 H`).
-fn whiten<R: Real>(l: &[R], e: &mut [R], rows: Option<&mut [R]>, nx: usize) {
-    e[0] = e[0] / l[0];
-    e[1] = (e[1] - l[3] * e[0]) / l[4];
-    e[2] = (e[2] - l[6] * e[0] - l[7] * e[1]) / l[8];
-    if let Some(h) = rows {
-        let (h0, rest) = h.split_at_mut(nx);
-        let (h1, h2) = rest.split_at_mut(nx);
-        for ((a, b), c) in h0.iter_mut().zip(h1.iter_mut()).zip(h2.iter_mut()) {
-            *a = *a / l[0];
-            *b = (*b - l[3] * *a) / l[4];
-            *c = (*c - l[6] * *a - l[7] * *b) / l[8];
-        }
-    }
-}
-
-/// One covariance-matching step of a whitened IMU block's full noise covariance `cov`
-/// (3x3 row-major, factor `chol`): `s` is the whitened innovation covariance `L^-1 S L^-T`
-/// and `rr` the whitened innovation, both at the factor `L = chol` in use. The sample `r r^T -
-/// H Pbar H^T` (unwhitened) has its eigenvalues clamped to `[floor^2, 1e4 floor^2]` (as the
-/// one-variance estimate clamps its sample), so the average stays in that range; a factor
-/// that fails (it cannot, short of non-finite input) keeps the previous covariance.
-fn adapt_full_covariance<R: Real>(
-    cov: &mut [R],
-    chol: &mut [R],
-    s: &[[R; 3]; 3],
-    rr: &[R; 3],
-    floor: R,
-    alpha: R,
-) {
-    let zero = R::from_f64(0.0);
-    let mut l = [zero; 9];
-    l.copy_from_slice(chol);
-    // r = L r', H P H^T = L (S' - I) L^T
-    let mut r = [zero; 3];
-    let mut lc = [zero; 9];
-    for i in 0..3 {
-        for k in 0..=i {
-            r[i] += l[i * 3 + k] * rr[k];
-        }
-        for j in 0..3 {
-            for k in 0..=i {
-                let c = s[k][j] - if k == j { R::from_f64(1.0) } else { zero };
-                lc[i * 3 + j] += l[i * 3 + k] * c;
-            }
-        }
-    }
-    let mut sample = [zero; 9];
-    for i in 0..3 {
-        for j in 0..3 {
-            let mut hph = zero;
-            for k in 0..=j {
-                hph += lc[i * 3 + k] * l[j * 3 + k];
-            }
-            sample[i * 3 + j] = r[i] * r[j] - hph;
-        }
-    }
-    crate::linalg::symmetrize(&mut sample, 3);
-    let fl2 = floor * floor;
-    crate::linalg::clamp_eigenvalues_sym3(&mut sample, fl2, fl2 * R::from_f64(1e4));
-    let mut next = [zero; 9];
-    for i in 0..9 {
-        next[i] = (R::from_f64(1.0) - alpha) * cov[i] + alpha * sample[i];
-    }
-    crate::linalg::symmetrize(&mut next, 3);
-    let mut f = next;
-    if next.iter().all(|v| v.is_finite()) && crate::linalg::cholesky_in_place(&mut f, 3).is_ok() {
-        cov.copy_from_slice(&next);
-        chol.copy_from_slice(&f);
-    }
 }
 
 /// `(dense end, extra columns, count of extra columns)` of a block: see [`block_columns`].

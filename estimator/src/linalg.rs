@@ -362,76 +362,6 @@ pub fn inverse_equilibrated<R: Real>(l: &[R], n: usize, scale: &[R], inv: &mut [
     mirror_upper(inv, n);
 }
 
-/// Clamps the eigenvalues of the symmetric 3x3 matrix `a` (row-major) into `[lo, hi]` in
-/// place: `a = V clamp(D) V^T` from cyclic Jacobi rotations (3x3 reaches rounding level in a
-/// few sweeps). A non-finite `a` is left unchanged; the caller checks.
-pub fn clamp_eigenvalues_sym3<R: Real>(a: &mut [R; 9], lo: R, hi: R) {
-    let zero = R::from_f64(0.0);
-    let one = R::from_f64(1.0);
-    if a.iter().any(|v| !v.is_finite()) {
-        return;
-    }
-    let mut d = *a;
-    let mut v = [one, zero, zero, zero, one, zero, zero, zero, one];
-    for _ in 0..10 {
-        let off = d[1] * d[1] + d[2] * d[2] + d[5] * d[5];
-        let diag = d[0] * d[0] + d[4] * d[4] + d[8] * d[8];
-        if off <= diag * R::EPSILON * R::EPSILON || off == zero {
-            break;
-        }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            let apq = d[p * 3 + q];
-            if apq == zero {
-                continue;
-            }
-            // the rotation that zeroes (p, q): tan of its angle, the smaller root
-            let theta = (d[q * 3 + q] - d[p * 3 + p]) / (R::from_f64(2.0) * apq);
-            let t = if theta.abs() > R::from_f64(1e15) {
-                one / (R::from_f64(2.0) * theta)
-            } else {
-                let t = one / (theta.abs() + (theta * theta + one).sqrt());
-                if theta < zero {
-                    -t
-                } else {
-                    t
-                }
-            };
-            let c = one / (t * t + one).sqrt();
-            let s = t * c;
-            for k in 0..3 {
-                let (x, y) = (d[k * 3 + p], d[k * 3 + q]);
-                d[k * 3 + p] = c * x - s * y;
-                d[k * 3 + q] = s * x + c * y;
-            }
-            for k in 0..3 {
-                let (x, y) = (d[p * 3 + k], d[q * 3 + k]);
-                d[p * 3 + k] = c * x - s * y;
-                d[q * 3 + k] = s * x + c * y;
-            }
-            for k in 0..3 {
-                let (x, y) = (v[k * 3 + p], v[k * 3 + q]);
-                v[k * 3 + p] = c * x - s * y;
-                v[k * 3 + q] = s * x + c * y;
-            }
-        }
-    }
-    let mut e = [d[0], d[4], d[8]];
-    for x in e.iter_mut() {
-        if *x < lo {
-            *x = lo;
-        }
-        if *x > hi {
-            *x = hi;
-        }
-    }
-    for i in 0..3 {
-        for j in 0..3 {
-            a[i * 3 + j] = v[i * 3] * e[0] * v[j * 3] + v[i * 3 + 1] * e[1] * v[j * 3 + 1]
-                + v[i * 3 + 2] * e[2] * v[j * 3 + 2];
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -528,46 +458,5 @@ mod tests {
             let want: f64 = (1..=n).map(|i| (i * i) as f64).sum();
             assert_eq!(dot(&a[..n], &a[..n]), want);
         }
-    }
-
-    #[test]
-    fn clamped_eigenvalues_keep_the_eigenvectors() {
-        // A = Q diag(4, 1, 0.01) Q^T with a rotation Q about a skew axis
-        let (c1, s1) = (0.8f64, 0.6f64);
-        let (c2, s2) = (0.6f64, -0.8f64);
-        let rz = [c1, -s1, 0.0, s1, c1, 0.0, 0.0, 0.0, 1.0];
-        let rx = [1.0, 0.0, 0.0, 0.0, c2, -s2, 0.0, s2, c2];
-        let mut q = [0.0; 9];
-        mul(&rz, &rx, &mut q, 3);
-        let build = |e: [f64; 3]| {
-            let mut a = [0.0; 9];
-            for i in 0..3 {
-                for j in 0..3 {
-                    a[i * 3 + j] = (0..3).map(|k| q[i * 3 + k] * e[k] * q[j * 3 + k]).sum();
-                }
-            }
-            a
-        };
-        let mut a = build([4.0, 1.0, 0.01]);
-        clamp_eigenvalues_sym3(&mut a, 0.0, 100.0);
-        let want = build([4.0, 1.0, 0.01]);
-        for (x, y) in a.iter().zip(&want) {
-            assert!((x - y).abs() < 1e-12, "unclamped changed: {x} vs {y}");
-        }
-        clamp_eigenvalues_sym3(&mut a, 0.1, 2.0);
-        let want = build([2.0, 1.0, 0.1]);
-        for (x, y) in a.iter().zip(&want) {
-            assert!((x - y).abs() < 1e-12, "clamped {x} vs {y}");
-        }
-        // an indefinite matrix is lifted to the floor; a diagonal one is untouched
-        let mut a = [1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 3.0];
-        clamp_eigenvalues_sym3(&mut a, 0.5, 10.0);
-        let want = [1.75, 1.25, 0.0, 1.25, 1.75, 0.0, 0.0, 0.0, 3.0];
-        for (x, y) in a.iter().zip(&want) {
-            assert!((x - y).abs() < 1e-12, "indefinite {x} vs {y}");
-        }
-        let mut a = [2.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 5.0];
-        clamp_eigenvalues_sym3(&mut a, 0.0, 10.0);
-        assert_eq!(a, [2.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 5.0]);
     }
 }

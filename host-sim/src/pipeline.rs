@@ -920,7 +920,6 @@ pub fn convert_config<R: Real>(
             c.variance_floor
         }),
         adaptive_noise: f(c.adaptive_noise),
-        adaptive_noise_full: c.adaptive_noise_full,
         jerk_step: c.jerk_step,
         record_transition: c.record_transition,
         block_nis: c.block_nis,

@@ -92,10 +92,6 @@ acc_range = {}
 # Adaptive IMU noise: forgetting factor per step (0 disables); the [noise] values are then
 # the floors (the sensor noise of a static interval).
 adaptive_noise = {}
-# With adaptive_noise: estimate each IMU block's full 3x3 noise covariance instead of one
-# variance for its three axes (a misfit confined to some directions, such as a planar model's
-# out-of-plane wobble, is down-weighted there only).
-adaptive_noise_full = {}
 # Include the jerk in the prediction step (h^2/2 j of velocity, h^3/6 j of angle, with j the
 # change of the acceleration along the motion, from the dynamics' derivatives and the torque
 # rate): the step's error drops from order h^2 to h^3, so process.qd can be far smaller.
@@ -126,7 +122,6 @@ zero_torque = {}
         f(fl.gyro_range),
         f(fl.acc_range),
         f(fl.adaptive_noise),
-        fl.adaptive_noise_full,
         fl.jerk_step,
         fl.block_nis,
         f(n.gyro),
