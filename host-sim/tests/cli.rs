@@ -1049,3 +1049,65 @@ fn tune_writes_the_most_consistent_setting_and_needs_two_trials() {
         assert!(stderr(&o).contains(want), "{grid}: {}", stderr(&o));
     }
 }
+
+#[test]
+fn evaluate_shows_the_paper_numbers_of_the_data_readme() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let model = data.join("pendulum3");
+    std::fs::create_dir_all(&model).unwrap();
+    for f in ["model.toml", "model.urdf"] {
+        std::fs::copy(models_dir().join("pendulum3").join(f), model.join(f)).unwrap();
+    }
+    let trial = model.join("trial_7.csv");
+    ok(&run(
+        &[
+            "simulate",
+            "--model-dir",
+            s(&model),
+            "--motion",
+            "release",
+            "--duration",
+            "4",
+            "--rate",
+            "100",
+            "--seed",
+            "5",
+            "--out",
+            s(&trial),
+        ],
+        None,
+    ));
+    let readme = data.join("README.md");
+    let table = "| trial | q RMSD per joint (deg) | tau RMSD per joint (N m) |\n|---|---|---|\n";
+    std::fs::write(
+        &readme,
+        format!("The paper's IMU-only results:\n\n{table}| pendulum 7 | 9.1 9.2 9.3 | 1 2 3 |\n"),
+    )
+    .unwrap();
+    let out = ok(&run(
+        &["evaluate", "--data", s(&data), "--format", "markdown"],
+        None,
+    ));
+    let row = out
+        .lines()
+        .find(|l| l.starts_with("| pendulum3 | 7 | imu | calibrated | pin2 |"))
+        .unwrap_or_else(|| panic!("{out}"));
+    assert!(
+        row.contains("| 9.20 |") && row.contains("| 2.00 |"),
+        "{row}"
+    );
+    // a table row that does not read stops evaluate before it runs, naming the line
+    std::fs::write(
+        &readme,
+        format!("The paper's IMU-only results:\n\n{table}| pendulum seven | 9.1 | 1 |\n"),
+    )
+    .unwrap();
+    let o = run(&["evaluate", "--data", s(&data)], None);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("README.md: line 5") && stderr(&o).contains("trial number"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -286,38 +286,42 @@ pub fn check_reference<M: DynamicsModel<f64>>(
 /// recorded trial `trial` of `model` (`kuka_iiwa7` or `pendulum3`), as (met, description)
 /// per check: KUKA q mean at most 1.0 deg, every joint at most the larger of the paper's and
 /// 2.0 deg, torque at most the paper's on every joint; pendulum every joint at most the larger
-/// of the paper's and the authors'-filter value.
+/// of the paper's and the authors'-filter value. Numbers from `refs` (a data README's table,
+/// else built in); for a trial without them (a held-back trial whose README does not list
+/// it) only the bounds that need none are checked: the KUKA mean and 2.0 deg per joint.
 pub fn calibrated_bounds(
     model: &str,
     trial: u32,
     r: &[dynamocap_host_sim::pipeline::JointRmsd],
+    refs: &dynamocap_host_sim::reference_numbers::References,
 ) -> Vec<(bool, String)> {
-    use dynamocap_host_sim::reference_numbers::{lookup, AUTHORS_FILTER, PAPER_IMU_ONLY};
-    let paper = lookup(PAPER_IMU_ONLY, model, trial).expect("paper numbers for the trial");
-    let pq = paper.q_deg.unwrap();
+    let paper = refs.paper(model, trial).unwrap_or_default();
+    let authors = refs.authors(model, trial).unwrap_or_default();
+    let at = |v: &Option<Vec<f64>>, j: usize| v.as_ref().and_then(|v| v.get(j).copied());
     let mut out = Vec::new();
     if model == "kuka_iiwa7" {
         let mean = r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64;
         out.push((mean <= 1.0, format!("mean q {mean:.3} deg vs 1.0")));
-        for (j, p) in r.iter().zip(pq) {
-            let b = p.max(2.0);
+        for (k, j) in r.iter().enumerate() {
+            let b = at(&paper.q_deg, k).unwrap_or(0.0).max(2.0);
             out.push((
                 j.q_deg <= b,
                 format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
             ));
-        }
-        for (j, p) in r.iter().zip(paper.tau_nm.unwrap()) {
-            out.push((
-                j.tau_nm <= *p,
-                format!("{} tau {:.3} N m vs paper {p}", j.joint, j.tau_nm),
-            ));
+            if let Some(p) = at(&paper.tau_nm, k) {
+                out.push((
+                    j.tau_nm <= p,
+                    format!("{} tau {:.3} N m vs paper {p}", j.joint, j.tau_nm),
+                ));
+            }
         }
     } else {
-        let aq = lookup(AUTHORS_FILTER, model, trial)
-            .and_then(|a| a.q_deg)
-            .expect("authors' numbers for the trial");
-        for ((j, p), a) in r.iter().zip(pq).zip(aq) {
-            let b = p.max(*a);
+        for (k, j) in r.iter().enumerate() {
+            let b = match (at(&paper.q_deg, k), at(&authors.q_deg, k)) {
+                (Some(p), Some(a)) => p.max(a),
+                (Some(v), None) | (None, Some(v)) => v,
+                (None, None) => continue,
+            };
             out.push((
                 j.q_deg <= b,
                 format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),

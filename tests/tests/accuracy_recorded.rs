@@ -15,7 +15,7 @@
 use dynamocap_host_sim::cli::evaluate::{evaluate_all, Entry, MeasurementSet};
 use dynamocap_host_sim::io::Trial;
 use dynamocap_host_sim::pipeline::{JointRmsd, Precision};
-use dynamocap_host_sim::reference_numbers::{lookup, AUTHORS_FILTER};
+use dynamocap_host_sim::reference_numbers::References;
 use dynamocap_tests::{calibrated_bounds, model_torque_floor, shared_dir};
 
 /// Every (whole trial, after 1 s) score of an entry, labelled.
@@ -36,6 +36,7 @@ fn recorded_trials_meet_the_accuracy_bounds() {
     let Some(shared) = shared_dir("recorded_trials_meet_the_accuracy_bounds") else {
         return;
     };
+    let refs = References::for_data(&shared.join("data")).expect("the data README reads");
     let entries = evaluate_all(&shared.join("data"), None, Precision::F64).expect("evaluate");
     let mut failures = Vec::new();
     let mut checked = 0;
@@ -43,7 +44,14 @@ fn recorded_trials_meet_the_accuracy_bounds() {
         .iter()
         .filter(|e| e.measurements == MeasurementSet::Imu)
     {
-        let authors = lookup(AUTHORS_FILTER, &e.model, e.trial);
+        let authors = refs.authors(&e.model, e.trial);
+        if refs.paper(&e.model, e.trial).is_none() && e.calibrated {
+            // a held-back trial the README does not list: what needs no numbers is checked
+            eprintln!(
+                "note {} trial {}: no paper numbers (README.md or built in): only the bounds that need none",
+                e.model, e.trial
+            );
+        }
         for (span, r) in scores(e) {
             let label = format!(
                 "{} trial {} ({}, {span})",
@@ -59,7 +67,7 @@ fn recorded_trials_meet_the_accuracy_bounds() {
                 }
             };
             if !e.calibrated {
-                if let Some(q) = authors.and_then(|a| a.q_deg) {
+                if let Some(q) = authors.as_ref().and_then(|a| a.q_deg.as_ref()) {
                     for (j, b) in r.iter().zip(q) {
                         check(
                             j.q_deg <= *b,
@@ -67,7 +75,7 @@ fn recorded_trials_meet_the_accuracy_bounds() {
                         );
                     }
                 }
-                if let Some(tau) = authors.and_then(|a| a.tau_nm) {
+                if let Some(tau) = authors.as_ref().and_then(|a| a.tau_nm.as_ref()) {
                     let model_dir = shared.join("data").join(&e.model);
                     let trial = Trial::read(model_dir.join(format!("trial_{}.csv", e.trial)))
                         .expect("trial reads");
@@ -90,7 +98,7 @@ fn recorded_trials_meet_the_accuracy_bounds() {
                 }
                 continue;
             }
-            for (ok, what) in calibrated_bounds(&e.model, e.trial, r) {
+            for (ok, what) in calibrated_bounds(&e.model, e.trial, r, &refs) {
                 check(ok, what);
             }
         }

@@ -10,6 +10,7 @@ use dynamocap_host_sim::cli::run::RmsdSet;
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
 use dynamocap_host_sim::pipeline::{run_trial, Precision, RunOptions};
+use dynamocap_host_sim::reference_numbers::References;
 use dynamocap_tests::{calibrated_bounds, shared_dir};
 use std::path::Path;
 
@@ -19,6 +20,7 @@ fn kuka_calibration_matches_oracle_rotations() {
         return;
     };
     let dir = shared.join("data/kuka_iiwa7");
+    let refs = References::for_data(&shared.join("data")).expect("the data README reads");
     let model = load_model_dir(&dir, Default::default()).unwrap();
     let model_toml = std::fs::read_to_string(dir.join("model.toml")).unwrap();
     let oracle_toml = std::fs::read_to_string(dir.join("oracle_imu_rotations.toml")).unwrap();
@@ -126,7 +128,7 @@ fn kuka_calibration_matches_oracle_rotations() {
                     .map(|j| (j.tau_nm * 100.0).round() / 100.0)
                     .collect::<Vec<_>>()
             );
-            for (ok, what) in calibrated_bounds("kuka_iiwa7", n, &r) {
+            for (ok, what) in calibrated_bounds("kuka_iiwa7", n, &r, &refs) {
                 assert!(ok, "{from} -> {to}: {what}");
             }
         }

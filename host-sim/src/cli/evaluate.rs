@@ -13,7 +13,7 @@ use super::{
 use crate::config::RunConfig;
 use crate::io::Trial;
 use crate::pipeline::{first_sample_pose, JointRmsd, Precision, RunOptions};
-use crate::reference_numbers::{lookup, TrialNumbers, AUTHORS_FILTER, PAPER_IMU_ONLY};
+use crate::reference_numbers::{Numbers, References};
 use dynamocap_codegen::LoadedModel;
 
 /// Shown at the end of `dynamocap evaluate --help`.
@@ -27,7 +27,10 @@ only with the registration of model.toml as given; IMU only with the registratio
 from that trial's IMU data (start pose = the trial's first-sample pose); where the model has
 markers and the trial their columns, IMU + markers, and IMU + markers + zero torque where the
 trial's free_swing flag is 1. Configuration per model: CONFIGS/<model dir name>.toml, default
-the files shipped in host-sim/configs/.
+the files shipped in host-sim/configs/. The paper's numbers in the table come from DIR/README.md
+where its table of the paper's IMU-only results lists the trial (rows \"| <system> <N> .. | q
+per joint | tau per joint |\", <system> the start of the model directory's name), else from the
+numbers built in for the public trials.
 
 --format json prints {\"trials\": [{\"model\", \"trial\", \"measurements\": \"imu\" | \"imu+markers\" |
 \"imu+markers+zero_torque\", \"registration\": \"given\" | \"calibrated\", \"rmsd\": {\"<joint>\":
@@ -284,8 +287,9 @@ fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
     }
 }
 
-/// The Markdown table: one row per joint and a mean row per run.
-pub fn entries_markdown(entries: &[Entry]) -> String {
+/// The Markdown table: one row per joint and a mean row per run, beside the numbers of
+/// `refs`.
+pub fn entries_markdown(entries: &[Entry], refs: &References) -> String {
     let mut s = String::new();
     s.push_str(
         "RMSD per joint against the trials' ground truth: q in deg, tau in N m; whole trial and without the first second. \
@@ -295,16 +299,17 @@ pub fn entries_markdown(entries: &[Entry]) -> String {
     s.push_str("|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for e in entries {
         let imu = e.measurements == MeasurementSet::Imu;
-        let paper: Option<&TrialNumbers> = if imu {
-            lookup(PAPER_IMU_ONLY, &e.model, e.trial)
+        let paper = if imu {
+            refs.paper(&e.model, e.trial)
         } else {
             None
         };
-        let authors: Option<&TrialNumbers> = if imu && !e.calibrated {
-            lookup(AUTHORS_FILTER, &e.model, e.trial)
+        let authors = if imu && !e.calibrated {
+            refs.authors(&e.model, e.trial)
         } else {
             None
         };
+        let (paper, authors) = (paper.as_ref(), authors.as_ref());
         let reg = if e.calibrated { "calibrated" } else { "given" };
         let Some(whole) = &e.rmsd.whole else {
             s.push_str(&format!(
@@ -316,9 +321,15 @@ pub fn entries_markdown(entries: &[Entry]) -> String {
             continue;
         };
         let after: Option<&Vec<JointRmsd>> = e.rmsd.after_1s.as_ref();
-        let refv = |r: Option<&TrialNumbers>, q: bool, j: usize| {
-            r.and_then(|r| if q { r.q_deg } else { r.tau_nm })
-                .and_then(|v| v.get(j).copied())
+        let refv = |r: Option<&Numbers>, q: bool, j: usize| {
+            r.and_then(|r| {
+                if q {
+                    r.q_deg.as_ref()
+                } else {
+                    r.tau_nm.as_ref()
+                }
+            })
+            .and_then(|v| v.get(j).copied())
         };
         for (j, r) in whole.iter().enumerate() {
             let a = after.and_then(|a| a.get(j));
@@ -339,9 +350,15 @@ pub fn entries_markdown(entries: &[Entry]) -> String {
             ));
         }
         let n = whole.len();
-        let refmean = |r: Option<&TrialNumbers>, q: bool| {
-            r.and_then(|r| if q { r.q_deg } else { r.tau_nm })
-                .and_then(|v| mean(v.iter().take(n).copied()))
+        let refmean = |r: Option<&Numbers>, q: bool| {
+            r.and_then(|r| {
+                if q {
+                    r.q_deg.as_ref()
+                } else {
+                    r.tau_nm.as_ref()
+                }
+            })
+            .and_then(|v| mean(v.iter().take(n).copied()))
         };
         s.push_str(&format!(
             "| {} | {} | {} | {reg} | **mean** | **{}** | **{}** | {} | {} | **{}** | **{}** | {} | {} |\n",
@@ -377,10 +394,12 @@ pub fn entries_markdown(entries: &[Entry]) -> String {
 /// `dynamocap evaluate`.
 pub fn evaluate(a: &EvaluateArgs) -> CliResult {
     let start = std::time::Instant::now();
+    // read first: a README table that does not read stops before the long runs
+    let refs = References::for_data(&a.data).map_err(CliError::bad)?;
     let entries = evaluate_all(&a.data, a.config_dir.as_deref(), a.precision.into())?;
     match a.format {
         EvalFormat::Json => println!("{}", super::to_json_pretty(&entries_json(&entries))),
-        EvalFormat::Markdown => print!("{}", entries_markdown(&entries)),
+        EvalFormat::Markdown => print!("{}", entries_markdown(&entries, &refs)),
     }
     eprintln!(
         "evaluated {} runs in {:.1} s",
