@@ -53,10 +53,12 @@ pub struct RunOutput {
     /// used, and the mean normalized innovation squared over those steps.
     pub block_nis: Vec<(String, usize, f64)>,
     /// The normalized innovation squared per sample and block (`[sample][block]`, block
-    /// order as `block_nis`): NaN where the block was not used or `filter.block_nis` is off.
+    /// order as `block_nis`): NaN where the block was not used; empty when
+    /// `filter.block_nis` is off.
     pub step_nis: Vec<Vec<f64>>,
     /// The natural log of the determinant of each block's innovation covariance per sample
-    /// (`[sample][block]`, NaN as in `step_nis`): with the NIS, the block's log-likelihood.
+    /// (`[sample][block]`, NaN and empty as in `step_nis`): with the NIS, the block's
+    /// log-likelihood.
     pub step_log_det_s: Vec<Vec<f64>>,
     /// The blocks of [`RunOptions::hold_out`], in its order, with their residuals.
     pub held_out: Vec<HeldOutBlock>,
@@ -693,8 +695,8 @@ fn run_generic<R: Real>(
         rotation_cov: Vec::new(),
         filter_seconds: 0.0,
         block_nis: Vec::new(),
-        step_nis: Vec::with_capacity(steps),
-        step_log_det_s: Vec::with_capacity(steps),
+        step_nis: Vec::with_capacity(if cfg.filter.block_nis { steps } else { 0 }),
+        step_log_det_s: Vec::with_capacity(if cfg.filter.block_nis { steps } else { 0 }),
         held_out: opts
             .hold_out
             .iter()
@@ -746,22 +748,28 @@ fn run_generic<R: Real>(
             zero_torque: &zt,
         };
         let d = f.step(t[k], &meas).map_err(|e| RunError(e.to_string()))?;
-        let mut row = vec![f64::NAN; nb];
-        let mut log_det = vec![f64::NAN; nb];
-        for (b, v) in row.iter_mut().enumerate() {
+        // the per-step rows only when computed (NaN otherwise); the counts always
+        let rows = cfg.filter.block_nis;
+        let mut row = if rows { vec![f64::NAN; nb] } else { Vec::new() };
+        let mut log_det = row.clone();
+        for b in 0..nb {
             let (st, nis) = f.block_status(b);
             if st == dynamocap_estimator::filter::BlockStatus::Used {
-                *v = nis.to_f64();
-                log_det[b] = f.block_innovation_det(b).to_f64().ln();
+                if rows {
+                    row[b] = nis.to_f64();
+                    log_det[b] = f.block_innovation_det(b).to_f64().ln();
+                }
                 // the first sample has no prediction step: its innovation is the prior's
                 if k > 0 {
-                    nis_sum[b] += *v;
+                    nis_sum[b] += nis.to_f64();
                     nis_cnt[b] += 1;
                 }
             }
         }
-        out.step_nis.push(row);
-        out.step_log_det_s.push(log_det);
+        if rows {
+            out.step_nis.push(row);
+            out.step_log_det_s.push(log_det);
+        }
         for ((h, &(i, is_acc)), o) in held.iter().zip(&hold).zip(out.held_out.iter_mut()) {
             let range = if is_acc {
                 cfg.filter.acc_range
