@@ -1051,7 +1051,7 @@ fn tune_writes_the_most_consistent_setting_and_needs_two_trials() {
 }
 
 #[test]
-fn evaluate_shows_the_paper_numbers_of_the_data_readme() {
+fn evaluate_shows_the_readme_numbers_and_scores_past_a_bad_trial() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let model = data.join("pendulum3");
@@ -1110,4 +1110,23 @@ fn evaluate_shows_the_paper_numbers_of_the_data_readme() {
         "{}",
         stderr(&o)
     );
+    // a trial that does not read fails its own row only: the others are still scored
+    std::fs::remove_file(&readme).unwrap();
+    std::fs::write(model.join("trial_8.csv"), "t,pin1.q\n0.0,zero\n").unwrap();
+    let o = run(&["evaluate", "--data", s(&data), "--format", "json"], None);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 of 5 runs failed") && stderr(&o).contains("trial_8.csv"),
+        "{}",
+        stderr(&o)
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).expect("the JSON is printed");
+    let runs = doc["trials"].as_array().unwrap();
+    let failed: Vec<_> = runs.iter().filter(|r| !r["error"].is_null()).collect();
+    assert_eq!(failed.len(), 1, "{doc}");
+    assert_eq!(failed[0]["trial"], 8);
+    assert!(failed[0]["error"].as_str().unwrap().contains("trial_8.csv"));
+    assert!(runs
+        .iter()
+        .any(|r| r["trial"] == 7 && r["registration"] == "calibrated" && r["rmsd"].is_object()));
 }

@@ -20,6 +20,13 @@ use dynamocap_tests::{calibrated_bounds, model_torque_floor, shared_dir};
 
 /// Every (whole trial, after 1 s) score of an entry, labelled.
 fn scores(e: &Entry) -> Vec<(&'static str, &Vec<JointRmsd>)> {
+    assert!(
+        e.error.is_none(),
+        "{} trial {}: {:?}",
+        e.model,
+        e.trial,
+        e.error
+    );
     let mut v = Vec::new();
     if let Some(w) = &e.rmsd.whole {
         v.push(("whole trial", w));

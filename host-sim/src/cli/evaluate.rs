@@ -35,7 +35,9 @@ numbers built in for the public trials.
 --format json prints {\"trials\": [{\"model\", \"trial\", \"measurements\": \"imu\" | \"imu+markers\" |
 \"imu+markers+zero_torque\", \"registration\": \"given\" | \"calibrated\", \"rmsd\": {\"<joint>\":
 {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..}, \"gravity_tilt_deg\": the base tilt
-calibrate estimated for a calibrated run (estimate.gravity_tilt), else null}, ..]}.";
+calibrate estimated for a calibrated run (estimate.gravity_tilt), else null, \"error\": why the
+run failed, else null}, ..]}. A trial that does not read or match its model, or a calibration
+that stops, fails that run only: the others go on, and the exit status is 2 at the end.";
 
 /// Output format of `evaluate`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -100,6 +102,33 @@ pub struct Entry {
     pub rmsd: RmsdSet,
     /// The base tilt (deg) calibrate estimated and used (`estimate.gravity_tilt`), else `None`.
     pub gravity_tilt_deg: Option<f64>,
+    /// Why this run failed (a trial that does not read or match the model, a calibration
+    /// that stops): the other runs go on, and `evaluate` exits with status 2 at the end.
+    pub error: Option<String>,
+}
+
+impl Entry {
+    fn failed(
+        model: &str,
+        trial: u32,
+        set: MeasurementSet,
+        calibrated: bool,
+        e: &CliError,
+    ) -> Self {
+        Entry {
+            model: model.to_string(),
+            trial,
+            measurements: set,
+            calibrated,
+            rmsd: RmsdSet {
+                whole: None,
+                after_1s: None,
+                free_swing: None,
+            },
+            gravity_tilt_deg: None,
+            error: Some(e.to_string()),
+        }
+    }
 }
 
 /// Trial files `trial_N.csv` of a directory, sorted by N.
@@ -208,41 +237,16 @@ pub fn evaluate_all(
         let base = model_config(config_dir, &name)?;
         for (n, path) in trials {
             bar.update(done, total);
-            let trial = read_trial(&path, false)?;
-            check_model_matches_trial(&model, &trial, &path, &base, None)?;
-            let opts = RunOptions {
-                precision,
-                q0: None,
-                hold_out: Vec::new(),
-            };
-            for set in measurement_sets(&model, &trial) {
-                let cfg = config_for(&base, set);
-                let out = run_with_progress(&model, &trial, &cfg, &opts, "")?;
-                entries.push(Entry {
-                    model: name.clone(),
-                    trial: n,
-                    measurements: set,
-                    calibrated: false,
-                    rmsd: RmsdSet::of(&model, &trial, &out),
-                    gravity_tilt_deg: None,
-                });
-                if set == MeasurementSet::Imu {
-                    // the registration from this trial's IMU data, started at its first-sample pose
-                    let q0 = first_sample_pose(&model, &trial, &cfg);
-                    let cal = crate::calibrate::calibrate(&model, &trial, &cfg, q0.as_deref())
-                        .map_err(|e| {
-                            CliError::bad(format!("{}: calibrate: {e}", path.display()))
-                        })?;
-                    let calibrated = cal.apply(&model);
-                    let out = run_with_progress(&calibrated, &trial, &cfg, &opts, "")?;
-                    entries.push(Entry {
-                        model: name.clone(),
-                        trial: n,
-                        measurements: set,
-                        calibrated: true,
-                        rmsd: RmsdSet::of(&model, &trial, &out),
-                        gravity_tilt_deg: cal.accepted_gravity().map(|g| g.tilt_deg),
-                    });
+            match read_trial(&path, false).and_then(|trial| {
+                check_model_matches_trial(&model, &trial, &path, &base, None)?;
+                Ok(trial)
+            }) {
+                Ok(trial) => entries.extend(evaluate_trial(
+                    &model, &name, n, &path, &trial, &base, precision,
+                )),
+                Err(e) => {
+                    warn(format!("{e}; the other trials go on"));
+                    entries.push(Entry::failed(&name, n, MeasurementSet::Imu, false, &e));
                 }
             }
             done += 1;
@@ -250,6 +254,65 @@ pub fn evaluate_all(
     }
     bar.update(total, total);
     Ok(entries)
+}
+
+/// Every run of one trial (see [`evaluate_all`]); a run that fails is an entry with its
+/// error, and the trial's other runs go on.
+fn evaluate_trial(
+    model: &LoadedModel,
+    name: &str,
+    n: u32,
+    path: &Path,
+    trial: &Trial,
+    base: &RunConfig,
+    precision: Precision,
+) -> Vec<Entry> {
+    let opts = RunOptions {
+        precision,
+        q0: None,
+        hold_out: Vec::new(),
+    };
+    let mut entries = Vec::new();
+    let mut push = |set, calibrated, r: CliResult<Entry>| match r {
+        Ok(e) => entries.push(e),
+        Err(e) => {
+            warn(format!("{e}; the other runs go on"));
+            entries.push(Entry::failed(name, n, set, calibrated, &e));
+        }
+    };
+    for set in measurement_sets(model, trial) {
+        let cfg = config_for(base, set);
+        let given = run_with_progress(model, trial, &cfg, &opts, "").map(|out| Entry {
+            model: name.to_string(),
+            trial: n,
+            measurements: set,
+            calibrated: false,
+            rmsd: RmsdSet::of(model, trial, &out),
+            gravity_tilt_deg: None,
+            error: None,
+        });
+        push(set, false, given);
+        if set == MeasurementSet::Imu {
+            // the registration from this trial's IMU data, started at its first-sample pose
+            let calibrated = (|| {
+                let q0 = first_sample_pose(model, trial, &cfg);
+                let cal = crate::calibrate::calibrate(model, trial, &cfg, q0.as_deref())
+                    .map_err(|e| CliError::bad(format!("{}: calibrate: {e}", path.display())))?;
+                let out = run_with_progress(&cal.apply(model), trial, &cfg, &opts, "")?;
+                Ok(Entry {
+                    model: name.to_string(),
+                    trial: n,
+                    measurements: set,
+                    calibrated: true,
+                    rmsd: RmsdSet::of(model, trial, &out),
+                    gravity_tilt_deg: cal.accepted_gravity().map(|g| g.tilt_deg),
+                    error: None,
+                })
+            })();
+            push(set, true, calibrated);
+        }
+    }
+    entries
 }
 
 /// The JSON document.
@@ -265,6 +328,7 @@ pub fn entries_json(entries: &[Entry]) -> Value {
                 "rmsd": rmsd_json(&e.rmsd.whole),
                 "rmsd_after_1s": rmsd_json(&e.rmsd.after_1s),
                 "gravity_tilt_deg": e.gravity_tilt_deg,
+                "error": e.error,
             })
         })
         .collect();
@@ -311,6 +375,16 @@ pub fn entries_markdown(entries: &[Entry], refs: &References) -> String {
         };
         let (paper, authors) = (paper.as_ref(), authors.as_ref());
         let reg = if e.calibrated { "calibrated" } else { "given" };
+        if let Some(err) = &e.error {
+            s.push_str(&format!(
+                "| {} | {} | {} | {reg} | (failed: {}) | | | | | | | | |\n",
+                e.model,
+                e.trial,
+                e.measurements.name(),
+                err.replace('|', "/")
+            ));
+            continue;
+        }
         let Some(whole) = &e.rmsd.whole else {
             s.push_str(&format!(
                 "| {} | {} | {} | {reg} | (no ground truth) | | | | | | | | |\n",
@@ -400,6 +474,15 @@ pub fn evaluate(a: &EvaluateArgs) -> CliResult {
     match a.format {
         EvalFormat::Json => println!("{}", super::to_json_pretty(&entries_json(&entries))),
         EvalFormat::Markdown => print!("{}", entries_markdown(&entries, &refs)),
+    }
+    let failed: Vec<&Entry> = entries.iter().filter(|e| e.error.is_some()).collect();
+    if let Some(first) = failed.first() {
+        return Err(CliError::bad(format!(
+            "{} of {} runs failed (the table has the others); the first: {}",
+            failed.len(),
+            entries.len(),
+            first.error.as_deref().unwrap_or_default()
+        )));
     }
     eprintln!(
         "evaluated {} runs in {:.1} s",
