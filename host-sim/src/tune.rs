@@ -282,3 +282,251 @@ pub fn tune(
     scores.sort_by(|a, b| a.score_deg.total_cmp(&b.score_deg));
     Ok(scores)
 }
+
+/// The value of the dotted `key` in `cfg`, if the configuration has one there.
+pub fn value_of(cfg: &RunConfig, key: &str) -> Option<toml::Value> {
+    let mut node = toml::Value::try_from(cfg).ok()?;
+    for p in key.split('.') {
+        node = node.as_table()?.get(p)?.clone();
+    }
+    Some(node)
+}
+
+/// Whether two TOML values are the same setting (numbers compared as numbers: `1` is `1.0`).
+fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
+    let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+    match (num(a), num(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+/// Where a coordinate search starts: per axis the index of `base`'s own value of the key
+/// where the axis has it, else the axis's middle value.
+pub fn start_indices(base: &RunConfig, axes: &[GridAxis]) -> Vec<usize> {
+    axes.iter()
+        .map(|ax| {
+            value_of(base, &ax.key)
+                .and_then(|v| ax.values.iter().position(|x| same_value(x, &v)))
+                .unwrap_or(ax.values.len() / 2)
+        })
+        .collect()
+}
+
+/// A coordinate search over the grid: the scores of the settings it visited, best first
+/// ([`SettingScore::setting`] indexes the grid), and the number of sweeps.
+#[derive(Clone, Debug)]
+pub struct SearchResult {
+    /// The visited settings' scores, best first.
+    pub scores: Vec<SettingScore>,
+    /// Sweeps over the axes, the last of which moved nothing.
+    pub sweeps: usize,
+}
+
+/// The search of [`coordinate_search`] over any scorer: grid points are index vectors (one
+/// index per axis, axis `k` of length `lens[k]`) and `score(points)` scores a batch of them
+/// (lower is better; infinite for a failure), each point once. Returns the scores of every
+/// visited point by its flat index (the last axis fastest) and the number of sweeps.
+pub fn pattern_search<E>(
+    lens: &[usize],
+    start: &[usize],
+    score: &mut dyn FnMut(&[Vec<usize>]) -> Result<Vec<f64>, E>,
+) -> Result<(Vec<Option<f64>>, usize), E> {
+    let index = |at: &[usize]| at.iter().zip(lens).fold(0, |acc, (i, n)| acc * n + i);
+    let mut scored: Vec<Option<f64>> = vec![None; lens.iter().product()];
+    let mut score_points =
+        |points: &[Vec<usize>], scored: &mut Vec<Option<f64>>| -> Result<(), E> {
+            let mut todo: Vec<Vec<usize>> = Vec::new();
+            for p in points {
+                if scored[index(p)].is_none() && !todo.contains(p) {
+                    todo.push(p.clone());
+                }
+            }
+            if todo.is_empty() {
+                return Ok(());
+            }
+            for (p, v) in todo.iter().zip(score(&todo)?) {
+                scored[index(p)] = Some(v);
+            }
+            Ok(())
+        };
+    let score_at = |scored: &[Option<f64>], p: &[usize]| scored[index(p)].unwrap_or(f64::INFINITY);
+    // the best of `points` if strictly better than `at`
+    let better = |scored: &[Option<f64>], at: &[usize], points: &[Vec<usize>]| {
+        let mut best = at.to_vec();
+        for p in points {
+            if score_at(scored, p) < score_at(scored, &best) {
+                best = p.clone();
+            }
+        }
+        (best != at).then_some(best)
+    };
+    let mut at = start.to_vec();
+    let mut sweeps = 0;
+    loop {
+        sweeps += 1;
+        let mut moved = false;
+        for ax in 0..lens.len() {
+            let line: Vec<Vec<usize>> = (0..lens[ax])
+                .map(|v| {
+                    let mut p = at.clone();
+                    p[ax] = v;
+                    p
+                })
+                .collect();
+            score_points(&line, &mut scored)?;
+            if let Some(b) = better(&scored, &at, &line) {
+                moved = true;
+                at = b;
+            }
+        }
+        if !moved {
+            // no axis alone improves: one step along two axes at once (a valley along a
+            // ratio, such as gyro against accelerometer noise, that single axes cannot follow)
+            let mut diagonal = Vec::new();
+            for i in 0..lens.len() {
+                for j in i + 1..lens.len() {
+                    for (di, dj) in [(-1i64, -1i64), (-1, 1), (1, -1), (1, 1)] {
+                        let (a, b) = (at[i] as i64 + di, at[j] as i64 + dj);
+                        if a >= 0 && b >= 0 && (a as usize) < lens[i] && (b as usize) < lens[j] {
+                            let mut p = at.clone();
+                            p[i] = a as usize;
+                            p[j] = b as usize;
+                            diagonal.push(p);
+                        }
+                    }
+                }
+            }
+            score_points(&diagonal, &mut scored)?;
+            if let Some(b) = better(&scored, &at, &diagonal) {
+                moved = true;
+                at = b;
+            }
+        }
+        if !moved || sweeps >= 10 {
+            return Ok((scored, sweeps));
+        }
+    }
+}
+
+/// Coordinate search over `grid` (= [`settings`]`(base, axes)`, the last axis fastest) from
+/// the indices `start`: each sweep takes the axes in turn and scores every value of one axis
+/// with the others at the current best (a setting is scored once), moving to a strictly better
+/// one. After a sweep that moved nothing it scores the diagonal neighbours (one step along
+/// each of two axes) and goes on from the best if it is better; it stops when they are not,
+/// or after 10 sweeps. Far fewer calibrations than the whole grid (about the sum of the
+/// axes' lengths per sweep instead of their product), at the risk of stopping at a local
+/// best. Arguments otherwise as [`tune`].
+#[allow(clippy::too_many_arguments)]
+pub fn coordinate_search(
+    model: &LoadedModel,
+    trials: &[Trial],
+    q0: &[Option<Vec<f64>>],
+    axes: &[GridAxis],
+    grid: &[Setting],
+    start: &[usize],
+    threads: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<SearchResult, RunError> {
+    let lens: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
+    if start.len() != axes.len() || start.iter().zip(&lens).any(|(s, n)| s >= n) {
+        return Err(RunError("the search's start is not on the grid".into()));
+    }
+    if grid.len() != lens.iter().product::<usize>() {
+        return Err(RunError("the settings are not the axes' grid".into()));
+    }
+    let index = |at: &[usize]| at.iter().zip(&lens).fold(0, |acc, (i, n)| acc * n + i);
+    let mut kept: Vec<Option<SettingScore>> = vec![None; grid.len()];
+    let mut done = 0;
+    let (_, sweeps) = pattern_search(&lens, start, &mut |points: &[Vec<usize>]| {
+        let todo: Vec<usize> = points.iter().map(|p| index(p)).collect();
+        let batch: Vec<Setting> = todo.iter().map(|&i| grid[i].clone()).collect();
+        let offset = done;
+        let scores = tune(model, trials, q0, &batch, threads, &|d, t| {
+            progress(offset + d, offset + t)
+        })?;
+        done += batch.len() * trials.len();
+        let mut values = vec![f64::INFINITY; todo.len()];
+        for mut s in scores {
+            values[s.setting] = s.score_deg;
+            s.setting = todo[s.setting];
+            let i = s.setting;
+            kept[i] = Some(s);
+        }
+        Ok(values)
+    })?;
+    let mut scores: Vec<SettingScore> = kept.into_iter().flatten().collect();
+    scores.sort_by(|a, b| a.score_deg.total_cmp(&b.score_deg));
+    Ok(SearchResult { scores, sweeps })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs the search on `f`, recording every point scored.
+    fn search(
+        lens: &[usize],
+        start: &[usize],
+        f: impl Fn(&[usize]) -> f64,
+    ) -> (Vec<Option<f64>>, usize, Vec<Vec<usize>>) {
+        let mut seen = Vec::new();
+        let (scores, sweeps) = pattern_search::<()>(lens, start, &mut |pts: &[Vec<usize>]| {
+            seen.extend(pts.iter().cloned());
+            Ok(pts.iter().map(|p| f(p)).collect())
+        })
+        .unwrap();
+        (scores, sweeps, seen)
+    }
+
+    fn best(scores: &[Option<f64>], lens: &[usize]) -> Vec<usize> {
+        let (mut i, _) = scores
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.map(|v| (i, v)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        let mut p = vec![0; lens.len()];
+        for k in (0..lens.len()).rev() {
+            p[k] = i % lens[k];
+            i /= lens[k];
+        }
+        p
+    }
+
+    #[test]
+    fn the_search_finds_a_separable_minimum_with_a_few_points_each_scored_once() {
+        let lens = [7, 5, 6, 4];
+        let target = [5usize, 1, 3, 2];
+        let f = |p: &[usize]| {
+            p.iter()
+                .zip(&target)
+                .map(|(a, b)| (*a as f64 - *b as f64).powi(2))
+                .sum()
+        };
+        let (scores, sweeps, seen) = search(&lens, &[0, 4, 0, 0], f);
+        assert_eq!(best(&scores, &lens), target);
+        let mut unique = seen.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), seen.len(), "a point was scored twice");
+        assert!(seen.len() < 60, "{} of 840 points", seen.len());
+        assert_eq!(sweeps, 2);
+    }
+
+    #[test]
+    fn diagonal_steps_follow_a_valley_no_single_axis_can() {
+        // every single-axis step from the diagonal climbs; the minimum is at (6, 6)
+        let f = |p: &[usize]| {
+            let (i, j) = (p[0] as f64, p[1] as f64);
+            10.0 * (i - j).abs() + (12.0 - i - j).abs()
+        };
+        let (scores, sweeps, _) = search(&[8, 8], &[0, 0], f);
+        assert_eq!(best(&scores, &[8, 8]), vec![6, 6]);
+        // one diagonal step per sweep (the axes alone never move), then a sweep that stops
+        assert_eq!(sweeps, 7);
+        // a scorer's error ends the search with it
+        let r = pattern_search::<&str>(&[3, 3], &[1, 1], &mut |_| Err("no"));
+        assert_eq!(r.unwrap_err(), "no");
+    }
+}

@@ -1037,6 +1037,19 @@ fn tune_writes_the_most_consistent_setting_and_needs_two_trials() {
         text.starts_with("# Filter configuration chosen by `dynamocap tune`"),
         "{text}"
     );
+    assert_eq!(v["grid_size"], 2);
+    assert!(v["sweeps"].is_null(), "{v}");
+    // the coordinate search over the same axis scores it alike and says how it searched
+    let c: Value = serde_json::from_str(&ok(&tune(
+        &[&a, &b],
+        "process.tau_accel=0.05,0.5",
+        &["--format", "json", "--search", "coordinate"],
+    )))
+    .unwrap();
+    assert_eq!(c["best"], v["best"]);
+    assert_eq!(c["scores"][0]["score_deg"], scores[0]["score_deg"]);
+    assert_eq!(c["grid_size"], 2);
+    assert_eq!(c["sweeps"], 1, "{c}");
 
     for (trials, grid, want) in [
         (&[&a][..], "process.tau=1", "two or more trials"),

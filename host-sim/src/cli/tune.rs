@@ -11,7 +11,9 @@ use super::{
     Progress, Staged,
 };
 use crate::pipeline::first_sample_pose;
-use crate::tune::{settings, tune as tune_settings, GridAxis, Setting};
+use crate::tune::{
+    coordinate_search, settings, start_indices, tune as tune_settings, GridAxis, Setting,
+};
 
 /// Shown at the end of `dynamocap tune --help`.
 pub const AFTER_HELP: &str = "\
@@ -35,8 +37,14 @@ angles degrade: keep it at its a-priori value (0: the dynamics carry the velocit
 on the grid. --out writes the base configuration with the best setting, commented.
 
 --format json prints {\"scores\": [{\"setting\": {\"<key>\": value}, \"score_deg\", \"per_imu_deg\":
-{\"<imu>\": deg}, \"gravity_deg\": deg | null, \"error\": text | null}, ..] (best first),
-\"best\": {\"<key>\": value}}.";
+{\"<imu>\": deg}, \"gravity_deg\": deg | null, \"error\": text | null}, ..] (best first; with
+--search coordinate the settings it visited), \"best\": {\"<key>\": value}, \"grid_size\": settings
+in the grid, \"sweeps\": sweeps of the coordinate search | null}.
+
+--search coordinate scores one axis at a time, from the base configuration's own values (an
+axis's middle value where the base's is not on it), until a sweep over the axes moves
+nothing: about the sum of the axes' lengths per sweep instead of their product, at the risk
+of stopping where two axes would only improve together.";
 
 /// Where each trial's start pose comes from.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,6 +53,17 @@ pub enum StartPose {
     FirstSample,
     /// What `calibrate` uses without --q0 (the configuration's pose or a static fit).
     Config,
+}
+
+/// How the grid is searched.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SearchMode {
+    /// Every combination of the axes' values.
+    Grid,
+    /// One axis at a time from the base configuration's values (the middle value where the
+    /// base's is not on the axis), until a sweep over the axes moves nothing: about the sum
+    /// of the axes' lengths per sweep instead of their product.
+    Coordinate,
 }
 
 /// Flags of `dynamocap tune`.
@@ -73,6 +92,9 @@ pub struct TuneArgs {
     /// Output format of the ranking on stdout.
     #[arg(long, value_enum, default_value_t = Format::Table)]
     pub format: Format,
+    /// How the grid is searched.
+    #[arg(long, value_enum, default_value_t = SearchMode::Grid)]
+    pub search: SearchMode,
     /// Calibrations run at once [default: the machine's cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -131,12 +153,32 @@ pub fn tune(a: &TuneArgs) -> CliResult {
         return Err(CliError::bad("--threads must be at least 1"));
     }
     let bar = Mutex::new(Progress::new("tune", grid.len() * trials.len(), 1));
-    let scores = tune_settings(&model, &trials, &q0, &grid, threads, &|d, t| {
+    let report = |d: usize, t: usize| {
         if let Ok(mut b) = bar.lock() {
             b.update(d, t);
         }
-    })
-    .map_err(|e| CliError::bad(e.to_string()))?;
+    };
+    let (scores, sweeps) = match a.search {
+        SearchMode::Grid => (
+            tune_settings(&model, &trials, &q0, &grid, threads, &report)
+                .map_err(|e| CliError::bad(e.to_string()))?,
+            None,
+        ),
+        SearchMode::Coordinate => {
+            let start = start_indices(&base, &axes);
+            let r = coordinate_search(&model, &trials, &q0, &axes, &grid, &start, threads, &report)
+                .map_err(|e| CliError::bad(e.to_string()))?;
+            (r.scores, Some(r.sweeps))
+        }
+    };
+    let searched = match sweeps {
+        None => format!("the whole grid of {} settings", grid.len()),
+        Some(k) => format!(
+            "a coordinate search: {} of the grid's {} settings in {k} sweeps",
+            scores.len(),
+            grid.len()
+        ),
+    };
     let best = scores
         .first()
         .filter(|s| s.score_deg.is_finite())
@@ -168,7 +210,7 @@ pub fn tune(a: &TuneArgs) -> CliResult {
             .map(|(ax, l)| format!("{} = {l}", ax.key))
             .collect();
         let header = format!(
-            "Filter configuration chosen by `dynamocap tune` for {}:\n{}\n(registration consistency {:.3} deg RMS across the trials {})\nover the grid {}.",
+            "Filter configuration chosen by `dynamocap tune` for {}:\n{}\n(registration consistency {:.3} deg RMS across the trials {})\nover the grid {} ({searched}).",
             a.model_dir.display(),
             chosen.join(", "),
             best.score_deg,
@@ -204,12 +246,17 @@ pub fn tune(a: &TuneArgs) -> CliResult {
                     })
                 })
                 .collect();
-            let v = json!({"scores": list, "best": setting_json(&axes, &grid[best.setting])});
+            let v = json!({
+                "scores": list,
+                "best": setting_json(&axes, &grid[best.setting]),
+                "grid_size": grid.len(),
+                "sweeps": sweeps,
+            });
             println!("{}", super::to_json_pretty(&v));
         }
         Format::Table => {
             println!(
-                "registration consistency across {} trials (RMS angle between trials' estimates, deg; lower is better)",
+                "registration consistency across {} trials (RMS angle between trials' estimates, deg; lower is better), {searched}",
                 trials.len()
             );
             let imus: Vec<String> = best.per_imu.iter().map(|(n, _)| n.clone()).collect();
