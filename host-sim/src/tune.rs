@@ -327,11 +327,14 @@ pub struct SearchResult {
 /// index per axis, axis `k` of length `lens[k]`) and `score(points)` scores a batch of them
 /// (lower is better; infinite for a failure), each point once. Returns the scores of every
 /// visited point by its flat index (the last axis fastest) and the number of sweeps.
-pub fn pattern_search<E>(
+pub fn pattern_search<E, F>(
     lens: &[usize],
     start: &[usize],
-    score: &mut dyn FnMut(&[Vec<usize>]) -> Result<Vec<f64>, E>,
-) -> Result<(Vec<Option<f64>>, usize), E> {
+    mut score: F,
+) -> Result<(Vec<Option<f64>>, usize), E>
+where
+    F: FnMut(&[Vec<usize>]) -> Result<Vec<f64>, E>,
+{
     let index = |at: &[usize]| at.iter().zip(lens).fold(0, |acc, (i, n)| acc * n + i);
     let mut scored: Vec<Option<f64>> = vec![None; lens.iter().product()];
     let mut score_points =
@@ -471,7 +474,7 @@ mod tests {
         f: impl Fn(&[usize]) -> f64,
     ) -> (Vec<Option<f64>>, usize, Vec<Vec<usize>>) {
         let mut seen = Vec::new();
-        let (scores, sweeps) = pattern_search::<()>(lens, start, &mut |pts: &[Vec<usize>]| {
+        let (scores, sweeps) = pattern_search::<(), _>(lens, start, |pts: &[Vec<usize>]| {
             seen.extend(pts.iter().cloned());
             Ok(pts.iter().map(|p| f(p)).collect())
         })
@@ -526,7 +529,7 @@ mod tests {
         // one diagonal step per sweep (the axes alone never move), then a sweep that stops
         assert_eq!(sweeps, 7);
         // a scorer's error ends the search with it
-        let r = pattern_search::<&str>(&[3, 3], &[1, 1], &mut |_| Err("no"));
+        let r = pattern_search::<&str, _>(&[3, 3], &[1, 1], |_: &[Vec<usize>]| Err("no"));
         assert_eq!(r.unwrap_err(), "no");
     }
 }
