@@ -628,16 +628,14 @@ fn demo_runs_in_a_fresh_directory() {
     }
 }
 
-#[test]
-fn simulate_then_run_builtin_model() {
-    let dir = tempfile::tempdir().unwrap();
-    let model = models_dir().join("pendulum3");
-    let trial = dir.path().join("sim.csv");
+/// `dynamocap simulate` of a 4 s release at 100 Hz of `model` into `out`.
+fn simulate_release(model: &Path, out: &Path, seed: u64) {
+    let seed = seed.to_string();
     ok(&run(
         &[
             "simulate",
             "--model-dir",
-            s(&model),
+            s(model),
             "--motion",
             "release",
             "--duration",
@@ -645,12 +643,20 @@ fn simulate_then_run_builtin_model() {
             "--rate",
             "100",
             "--seed",
-            "3",
+            &seed,
             "--out",
-            s(&trial),
+            s(out),
         ],
         None,
     ));
+}
+
+#[test]
+fn simulate_then_run_builtin_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = models_dir().join("pendulum3");
+    let trial = dir.path().join("sim.csv");
+    simulate_release(&model, &trial, 3);
     let plot = dir.path().join("p.svg");
     let out = ok(&run(
         &[
@@ -1073,24 +1079,7 @@ fn evaluate_shows_the_readme_numbers_and_scores_past_a_bad_trial() {
         std::fs::copy(models_dir().join("pendulum3").join(f), model.join(f)).unwrap();
     }
     let trial = model.join("trial_7.csv");
-    ok(&run(
-        &[
-            "simulate",
-            "--model-dir",
-            s(&model),
-            "--motion",
-            "release",
-            "--duration",
-            "4",
-            "--rate",
-            "100",
-            "--seed",
-            "5",
-            "--out",
-            s(&trial),
-        ],
-        None,
-    ));
+    simulate_release(&model, &trial, 5);
     let readme = data.join("README.md");
     let table = "| trial | q RMSD per joint (deg) | tau RMSD per joint (N m) |\n|---|---|---|\n";
     std::fs::write(
