@@ -636,11 +636,12 @@ fn replay(out: &Path, root: &Path) {
     let _ = writeln!(w, "/// Degrees of freedom.\npub const DOF: usize = {n};");
     let _ = writeln!(
         w,
-        "/// Filter dimensions.\npub const DIMS: FilterDims = FilterDims {{ dof: {n}, imus: {nimu}, markers: {}, gyro_bias: {}, imu_rotation: {}, torque_rate: {} }};",
+        "/// Filter dimensions.\npub const DIMS: FilterDims = FilterDims {{ dof: {n}, imus: {nimu}, markers: {}, gyro_bias: {}, imu_rotation: {}, torque_rate: {}, acc_bias: {} }};",
         model.markers.len(),
         cfg.estimate.gyro_bias,
         cfg.estimate.imu_rotation,
-        cfg.estimate.torque_rate
+        cfg.estimate.torque_rate,
+        cfg.estimate.acc_bias
     );
     let _ = writeln!(w, "/// Storage the filter needs, f32 elements.\npub const BUFFER_LEN: usize = DIMS.buffer_len();");
     let _ = writeln!(w, "/// Initial state `[q0, qd0 (initial.velocity), tau0 = torque holding q0, qd0 without acceleration]`.\npub static X0: [f32; 3 * DOF] = [{}];", x0.join(", "));

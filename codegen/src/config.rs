@@ -133,6 +133,8 @@ pub struct ProcessSection {
     pub imu_rotation: f64,
     /// Torque-rate random walk, N m/s/sqrt(s) (when `estimate.torque_rate`).
     pub torque_rate: f64,
+    /// Accelerometer bias random walk, m/s^2/sqrt(s) (when `estimate.acc_bias`).
+    pub acc_bias: f64,
     /// Inertia-shaped torque random walk, rad/s^2/sqrt(s) (adds `dt sigma^2 M M^T` to the
     /// torque covariance: the torque changes an acceleration random walk needs).
     pub tau_accel: f64,
@@ -157,6 +159,7 @@ impl Default for ProcessSection {
             gyro_bias: 1e-4,
             imu_rotation: 0.0,
             torque_rate: 0.0,
+            acc_bias: 1e-3,
             tau_accel: 0.0,
             tau_jerk: 0.0,
             tau_pose: 0.0,
@@ -198,6 +201,8 @@ pub struct InitialSection {
     pub imu_rotation_std: f64,
     /// Std of the torque rates, N m/s (when `estimate.torque_rate`).
     pub torque_rate_std: f64,
+    /// Std of the accelerometer biases, m/s^2 (when `estimate.acc_bias`).
+    pub acc_bias_std: f64,
     /// Std of a known start pose (`--q0`, or the first sample of a trial), rad: encoders
     /// give about 0.002; marker-based poses about 0.02. Registration directions that only
     /// the start pose determines are taken from it when this is at most 0.005 rad, and kept
@@ -216,6 +221,7 @@ impl Default for InitialSection {
             gyro_bias_std: 0.02,
             imu_rotation_std: 0.3,
             torque_rate_std: 5.0,
+            acc_bias_std: 0.1,
             known_pose_std: 0.002,
         }
     }
@@ -260,6 +266,8 @@ pub struct EstimateSection {
     pub imu_rotation: bool,
     /// The torque rate per joint (the torque as an integrated random walk).
     pub torque_rate: bool,
+    /// An accelerometer bias per IMU (sensor frame).
+    pub acc_bias: bool,
     /// `dynamocap calibrate` also estimates the gravity direction in the root frame (the
     /// base's tilt), by maximum likelihood over the calibration pass's innovations. Not a
     /// filter state: `run` uses the gravity that model.toml gives (calibrate writes it).
@@ -306,6 +314,7 @@ impl RunConfig {
             ("initial.qd_std", self.initial.qd_std),
             ("initial.tau_std", self.initial.tau_std),
             ("initial.gyro_bias_std", self.initial.gyro_bias_std),
+            ("initial.acc_bias_std", self.initial.acc_bias_std),
             ("initial.imu_rotation_std", self.initial.imu_rotation_std),
             ("initial.torque_rate_std", self.initial.torque_rate_std),
             ("initial.known_pose_std", self.initial.known_pose_std),
@@ -322,6 +331,7 @@ impl RunConfig {
             ("process.qd", self.process.qd),
             ("process.tau", self.process.tau),
             ("process.gyro_bias", self.process.gyro_bias),
+            ("process.acc_bias", self.process.acc_bias),
             ("process.imu_rotation", self.process.imu_rotation),
             ("process.torque_rate", self.process.torque_rate),
             ("process.tau_accel", self.process.tau_accel),
@@ -388,6 +398,7 @@ impl RunConfig {
                 gyro_bias: self.process.gyro_bias,
                 imu_rotation: self.process.imu_rotation,
                 torque_rate: self.process.torque_rate,
+                acc_bias: self.process.acc_bias,
                 tau_accel: self.process.tau_accel,
                 tau_jerk: self.process.tau_jerk,
                 tau_pose: self.process.tau_pose,
@@ -400,6 +411,7 @@ impl RunConfig {
                 gyro_bias: self.initial.gyro_bias_std,
                 imu_rotation: self.initial.imu_rotation_std,
                 torque_rate: self.initial.torque_rate_std,
+                acc_bias: self.initial.acc_bias_std,
             },
             gate_chi2_3: self.filter.gate_chi2_3,
             gate_chi2_1: self.filter.gate_chi2_1,

@@ -62,6 +62,9 @@ pub struct FilterDims {
     /// Estimate the torque rate per joint (n states): the torque becomes an integrated
     /// random walk, `tau+ = tau + h taudot`, with the random walk on `taudot`.
     pub torque_rate: bool,
+    /// Estimate an accelerometer bias per IMU (3 states each, sensor frame, after the
+    /// torque rates): the accelerometer reads `R^T (a - g) + b`.
+    pub acc_bias: bool,
 }
 
 impl FilterDims {
@@ -71,6 +74,7 @@ impl FilterDims {
             + if self.gyro_bias { 3 * self.imus } else { 0 }
             + if self.imu_rotation { 3 * self.imus } else { 0 }
             + if self.torque_rate { self.dof } else { 0 }
+            + if self.acc_bias { 3 * self.imus } else { 0 }
     }
     /// Length of the model's sensor vector.
     pub const fn sensor_len(&self) -> usize {
@@ -96,6 +100,10 @@ impl FilterDims {
     /// Index of the first torque-rate state.
     pub const fn rate_offset(&self) -> usize {
         self.rotation_offset() + if self.imu_rotation { 3 * self.imus } else { 0 }
+    }
+    /// Index of the first accelerometer-bias state.
+    pub const fn acc_bias_offset(&self) -> usize {
+        self.rate_offset() + if self.torque_rate { self.dof } else { 0 }
     }
     /// Number of scalars of the storage the filter needs.
     pub const fn buffer_len(&self) -> usize {
@@ -137,6 +145,8 @@ pub struct ProcessNoise<R> {
     /// intensity, discretized exactly (it also adds `h^3/3` and `h^2/2` of its variance to
     /// the torque and the torque-rate covariance).
     pub torque_rate: R,
+    /// On accelerometer biases (when estimated), m/s^2/sqrt(s).
+    pub acc_bias: R,
     /// Inertia-shaped torque random walk, rad/s^2/sqrt(s): adds `h sigma^2 M M^T` to the
     /// torque block, i.e. the torque changes that an acceleration random walk of this
     /// intensity needs. Light distal joints get small torque noise, heavy proximal ones
@@ -175,6 +185,8 @@ pub struct InitialStd<R> {
     pub imu_rotation: R,
     /// Torque rates, N m/s.
     pub torque_rate: R,
+    /// Accelerometer biases, m/s^2.
+    pub acc_bias: R,
 }
 
 /// Filter settings. Per-IMU noise overrides are set with [`Iekf::set_imu_noise`].
@@ -255,6 +267,7 @@ impl<R: Real> FilterConfig<R> {
                 gyro_bias: f(1e-4),
                 imu_rotation: f(0.0),
                 torque_rate: f(0.0),
+                acc_bias: f(1e-3),
                 tau_accel: f(0.0),
                 tau_jerk: f(0.0),
                 tau_pose: f(0.0),
@@ -267,6 +280,7 @@ impl<R: Real> FilterConfig<R> {
                 gyro_bias: f(0.02),
                 imu_rotation: f(0.3),
                 torque_rate: f(5.0),
+                acc_bias: f(0.1),
             },
             gate_chi2_3: f(0.0),
             gate_chi2_1: f(0.0),
@@ -620,7 +634,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn group_value(&self, i: usize, q: R, qd: R, tau: R, bias: R, rot: R, rate: R) -> R {
+    fn group_value(&self, i: usize, q: R, qd: R, tau: R, bias: R, rot: R, rate: R, abias: R) -> R {
         let n = self.dims.dof;
         if i < n {
             q
@@ -632,8 +646,10 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             bias
         } else if i < self.dims.rate_offset() {
             rot
-        } else {
+        } else if i < self.dims.acc_bias_offset() {
             rate
+        } else {
+            abias
         }
     }
 
@@ -945,6 +961,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 pn.gyro_bias,
                 pn.imu_rotation,
                 pn.torque_rate,
+                pn.acc_bias,
             );
             self.b.p[i * nx + i] += s * s * h;
         }
@@ -1402,6 +1419,12 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                     v[i] += xs[bo + i];
                 }
             }
+            if is_acc && d.acc_bias {
+                let ao = d.acc_bias_offset() + 3 * k;
+                for i in 0..3 {
+                    v[i] += xs[ao + i];
+                }
+            }
             out[..3].copy_from_slice(&v);
             3
         } else if blk < 2 * d.imus + d.markers {
@@ -1513,6 +1536,12 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                     let bo = d.bias_offset() + 3 * k;
                     for r in 0..3 {
                         b.hb[r * nx + bo + r] = R::from_f64(1.0);
+                    }
+                }
+                if !blk.is_multiple_of(2) && d.acc_bias {
+                    let ao = d.acc_bias_offset() + 3 * k;
+                    for r in 0..3 {
+                        b.hb[r * nx + ao + r] = R::from_f64(1.0);
                     }
                 }
                 if d.imu_rotation {
@@ -1985,6 +2014,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 ini.gyro_bias,
                 ini.imu_rotation,
                 ini.torque_rate,
+                ini.acc_bias,
             );
             self.b.p[i * nx + i] = s * s;
         }

@@ -44,6 +44,9 @@ pub struct RunOutput {
     pub registration: Vec<Mat3<f64>>,
     /// Estimated gyro biases at the end (per IMU), when estimated.
     pub gyro_bias: Vec<[f64; 3]>,
+    /// Estimated accelerometer biases at the end (per IMU, sensor frame, m/s^2), when
+    /// estimated.
+    pub acc_bias: Vec<[f64; 3]>,
     /// Posterior covariance of each IMU's registration error at the end (rad^2, sensor
     /// frame), when estimated.
     pub rotation_cov: Vec<[[f64; 3]; 3]>,
@@ -599,6 +602,7 @@ fn run_generic<R: Real>(
         gyro_bias: cfg.estimate.gyro_bias,
         imu_rotation: cfg.estimate.imu_rotation,
         torque_rate: cfg.estimate.torque_rate,
+        acc_bias: cfg.estimate.acc_bias,
     };
     let q0 = match &opts.q0 {
         Some(q) => {
@@ -692,6 +696,7 @@ fn run_generic<R: Real>(
         nan_cells: cols.nan_cells,
         registration: Vec::new(),
         gyro_bias: Vec::new(),
+        acc_bias: Vec::new(),
         rotation_cov: Vec::new(),
         filter_seconds: 0.0,
         block_nis: Vec::new(),
@@ -868,6 +873,12 @@ fn run_generic<R: Real>(
             out.gyro_bias
                 .push([x[bo].to_f64(), x[bo + 1].to_f64(), x[bo + 2].to_f64()]);
         }
+        if dims.acc_bias {
+            let ao = dims.acc_bias_offset() + 3 * k;
+            let x = f.state();
+            out.acc_bias
+                .push([x[ao].to_f64(), x[ao + 1].to_f64(), x[ao + 2].to_f64()]);
+        }
     }
     Ok(out)
 }
@@ -903,6 +914,7 @@ pub fn convert_config<R: Real>(
             gyro_bias: f(c.process.gyro_bias),
             imu_rotation: f(c.process.imu_rotation),
             torque_rate: f(c.process.torque_rate),
+            acc_bias: f(c.process.acc_bias),
             tau_accel: f(c.process.tau_accel),
             tau_jerk: f(c.process.tau_jerk),
             tau_pose: f(c.process.tau_pose),
@@ -915,6 +927,7 @@ pub fn convert_config<R: Real>(
             gyro_bias: f(c.initial.gyro_bias),
             imu_rotation: f(c.initial.imu_rotation),
             torque_rate: f(c.initial.torque_rate),
+            acc_bias: f(c.initial.acc_bias),
         },
         gate_chi2_3: f(c.gate_chi2_3),
         gate_chi2_1: f(c.gate_chi2_1),

@@ -100,6 +100,7 @@ fn bench_dims<R: Real, M: DynamicsModel<R> + Clone>(
         gyro_bias,
         imu_rotation,
         torque_rate: false,
+        acc_bias: false,
     };
     let gyro: Vec<Vec<[R; 3]>> = s
         .gyro

@@ -19,6 +19,7 @@ fn dims(m: &LoadedModel) -> FilterDims {
         gyro_bias: false,
         imu_rotation: false,
         torque_rate: false,
+        acc_bias: false,
     }
 }
 

@@ -75,6 +75,7 @@ fn dims_of(m: &LoadedModel, gyro_bias: bool, imu_rotation: bool) -> FilterDims {
         gyro_bias,
         imu_rotation,
         torque_rate: false,
+        acc_bias: false,
     }
 }
 

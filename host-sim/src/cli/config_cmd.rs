@@ -164,6 +164,8 @@ imu_rotation = {}
 # Torque-rate random walk, N m/s/sqrt(s) (when estimate.torque_rate = true): how fast the
 # torque rates may change (the torque is then smooth: an integrated random walk).
 torque_rate = {}
+# Accelerometer bias random walk, m/s^2/sqrt(s) (when estimate.acc_bias = true).
+acc_bias = {}
 # Inertia-shaped torque random walk, rad/s^2/sqrt(s): adds dt sigma^2 M M^T to the torque
 # covariance (the torque changes that an acceleration random walk needs). 0 disables.
 tau_accel = {}
@@ -199,6 +201,8 @@ gyro_bias_std = {}
 imu_rotation_std = {}
 # Torque rates, N m/s (when estimate.torque_rate = true).
 torque_rate_std = {}
+# Accelerometer biases, m/s^2 (when estimate.acc_bias = true).
+acc_bias_std = {}
 # A known start pose (--q0 of calibrate, or a trial's first sample), rad: encoders give about
 # 0.002, marker-based poses about 0.02. Registration directions that only the start pose
 # determines are taken from it when this is at most 0.005, else kept from model.toml.
@@ -229,6 +233,8 @@ imu_rotation = {}
 # The torque rate per joint: the torque becomes an integrated random walk (smooth torques
 # need far less noise per step; the innovations match their predicted covariance).
 torque_rate = {}
+# An accelerometer bias per IMU (sensor frame): the accelerometer reads R^T (a - g) + b.
+acc_bias = {}
 # `dynamocap calibrate` also estimates the gravity direction (the base's tilt about the two
 # horizontal axes) from the IMU data, and writes it to the calibrated model.toml (`run` uses
 # the gravity model.toml gives; this key does not change the filter).
@@ -240,6 +246,7 @@ gravity_tilt = {}
         f(p.gyro_bias),
         f(p.imu_rotation),
         f(p.torque_rate),
+        f(p.acc_bias),
         f(p.tau_accel),
         f(p.tau_jerk),
         f(p.tau_pose),
@@ -251,6 +258,7 @@ gravity_tilt = {}
         f(i.gyro_bias_std),
         f(i.imu_rotation_std),
         f(i.torque_rate_std),
+        f(i.acc_bias_std),
         f(i.known_pose_std),
         m.gyro,
         m.acc,
@@ -260,6 +268,7 @@ gravity_tilt = {}
         e.gyro_bias,
         e.imu_rotation,
         e.torque_rate,
+        e.acc_bias,
         e.gravity_tilt,
     ));
     s
