@@ -325,6 +325,17 @@ pub struct RunOptions {
     pub hold_out: Vec<String>,
 }
 
+impl Default for RunOptions {
+    /// f64, the configuration's start pose, nothing held out.
+    fn default() -> Self {
+        RunOptions {
+            precision: Precision::F64,
+            q0: None,
+            hold_out: Vec::new(),
+        }
+    }
+}
+
 /// Runs the trial through the filter.
 pub fn run_trial(
     model: &LoadedModel,

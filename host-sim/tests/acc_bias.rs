@@ -9,7 +9,7 @@
 use dynamocap_codegen::{load_model_dir, LoadedModel};
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::{run_trial, JointRmsd, Precision, RunOptions, RunOutput};
+use dynamocap_host_sim::pipeline::{run_trial, JointRmsd, RunOptions, RunOutput};
 use dynamocap_host_sim::simulate::{simulate_full, SimOptions};
 use std::path::Path;
 
@@ -37,17 +37,7 @@ fn config(opts: &SimOptions, acc_bias_states: bool) -> RunConfig {
 }
 
 fn run(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> RunOutput {
-    run_trial(
-        model,
-        trial,
-        cfg,
-        &RunOptions {
-            precision: Precision::F64,
-            q0: None,
-            hold_out: Vec::new(),
-        },
-    )
-    .expect("run")
+    run_trial(model, trial, cfg, &RunOptions::default()).expect("run")
 }
 
 fn mean_q_deg(model: &LoadedModel, trial: &Trial, out: &RunOutput) -> f64 {

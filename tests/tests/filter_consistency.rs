@@ -59,17 +59,7 @@ fn matched_config(torque_walk_accel: f64) -> RunConfig {
 }
 
 fn run(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> RunOutput {
-    run_trial(
-        model,
-        trial,
-        cfg,
-        &RunOptions {
-            precision: Precision::F64,
-            q0: None,
-            hold_out: Vec::new(),
-        },
-    )
-    .expect("run")
+    run_trial(model, trial, cfg, &RunOptions::default()).expect("run")
 }
 
 /// One pooled statistic: its name, mean, effective sample count and the tested interval.
