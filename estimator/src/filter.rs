@@ -105,6 +105,17 @@ impl FilterDims {
     pub const fn acc_bias_offset(&self) -> usize {
         self.rate_offset() + if self.torque_rate { self.dof } else { 0 }
     }
+    /// Index of the first of IMU `imu`'s three bias states of its gyroscope, or with
+    /// `accelerometer` of its accelerometer, when that bias is estimated.
+    pub const fn imu_bias_offset(&self, imu: usize, accelerometer: bool) -> Option<usize> {
+        if accelerometer && self.acc_bias {
+            Some(self.acc_bias_offset() + 3 * imu)
+        } else if !accelerometer && self.gyro_bias {
+            Some(self.bias_offset() + 3 * imu)
+        } else {
+            None
+        }
+    }
     /// Number of scalars of the storage the filter needs.
     pub const fn buffer_len(&self) -> usize {
         let nx = self.state_len();
@@ -1413,16 +1424,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             let v = Vec3([y[off], y[off + 1], y[off + 2]]);
             let v = rotated(reg, k, xs, d, &v);
             let mut v = v.0;
-            if !is_acc && d.gyro_bias {
-                let bo = d.bias_offset() + 3 * k;
+            if let Some(bo) = d.imu_bias_offset(k, is_acc) {
                 for i in 0..3 {
                     v[i] += xs[bo + i];
-                }
-            }
-            if is_acc && d.acc_bias {
-                let ao = d.acc_bias_offset() + 3 * k;
-                for i in 0..3 {
-                    v[i] += xs[ao + i];
                 }
             }
             out[..3].copy_from_slice(&v);
@@ -1532,16 +1536,9 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                             g.0[0][r] * col[0] + g.0[1][r] * col[1] + g.0[2][r] * col[2];
                     }
                 }
-                if blk.is_multiple_of(2) && d.gyro_bias {
-                    let bo = d.bias_offset() + 3 * k;
+                if let Some(bo) = d.imu_bias_offset(k, !blk.is_multiple_of(2)) {
                     for r in 0..3 {
                         b.hb[r * nx + bo + r] = R::from_f64(1.0);
-                    }
-                }
-                if !blk.is_multiple_of(2) && d.acc_bias {
-                    let ao = d.acc_bias_offset() + 3 * k;
-                    for r in 0..3 {
-                        b.hb[r * nx + ao + r] = R::from_f64(1.0);
                     }
                 }
                 if d.imu_rotation {
@@ -2166,8 +2163,6 @@ fn registration_total<R: Real>(reg: &[R], k: usize, xs: &[R], d: &FilterDims) ->
     c
 }
 
-/// A model reading `v` (in the model's sensor frame) expressed in the registered sensor
-/// frame: `G^T v`.
 /// Whether a sensor reading is usable: every component finite and, with a full-scale `range`
 /// above zero, below it in magnitude (a reading at full scale is saturated).
 pub fn reading_usable<R: Real>(v: &[R], range: R) -> bool {
@@ -2175,6 +2170,8 @@ pub fn reading_usable<R: Real>(v: &[R], range: R) -> bool {
         .all(|x| x.is_finite() && (range <= R::from_f64(0.0) || x.abs() < range))
 }
 
+/// A model reading `v` (in the model's sensor frame) expressed in the registered sensor
+/// frame: `G^T v`.
 fn rotated<R: Real>(reg: &[R], k: usize, xs: &[R], d: &FilterDims, v: &Vec3<R>) -> Vec3<R> {
     registration_total(reg, k, xs, d).tr_mul_vec(v)
 }

@@ -878,17 +878,11 @@ fn run_generic<R: Real>(
             }
             out.rotation_cov.push(c);
         }
-        if dims.gyro_bias {
-            let bo = dims.bias_offset() + 3 * k;
-            let x = f.state();
-            out.gyro_bias
-                .push([x[bo].to_f64(), x[bo + 1].to_f64(), x[bo + 2].to_f64()]);
-        }
-        if dims.acc_bias {
-            let ao = dims.acc_bias_offset() + 3 * k;
-            let x = f.state();
-            out.acc_bias
-                .push([x[ao].to_f64(), x[ao + 1].to_f64(), x[ao + 2].to_f64()]);
+        for (accelerometer, biases) in [(false, &mut out.gyro_bias), (true, &mut out.acc_bias)] {
+            if let Some(bo) = dims.imu_bias_offset(k, accelerometer) {
+                let x = f.state();
+                biases.push([x[bo].to_f64(), x[bo + 1].to_f64(), x[bo + 2].to_f64()]);
+            }
         }
     }
     Ok(out)
