@@ -112,6 +112,13 @@ pub struct Numbers {
     pub tau_nm: Option<Vec<f64>>,
 }
 
+impl Numbers {
+    /// The angles (`angles`) or else the torques per joint, where known.
+    pub fn values(&self, angles: bool) -> Option<&[f64]> {
+        if angles { &self.q_deg } else { &self.tau_nm }.as_deref()
+    }
+}
+
 impl From<&TrialNumbers> for Numbers {
     fn from(t: &TrialNumbers) -> Self {
         Numbers {
@@ -203,18 +210,13 @@ pub fn paper_table_from_readme(text: &str) -> Result<Vec<ReadmeRow>, String> {
 
 /// The reference numbers `dynamocap evaluate` and the accuracy tests compare against: the
 /// paper's (from the data folder's README where it lists the trial, else built in) and the
-/// authors' filter's (built in).
+/// authors' filter's (built in). `References::default()`: the built-in numbers only.
 #[derive(Clone, Debug, Default)]
 pub struct References {
     readme: Vec<ReadmeRow>,
 }
 
 impl References {
-    /// The built-in numbers only.
-    pub fn built_in() -> Self {
-        References::default()
-    }
-
     /// The numbers for the data folder `data`: its README.md's table of the paper's results,
     /// if it has one, before the built-in numbers. A README whose table does not read is an
     /// error.

@@ -297,18 +297,18 @@ pub fn calibrated_bounds(
 ) -> Vec<(bool, String)> {
     let paper = refs.paper(model, trial).unwrap_or_default();
     let authors = refs.authors(model, trial).unwrap_or_default();
-    let at = |v: &Option<Vec<f64>>, j: usize| v.as_ref().and_then(|v| v.get(j).copied());
+    let at = |v: Option<&[f64]>, j: usize| v.and_then(|v| v.get(j).copied());
     let mut out = Vec::new();
     if model == "kuka_iiwa7" {
         let mean = r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64;
         out.push((mean <= 1.0, format!("mean q {mean:.3} deg vs 1.0")));
         for (k, j) in r.iter().enumerate() {
-            let b = at(&paper.q_deg, k).unwrap_or(0.0).max(2.0);
+            let b = at(paper.values(true), k).unwrap_or(0.0).max(2.0);
             out.push((
                 j.q_deg <= b,
                 format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
             ));
-            if let Some(p) = at(&paper.tau_nm, k) {
+            if let Some(p) = at(paper.values(false), k) {
                 out.push((
                     j.tau_nm <= p,
                     format!("{} tau {:.3} N m vs paper {p}", j.joint, j.tau_nm),
@@ -317,7 +317,7 @@ pub fn calibrated_bounds(
         }
     } else {
         for (k, j) in r.iter().enumerate() {
-            let b = match (at(&paper.q_deg, k), at(&authors.q_deg, k)) {
+            let b = match (at(paper.values(true), k), at(authors.values(true), k)) {
                 (Some(p), Some(a)) => p.max(a),
                 (Some(v), None) | (None, Some(v)) => v,
                 (None, None) => continue,

@@ -59,6 +59,17 @@ fn recorded_trials_meet_the_accuracy_bounds() {
                 e.model, e.trial
             );
         }
+        // the model's own torque floor (whole trial, after 1 s) where the authors' torques are
+        // listed: one read of the trial per entry
+        let floors = match authors.as_ref().and_then(|a| a.tau_nm.as_ref()) {
+            Some(_) if !e.calibrated => {
+                let model_dir = shared.join("data").join(&e.model);
+                let trial = Trial::read(model_dir.join(format!("trial_{}.csv", e.trial)))
+                    .expect("trial reads");
+                [0.0, 1.0].map(|t_from| model_torque_floor(&model_dir, &trial, t_from))
+            }
+            _ => [Vec::new(), Vec::new()],
+        };
         for (span, r) in scores(e) {
             let label = format!(
                 "{} trial {} ({}, {span})",
@@ -83,12 +94,8 @@ fn recorded_trials_meet_the_accuracy_bounds() {
                     }
                 }
                 if let Some(tau) = authors.as_ref().and_then(|a| a.tau_nm.as_ref()) {
-                    let model_dir = shared.join("data").join(&e.model);
-                    let trial = Trial::read(model_dir.join(format!("trial_{}.csv", e.trial)))
-                        .expect("trial reads");
-                    let t_from = if span == "after 1 s" { 1.0 } else { 0.0 };
-                    let floor = model_torque_floor(&model_dir, &trial, t_from);
-                    for ((j, b), f) in r.iter().zip(tau).zip(floor) {
+                    let floor = &floors[usize::from(span == "after 1 s")];
+                    for ((j, b), &f) in r.iter().zip(tau).zip(floor) {
                         let what = format!(
                             "{} tau {:.3} N m vs authors' filter {b} (model floor {f:.3})",
                             j.joint, j.tau_nm

@@ -108,25 +108,34 @@ pub struct Entry {
 }
 
 impl Entry {
-    fn failed(
+    /// The entry of one run: its scores and base tilt, or why it failed (said as a warning).
+    fn new(
         model: &str,
         trial: u32,
         set: MeasurementSet,
         calibrated: bool,
-        e: &CliError,
+        result: CliResult<(RmsdSet, Option<f64>)>,
     ) -> Self {
+        let (rmsd, gravity_tilt_deg, error) = match result {
+            Ok((rmsd, tilt)) => (rmsd, tilt, None),
+            Err(e) => {
+                warn(format!("{e}; the other runs go on"));
+                let none = RmsdSet {
+                    whole: None,
+                    after_1s: None,
+                    free_swing: None,
+                };
+                (none, None, Some(e.to_string()))
+            }
+        };
         Entry {
             model: model.to_string(),
             trial,
             measurements: set,
             calibrated,
-            rmsd: RmsdSet {
-                whole: None,
-                after_1s: None,
-                free_swing: None,
-            },
-            gravity_tilt_deg: None,
-            error: Some(e.to_string()),
+            rmsd,
+            gravity_tilt_deg,
+            error,
         }
     }
 }
@@ -244,10 +253,7 @@ pub fn evaluate_all(
                 Ok(trial) => entries.extend(evaluate_trial(
                     &model, &name, n, &path, &trial, &base, precision,
                 )),
-                Err(e) => {
-                    warn(format!("{e}; the other trials go on"));
-                    entries.push(Entry::failed(&name, n, MeasurementSet::Imu, false, &e));
-                }
+                Err(e) => entries.push(Entry::new(&name, n, MeasurementSet::Imu, false, Err(e))),
             }
             done += 1;
         }
@@ -269,29 +275,14 @@ fn evaluate_trial(
 ) -> Vec<Entry> {
     let opts = RunOptions {
         precision,
-        q0: None,
-        hold_out: Vec::new(),
+        ..RunOptions::default()
     };
     let mut entries = Vec::new();
-    let mut push = |set, calibrated, r: CliResult<Entry>| match r {
-        Ok(e) => entries.push(e),
-        Err(e) => {
-            warn(format!("{e}; the other runs go on"));
-            entries.push(Entry::failed(name, n, set, calibrated, &e));
-        }
-    };
     for set in measurement_sets(model, trial) {
         let cfg = config_for(base, set);
-        let given = run_with_progress(model, trial, &cfg, &opts, "").map(|out| Entry {
-            model: name.to_string(),
-            trial: n,
-            measurements: set,
-            calibrated: false,
-            rmsd: RmsdSet::of(model, trial, &out),
-            gravity_tilt_deg: None,
-            error: None,
-        });
-        push(set, false, given);
+        let given = run_with_progress(model, trial, &cfg, &opts, "")
+            .map(|out| (RmsdSet::of(model, trial, &out), None));
+        entries.push(Entry::new(name, n, set, false, given));
         if set == MeasurementSet::Imu {
             // the registration from this trial's IMU data, started at its first-sample pose
             let calibrated = (|| {
@@ -299,17 +290,10 @@ fn evaluate_trial(
                 let cal = crate::calibrate::calibrate(model, trial, &cfg, q0.as_deref())
                     .map_err(|e| CliError::bad(format!("{}: calibrate: {e}", path.display())))?;
                 let out = run_with_progress(&cal.apply(model), trial, &cfg, &opts, "")?;
-                Ok(Entry {
-                    model: name.to_string(),
-                    trial: n,
-                    measurements: set,
-                    calibrated: true,
-                    rmsd: RmsdSet::of(model, trial, &out),
-                    gravity_tilt_deg: cal.accepted_gravity().map(|g| g.tilt_deg),
-                    error: None,
-                })
+                let tilt = cal.accepted_gravity().map(|g| g.tilt_deg);
+                Ok((RmsdSet::of(model, trial, &out), tilt))
             })();
-            push(set, true, calibrated);
+            entries.push(Entry::new(name, n, set, true, calibrated));
         }
     }
     entries
@@ -396,14 +380,7 @@ pub fn entries_markdown(entries: &[Entry], refs: &References) -> String {
         };
         let after: Option<&Vec<JointRmsd>> = e.rmsd.after_1s.as_ref();
         let refv = |r: Option<&Numbers>, q: bool, j: usize| {
-            r.and_then(|r| {
-                if q {
-                    r.q_deg.as_ref()
-                } else {
-                    r.tau_nm.as_ref()
-                }
-            })
-            .and_then(|v| v.get(j).copied())
+            r.and_then(|r| r.values(q)).and_then(|v| v.get(j).copied())
         };
         for (j, r) in whole.iter().enumerate() {
             let a = after.and_then(|a| a.get(j));
@@ -425,14 +402,8 @@ pub fn entries_markdown(entries: &[Entry], refs: &References) -> String {
         }
         let n = whole.len();
         let refmean = |r: Option<&Numbers>, q: bool| {
-            r.and_then(|r| {
-                if q {
-                    r.q_deg.as_ref()
-                } else {
-                    r.tau_nm.as_ref()
-                }
-            })
-            .and_then(|v| mean(v.iter().take(n).copied()))
+            r.and_then(|r| r.values(q))
+                .and_then(|v| mean(v.iter().take(n).copied()))
         };
         s.push_str(&format!(
             "| {} | {} | {} | {reg} | **mean** | **{}** | **{}** | {} | {} | **{}** | **{}** | {} | {} |\n",
