@@ -18,7 +18,7 @@
 
 use crate::config::{InitialPose, RunConfig};
 use crate::io::Trial;
-use crate::pipeline::{run_trial, Precision, RunError, RunOptions};
+use crate::pipeline::{run_trial, RunError, RunOptions};
 use dynamocap_codegen::LoadedModel;
 use dynamocap_estimator::{BodyRef, Mat3, Vec3};
 use std::path::Path;
@@ -270,9 +270,8 @@ pub fn calibrate(
         trial,
         &c1,
         &RunOptions {
-            precision: Precision::F64,
             q0: Some(q0v.clone()),
-            hold_out: Vec::new(),
+            ..RunOptions::default()
         },
     )?;
     let prior = cfg.initial.imu_rotation_std;
@@ -406,9 +405,8 @@ fn innovation_cost(
         trial,
         cfg,
         &RunOptions {
-            precision: Precision::F64,
             q0: Some(q0.to_vec()),
-            hold_out: Vec::new(),
+            ..RunOptions::default()
         },
     )?;
     let mut c = InnovationCost::default();

@@ -13,7 +13,7 @@ use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::init::static_pose;
 use dynamocap_host_sim::io::Trial;
 use dynamocap_host_sim::pipeline::{
-    registration_prior, run_trial, Precision, RunOptions, RunOutput, PINNED_REGISTRATION_RATIO,
+    registration_prior, run_trial, RunOptions, RunOutput, PINNED_REGISTRATION_RATIO,
 };
 use dynamocap_host_sim::simulate::{simulate, Motion, NoiseModel, SimOptions};
 use std::path::Path;
@@ -165,11 +165,7 @@ fn online_registration_states_absorb_injected_errors() {
     let truth = load(&toml, &urdf);
     let trial = sim_trial(&truth, 0.6);
     let (wrong, _) = injected_model(&toml, &urdf, &truth, &INJECTED);
-    let opts = RunOptions {
-        precision: Precision::F64,
-        q0: None,
-        hold_out: Vec::new(),
-    };
+    let opts = RunOptions::default();
     let mut cfg = RunConfig::default();
     cfg.estimate.imu_rotation = false;
     let off = run_trial(&wrong, &trial, &cfg, &opts).unwrap();
@@ -414,11 +410,7 @@ fn torque_rate_states_run_and_the_smoother_refuses_them_clearly() {
     cfg.process.tau = 0.0;
     cfg.process.tau_accel = 5.0;
     cfg.process.tau_jerk = 100.0;
-    let opts = RunOptions {
-        precision: Precision::F64,
-        q0: None,
-        hold_out: Vec::new(),
-    };
+    let opts = RunOptions::default();
     let out = run_trial(&model, &trial, &cfg, &opts).unwrap();
     let e = q_rmsd_deg(&model, &trial, &out, 1.0);
     assert!(e.iter().all(|v| *v < 0.5), "{e:?}");

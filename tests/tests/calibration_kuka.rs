@@ -9,7 +9,7 @@ use dynamocap_host_sim::calibrate::calibrate;
 use dynamocap_host_sim::cli::run::RmsdSet;
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::{run_trial, Precision, RunOptions};
+use dynamocap_host_sim::pipeline::{run_trial, RunOptions};
 use dynamocap_host_sim::reference_numbers::References;
 use dynamocap_tests::{calibrated_bounds, shared_dir};
 use std::path::Path;
@@ -104,17 +104,7 @@ fn kuka_calibration_matches_oracle_rotations() {
             if from == to {
                 continue;
             }
-            let out = run_trial(
-                cal_model,
-                trial,
-                &cfg,
-                &RunOptions {
-                    precision: Precision::F64,
-                    q0: None,
-                    hold_out: Vec::new(),
-                },
-            )
-            .unwrap();
+            let out = run_trial(cal_model, trial, &cfg, &RunOptions::default()).unwrap();
             let r = RmsdSet::of(cal_model, trial, &out).whole.unwrap();
             let mean = r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64;
             let n: u32 = to[6..7].parse().unwrap();

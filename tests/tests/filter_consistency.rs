@@ -12,7 +12,7 @@
 use dynamocap_codegen::{load_model_dir, LoadedModel};
 use dynamocap_host_sim::config::RunConfig;
 use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::{run_trial, Precision, RunOptions, RunOutput};
+use dynamocap_host_sim::pipeline::{run_trial, RunOptions, RunOutput};
 use dynamocap_host_sim::simulate::{simulate, SimOptions};
 use dynamocap_tests::{chi2_mean_interval_at, effective_samples, effective_samples_of_series};
 use std::path::Path;
@@ -218,11 +218,7 @@ fn smoother_with_the_jerk_step_improves_on_the_filter() {
     let model = pendulum();
     let trial = walk_trial(&model, 1);
     let cfg = matched_config(TORQUE_WALK_ACCEL);
-    let opts = RunOptions {
-        precision: Precision::F64,
-        q0: None,
-        hold_out: Vec::new(),
-    };
+    let opts = RunOptions::default();
     let filtered = run(&model, &trial, &cfg);
     let smoothed = dynamocap_host_sim::pipeline::run_trial_smoothed(
         &model,

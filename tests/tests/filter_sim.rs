@@ -97,8 +97,7 @@ fn run(case: &Case, precision: Precision) -> RunOutput {
         &case.cfg,
         &RunOptions {
             precision,
-            q0: None,
-            hold_out: Vec::new(),
+            ..RunOptions::default()
         },
     )
     .expect("run")
@@ -252,8 +251,7 @@ fn f32_matches_f64_on_real_kuka_trial() {
     .expect("shipped KUKA configuration");
     let opts = |precision| RunOptions {
         precision,
-        q0: None,
-        hold_out: Vec::new(),
+        ..RunOptions::default()
     };
     let a = run_trial(&model, &trial, &cfg, &opts(Precision::F64)).unwrap();
     let b = run_trial(&model, &trial, &cfg, &opts(Precision::F32)).unwrap();

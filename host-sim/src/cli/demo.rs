@@ -107,11 +107,7 @@ pub fn demo(a: &DemoArgs) -> CliResult {
     let mut cfg = super::config_cmd::parse_shipped(a.model.name())?;
     // the simulated IMUs are consumer MEMS parts with gyroscope biases: estimate them
     cfg.estimate.gyro_bias = true;
-    let opts = RunOptions {
-        precision: Precision::F64,
-        q0: None,
-        hold_out: Vec::new(),
-    };
+    let opts = RunOptions::default();
     let out = run_with_progress(&model, &trial, &cfg, &opts, "demo")?;
     let table = estimates_table(&model, &trial, &cfg, &out);
     let p = |n: &str| -> PathBuf { a.out_dir.join(n) };
