@@ -323,6 +323,12 @@ pub struct SearchResult {
     pub sweeps: usize,
 }
 
+/// The flat index of the grid point `at` (one index per axis of lengths `lens`), the last axis
+/// fastest, as [`settings`] orders the grid.
+fn flat_index(at: &[usize], lens: &[usize]) -> usize {
+    at.iter().zip(lens).fold(0, |acc, (i, n)| acc * n + i)
+}
+
 /// The search of [`coordinate_search`] over any scorer: grid points are index vectors (one
 /// index per axis, axis `k` of length `lens[k]`) and `score(points)` scores a batch of them
 /// (lower is better; infinite for a failure), each point once. Returns the scores of every
@@ -335,7 +341,7 @@ pub fn pattern_search<E, F>(
 where
     F: FnMut(&[Vec<usize>]) -> Result<Vec<f64>, E>,
 {
-    let index = |at: &[usize]| at.iter().zip(lens).fold(0, |acc, (i, n)| acc * n + i);
+    let index = |at: &[usize]| flat_index(at, lens);
     let mut scored: Vec<Option<f64>> = vec![None; lens.iter().product()];
     let mut score_points =
         |points: &[Vec<usize>], scored: &mut Vec<Option<f64>>| -> Result<(), E> {
@@ -438,11 +444,10 @@ pub fn coordinate_search(
     if grid.len() != lens.iter().product::<usize>() {
         return Err(RunError("the settings are not the axes' grid".into()));
     }
-    let index = |at: &[usize]| at.iter().zip(&lens).fold(0, |acc, (i, n)| acc * n + i);
     let mut kept: Vec<Option<SettingScore>> = vec![None; grid.len()];
     let mut done = 0;
     let (_, sweeps) = pattern_search(&lens, start, &mut |points: &[Vec<usize>]| {
-        let todo: Vec<usize> = points.iter().map(|p| index(p)).collect();
+        let todo: Vec<usize> = points.iter().map(|p| flat_index(p, &lens)).collect();
         let batch: Vec<Setting> = todo.iter().map(|&i| grid[i].clone()).collect();
         let offset = done;
         let scores = tune(model, trials, q0, &batch, threads, &|d, t| {

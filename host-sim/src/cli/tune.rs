@@ -42,9 +42,9 @@ on the grid. --out writes the base configuration with the best setting, commente
 in the grid, \"sweeps\": sweeps of the coordinate search | null}.
 
 --search coordinate scores one axis at a time, from the base configuration's own values (an
-axis's middle value where the base's is not on it), until a sweep over the axes moves
-nothing: about the sum of the axes' lengths per sweep instead of their product, at the risk
-of stopping where two axes would only improve together.";
+axis's middle value where the base's is not on it), and when no axis alone improves, one step
+along two axes at once, until neither improves: about the sum of the axes' lengths per sweep
+instead of their product, at the risk of stopping at a local best.";
 
 /// Where each trial's start pose comes from.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -61,8 +61,9 @@ pub enum SearchMode {
     /// Every combination of the axes' values.
     Grid,
     /// One axis at a time from the base configuration's values (the middle value where the
-    /// base's is not on the axis), until a sweep over the axes moves nothing: about the sum
-    /// of the axes' lengths per sweep instead of their product.
+    /// base's is not on the axis), plus one step along two axes at once when no axis alone
+    /// improves, until neither improves: about the sum of the axes' lengths per sweep
+    /// instead of their product.
     Coordinate,
 }
 
