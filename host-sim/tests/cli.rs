@@ -251,17 +251,9 @@ fn write_lines(dir: &Path, name: &str, lines: &[String]) -> PathBuf {
 fn expect_bad(model: &Path, trial: &Path, extra: &[&str], want_line: &str) -> String {
     let out_dir = tempfile::tempdir().unwrap();
     let est = out_dir.path().join("est.csv");
-    let mut args = vec![
-        "run",
-        "--model-dir",
-        s(model),
-        "--trial",
-        s(trial),
-        "--out",
-        s(&est),
-    ];
+    let mut args = vec!["--out", s(&est)];
     args.extend_from_slice(extra);
-    let o = run(&args, None);
+    let o = run_on(model, trial, &args);
     let err = stderr(&o);
     assert_eq!(
         o.status.code(),
@@ -628,6 +620,20 @@ fn demo_runs_in_a_fresh_directory() {
     }
 }
 
+/// `dynamocap run` of `trial` on `model` with the flags `extra`.
+fn run_on(model: &Path, trial: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["run", "--model-dir", s(model), "--trial", s(trial)];
+    args.extend_from_slice(extra);
+    run(&args, None)
+}
+
+/// [`run_on`] with the configuration file `cfg`, then `extra`.
+fn run_configured(model: &Path, trial: &Path, cfg: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["--config", s(cfg)];
+    args.extend_from_slice(extra);
+    run_on(model, trial, &args)
+}
+
 /// `dynamocap simulate` of a 4 s release at 100 Hz of `model` into `out`.
 fn simulate_release(model: &Path, out: &Path, seed: u64) {
     let seed = seed.to_string();
@@ -867,20 +873,7 @@ fn walk_trial_run_writes_per_block_nis_and_checks_new_keys() {
     let cfg = dir.path().join("walk.toml");
     std::fs::write(&cfg, WALK_CONFIG).unwrap();
     let est = dir.path().join("est.csv");
-    let out = ok(&run(
-        &[
-            "run",
-            "--model-dir",
-            s(&model),
-            "--trial",
-            s(&trial),
-            "--config",
-            s(&cfg),
-            "--out",
-            s(&est),
-        ],
-        None,
-    ));
+    let out = ok(&run_configured(&model, &trial, &cfg, &["--out", s(&est)]));
     assert!(out.contains("mean NIS per block"), "{out}");
     let table = EstimatesTable::read_csv(&est).unwrap();
     for imu in ["imu_bar1", "imu_bar2", "imu_bar3", "imu_bracket"] {
@@ -908,20 +901,7 @@ fn walk_trial_run_writes_per_block_nis_and_checks_new_keys() {
         }
     }
     // the new keys are validated like the others
-    let run_with_config = || {
-        run(
-            &[
-                "run",
-                "--model-dir",
-                s(&model),
-                "--trial",
-                s(&trial),
-                "--config",
-                s(&cfg),
-            ],
-            None,
-        )
-    };
+    let run_with_config = || run_configured(&model, &trial, &cfg, &[]);
     std::fs::write(&cfg, "[process]\ntau_pose = -1.0\n").unwrap();
     let o = run_with_config();
     assert_eq!(o.status.code(), Some(2));
@@ -941,19 +921,9 @@ fn run_hold_out_predicts_the_left_out_sensor() {
     std::fs::write(&cfg, WALK_CONFIG).unwrap();
     let est = dir.path().join("est.csv");
     let run_held = |block: &str, extra: &[&str]| {
-        let mut args = vec![
-            "run",
-            "--model-dir",
-            s(&model),
-            "--trial",
-            s(&trial),
-            "--config",
-            s(&cfg),
-            "--hold-out",
-            block,
-        ];
+        let mut args = vec!["--hold-out", block];
         args.extend_from_slice(extra);
-        run(&args, None)
+        run_configured(&model, &trial, &cfg, &args)
     };
     let v: Value = serde_json::from_str(&ok(&run_held(
         "imu_bar2.gyro",
