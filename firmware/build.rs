@@ -24,11 +24,11 @@
 //! Relative paths in these variables are taken relative to the workspace root.
 
 #[cfg(feature = "replay")]
-use dynamocap_codegen::config::{InitialPose, RunConfig, ZeroTorqueMode};
-#[cfg(feature = "replay")]
 use dynamocap_codegen::{load_model_dir, HostModel, LoadOptions, LoadedModel};
 #[cfg(feature = "replay")]
 use dynamocap_estimator::DynamicsModel;
+#[cfg(feature = "replay")]
+use dynamocap_host::config::{InitialPose, RunConfig, ZeroTorqueMode};
 use std::env;
 #[cfg(feature = "replay")]
 use std::fmt::Write as _;

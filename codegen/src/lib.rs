@@ -3,7 +3,6 @@
 //! dynamics code with the model's constants folded in.
 #![warn(missing_docs)]
 
-pub mod config;
 pub mod emit;
 pub mod load;
 pub mod runtime;

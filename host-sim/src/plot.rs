@@ -19,7 +19,7 @@ use std::sync::OnceLock;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::io::{EstimatesTable, Trial};
+use dynamocap_host::io::{EstimatesTable, Trial};
 
 /// Ground truth to draw next to the estimates.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -133,6 +133,7 @@ fn ensure_font() -> Result<(), PlotError> {
 /// ground truth where `truth` has the joint, to `path`: PNG (1600 px wide, 300 px per joint) or
 /// SVG, chosen by the extension. Samples that are NaN leave gaps. The panel captions give the
 /// RMSD against the truth when the truth has the same time stamps.
+#[cfg(test)]
 pub fn plot_estimates(
     path: &Path,
     table: &EstimatesTable,
@@ -522,7 +523,7 @@ mod tests {
     /// The real KUKA trial's truth, with a perturbed copy as "estimates": a 6-joint plot.
     #[test]
     fn renders_real_trial() {
-        let Some(shared) = crate::io::test_util::shared_dir() else {
+        let Some(shared) = dynamocap_host::testing::shared_dir() else {
             return;
         };
         let trial = Trial::read(shared.join("data/kuka_iiwa7/trial_1.csv")).unwrap();

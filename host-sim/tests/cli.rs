@@ -8,8 +8,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use dynamocap_host_sim::config::RunConfig;
-use dynamocap_host_sim::io::{EstimatesTable, OpenSimTable};
+use dynamocap_host::config::RunConfig;
+use dynamocap_host::io::{EstimatesTable, OpenSimTable};
 use serde_json::Value;
 
 fn bin() -> Command {
@@ -773,7 +773,7 @@ fn codegen_show_config_and_help() {
     let show = ok(&run(&["model", "show", "--model-dir", s(&model)], None));
     assert!(!show.is_empty());
     let cfg = ok(&run(&["config", "--model-dir", s(&model)], None));
-    let parsed = dynamocap_host_sim::config::RunConfig::parse(&cfg).unwrap();
+    let parsed = dynamocap_host::config::RunConfig::parse(&cfg).unwrap();
     assert!(!parsed.noise.imu.is_empty(), "{cfg}");
     assert!(cfg
         .lines()

@@ -292,8 +292,8 @@ pub fn check_reference<M: DynamicsModel<f64>>(
 pub fn calibrated_bounds(
     model: &str,
     trial: u32,
-    r: &[dynamocap_host_sim::pipeline::JointRmsd],
-    refs: &dynamocap_host_sim::reference_numbers::References,
+    r: &[dynamocap_host::pipeline::JointRmsd],
+    refs: &dynamocap_host::reference_numbers::References,
 ) -> Vec<(bool, String)> {
     let paper = refs.paper(model, trial).unwrap_or_default();
     let authors = refs.authors(model, trial).unwrap_or_default();
@@ -339,7 +339,7 @@ pub fn calibrated_bounds(
 /// computation as `scripts/torque-floor`.
 pub fn model_torque_floor(
     model_dir: &std::path::Path,
-    trial: &dynamocap_host_sim::io::Trial,
+    trial: &dynamocap_host::io::Trial,
     t_from: f64,
 ) -> Vec<f64> {
     use dynamocap_codegen::{load_model_dir, HostModel, LoadOptions};

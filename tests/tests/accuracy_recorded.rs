@@ -12,10 +12,10 @@
 //!
 //! Both the whole trial and the trial without its first second are checked. Needs ../shared.
 
-use dynamocap_host_sim::cli::evaluate::{evaluate_all, Entry, MeasurementSet};
-use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::{JointRmsd, Precision};
-use dynamocap_host_sim::reference_numbers::References;
+use dynamocap_host::evaluate::{evaluate_all, Entry, MeasurementSet};
+use dynamocap_host::io::Trial;
+use dynamocap_host::pipeline::{JointRmsd, Precision};
+use dynamocap_host::reference_numbers::References;
 use dynamocap_tests::{calibrated_bounds, model_torque_floor, shared_dir};
 
 /// Every (whole trial, after 1 s) score of an entry, labelled.

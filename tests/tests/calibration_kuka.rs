@@ -5,12 +5,12 @@
 //! calibration meets the accuracy bounds on the other trial.
 
 use dynamocap_codegen::{load_from_text, load_model_dir};
-use dynamocap_host_sim::calibrate::calibrate;
-use dynamocap_host_sim::cli::run::RmsdSet;
-use dynamocap_host_sim::config::RunConfig;
-use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::{run_trial, RunOptions};
-use dynamocap_host_sim::reference_numbers::References;
+use dynamocap_host::calibrate::calibrate;
+use dynamocap_host::config::RunConfig;
+use dynamocap_host::io::Trial;
+use dynamocap_host::pipeline::{run_trial, RunOptions};
+use dynamocap_host::reference_numbers::References;
+use dynamocap_host::score::RmsdSet;
 use dynamocap_tests::{calibrated_bounds, shared_dir};
 use std::path::Path;
 

@@ -10,10 +10,10 @@
 //! Jacobian, must improve on the filter there. Needs nothing from ../shared.
 
 use dynamocap_codegen::{load_model_dir, LoadedModel};
-use dynamocap_host_sim::config::RunConfig;
-use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::{run_trial, RunOptions, RunOutput};
-use dynamocap_host_sim::simulate::{simulate, SimOptions};
+use dynamocap_host::config::RunConfig;
+use dynamocap_host::io::Trial;
+use dynamocap_host::pipeline::{run_trial, RunOptions, RunOutput};
+use dynamocap_host::simulate::{simulate, SimOptions};
 use dynamocap_tests::{chi2_mean_interval_at, effective_samples, effective_samples_of_series};
 use std::path::Path;
 
@@ -220,16 +220,11 @@ fn smoother_with_the_jerk_step_improves_on_the_filter() {
     let cfg = matched_config(TORQUE_WALK_ACCEL);
     let opts = RunOptions::default();
     let filtered = run(&model, &trial, &cfg);
-    let smoothed = dynamocap_host_sim::pipeline::run_trial_smoothed(
-        &model,
-        &trial,
-        &cfg,
-        &opts,
-        &mut |_, _| {},
-    )
-    .expect("smoother");
-    let f = dynamocap_host_sim::pipeline::rmsd(&model, &trial, &filtered, T_FROM, None).unwrap();
-    let s = dynamocap_host_sim::pipeline::rmsd(&model, &trial, &smoothed, T_FROM, None).unwrap();
+    let smoothed =
+        dynamocap_host::pipeline::run_trial_smoothed(&model, &trial, &cfg, &opts, &mut |_, _| {})
+            .expect("smoother");
+    let f = dynamocap_host::pipeline::rmsd(&model, &trial, &filtered, T_FROM, None).unwrap();
+    let s = dynamocap_host::pipeline::rmsd(&model, &trial, &smoothed, T_FROM, None).unwrap();
     for (a, b) in f.iter().zip(&s) {
         eprintln!(
             "{}: q {:.4} -> {:.4} deg, tau {:.4} -> {:.4} N m",

@@ -2,9 +2,9 @@
 //! estimator issue, NEES/NIS consistency, and f32 against f64.
 
 use dynamocap_codegen::{load_model_dir, LoadedModel};
-use dynamocap_host_sim::config::RunConfig;
-use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::{rmsd, run_trial, Precision, RunOptions, RunOutput};
+use dynamocap_host::config::RunConfig;
+use dynamocap_host::io::Trial;
+use dynamocap_host::pipeline::{rmsd, run_trial, Precision, RunOptions, RunOutput};
 use dynamocap_tests::{chi2_mean_interval_at, effective_samples, read_json, shared_dir};
 use std::path::Path;
 

@@ -6,11 +6,11 @@
 //! file is re-derived with the command, which is the procedure. Needs ../shared.
 
 use dynamocap_codegen::load_model_dir;
-use dynamocap_host_sim::cli::calibrate::imu_only;
-use dynamocap_host_sim::config::RunConfig;
-use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::first_sample_pose;
-use dynamocap_host_sim::tune::{settings, tune, GridAxis};
+use dynamocap_host::calibrate::imu_only;
+use dynamocap_host::config::RunConfig;
+use dynamocap_host::io::Trial;
+use dynamocap_host::pipeline::first_sample_pose;
+use dynamocap_host::tune::{settings, tune, GridAxis};
 use dynamocap_tests::shared_dir;
 use std::path::Path;
 

@@ -3,8 +3,7 @@
 use std::path::PathBuf;
 
 use super::{check_model_matches_trial, load_model, read_config, read_trial, CliError, CliResult};
-use crate::io::trial::IMU_FIELDS;
-use crate::io::Trial;
+pub use dynamocap_host::calibrate::imu_only;
 
 /// Shown at the end of `dynamocap calibrate --help`.
 pub const AFTER_HELP: &str = "\
@@ -53,20 +52,6 @@ pub struct CalibrateArgs {
     pub strict_time: bool,
 }
 
-/// The trial reduced to `t` and the IMU columns of `names`: nothing else can be read.
-pub fn imu_only(trial: &Trial, names: &[String]) -> CliResult<Trial> {
-    let mut cols = Vec::new();
-    for n in names {
-        for f in IMU_FIELDS {
-            let c = format!("{n}.{f}");
-            if let Some(v) = trial.column(&c) {
-                cols.push((c, v.to_vec()));
-            }
-        }
-    }
-    Trial::from_columns(trial.t().to_vec(), cols).map_err(|e| CliError::internal(e.to_string()))
-}
-
 /// `dynamocap calibrate`.
 pub fn calibrate(a: &CalibrateArgs) -> CliResult {
     let model = load_model(&a.model_dir, false)?;
@@ -77,7 +62,7 @@ pub fn calibrate(a: &CalibrateArgs) -> CliResult {
         Some(p) => read_config(Some(p))?,
         None => super::default_config(&a.model_dir)?,
     };
-    let imu_cfg = crate::calibrate::imu_measurements_only(&cfg);
+    let imu_cfg = dynamocap_host::calibrate::imu_measurements_only(&cfg);
     check_model_matches_trial(&model, &full, &a.trial, &imu_cfg, a.config.as_deref())?;
     let trial = imu_only(&full, &model.imu_names())?;
     drop(full);
@@ -97,14 +82,14 @@ pub fn calibrate(a: &CalibrateArgs) -> CliResult {
             a.out.display()
         )));
     }
-    let cal = crate::calibrate::calibrate(&model, &trial, &cfg, a.q0.as_deref())
+    let cal = dynamocap_host::calibrate::calibrate(&model, &trial, &cfg, a.q0.as_deref())
         .map_err(|e| CliError::bad(format!("{}: {e}", a.trial.display())))?;
     // write into a temporary directory inside OUT_DIR, then move the files into place
     std::fs::create_dir_all(&a.out)
         .map_err(|e| CliError::bad(format!("{}: {e}", a.out.display())))?;
     let tmp = a.out.join(format!(".calibrate.{}.tmp", std::process::id()));
     let result = (|| -> CliResult {
-        crate::calibrate::write_calibrated_model(&model, &cal, &tmp)
+        dynamocap_host::calibrate::write_calibrated_model(&model, &cal, &tmp)
             .map_err(|e| CliError::bad(e.to_string()))?;
         let header = format!(
             "Filter configuration written by `dynamocap calibrate` with this calibrated model\n(from {}); `dynamocap run --model-dir` on this directory uses it by default.",
@@ -114,7 +99,7 @@ pub fn calibrate(a: &CalibrateArgs) -> CliResult {
             }
         );
         let text = super::config_cmd::commented_config(&cfg, &model.imu_names(), &header);
-        let dst = tmp.join(super::MODEL_DIR_CONFIG);
+        let dst = tmp.join(dynamocap_host::inputs::MODEL_DIR_CONFIG);
         std::fs::write(&dst, text).map_err(|e| CliError::bad(format!("{}: {e}", dst.display())))?;
         let entries = std::fs::read_dir(&tmp)
             .map_err(|e| CliError::internal(format!("{}: {e}", tmp.display())))?;
@@ -183,7 +168,7 @@ pub fn calibrate(a: &CalibrateArgs) -> CliResult {
                     a[1],
                     a[2],
                     g.std_deg[i],
-                    crate::calibrate::MAX_TILT_STD_DEG
+                    dynamocap_host::calibrate::MAX_TILT_STD_DEG
                 );
             }
         }

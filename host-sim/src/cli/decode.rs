@@ -5,8 +5,8 @@ use std::io::Read;
 use std::path::PathBuf;
 
 use super::{CliError, CliResult, Staged};
-use crate::io::EstimatesTable;
 use dynamocap_firmware::link::{EstimateFrame, FrameDecoder};
+use dynamocap_host::io::EstimatesTable;
 
 /// Shown at the end of `dynamocap decode --help`.
 pub const AFTER_HELP: &str = "\

@@ -7,9 +7,9 @@ use super::run::{
     estimates_table, rmsd_table_text, run_with_progress, speed_text, write_outputs, RmsdSet,
 };
 use super::{CliError, CliResult, Staged};
-use crate::pipeline::{Precision, RunOptions};
-use crate::simulate::{simulate_full, Motion, SimOptions};
 use dynamocap_codegen::{load_from_text, LoadOptions, LoadedModel};
+use dynamocap_host::pipeline::{Precision, RunOptions};
+use dynamocap_host::simulate::{simulate_full, Motion, SimOptions};
 
 /// Shown at the end of `dynamocap demo --help`.
 pub const AFTER_HELP: &str = "\

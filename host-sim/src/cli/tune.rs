@@ -1,5 +1,5 @@
 //! `dynamocap tune`: filter noise chosen without ground truth, by the cross-trial consistency
-//! of the calibrated registration (see [`crate::tune`]).
+//! of the calibrated registration (see [`dynamocap_host::tune`]).
 
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -10,8 +10,8 @@ use super::{
     check_model_matches_trial, load_model, read_config, read_trial, CliError, CliResult, Format,
     Progress, Staged,
 };
-use crate::pipeline::first_sample_pose;
-use crate::tune::{
+use dynamocap_host::pipeline::first_sample_pose;
+use dynamocap_host::tune::{
     coordinate_search, settings, start_indices, tune as tune_settings, GridAxis, Setting,
 };
 
@@ -133,7 +133,7 @@ pub fn tune(a: &TuneArgs) -> CliResult {
     // the settings are the base as given with the grid's values (what --out writes);
     // calibrate uses their IMU measurements only
     let grid = settings(&base, &axes).map_err(|e| CliError::bad(format!("--grid {e}")))?;
-    let imu_base = crate::calibrate::imu_measurements_only(&base);
+    let imu_base = dynamocap_host::calibrate::imu_measurements_only(&base);
     let mut trials = Vec::new();
     let mut q0 = Vec::new();
     for p in &a.trial {

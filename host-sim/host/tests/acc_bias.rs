@@ -7,10 +7,10 @@
 //! trial, so they are a lever to measure per system, not a default.
 
 use dynamocap_codegen::{load_model_dir, LoadedModel};
-use dynamocap_host_sim::config::RunConfig;
-use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::{run_trial, JointRmsd, RunOptions, RunOutput};
-use dynamocap_host_sim::simulate::{simulate_full, SimOptions};
+use dynamocap_host::config::RunConfig;
+use dynamocap_host::io::Trial;
+use dynamocap_host::pipeline::{run_trial, JointRmsd, RunOptions, RunOutput};
+use dynamocap_host::simulate::{simulate_full, SimOptions};
 use std::path::Path;
 
 const GYRO_STD: f64 = 0.005;
@@ -41,7 +41,7 @@ fn run(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> RunOutput {
 }
 
 fn mean_q_deg(model: &LoadedModel, trial: &Trial, out: &RunOutput) -> f64 {
-    let r: Vec<JointRmsd> = dynamocap_host_sim::cli::run::RmsdSet::of(model, trial, out)
+    let r: Vec<JointRmsd> = dynamocap_host::score::RmsdSet::of(model, trial, out)
         .whole
         .unwrap();
     r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64

@@ -5,17 +5,17 @@
 
 use dynamocap_codegen::{load_from_text, load_model_dir, LoadedModel};
 use dynamocap_estimator::{Mat3, Vec3};
-use dynamocap_host_sim::calibrate::{
+use dynamocap_host::calibrate::{
     calibrate, remove_twist, structural_twists, with_static_twist, write_calibrated_model,
     TwistKind, Undetermined,
 };
-use dynamocap_host_sim::config::RunConfig;
-use dynamocap_host_sim::init::static_pose;
-use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::{
+use dynamocap_host::config::RunConfig;
+use dynamocap_host::init::static_pose;
+use dynamocap_host::io::Trial;
+use dynamocap_host::pipeline::{
     registration_prior, run_trial, RunOptions, RunOutput, PINNED_REGISTRATION_RATIO,
 };
-use dynamocap_host_sim::simulate::{simulate, Motion, NoiseModel, SimOptions};
+use dynamocap_host::simulate::{simulate, Motion, NoiseModel, SimOptions};
 use std::path::Path;
 
 fn arm6_text() -> (String, String) {
@@ -58,7 +58,7 @@ fn angle_deg(a: &Mat3<f64>, b: &Mat3<f64>) -> f64 {
         .to_degrees()
 }
 
-fn sim_trial(model: &LoadedModel, amplitude: f64) -> dynamocap_host_sim::io::Trial {
+fn sim_trial(model: &LoadedModel, amplitude: f64) -> dynamocap_host::io::Trial {
     let opts = SimOptions {
         motion: Motion::Sines,
         duration: 30.0,
@@ -332,7 +332,7 @@ fn reports_undetermined_directions() {
     // no known start pose: the configuration gives the filter's starting values only
     let mut cfg = RunConfig::default();
     let q0 = first_pose(&model, &trial);
-    cfg.initial.pose = dynamocap_host_sim::config::InitialPose::Values(q0);
+    cfg.initial.pose = dynamocap_host::config::InitialPose::Values(q0);
     let cal = calibrate(&model, &trial, &cfg, None).expect("calibration");
     // the first IMU sits on the vertical base joint: its twist about that axis is not observed
     let first = &cal.imus[0];
@@ -414,7 +414,7 @@ fn torque_rate_states_run_and_the_smoother_refuses_them_clearly() {
     let out = run_trial(&model, &trial, &cfg, &opts).unwrap();
     let e = q_rmsd_deg(&model, &trial, &out, 1.0);
     assert!(e.iter().all(|v| *v < 0.5), "{e:?}");
-    let err = match dynamocap_host_sim::pipeline::run_trial_smoothed(
+    let err = match dynamocap_host::pipeline::run_trial_smoothed(
         &model,
         &trial,
         &cfg,
@@ -530,7 +530,7 @@ fn static_start_pose_names_the_joints_gravity_does_not_see() {
     assert!(!err.contains("base_yaw"), "{err}");
     // calibrate without a start pose then stops with that message
     let mut cfg = RunConfig::default();
-    cfg.initial.pose = dynamocap_host_sim::config::InitialPose::Named("static".into());
+    cfg.initial.pose = dynamocap_host::config::InitialPose::Named("static".into());
     let e = calibrate(&arm, &trial, &cfg, None).unwrap_err();
     assert!(e.0.contains("wrist_roll"), "{e}");
     // the bundled pendulum hangs with its axes horizontal: every angle is seen, and found

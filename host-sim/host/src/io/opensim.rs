@@ -462,7 +462,7 @@ pub fn write_sto_moments(path: impl AsRef<Path>, table: &EstimatesTable) -> Resu
 mod tests {
     use super::*;
     use crate::io::estimates::tests::sample_table;
-    use crate::io::test_util::write;
+    use crate::testing::write;
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-300) || (a.is_nan() && b.is_nan())

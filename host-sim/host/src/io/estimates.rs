@@ -293,7 +293,7 @@ impl EstimatesTable {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::io::test_util::write;
+    use crate::testing::write;
 
     pub(crate) fn sample_table(n: usize) -> EstimatesTable {
         let joints = vec!["joint_1".to_string(), "j2".to_string()];

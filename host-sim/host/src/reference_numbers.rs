@@ -314,7 +314,7 @@ mod tests {
 
     #[test]
     fn the_shared_readme_agrees_with_the_built_in_numbers() {
-        let Some(shared) = crate::io::test_util::shared_dir() else {
+        let Some(shared) = crate::testing::shared_dir() else {
             return;
         };
         let refs = References::for_data(&shared.join("data")).expect("README reads");

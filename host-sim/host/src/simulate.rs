@@ -33,7 +33,7 @@
 //! it, in `release` the truth `tau` is 0 while the joints are damped.
 //!
 //! ```no_run
-//! use dynamocap_host_sim::simulate::{simulate_full, Motion, SimOptions};
+//! use crate::simulate::{simulate_full, Motion, SimOptions};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let model = dynamocap_codegen::load_model_dir("../shared/data/pendulum3".as_ref(), Default::default())?;
 //! let opts = SimOptions { motion: Motion::Release, duration: 10.0, rate: 128.0, ..SimOptions::default() };
@@ -96,7 +96,7 @@ pub const ENERGY_DRIFT_WARN: f64 = 1e-4;
 // ---------------------------------------------------------------------------------------------
 
 /// The kind of motion to simulate.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Motion {
     /// Prescribed sums of sines per joint, analytic derivatives, torque by inverse dynamics.
@@ -112,6 +112,21 @@ pub enum Motion {
     Walk,
 }
 
+impl Motion {
+    /// Every motion, in the order the command line lists them.
+    pub const ALL: [Motion; 4] = [Motion::Sines, Motion::Track, Motion::Release, Motion::Walk];
+}
+
+impl std::str::FromStr for Motion {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Motion::ALL
+            .into_iter()
+            .find(|m| m.to_string() == s)
+            .ok_or_else(|| format!("unknown motion '{s}' (sines, track, release, walk)"))
+    }
+}
+
 impl fmt::Display for Motion {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
@@ -121,114 +136,6 @@ impl fmt::Display for Motion {
             Motion::Walk => "walk",
         })
     }
-}
-
-/// Command-line flags of `dynamocap simulate` (flatten into the subcommand next to
-/// `--model-dir` and `--out`); convert with [`SimOptions::from_args`].
-#[derive(clap::Args, Clone, Debug)]
-pub struct SimulateArgs {
-    /// Motion: sines (prescribed, exact), track (computed-torque tracking, RK4), release
-    /// (hold, then passive swing, RK4) or walk (a torque random walk from rest, RK4: the
-    /// filter's own process model).
-    #[arg(long, value_enum, default_value_t = Motion::Sines)]
-    pub motion: Motion,
-    /// Trial length, s (samples at 0, 1/rate, ..., duration).
-    #[arg(long, default_value_t = 20.0)]
-    pub duration: f64,
-    /// IMU sample rate (output rows), Hz.
-    #[arg(long, default_value_t = 100.0)]
-    pub rate: f64,
-    /// Seed of all random draws (motion, sensor errors, noise); same seed, same trial.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Integration rate, Hz: an integer multiple of --rate [default: the smallest multiple of
-    /// --rate at or above 1000 Hz].
-    #[arg(long)]
-    pub sim_rate: Option<f64>,
-    /// White gyroscope noise, rad/s (std per sample).
-    #[arg(long, default_value_t = DEFAULT_GYRO_NOISE)]
-    pub gyro_noise: f64,
-    /// White accelerometer noise, m/s^2 (std per sample).
-    #[arg(long, default_value_t = DEFAULT_ACC_NOISE)]
-    pub acc_noise: f64,
-    /// Std of the constant gyroscope bias drawn per axis, rad/s.
-    #[arg(long, default_value_t = DEFAULT_GYRO_BIAS)]
-    pub gyro_bias: f64,
-    /// Gyroscope bias random walk, rad/s/sqrt(s).
-    #[arg(long, default_value_t = DEFAULT_GYRO_BIAS_WALK)]
-    pub gyro_bias_walk: f64,
-    /// Std of the constant accelerometer bias drawn per axis, m/s^2.
-    #[arg(long, default_value_t = DEFAULT_ACC_BIAS)]
-    pub acc_bias: f64,
-    /// Accelerometer bias random walk, m/s^2/sqrt(s).
-    #[arg(long, default_value_t = DEFAULT_ACC_BIAS_WALK)]
-    pub acc_bias_walk: f64,
-    /// Std of the scale error per axis (fraction, 0.01 = 1 %), fixed per sensor.
-    #[arg(long, default_value_t = DEFAULT_SCALE_ERROR)]
-    pub scale_error: f64,
-    /// Std of each cross-axis misalignment term, rad, fixed per sensor.
-    #[arg(long, default_value_t = DEFAULT_MISALIGNMENT)]
-    pub misalignment: f64,
-    /// Gyroscope quantization step, rad/s (0 = off).
-    #[arg(long, default_value_t = DEFAULT_GYRO_LSB)]
-    pub gyro_lsb: f64,
-    /// Accelerometer quantization step, m/s^2 (0 = off).
-    #[arg(long, default_value_t = DEFAULT_ACC_LSB)]
-    pub acc_lsb: f64,
-    /// Gyroscope full scale, rad/s: readings saturate at +-range (0 = off).
-    #[arg(long, default_value_t = DEFAULT_GYRO_RANGE)]
-    pub gyro_range: f64,
-    /// Accelerometer full scale, m/s^2: readings saturate at +-range (0 = off).
-    #[arg(long, default_value_t = DEFAULT_ACC_RANGE)]
-    pub acc_range: f64,
-    /// Probability that one IMU's sample is lost (its six columns NaN).
-    #[arg(long, default_value_t = 0.0)]
-    pub drop_rate: f64,
-    /// Timestamp jitter, s (std, truncated at +-0.45 sample periods so time stays increasing).
-    #[arg(long, default_value_t = 0.0)]
-    pub jitter: f64,
-    /// Marker noise, m (std per coordinate).
-    #[arg(long, default_value_t = DEFAULT_MARKER_NOISE)]
-    pub marker_noise: f64,
-    /// Turn every sensor error off (noise, biases, scale, misalignment, quantization,
-    /// saturation, drops, jitter, marker noise).
-    #[arg(long)]
-    pub no_noise: bool,
-    /// sines/track: peak joint excursion from the centre, rad (m for prismatic joints), scaled
-    /// down to 90 % of the half range when the URDF gives limits.
-    #[arg(long, default_value_t = 1.0)]
-    pub amplitude: f64,
-    /// sines/track: lowest sine frequency, Hz.
-    #[arg(long, default_value_t = 0.15)]
-    pub freq_min: f64,
-    /// sines/track: highest sine frequency, Hz.
-    #[arg(long, default_value_t = 0.8)]
-    pub freq_max: f64,
-    /// sines/track: number of sines per joint.
-    #[arg(long, default_value_t = 3)]
-    pub components: usize,
-    /// track: closed-loop bandwidth, Hz (Kp = (2 pi f)^2, Kd = 2 (2 pi f), critically damped).
-    #[arg(long, default_value_t = 2.0)]
-    pub track_bandwidth: f64,
-    /// release/walk: the held (walk: start) pose, one value per joint, comma separated
-    /// [default: drawn from the seed, within +-0.9 rad (walk: +-0.2) and the joint limits].
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
-    pub release_pose: Option<Vec<f64>>,
-    /// release: how long the pose is held still before the release, s.
-    #[arg(long, default_value_t = 1.0)]
-    pub hold: f64,
-    /// Viscous joint damping, N m s/rad (extra force -d qd, not in the tau column).
-    #[arg(long, default_value_t = 0.0)]
-    pub damping: f64,
-    /// walk: intensity of the torque random walk, N m/sqrt(s) per joint (the variance grows
-    /// by torque_walk^2 per second; the filter's process.tau).
-    #[arg(long, default_value_t = 0.0)]
-    pub torque_walk: f64,
-    /// walk: intensity of the inertia-shaped torque random walk, rad/s^2/sqrt(s): torque
-    /// increments M(q) torque_walk_accel sqrt(dt) xi, i.e. the acceleration walks equally on
-    /// every joint whatever its inertia (the filter's process.tau_accel).
-    #[arg(long, default_value_t = 0.5)]
-    pub torque_walk_accel: f64,
 }
 
 /// The sensor error model. Every value is a standard deviation or a step; 0 turns that error
@@ -478,52 +385,6 @@ impl Default for SimOptions {
             damping: 0.0,
             torque_walk: 0.0,
             torque_walk_accel: 0.5,
-        }
-    }
-}
-
-impl SimOptions {
-    /// Converts the command-line flags (no validation here: [`simulate`] checks everything).
-    pub fn from_args(a: &SimulateArgs) -> Self {
-        let noise = if a.no_noise {
-            NoiseModel::none()
-        } else {
-            NoiseModel {
-                gyro_noise: a.gyro_noise,
-                acc_noise: a.acc_noise,
-                gyro_bias: a.gyro_bias,
-                gyro_bias_walk: a.gyro_bias_walk,
-                acc_bias: a.acc_bias,
-                acc_bias_walk: a.acc_bias_walk,
-                scale_error: a.scale_error,
-                misalignment: a.misalignment,
-                gyro_lsb: a.gyro_lsb,
-                acc_lsb: a.acc_lsb,
-                gyro_range: a.gyro_range,
-                acc_range: a.acc_range,
-                drop_rate: a.drop_rate,
-                jitter: a.jitter,
-                marker_noise: a.marker_noise,
-            }
-        };
-        SimOptions {
-            motion: a.motion,
-            duration: a.duration,
-            rate: a.rate,
-            sim_rate: a.sim_rate,
-            seed: a.seed,
-            noise,
-            reference: None,
-            amplitude: a.amplitude,
-            freq_min: a.freq_min,
-            freq_max: a.freq_max,
-            components: a.components,
-            track_bandwidth: a.track_bandwidth,
-            release_pose: a.release_pose.clone(),
-            hold: a.hold,
-            damping: a.damping,
-            torque_walk: a.torque_walk,
-            torque_walk_accel: a.torque_walk_accel,
         }
     }
 }

@@ -6,8 +6,8 @@
 //! counted per column ([`Trial::nan_count`]).
 //!
 //! ```no_run
-//! use dynamocap_host_sim::io::Trial;
-//! # fn main() -> Result<(), dynamocap_host_sim::io::TrialError> {
+//! use crate::io::Trial;
+//! # fn main() -> Result<(), crate::io::TrialError> {
 //! let trial = Trial::read("../shared/data/kuka_iiwa7/trial_1.csv")?;
 //! for problem in trial.check_time() {
 //!     eprintln!("warning: {problem}");
@@ -607,7 +607,7 @@ impl Trial {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::test_util::{shared_dir, write};
+    use crate::testing::{shared_dir, write};
 
     fn read_str(text: &str) -> (tempfile::TempDir, Result<Trial, TrialError>) {
         let dir = tempfile::tempdir().unwrap();

@@ -1,4 +1,4 @@
-//! Choosing noise without ground truth (`dynamocap tune`, `dynamocap_host_sim::tune`) on
+//! Choosing noise without ground truth (`dynamocap tune`, `dynamocap_host::tune`) on
 //! simulated trials of the project's pendulum (no ../shared): three trials of one sensor
 //! mounting, the model.toml's IMU rotations 5-9 deg off. The registration consistency across
 //! the trials must expose a process noise ten times too small (the filter cannot follow the
@@ -11,11 +11,11 @@
 //! problem.
 
 use dynamocap_codegen::{load_from_text, LoadedModel};
-use dynamocap_host_sim::config::RunConfig;
-use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::pipeline::first_sample_pose;
-use dynamocap_host_sim::simulate::{simulate, SimOptions};
-use dynamocap_host_sim::tune::{settings, tune, with_value, GridAxis};
+use dynamocap_host::config::RunConfig;
+use dynamocap_host::io::Trial;
+use dynamocap_host::pipeline::first_sample_pose;
+use dynamocap_host::simulate::{simulate, SimOptions};
+use dynamocap_host::tune::{settings, tune, with_value, GridAxis};
 use std::path::{Path, PathBuf};
 
 /// Seeds of the three trials.

@@ -1055,3 +1055,18 @@ mod tests {
         }
     }
 }
+
+/// The trial reduced to `t` and the IMU columns of `names`: nothing else can be read.
+pub fn imu_only(trial: &Trial, names: &[String]) -> crate::error::Result<Trial> {
+    let mut cols = Vec::new();
+    for n in names {
+        for f in crate::io::trial::IMU_FIELDS {
+            let c = format!("{n}.{f}");
+            if let Some(v) = trial.column(&c) {
+                cols.push((c, v.to_vec()));
+            }
+        }
+    }
+    Trial::from_columns(trial.t().to_vec(), cols)
+        .map_err(|e| crate::error::Error::internal(e.to_string()))
+}

@@ -10,9 +10,9 @@ use std::path::{Path, PathBuf};
 use dynamocap_codegen::{load_from_text, load_model_dir, HostModel, LoadedModel};
 use dynamocap_estimator::dynamics::kinematics::{positions, LinkState};
 use dynamocap_estimator::DynamicsModel;
-use dynamocap_host_sim::io::Trial;
-use dynamocap_host_sim::simulate::{
-    simulate, simulate_full, Motion, NoiseModel, SimError, SimOptions, SimulateArgs, SinesReference,
+use dynamocap_host::io::Trial;
+use dynamocap_host::simulate::{
+    simulate, simulate_full, Motion, NoiseModel, SimError, SimOptions, SinesReference,
 };
 
 const ARM2_URDF: &str = r#"<?xml version="1.0"?>
@@ -980,51 +980,6 @@ fn bad_options_are_errors() {
     assert!(e.to_string().contains("no IMU"));
 }
 
-#[test]
-fn command_line_flags_parse() {
-    use clap::Parser;
-    #[derive(Parser)]
-    struct Cli {
-        #[command(flatten)]
-        sim: SimulateArgs,
-    }
-    let cli = Cli::try_parse_from([
-        "x",
-        "--motion",
-        "release",
-        "--duration",
-        "3",
-        "--rate",
-        "128",
-        "--seed",
-        "7",
-        "--release-pose",
-        "-0.5,0.25",
-        "--drop-rate",
-        "0.01",
-        "--jitter",
-        "0.002",
-        "--damping",
-        "0.02",
-    ])
-    .unwrap();
-    let o = SimOptions::from_args(&cli.sim);
-    assert_eq!(o.motion, Motion::Release);
-    assert_eq!(o.release_pose, Some(vec![-0.5, 0.25]));
-    assert_eq!(o.noise.drop_rate, 0.01);
-    assert_eq!(o.noise.gyro_noise, NoiseModel::default().gyro_noise);
-    let out = simulate_full(&arm2(), &o).unwrap();
-    assert_eq!(out.report.sim_rate, 1024.0);
-    assert_eq!(out.trial.len(), 385);
-
-    // defaults of the flags equal SimOptions::default()
-    let d = Cli::try_parse_from(["x"]).unwrap();
-    assert_eq!(SimOptions::from_args(&d.sim), SimOptions::default());
-    let quiet = Cli::try_parse_from(["x", "--no-noise", "--gyro-noise", "0.3"]).unwrap();
-    assert_eq!(SimOptions::from_args(&quiet.sim).noise, NoiseModel::none());
-    assert!(Cli::try_parse_from(["x", "--motion", "dance"]).is_err());
-}
-
 // ---- against the independent simulator of ../shared/sim ------------------------------------
 
 fn read_meta(path: &Path) -> serde_json::Value {
@@ -1207,8 +1162,8 @@ fn timing_kuka_track_30s() {
 /// rest.
 #[test]
 fn start_velocity_is_fitted_to_the_first_gyroscope_sample() {
-    use dynamocap_host_sim::config::RunConfig;
-    use dynamocap_host_sim::pipeline::initial_velocity;
+    use dynamocap_host::config::RunConfig;
+    use dynamocap_host::pipeline::initial_velocity;
     let model = arm2();
     let out = simulate_full(&model, &clean_opts(Motion::Sines, 2.0)).unwrap();
     let first = |what: &str| -> Vec<f64> {

@@ -1,0 +1,47 @@
+//! The error of every host workflow: bad input (files, options, data; the command line's exit
+//! status 2) or an internal failure (a bug; exit status 1), with a message that says what
+//! and where.
+
+/// Why a command failed; decides the exit status.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Error {
+    /// Bad input (files, options, data): exit status 2.
+    BadInput(String),
+    /// A failure that is not the user's: exit status 1.
+    Internal(String),
+}
+
+impl Error {
+    /// Bad input with a message.
+    pub fn bad(msg: impl Into<String>) -> Self {
+        Error::BadInput(msg.into())
+    }
+    /// An internal failure with a message.
+    pub fn internal(msg: impl Into<String>) -> Self {
+        Error::Internal(msg.into())
+    }
+    /// The message.
+    pub fn message(&self) -> &str {
+        match self {
+            Error::BadInput(m) | Error::Internal(m) => m,
+        }
+    }
+    /// The documented exit status.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Error::BadInput(_) => 2,
+            Error::Internal(_) => 1,
+        }
+    }
+}
+
+impl std::fmt::Display for Error {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.message())
+    }
+}
+
+impl std::error::Error for Error {}
+
+/// Result of a command.
+pub type Result<T = ()> = std::result::Result<T, Error>;

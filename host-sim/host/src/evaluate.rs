@@ -1,0 +1,249 @@
+//! Evaluation over a data directory: every trial of every model directory, every measurement
+//! set the trial supports, the registration as given and as calibrated from the trial's own
+//! IMU data, each run scored against the ground truth (what `dynamocap evaluate` prints and
+//! BENCHMARKS.md reports).
+
+use std::path::{Path, PathBuf};
+
+use crate::config::RunConfig;
+use crate::error::{Error as CliError, Result as CliResult};
+use crate::inputs::{check_model_matches_trial, load_model, read_trial, warn};
+use crate::io::Trial;
+use crate::pipeline::{first_sample_pose, Precision, RunOptions};
+use crate::progress::Progress;
+use crate::score::{run_with_progress, RmsdSet};
+use dynamocap_codegen::LoadedModel;
+
+/// The measurement sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeasurementSet {
+    /// Gyroscopes and accelerometers.
+    Imu,
+    /// IMU + optical markers.
+    ImuMarkers,
+    /// IMU + markers + zero-torque pseudo-measurements in the free swing.
+    ImuMarkersZeroTorque,
+}
+
+impl MeasurementSet {
+    /// The name in the JSON output and the table.
+    pub fn name(self) -> &'static str {
+        match self {
+            MeasurementSet::Imu => "imu",
+            MeasurementSet::ImuMarkers => "imu+markers",
+            MeasurementSet::ImuMarkersZeroTorque => "imu+markers+zero_torque",
+        }
+    }
+}
+
+/// One evaluated run.
+#[derive(Clone, Debug)]
+pub struct Entry {
+    /// Model directory name.
+    pub model: String,
+    /// Trial number.
+    pub trial: u32,
+    /// Measurement set.
+    pub measurements: MeasurementSet,
+    /// `true`: registration calibrated from the trial's IMU data.
+    pub calibrated: bool,
+    /// The scores.
+    pub rmsd: RmsdSet,
+    /// The base tilt (deg) calibrate estimated and used (`estimate.gravity_tilt`), else `None`.
+    pub gravity_tilt_deg: Option<f64>,
+    /// Why this run failed (a trial that does not read or match the model, a calibration
+    /// that stops): the other runs go on, and `evaluate` exits with status 2 at the end.
+    pub error: Option<String>,
+}
+
+impl Entry {
+    /// The entry of one run: its scores and base tilt, or why it failed (said as a warning).
+    pub fn new(
+        model: &str,
+        trial: u32,
+        set: MeasurementSet,
+        calibrated: bool,
+        result: CliResult<(RmsdSet, Option<f64>)>,
+    ) -> Self {
+        let (rmsd, gravity_tilt_deg, error) = match result {
+            Ok((rmsd, tilt)) => (rmsd, tilt, None),
+            Err(e) => {
+                warn(format!("{e}; the other runs go on"));
+                let none = RmsdSet {
+                    whole: None,
+                    after_1s: None,
+                    free_swing: None,
+                };
+                (none, None, Some(e.to_string()))
+            }
+        };
+        Entry {
+            model: model.to_string(),
+            trial,
+            measurements: set,
+            calibrated,
+            rmsd,
+            gravity_tilt_deg,
+            error,
+        }
+    }
+}
+
+/// Trial files `trial_N.csv` of a directory, sorted by N.
+pub fn trial_files(dir: &Path) -> CliResult<Vec<(u32, PathBuf)>> {
+    let rd =
+        std::fs::read_dir(dir).map_err(|e| CliError::bad(format!("{}: {e}", dir.display())))?;
+    let mut v = Vec::new();
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if let Some(n) = name
+            .strip_prefix("trial_")
+            .and_then(|s| s.strip_suffix(".csv"))
+            .and_then(|s| s.parse::<u32>().ok())
+        {
+            v.push((n, e.path()));
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// The configuration for a model directory name.
+pub fn model_config(config_dir: Option<&Path>, name: &str) -> CliResult<RunConfig> {
+    if let Some(d) = config_dir {
+        let p = d.join(format!("{name}.toml"));
+        if p.is_file() {
+            return RunConfig::read(&p).map_err(|e| CliError::bad(e.to_string()));
+        }
+        warn(format!(
+            "{}: not found; using the shipped configuration for \"{name}\"",
+            p.display()
+        ));
+    }
+    crate::shipped::parse_shipped(name)
+}
+
+/// The sets the trial supports.
+fn measurement_sets(model: &LoadedModel, trial: &Trial) -> Vec<MeasurementSet> {
+    let mut v = vec![MeasurementSet::Imu];
+    let markers = !model.marker_info.is_empty()
+        && model
+            .marker_info
+            .iter()
+            .all(|s| matches!(trial.marker(&s.name), Ok(Some(_))));
+    if markers {
+        v.push(MeasurementSet::ImuMarkers);
+        if matches!(trial.flag("free_swing"), Ok(Some(_))) {
+            v.push(MeasurementSet::ImuMarkersZeroTorque);
+        }
+    }
+    v
+}
+
+fn config_for(base: &RunConfig, set: MeasurementSet) -> RunConfig {
+    let mut c = base.clone();
+    match set {
+        MeasurementSet::Imu => {}
+        MeasurementSet::ImuMarkers => c.measurements.markers = true,
+        MeasurementSet::ImuMarkersZeroTorque => {
+            c.measurements.markers = true;
+            c.measurements.zero_torque = "flag:free_swing".into();
+        }
+    }
+    c
+}
+
+/// Evaluates every model and trial under `data`.
+pub fn evaluate_all(
+    data: &Path,
+    config_dir: Option<&Path>,
+    precision: Precision,
+) -> CliResult<Vec<Entry>> {
+    let rd =
+        std::fs::read_dir(data).map_err(|e| CliError::bad(format!("{}: {e}", data.display())))?;
+    let mut models: Vec<PathBuf> = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("model.toml").is_file())
+        .collect();
+    models.sort();
+    if models.is_empty() {
+        return Err(CliError::bad(format!(
+            "{}: no model directory (<model>/model.toml) found",
+            data.display()
+        )));
+    }
+    let mut jobs = Vec::new();
+    for dir in &models {
+        let name = dir
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let trials = trial_files(dir)?;
+        if trials.is_empty() {
+            warn(format!("{}: no trial_N.csv", dir.display()));
+            continue;
+        }
+        jobs.push((dir.clone(), name, trials));
+    }
+    let total: usize = jobs.iter().map(|j| j.2.len()).sum();
+    let mut bar = Progress::new("evaluate", total, 1);
+    let mut done = 0;
+    let mut entries = Vec::new();
+    for (dir, name, trials) in jobs {
+        let model = load_model(&dir, false)?;
+        let base = model_config(config_dir, &name)?;
+        for (n, path) in trials {
+            bar.update(done, total);
+            match read_trial(&path, false).and_then(|trial| {
+                check_model_matches_trial(&model, &trial, &path, &base, None)?;
+                Ok(trial)
+            }) {
+                Ok(trial) => entries.extend(evaluate_trial(
+                    &model, &name, n, &path, &trial, &base, precision,
+                )),
+                Err(e) => entries.push(Entry::new(&name, n, MeasurementSet::Imu, false, Err(e))),
+            }
+            done += 1;
+        }
+    }
+    bar.update(total, total);
+    Ok(entries)
+}
+
+/// Every run of one trial (see [`evaluate_all`]); a run that fails is an entry with its
+/// error, and the trial's other runs go on.
+fn evaluate_trial(
+    model: &LoadedModel,
+    name: &str,
+    n: u32,
+    path: &Path,
+    trial: &Trial,
+    base: &RunConfig,
+    precision: Precision,
+) -> Vec<Entry> {
+    let opts = RunOptions {
+        precision,
+        ..RunOptions::default()
+    };
+    let mut entries = Vec::new();
+    for set in measurement_sets(model, trial) {
+        let cfg = config_for(base, set);
+        let given = run_with_progress(model, trial, &cfg, &opts, "")
+            .map(|out| (RmsdSet::of(model, trial, &out), None));
+        entries.push(Entry::new(name, n, set, false, given));
+        if set == MeasurementSet::Imu {
+            // the registration from this trial's IMU data, started at its first-sample pose
+            let calibrated = (|| {
+                let q0 = first_sample_pose(model, trial, &cfg);
+                let cal = crate::calibrate::calibrate(model, trial, &cfg, q0.as_deref())
+                    .map_err(|e| CliError::bad(format!("{}: calibrate: {e}", path.display())))?;
+                let out = run_with_progress(&cal.apply(model), trial, &cfg, &opts, "")?;
+                let tilt = cal.accepted_gravity().map(|g| g.tilt_deg);
+                Ok((RmsdSet::of(model, trial, &out), tilt))
+            })();
+            entries.push(Entry::new(name, n, set, true, calibrated));
+        }
+    }
+    entries
+}

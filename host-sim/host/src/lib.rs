@@ -1,0 +1,27 @@
+//! dynamocap host library: everything the `dynamocap` command line does, without the command
+//! line. The filter configuration, the filter's setup from a model, a configuration and a
+//! trial, the run pipeline and the smoother, calibration of the IMU registration, noise
+//! tuning, simulation, trial and estimates input/output, OpenSim export and scoring.
+//!
+//! No argument parsing and no terminal output live here: the `dynamocap` binary
+//! (`host-sim/src`) parses arguments, formats results and draws plots on top of this crate.
+#![warn(missing_docs)]
+// Index loops mirror the per-axis / per-joint algebra they implement.
+#![allow(clippy::needless_range_loop)]
+
+pub mod calibrate;
+pub mod config;
+pub mod error;
+pub mod evaluate;
+pub mod init;
+pub mod inputs;
+pub mod io;
+pub mod jobs;
+pub mod pipeline;
+pub mod progress;
+pub mod reference_numbers;
+pub mod score;
+pub mod shipped;
+pub mod simulate;
+pub mod testing;
+pub mod tune;
