@@ -174,13 +174,18 @@ fn run_with(
     }
 }
 
-#[test]
-fn clean_run_is_accurate() {
+/// The 6 s test motion of [`model`] at 100 Hz with `edit` applied to its samples.
+fn faulted_run(edit: impl FnMut(usize, &mut f64, &mut Vec<[f64; 3]>, &mut Vec<[f64; 3]>)) -> Run {
     let m = model();
     let mo = motion(&m, 600, 0.01);
+    run_with(&m, &mo, edit)
+}
+
+#[test]
+fn clean_run_is_accurate() {
     let Run {
         rmsd, counters: c, ..
-    } = run_with(&m, &mo, |_, _, _, _| {});
+    } = faulted_run(|_, _, _, _| {});
     assert!(rmsd < 0.2, "clean RMSD {rmsd:.3} deg");
     assert_eq!(c.skipped_blocks, 0);
     assert_eq!(c.recoveries, 0);
@@ -188,11 +193,9 @@ fn clean_run_is_accurate() {
 
 #[test]
 fn nan_samples_are_skipped_and_counted() {
-    let m = model();
-    let mo = motion(&m, 600, 0.01);
     let Run {
         rmsd, counters: c, ..
-    } = run_with(&m, &mo, |k, _, g, a| {
+    } = faulted_run(|k, _, g, a| {
         if k % 37 == 5 {
             g[0][1] = f64::NAN;
         }
@@ -228,11 +231,9 @@ fn imu_dropout_and_return() {
 
 #[test]
 fn saturated_accelerometer_is_skipped() {
-    let m = model();
-    let mo = motion(&m, 600, 0.01);
     let Run {
         rmsd, counters: c, ..
-    } = run_with(&m, &mo, |k, _, _, a| {
+    } = faulted_run(|k, _, _, a| {
         if (300..320).contains(&k) {
             a[0] = [40.0, -40.0, 40.0]; // pinned at the configured 40 m/s^2 range
         }
@@ -243,11 +244,9 @@ fn saturated_accelerometer_is_skipped() {
 
 #[test]
 fn impact_spike_is_gated() {
-    let m = model();
-    let mo = motion(&m, 600, 0.01);
     let Run {
         rmsd, counters: c, ..
-    } = run_with(&m, &mo, |k, _, _, a| {
+    } = faulted_run(|k, _, _, a| {
         if k == 400 {
             a[0][0] += 15.0; // an impact inside the range: gate, not saturation
         }

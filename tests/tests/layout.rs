@@ -4,7 +4,8 @@
 //!   the module it stands in to the module it names; `mod x;` declarations are not edges;
 //!   `#[cfg(test)]` modules are left out (tests may reach anywhere in their own crate);
 //! - no source file over 800 lines outside generated code and tests;
-//! - the `dynamocap` binary crate (`host-sim/src`) stays a thin layer, under 2,500 lines.
+//! - the `dynamocap` binary crate (`host-sim/src`) stays a thin layer, under 2,500 lines;
+//! - each crate depends only on the workspace crates ARCHITECTURE.md allows it.
 //!
 //! Run alone: `cargo test -p dynamocap-tests --test layout -- --nocapture`.
 
@@ -45,15 +46,15 @@ fn crate_roots() -> Vec<(String, PathBuf, PathBuf)> {
     v
 }
 
-/// One module's outgoing references: target module path -> first line that names it.
-type Edges = BTreeMap<Vec<String>, BTreeMap<Vec<String>, (PathBuf, usize)>>;
+/// One module's outgoing references: target module path -> the file that first names it.
+type Edges = BTreeMap<Vec<String>, BTreeMap<Vec<String>, PathBuf>>;
 
 /// Walks a crate from its root file: every module (file or inline, `#[cfg(test)]` left out)
 /// and the module paths its `use` trees and paths name.
 struct CrateScan {
     modules: BTreeSet<Vec<String>>,
-    /// (module, path as written, file, line), resolved once every module is known.
-    refs: Vec<(Vec<String>, Vec<String>, PathBuf, usize)>,
+    /// (module, path as written, file), resolved once every module is known.
+    refs: Vec<(Vec<String>, Vec<String>, PathBuf)>,
 }
 
 fn is_cfg_test(attrs: &[syn::Attribute]) -> bool {
@@ -131,37 +132,37 @@ struct RefVisitor<'a> {
 }
 
 impl RefVisitor<'_> {
-    fn push(&mut self, segs: Vec<String>, line: usize) {
+    fn push(&mut self, segs: Vec<String>) {
         self.scan
             .refs
-            .push((self.module.to_vec(), segs, self.file.to_path_buf(), line));
+            .push((self.module.to_vec(), segs, self.file.to_path_buf()));
     }
 
-    fn use_tree(&mut self, prefix: &mut Vec<String>, tree: &syn::UseTree, line: usize) {
+    fn use_tree(&mut self, prefix: &mut Vec<String>, tree: &syn::UseTree) {
         match tree {
             syn::UseTree::Path(p) => {
                 prefix.push(p.ident.to_string());
-                self.use_tree(prefix, &p.tree, line);
+                self.use_tree(prefix, &p.tree);
                 prefix.pop();
             }
             syn::UseTree::Name(n) => {
                 let mut s = prefix.clone();
                 s.push(n.ident.to_string());
-                self.push(s, line);
+                self.push(s);
             }
             syn::UseTree::Rename(r) => {
                 let mut s = prefix.clone();
                 s.push(r.ident.to_string());
-                self.push(s, line);
+                self.push(s);
             }
             syn::UseTree::Glob(_) => {
                 let mut s = prefix.clone();
                 s.push("*".into());
-                self.push(s, line);
+                self.push(s);
             }
             syn::UseTree::Group(g) => {
                 for t in &g.items {
-                    self.use_tree(prefix, t, line);
+                    self.use_tree(prefix, t);
                 }
             }
         }
@@ -174,8 +175,7 @@ impl<'ast> Visit<'ast> for RefVisitor<'_> {
     }
 
     fn visit_item_use(&mut self, u: &'ast syn::ItemUse) {
-        let line = 0;
-        self.use_tree(&mut Vec::new(), &u.tree, line);
+        self.use_tree(&mut Vec::new(), &u.tree);
     }
 
     fn visit_path(&mut self, p: &'ast syn::Path) {
@@ -184,7 +184,7 @@ impl<'ast> Visit<'ast> for RefVisitor<'_> {
             segs.first().map(String::as_str),
             Some("crate") | Some("super") | Some("self")
         ) {
-            self.push(segs, 0);
+            self.push(segs);
         }
         syn::visit::visit_path(self, p);
     }
@@ -335,14 +335,14 @@ fn module_edges(src: &Path, root: &Path) -> Edges {
     for m in &scan.modules {
         edges.entry(m.clone()).or_default();
     }
-    for (from, segs, file, line) in &scan.refs {
+    for (from, segs, file) in &scan.refs {
         if let Some(to) = target_module(&scan.modules, from, segs) {
             if &to != from {
                 edges
                     .entry(from.clone())
                     .or_default()
                     .entry(to)
-                    .or_insert((file.clone(), *line));
+                    .or_insert(file.clone());
             }
         }
     }
@@ -360,7 +360,7 @@ fn no_module_imports_another_in_a_circle() {
             let members: BTreeSet<&Vec<String>> = comp.iter().collect();
             let mut why = Vec::new();
             for m in &comp {
-                for (to, (file, _)) in &edges[m] {
+                for (to, file) in &edges[m] {
                     if members.contains(to) {
                         why.push(format!(
                             "  {} -> {} (in {})",
@@ -454,7 +454,7 @@ fn a_circle_is_found() {
         for (a, b) in pairs {
             g.entry(vec![a.to_string()])
                 .or_default()
-                .insert(vec![b.to_string()], (PathBuf::new(), 0));
+                .insert(vec![b.to_string()], PathBuf::new());
             g.entry(vec![b.to_string()]).or_default();
         }
         g
@@ -480,4 +480,78 @@ fn a_circle_is_found() {
         Some(s(&["io", "trial"]))
     );
     assert_eq!(target_module(&modules, &[], &s(&["std", "fmt"])), None);
+}
+
+/// The workspace crates each crate may depend on (normal, build), as ARCHITECTURE.md's table
+/// says; dev-dependencies are free.
+const ALLOWED_DEPENDENCIES: [(&str, &[&str], &[&str]); 7] = [
+    ("estimator", &[], &[]),
+    ("codegen", &["dynamocap-estimator"], &[]),
+    ("models", &["dynamocap-estimator"], &["dynamocap-codegen"]),
+    (
+        "host-sim/host",
+        &["dynamocap-estimator", "dynamocap-codegen"],
+        &[],
+    ),
+    (
+        "host-sim",
+        &[
+            "dynamocap-host",
+            "dynamocap-codegen",
+            "dynamocap-estimator",
+            "dynamocap-firmware",
+        ],
+        &[],
+    ),
+    (
+        "firmware",
+        &["dynamocap-estimator"],
+        &["dynamocap-codegen", "dynamocap-host", "dynamocap-estimator"],
+    ),
+    (
+        "tests",
+        &[
+            "dynamocap-estimator",
+            "dynamocap-codegen",
+            "dynamocap-host",
+            "dynamocap-models",
+        ],
+        &["dynamocap-codegen"],
+    ),
+];
+
+/// The workspace crates a manifest table (`dependencies`, `build-dependencies`) names.
+fn workspace_deps(manifest: &toml::Value, table: &str) -> BTreeSet<String> {
+    manifest
+        .get(table)
+        .and_then(|t| t.as_table())
+        .map(|t| {
+            t.keys()
+                .filter(|k| k.starts_with("dynamocap-"))
+                .cloned()
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+#[test]
+fn crates_depend_only_downward() {
+    let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut failures = Vec::new();
+    for (dir, normal, build) in ALLOWED_DEPENDENCIES {
+        let path = ws.join(dir).join("Cargo.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let manifest: toml::Value = toml::from_str(&text).unwrap();
+        for (table, allowed) in [("dependencies", normal), ("build-dependencies", build)] {
+            for dep in workspace_deps(&manifest, table) {
+                if !allowed.contains(&dep.as_str()) {
+                    failures.push(format!(
+                        "{}: [{table}] {dep} is not allowed",
+                        path.display()
+                    ));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
 }

@@ -5,7 +5,7 @@
 //! `ACCEL_DATA_X1..GYRO_DATA_Z0`). Register bank 0 only; FIFO and APEX features unused.
 
 use super::Odr;
-use crate::imu::{require_initialized, BusErrorKind, FullScale, Imu, ImuError, ImuSample};
+use crate::imu::{BusErrorKind, ImuError, ImuSample};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::spi::{Operation, SpiDevice};
 
@@ -361,20 +361,4 @@ impl<SPI: SpiDevice> Icm42688<SPI> {
     }
 }
 
-impl<SPI: SpiDevice> Imu for Icm42688<SPI> {
-    fn init(&mut self, delay: &mut dyn DelayNs) -> Result<(), ImuError> {
-        self.init_part(delay).map_err(ImuError::from)
-    }
-    fn data_ready(&mut self) -> Result<bool, ImuError> {
-        require_initialized(self.initialized)?;
-        self.is_data_ready().map_err(ImuError::from)
-    }
-    fn read_sample(&mut self) -> Result<ImuSample, ImuError> {
-        require_initialized(self.initialized)?;
-        let raw = self.read_raw().map_err(ImuError::from)?;
-        Ok(self.convert(&raw))
-    }
-    fn full_scale(&self) -> FullScale {
-        FullScale::of_scales(self.config.gyro_scale(), self.config.accel_scale())
-    }
-}
+impl_imu_for_driver!(Icm42688, SPI: SpiDevice);

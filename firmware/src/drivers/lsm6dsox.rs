@@ -6,9 +6,7 @@
 //! The sensitivities are the data-sheet values (e.g. 70 mdps/LSB at ±2000 °/s), not FS/32768.
 
 use super::Odr;
-use crate::imu::{
-    require_initialized, BusErrorKind, FullScale, Imu, ImuError, ImuSample, STANDARD_GRAVITY,
-};
+use crate::imu::{BusErrorKind, ImuError, ImuSample, STANDARD_GRAVITY};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::I2c;
 
@@ -347,20 +345,4 @@ impl<I2C: I2c> Lsm6dsox<I2C> {
     }
 }
 
-impl<I2C: I2c> Imu for Lsm6dsox<I2C> {
-    fn init(&mut self, delay: &mut dyn DelayNs) -> Result<(), ImuError> {
-        self.init_part(delay).map_err(ImuError::from)
-    }
-    fn data_ready(&mut self) -> Result<bool, ImuError> {
-        require_initialized(self.initialized)?;
-        self.is_data_ready().map_err(ImuError::from)
-    }
-    fn read_sample(&mut self) -> Result<ImuSample, ImuError> {
-        require_initialized(self.initialized)?;
-        let raw = self.read_raw().map_err(ImuError::from)?;
-        Ok(self.convert(&raw))
-    }
-    fn full_scale(&self) -> FullScale {
-        FullScale::of_scales(self.config.gyro_scale(), self.config.accel_scale())
-    }
-}
+impl_imu_for_driver!(Lsm6dsox, I2C: I2c);
