@@ -6,11 +6,11 @@
 pub mod config;
 pub mod emit;
 pub mod load;
+pub mod model;
 pub mod runtime;
 pub mod show;
 
-pub use load::{
-    load_from_text, load_model_dir, LoadError, LoadErrorKind, LoadOptions, LoadedModel,
-};
+pub use load::{load_from_text, load_model_dir, LoadError, LoadErrorKind, LoadOptions};
+pub use model::LoadedModel;
 pub use runtime::{velocity_from_gyros, DerivativeBuffers, HostModel};
 pub use show::describe;

@@ -1,7 +1,7 @@
 //! Host-side owner of a model description and the scratch storage of the generic
 //! algorithms, for models loaded at run time (any number of joints, no rebuild).
 
-use crate::load::LoadedModel;
+use crate::model::LoadedModel;
 use dynamocap_estimator::dynamics::kinematics::LinkState;
 use dynamocap_estimator::Scalar;
 use dynamocap_estimator::{
@@ -127,6 +127,18 @@ impl<R: Real> HostModel<R> {
     }
 }
 
+/// Implements [`DynamicsModel`] methods by forwarding each to the [`GenericModel`] over the
+/// model's description and scratch (`self.generic()`); only the argument lists are written.
+macro_rules! forward_to_generic {
+    ($($method:ident($($arg:ident: $ty:ty),*);)*) => {
+        $(
+            fn $method(&mut self, $($arg: $ty),*) -> Result<(), DynamicsError> {
+                self.generic().$method($($arg),*)
+            }
+        )*
+    };
+}
+
 impl<R: Real> DynamicsModel<R> for HostModel<R> {
     fn dof(&self) -> usize {
         self.joints.len()
@@ -137,47 +149,13 @@ impl<R: Real> DynamicsModel<R> for HostModel<R> {
     fn marker_count(&self) -> usize {
         self.markers.len()
     }
-    fn mass_matrix(&mut self, q: &[R], m: &mut [R]) -> Result<(), DynamicsError> {
-        self.generic().mass_matrix(q, m)
-    }
-    fn inverse_dynamics(
-        &mut self,
-        q: &[R],
-        qd: &[R],
-        qdd: &[R],
-        tau: &mut [R],
-    ) -> Result<(), DynamicsError> {
-        self.generic().inverse_dynamics(q, qd, qdd, tau)
-    }
-    fn forward_dynamics(
-        &mut self,
-        q: &[R],
-        qd: &[R],
-        tau: &[R],
-        qdd: &mut [R],
-    ) -> Result<(), DynamicsError> {
-        self.generic().forward_dynamics(q, qd, tau, qdd)
-    }
-    fn sensors(&mut self, q: &[R], qd: &[R], qdd: &[R], y: &mut [R]) -> Result<(), DynamicsError> {
-        self.generic().sensors(q, qd, qdd, y)
-    }
-    fn derivatives(
-        &mut self,
-        q: &[R],
-        qd: &[R],
-        tau: &[R],
-        out: &mut Derivatives<'_, R>,
-    ) -> Result<(), DynamicsError> {
-        self.generic().derivatives(q, qd, tau, out)
-    }
-    fn forward_dynamics_derivatives(
-        &mut self,
-        q: &[R],
-        qd: &[R],
-        tau: &[R],
-        out: &mut Derivatives<'_, R>,
-    ) -> Result<(), DynamicsError> {
-        self.generic().forward_dynamics_derivatives(q, qd, tau, out)
+    forward_to_generic! {
+        mass_matrix(q: &[R], m: &mut [R]);
+        inverse_dynamics(q: &[R], qd: &[R], qdd: &[R], tau: &mut [R]);
+        forward_dynamics(q: &[R], qd: &[R], tau: &[R], qdd: &mut [R]);
+        sensors(q: &[R], qd: &[R], qdd: &[R], y: &mut [R]);
+        derivatives(q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>);
+        forward_dynamics_derivatives(q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>);
     }
 }
 
@@ -280,36 +258,4 @@ pub fn velocity_from_gyros(
     dynamocap_estimator::linalg::cholesky_in_place(&mut ata, n).ok()?;
     dynamocap_estimator::linalg::cholesky_solve(&ata, n, &mut atb);
     atb.iter().all(|v| v.is_finite()).then_some(atb)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn velocity_from_gyros_recovers_the_velocity_of_a_moving_arm() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/arm6");
-        let model = crate::load_model_dir(&dir, Default::default()).expect("arm6");
-        let n = model.dof();
-        let q0: Vec<f64> = (0..n).map(|i| 0.3 - 0.1 * i as f64).collect();
-        let qd: Vec<f64> = (0..n).map(|i| 1.5 - 0.4 * i as f64).collect();
-        let mut hm = HostModel::<f64>::from_loaded(&model);
-        let mut qdd = vec![0.0; n];
-        let mut y = vec![0.0; 6 * model.imu_info.len() + 3 * model.marker_info.len()];
-        hm.forward_dynamics(&q0, &qd, &vec![0.0; n], &mut qdd)
-            .unwrap();
-        hm.sensors(&q0, &qd, &qdd, &mut y).unwrap();
-        let gyro: Vec<Option<[f64; 3]>> = (0..model.imu_info.len())
-            .map(|k| Some([y[6 * k], y[6 * k + 1], y[6 * k + 2]]))
-            .collect();
-        let got = velocity_from_gyros(&model, &q0, &gyro).expect("determined");
-        for (g, w) in got.iter().zip(&qd) {
-            assert!((g - w).abs() < 1e-9, "{got:?} vs {qd:?}");
-        }
-        // no usable readings: undetermined
-        let none = vec![None; model.imu_info.len()];
-        assert_eq!(velocity_from_gyros(&model, &q0, &none), None);
-        let nan = vec![Some([f64::NAN, 0.0, 0.0]); model.imu_info.len()];
-        assert_eq!(velocity_from_gyros(&model, &q0, &nan), None);
-    }
 }

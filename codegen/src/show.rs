@@ -3,7 +3,7 @@
 //! links merged into it), locked joints, sensors and where they were re-attached, gravity
 //! and the loader's warnings.
 
-use crate::load::{LoadedModel, SensorInfo};
+use crate::model::{LoadedModel, SensorInfo};
 use dynamocap_estimator::{BodyRef, JointKind, Mat3};
 use std::fmt::Write;
 

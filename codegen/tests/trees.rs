@@ -814,6 +814,50 @@ fn locked_joint_equals_the_full_model_held_at_that_value() {
 
 // ---------------------------------------------------------------- humanoid, > 30 joints
 
+/// One segment of [`humanoid`]: name, parent link, joint origin, the axes of its revolute
+/// joints (x = 0, y = 1, z = 2), mass, COM and principal moments.
+type Segment = (
+    &'static str,
+    &'static str,
+    [f64; 3],
+    &'static [usize],
+    f64,
+    [f64; 3],
+    [f64; 3],
+);
+/// A [`Segment`] with owned names (the mirrored ones are made).
+type OwnedSegment = (
+    String,
+    String,
+    [f64; 3],
+    &'static [usize],
+    f64,
+    [f64; 3],
+    [f64; 3],
+);
+
+/// The segment with owned names.
+fn owned(s: &Segment) -> OwnedSegment {
+    (s.0.to_string(), s.1.to_string(), s.2, s.3, s.4, s.5, s.6)
+}
+
+/// The right-hand limb of a left one: `l_` names become `r_`, the origins are reflected
+/// in the sagittal plane (`0.0 - y` keeps a zero positive).
+fn mirrored(left: &[Segment]) -> Vec<OwnedSegment> {
+    let right = |n: &str| {
+        n.strip_prefix("l_")
+            .map_or(n.to_string(), |r| format!("r_{r}"))
+    };
+    left.iter()
+        .map(|s| {
+            let mut m = owned(s);
+            (m.0, m.1) = (right(s.0), right(s.1));
+            m.2[1] = 0.0 - m.2[1];
+            m
+        })
+        .collect()
+}
+
 /// A humanoid-like fixed-base tree: pelvis root, two spine segments, neck and head, two
 /// arms (shoulder 3, elbow 1, wrist 2) and two legs (hip 3, knee 1, ankle 2, toe 1), every
 /// multi-DoF joint built from revolute joints through massless links. 35 joints.
@@ -822,166 +866,36 @@ fn humanoid() -> (String, String) {
     let mut joints = String::new();
     let mut imus = String::new();
     let mut dof = 0;
-    // (name, parent, origin, axes, mass, com, inertia)
-    #[allow(clippy::type_complexity)]
-    let segs: Vec<(&str, &str, [f64; 3], &[usize], f64, [f64; 3], [f64; 3])> = vec![
-        (
-            "spine1",
-            "pelvis",
-            [0.0, 0.0, 0.1],
-            &[0, 1, 2],
-            8.0,
-            [0.0, 0.0, 0.1],
-            [0.08, 0.07, 0.05],
-        ),
-        (
-            "spine2",
-            "spine1",
-            [0.0, 0.0, 0.2],
-            &[0, 1, 2],
-            10.0,
-            [0.0, 0.0, 0.12],
-            [0.1, 0.09, 0.06],
-        ),
-        (
-            "head",
-            "spine2",
-            [0.0, 0.0, 0.3],
-            &[0, 1, 2],
-            5.0,
-            [0.0, 0.0, 0.1],
-            [0.02, 0.02, 0.015],
-        ),
-        (
-            "l_upper",
-            "spine2",
-            [0.0, 0.18, 0.25],
-            &[0, 1, 2],
-            2.0,
-            [0.0, 0.0, -0.14],
-            [0.015, 0.015, 0.003],
-        ),
-        (
-            "l_fore",
-            "l_upper",
-            [0.0, 0.0, -0.28],
-            &[1],
-            1.2,
-            [0.0, 0.0, -0.12],
-            [0.008, 0.008, 0.0015],
-        ),
-        (
-            "l_hand",
-            "l_fore",
-            [0.0, 0.0, -0.25],
-            &[0, 2],
-            0.4,
-            [0.0, 0.0, -0.06],
-            [0.001, 0.0012, 0.0005],
-        ),
-        (
-            "r_upper",
-            "spine2",
-            [0.0, -0.18, 0.25],
-            &[0, 1, 2],
-            2.0,
-            [0.0, 0.0, -0.14],
-            [0.015, 0.015, 0.003],
-        ),
-        (
-            "r_fore",
-            "r_upper",
-            [0.0, 0.0, -0.28],
-            &[1],
-            1.2,
-            [0.0, 0.0, -0.12],
-            [0.008, 0.008, 0.0015],
-        ),
-        (
-            "r_hand",
-            "r_fore",
-            [0.0, 0.0, -0.25],
-            &[0, 2],
-            0.4,
-            [0.0, 0.0, -0.06],
-            [0.001, 0.0012, 0.0005],
-        ),
-        (
-            "l_thigh",
-            "pelvis",
-            [0.0, 0.1, -0.05],
-            &[0, 1, 2],
-            7.0,
-            [0.0, 0.0, -0.2],
-            [0.1, 0.1, 0.02],
-        ),
-        (
-            "l_shank",
-            "l_thigh",
-            [0.0, 0.0, -0.42],
-            &[1],
-            3.5,
-            [0.0, 0.0, -0.18],
-            [0.04, 0.04, 0.006],
-        ),
-        (
-            "l_foot",
-            "l_shank",
-            [0.0, 0.0, -0.4],
-            &[1, 0],
-            1.0,
-            [0.05, 0.0, -0.04],
-            [0.002, 0.004, 0.004],
-        ),
-        (
-            "l_toe",
-            "l_foot",
-            [0.15, 0.0, -0.06],
-            &[1],
-            0.2,
-            [0.02, 0.0, 0.0],
-            [0.0002, 0.0002, 0.0002],
-        ),
-        (
-            "r_thigh",
-            "pelvis",
-            [0.0, -0.1, -0.05],
-            &[0, 1, 2],
-            7.0,
-            [0.0, 0.0, -0.2],
-            [0.1, 0.1, 0.02],
-        ),
-        (
-            "r_shank",
-            "r_thigh",
-            [0.0, 0.0, -0.42],
-            &[1],
-            3.5,
-            [0.0, 0.0, -0.18],
-            [0.04, 0.04, 0.006],
-        ),
-        (
-            "r_foot",
-            "r_shank",
-            [0.0, 0.0, -0.4],
-            &[1, 0],
-            1.0,
-            [0.05, 0.0, -0.04],
-            [0.002, 0.004, 0.004],
-        ),
-        (
-            "r_toe",
-            "r_foot",
-            [0.15, 0.0, -0.06],
-            &[1],
-            0.2,
-            [0.02, 0.0, 0.0],
-            [0.0002, 0.0002, 0.0002],
-        ),
+    // (name, parent, origin, axes, mass, com, inertia); the right limbs mirror the left ones
+    #[rustfmt::skip]
+    let spine: [Segment; 3] = [
+        ("spine1", "pelvis", [0.0, 0.0, 0.1], &[0, 1, 2], 8.0, [0.0, 0.0, 0.1], [0.08, 0.07, 0.05]),
+        ("spine2", "spine1", [0.0, 0.0, 0.2], &[0, 1, 2], 10.0, [0.0, 0.0, 0.12], [0.1, 0.09, 0.06]),
+        ("head", "spine2", [0.0, 0.0, 0.3], &[0, 1, 2], 5.0, [0.0, 0.0, 0.1], [0.02, 0.02, 0.015]),
     ];
+    #[rustfmt::skip]
+    let left_arm: [Segment; 3] = [
+        ("l_upper", "spine2", [0.0, 0.18, 0.25], &[0, 1, 2], 2.0, [0.0, 0.0, -0.14], [0.015, 0.015, 0.003]),
+        ("l_fore", "l_upper", [0.0, 0.0, -0.28], &[1], 1.2, [0.0, 0.0, -0.12], [0.008, 0.008, 0.0015]),
+        ("l_hand", "l_fore", [0.0, 0.0, -0.25], &[0, 2], 0.4, [0.0, 0.0, -0.06], [0.001, 0.0012, 0.0005]),
+    ];
+    #[rustfmt::skip]
+    let left_leg: [Segment; 4] = [
+        ("l_thigh", "pelvis", [0.0, 0.1, -0.05], &[0, 1, 2], 7.0, [0.0, 0.0, -0.2], [0.1, 0.1, 0.02]),
+        ("l_shank", "l_thigh", [0.0, 0.0, -0.42], &[1], 3.5, [0.0, 0.0, -0.18], [0.04, 0.04, 0.006]),
+        ("l_foot", "l_shank", [0.0, 0.0, -0.4], &[1, 0], 1.0, [0.05, 0.0, -0.04], [0.002, 0.004, 0.004]),
+        ("l_toe", "l_foot", [0.15, 0.0, -0.06], &[1], 0.2, [0.02, 0.0, 0.0], [0.0002, 0.0002, 0.0002]),
+    ];
+    let segs: Vec<OwnedSegment> = (spine.iter().map(owned))
+        .chain(left_arm.iter().map(owned))
+        .chain(mirrored(&left_arm))
+        .chain(left_leg.iter().map(owned))
+        .chain(mirrored(&left_leg))
+        .collect();
     links += &link("pelvis", Some((10.0, [0.0; 3], [0.1, 0.1, 0.1])));
     for (name, parent, origin, axes, mass, com, inertia) in segs {
-        let mut prev = parent.to_string();
+        let name = name.as_str();
+        let mut prev = parent;
         for (k, &ax) in axes.iter().enumerate() {
             let mut axis = [0.0; 3];
             axis[ax] = 1.0;

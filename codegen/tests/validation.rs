@@ -7,14 +7,13 @@ use dynamocap_codegen::{load_model_dir, LoadErrorKind, LoadOptions};
 
 /// base -> j1 (revolute z) -> l1 -> j2 (revolute y) -> l2: a valid two-link arm.
 fn arm() -> String {
-    robot(&format!(
-        "{}{}{}{}{}",
+    robot_of(&[
         body("base"),
         body("l1"),
         body("l2"),
         rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
         rev("j2", "l1", "l2", [0.0, 1.0, 0.0]),
-    ))
+    ])
 }
 
 #[test]
@@ -40,12 +39,10 @@ fn unparseable_xml_is_rejected() {
 fn unparseable_number_is_rejected() {
     let u = arm().replace("xyz=\"0.2 0 0\"", "xyz=\"0.2 zero 0\"");
     assert_ne!(u, arm());
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["invalid URDF"]);
+    assert_urdf_rejected(&u, &["invalid URDF"]);
     let u = arm().replacen("<mass value=\"1\"/>", "<mass value=\"heavy\"/>", 1);
     assert_ne!(u, arm());
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["invalid URDF"]);
+    assert_urdf_rejected(&u, &["invalid URDF"]);
 }
 
 #[test]
@@ -58,107 +55,91 @@ fn empty_robot_is_rejected() {
 
 #[test]
 fn cycle_without_root_is_rejected() {
-    let u = robot(&format!(
-        "{}{}{}{}",
+    let u = robot_of(&[
         body("a"),
         body("b"),
         rev("ab", "a", "b", [0.0, 0.0, 1.0]),
         rev("ba", "b", "a", [0.0, 0.0, 1.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["tree", "cycle"]);
+    ]);
+    assert_urdf_rejected(&u, &["tree", "cycle"]);
 }
 
 #[test]
 fn cycle_beside_the_root_is_rejected() {
-    let u = robot(&format!(
-        "{}{}{}{}{}{}",
+    let u = robot_of(&[
         body("root"),
         body("a"),
         body("b"),
         body("c"),
         rev("ab", "a", "b", [0.0, 0.0, 1.0]),
         rev("ba", "b", "a", [0.0, 0.0, 1.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["tree"]);
+    ]);
+    assert_urdf_rejected(&u, &["tree"]);
     // a self-loop
-    let u = robot(&format!(
-        "{}{}{}{}",
+    let u = robot_of(&[
         body("root"),
         body("a"),
         rev("j", "root", "a", [0.0, 0.0, 1.0]),
         rev("loop", "a", "a", [0.0, 0.0, 1.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["link \"a\"", "more than one joint"]);
+    ]);
+    assert_urdf_rejected(&u, &["link \"a\"", "more than one joint"]);
 }
 
 #[test]
 fn closed_loop_through_two_parents_is_rejected() {
-    let u = robot(&format!(
-        "{}{}{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("a"),
         body("b"),
         rev("j1", "base", "a", [0.0, 0.0, 1.0]),
         rev("j2", "base", "b", [0.0, 0.0, 1.0]),
         rev("j3", "a", "b", [0.0, 0.0, 1.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["link \"b\"", "more than one joint"]);
+    ]);
+    assert_urdf_rejected(&u, &["link \"b\"", "more than one joint"]);
 }
 
 #[test]
 fn two_roots_are_rejected() {
-    let u = robot(&format!(
-        "{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         body("loose"),
         rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["more than one root", "base", "loose"]);
+    ]);
+    assert_urdf_rejected(&u, &["more than one root", "base", "loose"]);
 }
 
 #[test]
 fn duplicate_link_name_is_rejected() {
-    let u = robot(&format!(
-        "{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         body("l1"),
         rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["duplicate link name \"l1\""]);
+    ]);
+    assert_urdf_rejected(&u, &["duplicate link name \"l1\""]);
 }
 
 #[test]
 fn duplicate_joint_name_is_rejected() {
-    let u = robot(&format!(
-        "{}{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         body("l2"),
         rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
         rev("j1", "l1", "l2", [0.0, 0.0, 1.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["duplicate joint name \"j1\""]);
+    ]);
+    assert_urdf_rejected(&u, &["duplicate joint name \"j1\""]);
 }
 
 #[test]
 fn joint_to_unknown_link_is_rejected() {
-    let u = robot(&format!(
-        "{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         rev("j1", "base", "l_missing", [0.0, 0.0, 1.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["joint \"j1\"", "unknown link \"l_missing\""]);
+    ]);
+    assert_urdf_rejected(&u, &["joint \"j1\"", "unknown link \"l_missing\""]);
 }
 
 // ---------------------------------------------------------------- joints
@@ -166,8 +147,7 @@ fn joint_to_unknown_link_is_rejected() {
 #[test]
 fn zero_axis_is_rejected() {
     let u = arm().replace("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"0 0 0\"/>");
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["joint \"j2\"", "zero axis"]);
+    assert_urdf_rejected(&u, &["joint \"j2\"", "zero axis"]);
     // also on a joint that is locked (the lock rotates about that axis)
     let msg = load_err(&toml("[locked]\nj2 = 0.3"), &u);
     assert_mentions(&msg, &["joint \"j2\"", "zero axis"]);
@@ -177,16 +157,14 @@ fn zero_axis_is_rejected() {
 fn floating_and_planar_joints_are_rejected_as_not_supported_yet() {
     for ty in ["floating", "planar"] {
         let u = arm().replacen("type=\"revolute\"", &format!("type=\"{ty}\""), 1);
-        let msg = load_err(&toml(""), &u);
-        assert_mentions(&msg, &["joint \"j1\"", ty, "not supported yet"]);
+        assert_urdf_rejected(&u, &["joint \"j1\"", ty, "not supported yet"]);
     }
 }
 
 #[test]
 fn unknown_joint_type_is_rejected() {
     let u = arm().replacen("type=\"revolute\"", "type=\"hinge\"", 1);
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["invalid URDF"]);
+    assert_urdf_rejected(&u, &["invalid URDF"]);
 }
 
 #[test]
@@ -219,8 +197,7 @@ fn unlocked_mimic_joints_are_rejected_and_named() {
              <mimic joint=\"j2\" multiplier=\"-1\" offset=\"0\"/></joint>"
         )
     };
-    let u = robot(&format!(
-        "{}{}{}{}{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         body("l2"),
@@ -229,9 +206,8 @@ fn unlocked_mimic_joints_are_rejected_and_named() {
         rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
         rev("j2", "l1", "l2", [0.0, 1.0, 0.0]),
         mimic("f1") + &mimic("f2"),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["mimic", "f1", "f2", "[locked]"]);
+    ]);
+    assert_urdf_rejected(&u, &["mimic", "f1", "f2", "[locked]"]);
     // locking one leaves the other named
     let msg = load_err(&toml("[locked]\nf1 = 0.0"), &u);
     assert_mentions(&msg, &["mimic", "f2", "[locked]"]);
@@ -272,8 +248,7 @@ fn unknown_locked_joint_is_rejected() {
 
 #[test]
 fn locking_a_fixed_joint_is_rejected() {
-    let u = robot(&format!(
-        "{}{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         body("tool"),
@@ -285,9 +260,9 @@ fn locking_a_fixed_joint_is_rejected() {
             "tool",
             [0.1, 0.0, 0.0],
             [0.0; 3],
-            None
+            None,
         ),
-    ));
+    ]);
     assert!(load(&toml(""), &u).is_ok());
     let msg = load_err(&toml("[locked]\ntool_joint = 0.4"), &u);
     assert_mentions(&msg, &["[locked]", "tool_joint", "fixed"]);
@@ -474,36 +449,29 @@ fn inertia_violating_triangle_inequality_is_a_warning_and_strict_error() {
 #[test]
 fn negative_mass_is_rejected() {
     let u = arm().replacen("<mass value=\"1\"/>", "<mass value=\"-1\"/>", 3);
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["link", "negative mass"]);
+    assert_urdf_rejected(&u, &["link", "negative mass"]);
     // also when only a link merged into a heavier body is negative
-    let u = robot(&format!(
-        "{}{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         link("l1", Some((3.0, [0.1, 0.0, 0.0], [0.01, 0.02, 0.025]))),
         link("extra", Some((-1.0, [0.0; 3], [0.0; 3]))),
         rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
         joint("fx", "fixed", "l1", "extra", [0.0; 3], [0.0; 3], None),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["link \"extra\"", "negative mass"]);
+    ]);
+    assert_urdf_rejected(&u, &["link \"extra\"", "negative mass"]);
 }
 
 #[test]
 fn non_finite_urdf_numbers_are_rejected() {
     let u = arm_with_l2_inertia(0.01, 0.02, 0.025, f64::NAN);
     assert!(u.contains("ixy=\"NaN\""));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["link \"l2\"", "not finite"]);
+    assert_urdf_rejected(&u, &["link \"l2\"", "not finite"]);
     let u = arm().replacen("<mass value=\"1\"/>", "<mass value=\"inf\"/>", 1);
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["link \"base\"", "not finite"]);
+    assert_urdf_rejected(&u, &["link \"base\"", "not finite"]);
     let u = arm().replacen("xyz=\"0.2 0 0\"", "xyz=\"0.2 inf 0\"", 1);
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["joint \"j1\"", "not finite"]);
+    assert_urdf_rejected(&u, &["joint \"j1\"", "not finite"]);
     let u = arm().replace("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"0 inf 0\"/>");
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["joint \"j2\""]);
+    assert_urdf_rejected(&u, &["joint \"j2\""]);
 }
 
 #[test]
@@ -524,31 +492,27 @@ fn missing_gravity_is_a_warning_and_strict_error() {
 
 #[test]
 fn massless_leaf_is_degenerate() {
-    let u = robot(&format!(
-        "{}{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         link("l2", None),
         rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
         rev("j2", "l1", "l2", [0.0, 1.0, 0.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["degenerate", "joint \"j2\"", "singular"]);
+    ]);
+    assert_urdf_rejected(&u, &["degenerate", "joint \"j2\"", "singular"]);
 }
 
 #[test]
 fn point_mass_on_the_axis_is_degenerate() {
     // l2: 1 kg on the j2 axis, no rotational inertia: nothing resists rotation about y
-    let u = robot(&format!(
-        "{}{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         link("l2", Some((1.0, [0.0, 0.3, 0.0], [0.0, 0.0, 0.0]))),
         rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
         rev("j2", "l1", "l2", [0.0, 1.0, 0.0]),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["degenerate", "joint \"j2\""]);
+    ]);
+    assert_urdf_rejected(&u, &["degenerate", "joint \"j2\""]);
     // off the axis it is fine
     let u = u.replace("xyz=\"0 0.3 0\"", "xyz=\"0.3 0 0\"");
     load_ok(&toml(""), &u);
@@ -556,8 +520,7 @@ fn point_mass_on_the_axis_is_degenerate() {
 
 #[test]
 fn massless_prismatic_subtree_is_degenerate() {
-    let u = robot(&format!(
-        "{}{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         link("slider", Some((0.0, [0.0; 3], [0.1, 0.1, 0.1]))),
@@ -569,18 +532,16 @@ fn massless_prismatic_subtree_is_degenerate() {
             "slider",
             [0.1, 0.0, 0.0],
             [0.0; 3],
-            Some([1.0, 0.0, 0.0])
+            Some([1.0, 0.0, 0.0]),
         ),
-    ));
-    let msg = load_err(&toml(""), &u);
-    assert_mentions(&msg, &["degenerate", "joint \"slide\""]);
+    ]);
+    assert_urdf_rejected(&u, &["degenerate", "joint \"slide\""]);
 }
 
 #[test]
 fn massless_joint_whose_child_carries_mass_is_fine() {
     // j2's own link is massless, but j3's link below it is heavy and off-axis
-    let u = robot(&format!(
-        "{}{}{}{}{}{}{}",
+    let u = robot_of(&[
         body("base"),
         body("l1"),
         link("l2", None),
@@ -588,7 +549,7 @@ fn massless_joint_whose_child_carries_mass_is_fine() {
         rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
         rev("j2", "l1", "l2", [0.0, 1.0, 0.0]),
         rev("j3", "l2", "l3", [1.0, 0.0, 0.0]),
-    ));
+    ]);
     let m = load_ok(&toml(""), &u);
     assert_eq!(m.dof(), 3);
     assert_eq!(m.joints[1].mass, 0.0);

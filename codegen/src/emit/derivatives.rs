@@ -88,6 +88,15 @@ fn joint_tau(j: &Joint<f64>, f: &Vec3<Sym>, m: &Vec3<Sym>) -> Sym {
     }
 }
 
+/// The joint whose body `body` is, if any of its directions `dirs[joint]` moves it (a
+/// sensor on the root or on an unmoved body has no partials).
+fn moved_body(body: BodyRef, dirs: &[Vec<usize>]) -> Option<usize> {
+    match body {
+        BodyRef::Joint(b) if !dirs[b].is_empty() => Some(b),
+        _ => None,
+    }
+}
+
 /// The opening of a loop over the directions `ds` (a block for a single one).
 fn loop_head(ds: &[usize]) -> String {
     if let [d] = ds {
@@ -362,12 +371,9 @@ pub(super) fn sym_rnea_derivative_sections(
         // sensor partials `dy[r][d]`: IMUs from their body's motion tangent, markers from
         // its pose tangent (sensors on the root have none)
         for (k, imu) in model.imus.iter().enumerate() {
-            let BodyRef::Joint(b) = imu.body else {
+            let Some(b) = moved_body(imu.body, &dirs3) else {
                 continue;
             };
-            if dirs3[b].is_empty() {
-                continue;
-            }
             let l = &links[b];
             let arr = format!("tan[{b}][d]");
             let w = tvec(&l.omega, &arr, 0);
@@ -390,12 +396,9 @@ pub(super) fn sym_rnea_derivative_sections(
         }
         let off = 6 * model.imus.len();
         for (k, mk) in model.markers.iter().enumerate() {
-            let BodyRef::Joint(b) = mk.body else {
+            let Some(b) = moved_body(mk.body, &dirs_pos) else {
                 continue;
             };
-            if dirs_pos[b].is_empty() {
-                continue;
-            }
             let l = &links[b];
             let arr = format!("pos[{b}][d]");
             let rw = tmat(&l.rot_world, &arr);

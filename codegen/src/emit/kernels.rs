@@ -7,12 +7,12 @@ use super::graph::{Ex, Op};
 use super::names::sanitize;
 use super::render::{build, Body};
 use super::symbolic::{cst, hint, hint_existing, indexed_outputs, val, var, Sym};
-use crate::load::LoadedModel;
+use crate::model::LoadedModel;
 use dynamocap_estimator::dynamics::kinematics::{self, LinkState};
 use dynamocap_estimator::dynamics::{rnea, sensors};
 use dynamocap_estimator::BodyRef;
 
-/// A rendered kernel body and its number of arithmetic statements.
+/// A rendered kernel: its body and its number of arithmetic statements.
 pub(super) type Rendered = (String, usize);
 
 /// The kernel bodies of a model (see the module doc of `emit` for what each computes).

@@ -34,10 +34,10 @@
 //!
 //! The parts, each using only those listed before it: `graph` (the hash-consed expression
 //! graph and its folding rules), `symbolic` (the scalar [`Sym`] over it), `names`
-//! (identifiers), `hash` (the input files' SHA-256), `render` (one function body as Rust statements), `algorithms` (mass
-//! matrix, Cholesky factor and forward dynamics run on [`Sym`]), `derivatives` (the RNEA
-//! derivative loops), `kernels` (the six kernel bodies of a model) and `template` (the
-//! module text around them).
+//! (identifiers), `hash` (the input files' SHA-256), `render` (one function body as Rust
+//! statements), `algorithms` (mass matrix, Cholesky factor and forward dynamics run on
+//! [`Sym`]), `derivatives` (the RNEA derivative loops), `kernels` (the six kernel bodies of
+//! a model) and `template` (the module text around them).
 
 mod algorithms;
 mod derivatives;

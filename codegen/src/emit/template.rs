@@ -5,7 +5,7 @@
 use super::hash::sha256_hex;
 use super::kernels::{kernels, Kernels};
 use super::names::module_name_for;
-use crate::load::LoadedModel;
+use crate::model::LoadedModel;
 use dynamocap_estimator::BodyRef;
 use std::fmt::Write as _;
 
@@ -55,14 +55,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         BodyRef::Root => model.root_link.clone(),
         BodyRef::Joint(i) => model.joint_info[i].child_link.clone(),
     };
-    let Kernels {
-        mass_matrix: (mass_body, mass_ops),
-        inverse_dynamics: (id_body, id_ops),
-        sensors: (sens_body, sens_ops),
-        forward_dynamics: (fd_body, fd_ops),
-        derivatives: (der_body, der_ops),
-        forward_dynamics_derivatives: (fdd_body, fdd_ops),
-    } = kernels(model);
+    let k: Kernels = kernels(model);
 
     // ----- assemble the module text -----
     let module = module_name_for(type_name);
@@ -128,9 +121,14 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
     }
     let _ = writeln!(
         s,
-        "// Emitted arithmetic statements: mass matrix {mass_ops}, inverse dynamics {id_ops}, \
-         sensors {sens_ops}, forward dynamics {fd_ops}, forward-dynamics derivatives {fdd_ops}, \
-         derivatives {der_ops}."
+        "// Emitted arithmetic statements: mass matrix {}, inverse dynamics {}, sensors {}, \
+         forward dynamics {}, forward-dynamics derivatives {}, derivatives {}.",
+        k.mass_matrix.1,
+        k.inverse_dynamics.1,
+        k.sensors.1,
+        k.forward_dynamics.1,
+        k.forward_dynamics_derivatives.1,
+        k.derivatives.1
     );
     let _ = writeln!(s);
     let _ = writeln!(
@@ -344,32 +342,32 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         (
             "Joint-space mass matrix `M(q)`, row-major (lower triangle computed, mirrored).",
             format!("pub fn mass_matrix_kernel<S: Scalar>(q: &[S; {n}], m: &mut [S; {nn}])"),
-            mass_body,
+            k.mass_matrix.0,
         ),
         (
             "Inverse dynamics `tau = RNEA(q, qd, qdd)`.",
             format!("pub fn inverse_dynamics_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], qdd: &[S; {n}], tau: &mut [S; {n}])"),
-            id_body,
+            k.inverse_dynamics.0,
         ),
         (
             "Sensor readings at `(q, qd, qdd)`: per IMU gyro then accelerometer, then marker positions.",
             format!("pub fn sensors_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], qdd: &[S; {n}], y: &mut [S; {ny}])"),
-            sens_body,
+            k.sensors.0,
         ),
         (
             "Forward dynamics through an unrolled Cholesky factor of `M`; writes `M`'s diagonal and the\n    /// pivots to `diag` and `pivots` for [`check_factor`].",
             format!("pub fn forward_dynamics_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], tau: &[S; {n}], qdd: &mut [S; {n}], diag: &mut [S; {n}], pivots: &mut [S; {n}])"),
-            fd_body,
+            k.forward_dynamics.0,
         ),
         (
             "Forward dynamics, sensor readings and their exact first derivatives (`d tau/d(q, qd)` of\n    /// RNEA and the sensor partials in loops over the directions, then `d qdd/dx = -M^-1 d tau/dx`\n    /// and `d y/dx += d y/d qdd d qdd/dx`); writes `M`'s diagonal and the pivots to `diag` and\n    /// `pivots` for [`check_factor`].",
             format!("pub fn derivatives_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], tau: &[S; {n}], o: &mut DerivativeArrays<'_, S>, diag: &mut [S; {n}], pivots: &mut [S; {n}])"),
-            der_body,
+            k.derivatives.0,
         ),
         (
             "Forward dynamics and its derivatives only (what Pinocchio's `computeABADerivatives`\n    /// computes: `qdd`, `d qdd/dq`, `d qdd/dqd`, `M^-1`), without the sensor models.",
             format!("pub fn forward_dynamics_derivatives_kernel<S: Scalar>(q: &[S; {n}], qd: &[S; {n}], tau: &[S; {n}], o: &mut FdDerivativeArrays<'_, S>, diag: &mut [S; {n}], pivots: &mut [S; {n}])"),
-            fdd_body,
+            k.forward_dynamics_derivatives.0,
         ),
     ];
     for (doc, sig, body) in kernels {

@@ -18,6 +18,11 @@ pub fn robot(body: &str) -> String {
     format!("<?xml version=\"1.0\"?>\n<robot name=\"t\">\n{body}\n</robot>\n")
 }
 
+/// A URDF robot of the given link and joint elements, in order.
+pub fn robot_of(parts: &[String]) -> String {
+    robot(&parts.concat())
+}
+
 /// A link with mass, COM and a diagonal inertia (no `<inertial>` when `mass` is `None`).
 pub fn link(name: &str, inertial: Option<(f64, [f64; 3], [f64; 3])>) -> String {
     match inertial {
@@ -111,6 +116,12 @@ pub fn assert_mentions(msg: &str, parts: &[&str]) {
     for p in parts {
         assert!(msg.contains(p), "message {msg:?} should mention {p:?}");
     }
+}
+
+/// Asserts that `urdf` with an empty model.toml is rejected with a message that mentions
+/// every one of `parts`.
+pub fn assert_urdf_rejected(urdf: &str, parts: &[&str]) {
+    assert_mentions(&load_err(&toml(""), urdf), parts);
 }
 
 /// URDF roll-pitch-yaw of a rotation (inverse of `Mat3::from_rpy`, away from gimbal lock).
