@@ -2,9 +2,6 @@
 //! an order that keeps live ranges short, with loop-invariant values hoisted out of the
 //! loops over derivative directions.
 
-// The renderer walks node indices of the graph.
-#![allow(clippy::needless_range_loop)]
-
 use super::graph::{is_loop_input, Ex, Graph, Op};
 use super::names::sanitize;
 use super::symbolic::in_context;

@@ -23,11 +23,13 @@ pub(super) struct Sensors {
 
 /// Where one sensor sits: its body, its position there and its link's pose in that body.
 struct Placed {
+    /// The body the sensor's link is part of.
     body: BodyRef,
     /// The sensor's origin in the body frame.
     position: Vec3<f64>,
     /// The pose of the sensor's link in the body frame.
     link_pose: Pose,
+    /// Its names (`rotation_std` not yet read).
     info: SensorInfo,
 }
 

@@ -192,7 +192,6 @@ pub(super) fn walk_tree<'a>(
     } = links;
     let mut joints = Vec::new();
     let mut joint_info: Vec<JointInfo> = Vec::new();
-    let mut body_inertia: Vec<BodyInertia> = Vec::new();
     let mut root_merged = Vec::new();
     // per link: (body, pose of link in body frame)
     let mut link_place: Vec<Option<(BodyRef, Pose)>> = vec![None; robot.links.len()];
@@ -305,7 +304,6 @@ pub(super) fn walk_tree<'a>(
                 limits,
                 merged_links: Vec::new(),
             });
-            body_inertia.push(BodyInertia::zero());
             link_place[c] = Some((BodyRef::Joint(idx), Pose::identity()));
         } else {
             // fixed or locked: the child link is rigidly part of the parent body
@@ -336,7 +334,30 @@ pub(super) fn walk_tree<'a>(
             LoadErrorKind::NotATree("some joints are not reachable from the root (a cycle)".into()),
         ));
     }
+    lump_inertia(robot, &link_place, &mut joints, up, strict, warnings)?;
+    Ok(Tree {
+        link_index,
+        link_place,
+        root_link: robot.links[root].name.clone(),
+        joints,
+        joint_info,
+        root_merged,
+        locked,
+    })
+}
 
+/// Adds every link's inertia (checked: finite, non-negative mass, plausible, else a warning
+/// or under `strict` an error) to the body that carries it, `link_place` giving the link's
+/// pose in that body.
+fn lump_inertia(
+    robot: &urdf_rs::Robot,
+    link_place: &[Option<(BodyRef, Pose)>],
+    joints: &mut [Joint<f64>],
+    up: &Path,
+    strict: bool,
+    warnings: &mut Vec<String>,
+) -> Result<(), LoadError> {
+    let mut body_inertia = vec![BodyInertia::zero(); joints.len()];
     for (li, l) in robot.links.iter().enumerate() {
         let (i, o) = (&l.inertial.inertia, &l.inertial.origin);
         let v = [
@@ -391,15 +412,7 @@ pub(super) fn walk_tree<'a>(
         j.com = bi.com;
         j.inertia_com = bi.inertia_com;
     }
-    Ok(Tree {
-        link_index,
-        link_place,
-        root_link: robot.links[root].name.clone(),
-        joints,
-        joint_info,
-        root_merged,
-        locked,
-    })
+    Ok(())
 }
 
 /// The URDF spelling of a joint type.
