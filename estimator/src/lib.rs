@@ -17,10 +17,11 @@ pub mod filter;
 pub mod linalg;
 pub mod model;
 pub mod scalar;
+pub mod smoother;
 pub mod spatial;
 
 pub use dynamics::{Derivatives, DynamicsError, DynamicsModel, GenericModel, GenericScratch};
-pub use filter::{FilterConfig, FilterDims, Iekf, Measurements, StepDiagnostics};
+pub use filter::{BlockStatus, FilterConfig, FilterDims, Iekf, Measurements, StepDiagnostics};
 pub use model::{BodyRef, ImuMount, Joint, JointKind, MarkerMount, Multibody};
 pub use scalar::{Dual, Real, Scalar};
 pub use spatial::{Mat3, Vec3};

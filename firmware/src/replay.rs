@@ -23,7 +23,9 @@ use crate::hub::{Calibration, Hub, HubConfig, SampleSet};
 use crate::imu::Imu;
 use crate::link::{encode_frame, FrameDecoder, MAX_FRAME_LEN};
 use crate::queue::SampleQueue;
-use crate::replay_step::{config, Checksum, StepOutput, Stepper, BUFFER_LEN, DOF, MODEL_IMUS};
+use crate::replay_step::{
+    config, Checksum, StepOutput, Stepper, Storage, BUFFER_LEN, DOF, MODEL_IMUS,
+};
 use crate::sim::{Fault, FaultKind, NoDelay, SimBus, SimClock, SimIcm42688};
 use core::cell::RefCell;
 use core::fmt::Arguments;
@@ -110,8 +112,8 @@ fn accel_range(bits: u8) -> AccelRange {
 }
 
 /// Replays the embedded trial through drivers, hub, queue, estimator and link. `storage`
-/// is the filter's storage (at least [`BUFFER_LEN`] elements).
-pub fn run<H: Hooks>(storage: &mut [f32], hooks: &mut H) -> Summary {
+/// is the filter's storage.
+pub fn run<H: Hooks>(storage: &mut Storage, hooks: &mut H) -> Summary {
     let mut sum = Summary {
         steps: 0,
         failures: 0,

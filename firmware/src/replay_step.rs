@@ -15,7 +15,7 @@
 use crate::hub::{flags, SampleSet};
 use crate::link::EstimateFrame;
 use dynamocap_estimator::filter::FilterError;
-use dynamocap_estimator::{DynamicsModel, Iekf, Measurements, StepDiagnostics};
+use dynamocap_estimator::{BlockStatus, DynamicsModel, Iekf, Measurements, StepDiagnostics};
 
 /// The generated model code (`OUT_DIR/replay_model.rs`, module `replay_model`). Lints
 /// that straight-line generated code trips (`x - x` terms the generator does not fold,
@@ -34,6 +34,33 @@ pub mod config {
 }
 
 pub use config::{BUFFER_LEN, DIMS, DOF, MODEL_HASH};
+
+/// Measurement blocks of the filter (one status each).
+pub const BLOCK_COUNT: usize = DIMS.block_count();
+
+/// The filter's storage, e.g. one static: its scalars and its block statuses.
+pub struct Storage {
+    /// Vectors and matrices ([`BUFFER_LEN`] f32).
+    pub scalars: [f32; BUFFER_LEN],
+    /// Status of each measurement block in the last step.
+    pub blocks: [BlockStatus; BLOCK_COUNT],
+}
+
+impl Storage {
+    /// Zeroed scalars, every block absent (a `const fn`, for statics).
+    pub const fn new() -> Self {
+        Storage {
+            scalars: [0.0; BUFFER_LEN],
+            blocks: [BlockStatus::Absent; BLOCK_COUNT],
+        }
+    }
+}
+
+impl Default for Storage {
+    fn default() -> Self {
+        Self::new()
+    }
+}
 /// The estimator's model.
 pub use model::replay_model::ReplayModel;
 
@@ -120,7 +147,7 @@ impl StepOutput {
 }
 
 /// The estimator: the filter over the generated model plus the measurement arrays. All
-/// matrices live in the caller's storage ([`BUFFER_LEN`] f32, e.g. a static); the
+/// matrices live in the caller's [`Storage`] (e.g. a static); the
 /// struct itself is small. `M` is the generated [`ReplayModel`] except in profiling
 /// builds, which wrap it.
 pub struct Stepper<'a, M: DynamicsModel<f32> = ReplayModel> {
@@ -132,8 +159,8 @@ pub struct Stepper<'a, M: DynamicsModel<f32> = ReplayModel> {
 
 impl<'a> Stepper<'a, ReplayModel> {
     /// The filter at the build-time initial state ([`config::X0`]) with the build-time
-    /// configuration and per-IMU noise. `storage` needs [`BUFFER_LEN`] elements.
-    pub fn new(storage: &'a mut [f32]) -> Result<Self, FilterError> {
+    /// configuration and per-IMU noise, in `storage`.
+    pub fn new(storage: &'a mut Storage) -> Result<Self, FilterError> {
         Self::with_model(ReplayModel, storage)
     }
 }
@@ -141,8 +168,15 @@ impl<'a> Stepper<'a, ReplayModel> {
 impl<'a, M: DynamicsModel<f32>> Stepper<'a, M> {
     /// As [`Stepper::new`] over another model of the same dimensions (e.g. the generated
     /// model wrapped for profiling).
-    pub fn with_model(model: M, storage: &'a mut [f32]) -> Result<Self, FilterError> {
-        let mut filter = Iekf::new(model, DIMS, config::filter_config(), storage, &config::X0)?;
+    pub fn with_model(model: M, storage: &'a mut Storage) -> Result<Self, FilterError> {
+        let mut filter = Iekf::new(
+            model,
+            DIMS,
+            config::filter_config(),
+            &mut storage.scalars,
+            &mut storage.blocks,
+            &config::X0,
+        )?;
         for (k, [g, a]) in config::IMU_NOISE.iter().enumerate() {
             filter.set_imu_noise(k, *g, *a);
         }

@@ -7,7 +7,7 @@
 use dynamocap_firmware::hub::flags;
 use dynamocap_firmware::imu::ImuSample;
 use dynamocap_firmware::replay::{self, trial, Hooks, IMUS};
-use dynamocap_firmware::replay_step::{Stepper, BUFFER_LEN, DOF, MODEL_IMUS};
+use dynamocap_firmware::replay_step::{Stepper, Storage, DOF, MODEL_IMUS};
 use std::fmt::Arguments;
 
 struct Host;
@@ -20,7 +20,7 @@ impl Hooks for Host {
 
 #[test]
 fn host_replay_matches_firmware_loop() {
-    let mut storage = vec![0.0f32; BUFFER_LEN];
+    let mut storage = Box::new(Storage::new());
     let sum = replay::run(&mut storage, &mut Host);
     println!("host total checksum {:08x}", sum.total_checksum);
     assert_eq!(sum.failures, 0, "self-check failures");
@@ -43,7 +43,7 @@ fn host_replay_matches_firmware_loop() {
 
 #[test]
 fn offline_and_saturated_sensors_become_skipped_blocks() {
-    let mut storage = vec![0.0f32; BUFFER_LEN];
+    let mut storage = Box::new(Storage::new());
     let mut s = Stepper::new(&mut storage).unwrap();
     let mut set = replay::recorded_set(0);
     let all = s.step(&set);
@@ -63,7 +63,7 @@ fn offline_and_saturated_sensors_become_skipped_blocks() {
 /// fault): prints its RMS joint-angle error for comparison with the replay's `truth:` line.
 #[test]
 fn estimator_on_unquantized_trial() {
-    let mut storage = vec![0.0f32; BUFFER_LEN];
+    let mut storage = Box::new(Storage::new());
     let mut s = Stepper::new(&mut storage).unwrap();
     let (mut e2, mut n) = (0.0f64, 0usize);
     for k in 0..trial::STEPS {

@@ -6,7 +6,9 @@ use crate::config::{InitialPose, RunConfig, ZeroTorqueMode};
 use crate::io::Trial;
 use dynamocap_codegen::{HostModel, LoadedModel};
 use dynamocap_estimator::filter::{FilterCounters, StepDiagnostics};
-use dynamocap_estimator::{DynamicsModel, FilterDims, Iekf, Mat3, Measurements, Real, Vec3};
+use dynamocap_estimator::{
+    BlockStatus, DynamicsModel, FilterDims, Iekf, Mat3, Measurements, Real, Vec3,
+};
 
 /// Arithmetic of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -379,12 +381,12 @@ pub fn run_trial_smoothed(
         Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, Some(&mut rec))?,
         Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, Some(&mut rec))?,
     };
-    rts_smooth(&mut rec);
+    rts_smooth(&mut rec)?;
     let n = model.dof();
     let nx = rec.nx;
     for k in 0..out.t.len() {
-        let x = &rec.x[k];
-        let p = &rec.p[k];
+        let x = &rec.x[k * nx..(k + 1) * nx];
+        let p = &rec.p[k * nx * nx..(k + 1) * nx * nx];
         out.q[k] = x[..n].to_vec();
         out.qd[k] = x[n..2 * n].to_vec();
         out.tau[k] = x[2 * n..3 * n].to_vec();
@@ -397,100 +399,38 @@ pub fn run_trial_smoothed(
     Ok(out)
 }
 
-/// What the smoother needs per step, in f64.
+/// What the smoother needs per step, in f64, flat (step after step; see
+/// [`dynamocap_estimator::smoother::FilterRecord`]).
 #[derive(Default)]
 struct SmootherRecord {
     nx: usize,
     n2: usize,
-    /// Posterior state (smoothed in place).
-    x: Vec<Vec<f64>>,
-    /// Posterior covariance (smoothed in place).
-    p: Vec<Vec<f64>>,
-    /// Prior state of the step.
-    xp: Vec<Vec<f64>>,
-    /// Prior covariance of the step.
-    pp: Vec<Vec<f64>>,
-    /// First 2n rows of the transition into this step.
-    tr: Vec<Vec<f64>>,
+    /// Posterior states (smoothed in place).
+    x: Vec<f64>,
+    /// Posterior covariances (smoothed in place).
+    p: Vec<f64>,
+    /// Prior states of the steps.
+    xp: Vec<f64>,
+    /// Prior covariances of the steps.
+    pp: Vec<f64>,
+    /// First 2n rows of the transition into each step.
+    tr: Vec<f64>,
 }
 
-/// `x_k += C (xs_{k+1} - xp_{k+1})`, `P_k += C (Ps_{k+1} - Pp_{k+1}) C^T` with
-/// `C = P_k F^T Pp_{k+1}^-1`, backwards from the last step.
-fn rts_smooth(rec: &mut SmootherRecord) {
-    let nx = rec.nx;
-    let n2 = rec.n2;
-    let steps = rec.x.len();
-    if steps < 2 {
-        return;
-    }
-    let mut fp = vec![0.0; nx * nx];
-    let mut c = vec![0.0; nx * nx];
-    let mut col = vec![0.0; nx];
-    let mut scale = vec![0.0; nx];
-    let mut lf = vec![0.0; nx * nx];
-    let mut dp = vec![0.0; nx * nx];
-    let mut tmp = vec![0.0; nx * nx];
-    for k in (0..steps - 1).rev() {
-        let tr = &rec.tr[k + 1];
-        let pk = &rec.p[k];
-        // F P_k: rows < n2 from the transition, the rest identity
-        for r in 0..nx {
-            for j in 0..nx {
-                fp[r * nx + j] = if r < n2 {
-                    (0..nx).map(|m| tr[r * nx + m] * pk[m * nx + j]).sum()
-                } else {
-                    pk[r * nx + j]
-                };
-            }
-        }
-        lf.copy_from_slice(&rec.pp[k + 1]);
-        if dynamocap_estimator::linalg::factor_equilibrated(&mut lf, nx, &mut scale).is_err() {
-            continue; // keep the filtered estimate at this step
-        }
-        // Pp C^T = F P_k, solved column by column
-        for j in 0..nx {
-            for i in 0..nx {
-                col[i] = fp[i * nx + j];
-            }
-            dynamocap_estimator::linalg::solve_equilibrated(&lf, nx, &scale, &mut col);
-            for i in 0..nx {
-                c[j * nx + i] = col[i];
-            }
-        }
-        let (head, tail) = rec.x.split_at_mut(k + 1);
-        let xs_next = &tail[0];
-        let xk = &mut head[k];
-        let xp = &rec.xp[k + 1];
-        for i in 0..nx {
-            let v: f64 = (0..nx).map(|j| c[i * nx + j] * (xs_next[j] - xp[j])).sum();
-            xk[i] += v;
-        }
-        let (ph, pt) = rec.p.split_at_mut(k + 1);
-        let ps_next = &pt[0];
-        let pp = &rec.pp[k + 1];
-        for i in 0..nx * nx {
-            dp[i] = ps_next[i] - pp[i];
-        }
-        for i in 0..nx {
-            for j in 0..nx {
-                tmp[i * nx + j] = (0..nx).map(|m| c[i * nx + m] * dp[m * nx + j]).sum();
-            }
-        }
-        let pk = &mut ph[k];
-        for i in 0..nx {
-            for j in 0..nx {
-                let v: f64 = (0..nx).map(|m| tmp[i * nx + m] * c[j * nx + m]).sum();
-                pk[i * nx + j] += v;
-            }
-        }
-        for i in 0..nx {
-            for j in i + 1..nx {
-                let v = 0.5 * (pk[i * nx + j] + pk[j * nx + i]);
-                pk[i * nx + j] = v;
-                pk[j * nx + i] = v;
-            }
-        }
-    }
+/// The estimator's Rauch-Tung-Striebel smoother over the record, in place.
+fn rts_smooth(rec: &mut SmootherRecord) -> Result<(), RunError> {
+    use dynamocap_estimator::smoother::{self, FilterRecord};
+    let mut scratch = vec![0.0; smoother::scratch_len(rec.nx)];
+    let filtered = FilterRecord {
+        nx: rec.nx,
+        rows: rec.n2,
+        x: &mut rec.x,
+        p: &mut rec.p,
+        x_prior: &rec.xp,
+        p_prior: &rec.pp,
+        transition: &rec.tr,
+    };
+    smoother::rts_smooth(filtered, &mut scratch).map_err(|e| RunError(e.to_string()))
 }
 
 fn to_r<R: Real>(v: f64) -> R {
@@ -645,7 +585,9 @@ fn run_generic<R: Real>(
     let fcr = convert_config::<R>(&fc);
     let mut storage = vec![R::from_f64(0.0); dims.buffer_len()];
     let rm = HostModel::<R>::from_loaded(model);
-    let mut f = Iekf::new(rm, dims, fcr, &mut storage, &x0).map_err(|e| RunError(e.to_string()))?;
+    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
+    let mut f = Iekf::new(rm, dims, fcr, &mut storage, &mut blocks, &x0)
+        .map_err(|e| RunError(e.to_string()))?;
     for (k, s) in model.imu_info.iter().enumerate() {
         if let Some(ov) = cfg.noise.imu.get(&s.name) {
             f.set_imu_noise(
@@ -770,7 +712,7 @@ fn run_generic<R: Real>(
         let mut log_det = row.clone();
         for b in 0..nb {
             let (st, nis) = f.block_status(b);
-            if st == dynamocap_estimator::filter::BlockStatus::Used {
+            if st == BlockStatus::Used {
                 if rows {
                     row[b] = nis.to_f64();
                     log_det[b] = f.block_innovation_det(b).to_f64().ln();
@@ -807,12 +749,12 @@ fn run_generic<R: Real>(
             let to64 = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
             rec.nx = dims.state_len();
             rec.n2 = 2 * n;
-            rec.x.push(to64(f.state()));
-            rec.p.push(to64(f.covariance()));
+            rec.x.extend(to64(f.state()));
+            rec.p.extend(to64(f.covariance()));
             let (xp, pp) = f.prior();
-            rec.xp.push(to64(xp));
-            rec.pp.push(to64(pp));
-            rec.tr.push(to64(f.transition()));
+            rec.xp.extend(to64(xp));
+            rec.pp.extend(to64(pp));
+            rec.tr.extend(to64(f.transition()));
         }
         let x = f.state();
         out.t.push(t[k]);

@@ -9,7 +9,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use dynamocap_codegen::{load_model_dir, HostModel};
-use dynamocap_estimator::{DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements, Real};
+use dynamocap_estimator::{
+    BlockStatus, DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements, Real,
+};
 use std::path::PathBuf;
 
 #[cfg(shared_models)]
@@ -119,7 +121,16 @@ fn bench_dims<R: Real, M: DynamicsModel<R> + Clone>(
         for (x, q) in x0.iter_mut().zip(&s.q0) {
             *x = R::from_f64(*q);
         }
-        let mut f = Iekf::new(model.clone(), dims, config::<R>(it), &mut buf, &x0).unwrap();
+        let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
+        let mut f = Iekf::new(
+            model.clone(),
+            dims,
+            config::<R>(it),
+            &mut buf,
+            &mut blocks,
+            &x0,
+        )
+        .unwrap();
         let mut k = 0usize;
         group.bench_function(
             BenchmarkId::from_parameter(format!("{it}_iterations")),

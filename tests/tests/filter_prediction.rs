@@ -3,7 +3,9 @@
 //! pose-shaped torque noise, and the jerk step's accuracy. Needs nothing from ../shared.
 
 use dynamocap_codegen::{load_model_dir, DerivativeBuffers, HostModel, LoadedModel};
-use dynamocap_estimator::{DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements};
+use dynamocap_estimator::{
+    BlockStatus, DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements,
+};
 use std::path::Path;
 
 fn pendulum() -> LoadedModel {
@@ -50,7 +52,16 @@ fn predict_one_step(
 ) -> (Vec<f64>, Vec<f64>) {
     let d = dims(m);
     let mut buf = vec![0.0; d.buffer_len()];
-    let mut f = Iekf::new(HostModel::<f64>::from_loaded(m), d, cfg, &mut buf, x0).unwrap();
+    let mut blocks = vec![BlockStatus::Absent; d.block_count()];
+    let mut f = Iekf::new(
+        HostModel::<f64>::from_loaded(m),
+        d,
+        cfg,
+        &mut buf,
+        &mut blocks,
+        x0,
+    )
+    .unwrap();
     f.step(0.0, &Measurements::none()).unwrap();
     f.step(h, &Measurements::none()).unwrap();
     (f.state().to_vec(), f.covariance().to_vec())

@@ -5,7 +5,9 @@
 
 use dynamocap_codegen::{load_from_text, HostModel, LoadedModel};
 use dynamocap_estimator::filter::{health, FilterCounters, FilterError};
-use dynamocap_estimator::{DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements};
+use dynamocap_estimator::{
+    BlockStatus, DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements,
+};
 use std::path::Path;
 
 fn model() -> LoadedModel {
@@ -110,6 +112,7 @@ fn run_with(
     let n = m.dof();
     let dims = dims_of(m, false, false);
     let mut buf = vec![0.0; dims.buffer_len()];
+    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let x0: Vec<f64> = mo.q[0]
         .iter()
         .copied()
@@ -127,6 +130,7 @@ fn run_with(
         dims,
         config(),
         &mut buf,
+        &mut blocks,
         &x0,
     )
     .unwrap();
@@ -318,21 +322,25 @@ fn wrong_dimensions_are_errors_not_panics() {
     let n = m.dof();
     let dims = dims_of(&m, true, true);
     let mut small = vec![0.0; dims.buffer_len() - 1];
+    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let x0 = vec![0.0; 3 * n];
     let r = Iekf::new(
         HostModel::<f64>::from_loaded(&m),
         dims,
         config(),
         &mut small,
+        &mut blocks,
         &x0,
     );
     assert!(matches!(r, Err(FilterError::Storage { .. })));
     let mut buf = vec![0.0; dims.buffer_len()];
+    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let r = Iekf::new(
         HostModel::<f64>::from_loaded(&m),
         dims,
         config(),
         &mut buf,
+        &mut blocks,
         &x0[..n],
     );
     assert!(matches!(r, Err(FilterError::BadInitialState)));
@@ -341,6 +349,7 @@ fn wrong_dimensions_are_errors_not_panics() {
         dims,
         config(),
         &mut buf,
+        &mut blocks,
         &x0,
     )
     .unwrap();
@@ -382,11 +391,13 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
         .chain(mo.tau[0].iter().copied())
         .collect();
     let mut buf = vec![0.0; dims.buffer_len()];
+    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let mut f = Iekf::new(
         HostModel::<f64>::from_loaded(&m),
         dims,
         config(),
         &mut buf,
+        &mut blocks,
         &x0,
     )
     .unwrap();
@@ -442,6 +453,7 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
     // and a reset restores the prior set, not the configured one
     f.reset(&x0).unwrap();
     assert!((var_along(&f) - sp * sp).abs() < 1e-15);
+    let mut plain_blocks = vec![BlockStatus::Absent; dims.block_count()];
     let mut plain = vec![
         0.0;
         FilterDims {
@@ -458,6 +470,7 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
         },
         config(),
         &mut plain,
+        &mut plain_blocks,
         &x0,
     )
     .unwrap();

@@ -8,18 +8,19 @@
 use cortex_m_rt::entry;
 use dynamocap_estimator::{FilterConfig, FilterDims, Iekf, Measurements};
 use dynamocap_firmware::replay_step::model::replay_model::ReplayModel;
-use dynamocap_firmware::replay_step::{BUFFER_LEN, DIMS, DOF};
+use dynamocap_firmware::replay_step::{Storage, DIMS, DOF};
 
 #[entry]
 fn main() -> ! {
-    let mut storage = [0.0f32; BUFFER_LEN];
+    let mut storage = Storage::new();
     let dims: FilterDims = DIMS;
     let x0 = [0.0f32; 3 * DOF];
     if let Ok(mut f) = Iekf::new(
         ReplayModel,
         dims,
         FilterConfig::default_imu(),
-        &mut storage,
+        &mut storage.scalars,
+        &mut storage.blocks,
         &x0,
     ) {
         let _ = f.step(0.0, &Measurements::none());

@@ -21,13 +21,13 @@ use dynamocap_estimator::dynamics::{Derivatives, DynamicsError};
 use dynamocap_estimator::linalg::{factor_equilibrated, inverse_equilibrated};
 use dynamocap_estimator::DynamicsModel;
 use dynamocap_firmware::replay::{recorded_set, trial};
-use dynamocap_firmware::replay_step::{ReplayModel, Stepper, BUFFER_LEN, DIMS};
+use dynamocap_firmware::replay_step::{ReplayModel, Stepper, Storage, DIMS};
 use dynamocap_firmware::rt;
 
 const PROFILE_STEPS: usize = 40;
 const NX: usize = DIMS.state_len();
 
-static STORAGE: Mutex<RefCell<[f32; BUFFER_LEN]>> = Mutex::new(RefCell::new([0.0; BUFFER_LEN]));
+static STORAGE: Mutex<RefCell<Storage>> = Mutex::new(RefCell::new(Storage::new()));
 
 /// The generated model with every call in an icount window.
 struct Windowed(ReplayModel);
@@ -97,7 +97,7 @@ fn main() -> ! {
     let steps = PROFILE_STEPS.min(trial::STEPS);
     interrupt::free(|cs| {
         let mut storage = STORAGE.borrow(cs).borrow_mut();
-        let Ok(mut s) = Stepper::with_model(Windowed(ReplayModel), &mut storage[..]) else {
+        let Ok(mut s) = Stepper::with_model(Windowed(ReplayModel), &mut storage) else {
             hprintln!("filter construction failed");
             rt::exit(2)
         };
@@ -110,7 +110,7 @@ fn main() -> ! {
     // Whole steps of the plain model, for the totals.
     interrupt::free(|cs| {
         let mut storage = STORAGE.borrow(cs).borrow_mut();
-        let Ok(mut s) = Stepper::new(&mut storage[..]) else {
+        let Ok(mut s) = Stepper::new(&mut storage) else {
             rt::exit(2)
         };
         for k in 0..steps {

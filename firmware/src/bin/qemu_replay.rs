@@ -22,11 +22,11 @@ use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::hprintln;
 use dynamocap_firmware::hub::SampleSet;
 use dynamocap_firmware::replay::{self, trial, Hooks, IMUS};
-use dynamocap_firmware::replay_step::{StepOutput, Stepper, BUFFER_LEN};
+use dynamocap_firmware::replay_step::{StepOutput, Stepper, Storage};
 use dynamocap_firmware::rt;
 
 /// The filter's storage, in .bss (zero bytes), borrowed once for the whole run.
-static STORAGE: Mutex<RefCell<[f32; BUFFER_LEN]>> = Mutex::new(RefCell::new([0.0; BUFFER_LEN]));
+static STORAGE: Mutex<RefCell<Storage>> = Mutex::new(RefCell::new(Storage::new()));
 
 /// The host's total checksum for this build's trial, model and configuration.
 const EXPECT: Option<&str> = option_env!("DYNAMOCAP_REPLAY_EXPECT");
@@ -61,7 +61,7 @@ fn main() -> ! {
     let mut hooks = Qemu { step_stack: 0 };
     let sum = interrupt::free(|cs| {
         let mut storage = STORAGE.borrow(cs).borrow_mut();
-        replay::run(&mut storage[..], &mut hooks)
+        replay::run(&mut storage, &mut hooks)
     });
     hprintln!(
         "stack: at main {} B, step peak {} B, high-water {} B",

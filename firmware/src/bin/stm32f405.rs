@@ -35,7 +35,7 @@ use dynamocap_firmware::hub::{Calibration, Clock, Hub, HubConfig, SampleSet};
 use dynamocap_firmware::imu::Imu;
 use dynamocap_firmware::link::{encode_frame, MAX_FRAME_LEN};
 use dynamocap_firmware::queue::SampleQueue;
-use dynamocap_firmware::replay_step::{Stepper, BUFFER_LEN};
+use dynamocap_firmware::replay_step::{Stepper, Storage};
 use embedded_hal_bus::spi::RefCellDevice;
 use embedded_io::Write as _;
 use stm32f4xx_hal::{
@@ -48,7 +48,7 @@ use stm32f4xx_hal::{
 
 /// The filter's storage, in .bss, borrowed once by the main loop (which runs with
 /// interrupts masked; it polls the timer and the UART).
-static STORAGE: Mutex<RefCell<[f32; BUFFER_LEN]>> = Mutex::new(RefCell::new([0.0; BUFFER_LEN]));
+static STORAGE: Mutex<RefCell<Storage>> = Mutex::new(RefCell::new(Storage::new()));
 
 /// Number of IMUs: three ICM-42688-P on SPI1 and one LSM6DSOX on I2C1.
 const IMUS: usize = 4;
@@ -162,7 +162,7 @@ fn main() -> ! {
     let mut buf = [0u8; MAX_FRAME_LEN];
     interrupt::free(|cs| {
         let mut storage = STORAGE.borrow(cs).borrow_mut();
-        let Ok(mut stepper) = Stepper::new(&mut storage[..]) else {
+        let Ok(mut stepper) = Stepper::new(&mut storage) else {
             SCB::sys_reset();
         };
         #[cfg(feature = "defmt")]

@@ -1,0 +1,321 @@
+//! Filter configuration: the sizes and state layout ([`FilterDims`]), the noise settings
+//! and every other setting of a step ([`FilterConfig`]).
+
+use crate::scalar::Real;
+
+/// Sizes of a filter: model dimensions and which optional states are estimated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FilterDims {
+    /// Degrees of freedom.
+    pub dof: usize,
+    /// Number of IMUs.
+    pub imus: usize,
+    /// Number of markers.
+    pub markers: usize,
+    /// Estimate a gyroscope bias per IMU (3 states each).
+    pub gyro_bias: bool,
+    /// Estimate a registration rotation error per IMU (3 states each).
+    pub imu_rotation: bool,
+    /// Estimate the torque rate per joint (n states): the torque becomes an integrated
+    /// random walk, `tau+ = tau + h taudot`, with the random walk on `taudot`.
+    pub torque_rate: bool,
+    /// Estimate an accelerometer bias per IMU (3 states each, sensor frame, after the
+    /// torque rates): the accelerometer reads `R^T (a - g) + b`.
+    pub acc_bias: bool,
+}
+
+impl FilterDims {
+    /// Length of the state vector.
+    pub const fn state_len(&self) -> usize {
+        3 * self.dof
+            + if self.gyro_bias { 3 * self.imus } else { 0 }
+            + if self.imu_rotation { 3 * self.imus } else { 0 }
+            + if self.torque_rate { self.dof } else { 0 }
+            + if self.acc_bias { 3 * self.imus } else { 0 }
+    }
+    /// Length of the model's sensor vector.
+    pub const fn sensor_len(&self) -> usize {
+        6 * self.imus + 3 * self.markers
+    }
+    /// Number of measurement blocks.
+    pub const fn block_count(&self) -> usize {
+        2 * self.imus + self.markers + 2 * self.dof
+    }
+    /// Index of IMU `imu`'s gyroscope block, or with `accelerometer` its accelerometer block
+    /// (the inverse of [`super::Iekf::block_info`] for IMU blocks).
+    pub const fn imu_block(&self, imu: usize, accelerometer: bool) -> usize {
+        2 * imu + accelerometer as usize
+    }
+    /// Index of the first gyro-bias state.
+    pub const fn bias_offset(&self) -> usize {
+        3 * self.dof
+    }
+    /// Index of the first registration state.
+    pub const fn rotation_offset(&self) -> usize {
+        3 * self.dof + if self.gyro_bias { 3 * self.imus } else { 0 }
+    }
+    /// Index of the first torque-rate state.
+    pub const fn rate_offset(&self) -> usize {
+        self.rotation_offset() + if self.imu_rotation { 3 * self.imus } else { 0 }
+    }
+    /// Index of the first accelerometer-bias state.
+    pub const fn acc_bias_offset(&self) -> usize {
+        self.rate_offset() + if self.torque_rate { self.dof } else { 0 }
+    }
+    /// Index of the first of IMU `imu`'s three bias states of its gyroscope, or with
+    /// `accelerometer` of its accelerometer, when that bias is estimated.
+    pub const fn imu_bias_offset(&self, imu: usize, accelerometer: bool) -> Option<usize> {
+        if accelerometer && self.acc_bias {
+            Some(self.acc_bias_offset() + 3 * imu)
+        } else if !accelerometer && self.gyro_bias {
+            Some(self.bias_offset() + 3 * imu)
+        } else {
+            None
+        }
+    }
+    /// Number of scalars of the storage the filter needs (the block statuses are stored
+    /// apart, [`FilterDims::block_count`] of them).
+    pub const fn buffer_len(&self) -> usize {
+        let nx = self.state_len();
+        let n = self.dof;
+        let ny = self.sensor_len();
+        let nb = self.block_count();
+        8 * nx
+            + 5 * nx * nx
+            + 2 * n * nx
+            + (2 * n + 4 * n * n + 2 * ny + 3 * ny * n)
+            + 3 * nx
+            + 3
+            + 9 * self.imus
+            + if self.imu_rotation { 9 * self.imus } else { 0 }
+            + 4 * self.imus
+            + 4 * n * nx
+            + 2 * nb
+    }
+
+    /// The value of state `i`'s group out of `values` = `[q, qd, tau, gyro bias,
+    /// registration, torque rate, accelerometer bias]` (see [`ProcessNoise::by_group`]).
+    pub(super) fn group_value<R: Copy>(&self, i: usize, values: &[R; 7]) -> R {
+        let n = self.dof;
+        let group = if i < n {
+            0
+        } else if i < 2 * n {
+            1
+        } else if i < 3 * n {
+            2
+        } else if i < self.rotation_offset() {
+            3
+        } else if i < self.rate_offset() {
+            4
+        } else if i < self.acc_bias_offset() {
+            5
+        } else {
+            6
+        };
+        values[group]
+    }
+}
+
+/// Process noise, as standard deviations of white noise per square root of a second
+/// (the variance added over an interval `dt` is `std^2 dt`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProcessNoise<R> {
+    /// On joint angles, rad/sqrt(s).
+    pub q: R,
+    /// On joint velocities, rad/s/sqrt(s): a white unmodelled acceleration of this
+    /// intensity, discretized exactly (it also adds `qd^2 h^3/3` to the angle variance and
+    /// `qd^2 h^2/2` to the angle-velocity covariance of each joint per interval `h`).
+    pub qd: R,
+    /// On torques (the random walk), N m/sqrt(s).
+    pub tau: R,
+    /// On gyroscope biases, rad/s/sqrt(s).
+    pub gyro_bias: R,
+    /// On registration errors, rad/sqrt(s).
+    pub imu_rotation: R,
+    /// On torque rates (when estimated), N m/s/sqrt(s): a white torque acceleration of this
+    /// intensity, discretized exactly (it also adds `h^3/3` and `h^2/2` of its variance to
+    /// the torque and the torque-rate covariance).
+    pub torque_rate: R,
+    /// On accelerometer biases (when estimated), m/s^2/sqrt(s).
+    pub acc_bias: R,
+    /// Inertia-shaped torque random walk, rad/s^2/sqrt(s): adds `h sigma^2 M M^T` to the
+    /// torque block, i.e. the torque changes that an acceleration random walk of this
+    /// intensity needs. Light distal joints get small torque noise, heavy proximal ones
+    /// large, without tuning per joint. 0 disables.
+    pub tau_accel: R,
+    /// Inertia-shaped torque-rate random walk (with torque-rate states), rad/s^3/sqrt(s):
+    /// adds `h sigma^2 M M^T` to the torque-rate block, the torque-rate changes that a jerk
+    /// random walk of this intensity needs (the same acceleration-space shaping as
+    /// `tau_accel`, one derivative up). 0 disables.
+    pub tau_jerk: R,
+    /// Pose-shaped torque random walk, rad/s/sqrt(s): adds `h sigma^2 K K^T` to the torque
+    /// block, with `K = dID/dq = -M dqdd/dq` the torque change per unit angle change at the
+    /// current motion: the torque changes that a velocity random walk of this intensity
+    /// needs when the motion is held (a robot tracking a path: gravity, mostly).
+    /// `tau_accel` shapes changes of the acceleration, this one changes of the pose. 0
+    /// disables.
+    pub tau_pose: R,
+    /// Pose-shaped torque-rate random walk (with torque-rate states), rad/s^2/sqrt(s): adds
+    /// `h sigma^2 K K^T` to the torque-rate block (`tau_pose`, one derivative up). 0
+    /// disables.
+    pub tau_pose_rate: R,
+}
+
+impl<R: Copy> ProcessNoise<R> {
+    /// The plain random walks per state group, in the order of [`FilterDims::state_len`]'s
+    /// layout: `[q, qd, tau, gyro bias, registration, torque rate, accelerometer bias]`.
+    pub(super) fn by_group(&self) -> [R; 7] {
+        [
+            self.q,
+            self.qd,
+            self.tau,
+            self.gyro_bias,
+            self.imu_rotation,
+            self.torque_rate,
+            self.acc_bias,
+        ]
+    }
+}
+
+/// Initial standard deviations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InitialStd<R> {
+    /// Joint angles, rad.
+    pub q: R,
+    /// Joint velocities, rad/s.
+    pub qd: R,
+    /// Torques, N m.
+    pub tau: R,
+    /// Gyroscope biases, rad/s.
+    pub gyro_bias: R,
+    /// Registration errors, rad.
+    pub imu_rotation: R,
+    /// Torque rates, N m/s.
+    pub torque_rate: R,
+    /// Accelerometer biases, m/s^2.
+    pub acc_bias: R,
+}
+
+impl<R: Copy> InitialStd<R> {
+    /// The standard deviations per state group, in the order of
+    /// [`ProcessNoise::by_group`].
+    pub(super) fn by_group(&self) -> [R; 7] {
+        [
+            self.q,
+            self.qd,
+            self.tau,
+            self.gyro_bias,
+            self.imu_rotation,
+            self.torque_rate,
+            self.acc_bias,
+        ]
+    }
+}
+
+/// Filter settings. Per-IMU noise overrides are set with [`super::Iekf::set_imu_noise`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilterConfig<R> {
+    /// Maximum Gauss-Newton iterations per update (the paper uses 2-3).
+    pub max_iterations: usize,
+    /// Convergence: stop when the step's squared information norm is below this.
+    pub convergence: R,
+    /// Gyroscope noise std, rad/s (default for all IMUs).
+    pub gyro_std: R,
+    /// Accelerometer noise std, m/s^2 (default for all IMUs).
+    pub acc_std: R,
+    /// Marker noise std, m.
+    pub marker_std: R,
+    /// Encoder noise std, rad (or m).
+    pub encoder_std: R,
+    /// Zero-torque pseudo-measurement std, N m.
+    pub zero_torque_std: R,
+    /// Process noise.
+    pub process: ProcessNoise<R>,
+    /// Initial standard deviations.
+    pub initial: InitialStd<R>,
+    /// Chi-square gate for 3-dimensional blocks (gyro, acc, marker); `<= 0` disables.
+    pub gate_chi2_3: R,
+    /// Chi-square gate for 1-dimensional blocks (encoder); `<= 0` disables.
+    pub gate_chi2_1: R,
+    /// Gyroscope range, rad/s: a reading at or beyond it is treated as saturated (skipped).
+    pub gyro_range: R,
+    /// Accelerometer range, m/s^2 (same treatment).
+    pub acc_range: R,
+    /// Longest integration sub-step, s.
+    pub max_substep: R,
+    /// Most sub-steps in one interval; longer gaps are integrated with this many and flagged.
+    pub max_substeps: usize,
+    /// Floor on every variance of the posterior.
+    pub variance_floor: R,
+    /// Adaptive IMU noise: forgetting factor per step of a covariance-matching estimate of
+    /// each IMU block's noise variance, `s2 = (1 - a) s2 + a max(floor^2, (|r|^2 - tr(H Pbar
+    /// H^T)) / 3)` from the prior innovation `r`, with the configured noise as the floor and
+    /// 100 times it as the ceiling. It absorbs what the model cannot explain (wobble,
+    /// impacts, registration errors) without tuning per system. 0 disables.
+    pub adaptive_noise: R,
+    /// Include the jerk in the prediction step: `q+ = q + h qd + h^2/2 qdd + h^3/6 j`, `qd+ =
+    /// qd + h qdd + h^2/2 j`, with `j = dqdd/dq qd + dqdd/dqd qdd (+ M^-1 taudot)` the change of
+    /// the acceleration along the motion, from the derivatives the step computes anyway (and
+    /// the torque rate, when estimated). The constant-acceleration step misses `j h^2/2` of
+    /// velocity per interval, which the velocity process noise must then cover; with the jerk
+    /// the step's error is of order `h^3`. The covariance uses the step's Jacobian with the
+    /// jerk's first-order terms (`dj/dx = dqdd/dx dx'/dx`; the second derivatives of the
+    /// dynamics, which would multiply `h^2/2`, are left out).
+    pub jerk_step: bool,
+    /// Keep the Jacobian of the last prediction ([`super::Iekf::transition`]) for a smoother.
+    /// Costs about `(2n)^2 nx` multiply-adds per sub-step.
+    pub record_transition: bool,
+    /// Compute the normalized innovation squared of every block at every step (a
+    /// diagnostic; costs about `nx^2` multiply-adds per measurement row). Gating and adaptive
+    /// noise compute it regardless; off, [`super::Iekf::block_status`] reports NaN.
+    pub block_nis: bool,
+}
+
+impl<R: Real> FilterConfig<R> {
+    /// A reasonable starting point for an IMU-only system at 100 Hz.
+    pub fn default_imu() -> Self {
+        let f = R::from_f64;
+        FilterConfig {
+            max_iterations: 2,
+            convergence: f(1e-6),
+            gyro_std: f(0.01),
+            acc_std: f(0.1),
+            marker_std: f(0.002),
+            encoder_std: f(0.001),
+            zero_torque_std: f(0.1),
+            process: ProcessNoise {
+                q: f(0.0),
+                qd: f(0.05),
+                tau: f(5.0),
+                gyro_bias: f(1e-4),
+                imu_rotation: f(0.0),
+                torque_rate: f(0.0),
+                acc_bias: f(1e-3),
+                tau_accel: f(0.0),
+                tau_jerk: f(0.0),
+                tau_pose: f(0.0),
+                tau_pose_rate: f(0.0),
+            },
+            initial: InitialStd {
+                q: f(0.05),
+                qd: f(0.5),
+                tau: f(10.0),
+                gyro_bias: f(0.02),
+                imu_rotation: f(0.3),
+                torque_rate: f(5.0),
+                acc_bias: f(0.1),
+            },
+            gate_chi2_3: f(0.0),
+            gate_chi2_1: f(0.0),
+            gyro_range: f(34.9),
+            acc_range: f(156.9),
+            max_substep: f(0.011),
+            max_substeps: 50,
+            variance_floor: f(1e-12),
+            adaptive_noise: f(0.0),
+            jerk_step: false,
+            record_transition: false,
+            block_nis: true,
+        }
+    }
+}
