@@ -90,24 +90,22 @@ pub fn axpy<R: Real>(y: &mut [R], a: R, x: &[R]) {
 
 /// `out = a b` for `n x n` row-major matrices (sums in index order, from zero).
 pub fn mul<R: Real>(a: &[R], b: &[R], out: &mut [R], n: usize) {
-    for i in 0..n {
-        for j in 0..n {
-            let mut s = R::from_f64(0.0);
-            for k in 0..n {
-                s += a[i * n + k] * b[k * n + j];
-            }
-            out[i * n + j] = s;
-        }
-    }
+    mul_by(a, |k, j| b[k * n + j], out, n);
 }
 
 /// `out = a b^T` for `n x n` row-major matrices (sums in index order, from zero).
 pub fn mul_transposed<R: Real>(a: &[R], b: &[R], out: &mut [R], n: usize) {
+    mul_by(a, |k, j| b[j * n + k], out, n);
+}
+
+/// `out = a B` with `B[k][j] = b(k, j)`, `n x n` (sums in index order, from zero).
+#[inline(always)]
+fn mul_by<R: Real>(a: &[R], b: impl Fn(usize, usize) -> R, out: &mut [R], n: usize) {
     for i in 0..n {
         for j in 0..n {
             let mut s = R::from_f64(0.0);
             for k in 0..n {
-                s += a[i * n + k] * b[j * n + k];
+                s += a[i * n + k] * b(k, j);
             }
             out[i * n + j] = s;
         }

@@ -173,16 +173,21 @@ fn sin_cos_kernel_f32(r: f32) -> (f32, f32) {
 #[inline(never)]
 pub fn sin_f32(x: f32) -> f32 {
     match reduce_f32(x) {
-        Some((r, j)) => {
-            let (s, c) = sin_cos_kernel_f32(r);
-            match j {
-                0 => s,
-                1 => c,
-                2 => -s,
-                _ => -c,
-            }
-        }
+        Some((r, j)) => sin_quadrant_f32(r, j),
         None => libm::sinf(x),
+    }
+}
+
+/// `sin(r + j pi/2)` for `r` on `[-pi/4, pi/4]` (`j` taken mod 4): `sin r`, `cos r`, `-sin r`
+/// or `-cos r`.
+#[inline(always)]
+fn sin_quadrant_f32(r: f32, j: u32) -> f32 {
+    let (s, c) = sin_cos_kernel_f32(r);
+    match j & 3 {
+        0 => s,
+        1 => c,
+        2 => -s,
+        _ => -c,
     }
 }
 
@@ -190,15 +195,8 @@ pub fn sin_f32(x: f32) -> f32 {
 #[inline(never)]
 pub fn cos_f32(x: f32) -> f32 {
     match reduce_f32(x) {
-        Some((r, j)) => {
-            let (s, c) = sin_cos_kernel_f32(r);
-            match j {
-                0 => c,
-                1 => -s,
-                2 => -c,
-                _ => s,
-            }
-        }
+        // cos x = sin(x + pi/2)
+        Some((r, j)) => sin_quadrant_f32(r, j + 1),
         None => libm::cosf(x),
     }
 }

@@ -14,6 +14,7 @@
 //! where `xs`, `Ps` are the smoothed values of the next step. A step whose next prior does
 //! not factor keeps its filtered estimate.
 
+use crate::dynamics::{check_len, DynamicsError};
 use crate::linalg::{factor_equilibrated, solve_equilibrated, symmetrize};
 use crate::scalar::Real;
 
@@ -43,35 +44,6 @@ pub const fn scratch_len(nx: usize) -> usize {
     3 * nx * nx + 2 * nx
 }
 
-/// A record whose slices do not fit together.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SmootherError {
-    /// A slice has the wrong length for the steps in `x` (or the scratch is too short).
-    Dimension {
-        /// Which slice.
-        what: &'static str,
-        /// Expected length (the least, for the scratch).
-        expected: usize,
-        /// Given length.
-        actual: usize,
-    },
-}
-
-impl core::fmt::Display for SmootherError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            SmootherError::Dimension {
-                what,
-                expected,
-                actual,
-            } => write!(
-                f,
-                "smoother {what}: expected {expected} entries, got {actual}"
-            ),
-        }
-    }
-}
-
 /// `sum` of the terms in order, starting from `-0.0` (the neutral element of float
 /// addition, and what `Iterator::sum` starts from, so the bits equal those of a sum
 /// written that way).
@@ -81,37 +53,29 @@ fn sum<R: Real>(terms: impl Iterator<Item = R>) -> R {
 
 /// Smooths `rec` in place (the backward pass of the Rauch-Tung-Striebel smoother, see the
 /// module documentation); `scratch` needs [`scratch_len`]`(nx)` elements. Fewer than two
-/// steps leave the record as it is.
+/// steps leave the record as it is. Slices that do not fit the number of steps in `x`, or
+/// `rows > nx`, are a [`DynamicsError::Dimension`]; a short scratch is
+/// [`DynamicsError::Scratch`].
 pub fn rts_smooth<R: Real>(
     rec: FilterRecord<'_, R>,
     scratch: &mut [R],
-) -> Result<(), SmootherError> {
+) -> Result<(), DynamicsError> {
     let (nx, rows) = (rec.nx, rec.rows);
-    let steps = if nx == 0 { 0 } else { rec.x.len() / nx };
-    let check = |what: &'static str, expected: usize, actual: usize| {
-        if expected == actual {
-            Ok(())
-        } else {
-            Err(SmootherError::Dimension {
-                what,
-                expected,
-                actual,
-            })
-        }
-    };
-    check("x", steps * nx, rec.x.len())?;
-    check("p", steps * nx * nx, rec.p.len())?;
-    check("x_prior", steps * nx, rec.x_prior.len())?;
-    check("p_prior", steps * nx * nx, rec.p_prior.len())?;
-    check("rows", nx.min(rows), rows)?;
-    check("transition", steps * rows * nx, rec.transition.len())?;
-    let need = scratch_len(nx);
-    if scratch.len() < need {
-        return Err(SmootherError::Dimension {
-            what: "scratch",
-            expected: need,
-            actual: scratch.len(),
+    let steps = rec.x.len().checked_div(nx).unwrap_or(0);
+    check_len("x", rec.x, steps * nx)?;
+    check_len("p", rec.p, steps * nx * nx)?;
+    check_len("x_prior", rec.x_prior, steps * nx)?;
+    check_len("p_prior", rec.p_prior, steps * nx * nx)?;
+    if rows > nx {
+        return Err(DynamicsError::Dimension {
+            what: "rows",
+            expected: nx,
+            actual: rows,
         });
+    }
+    check_len("transition", rec.transition, steps * rows * nx)?;
+    if scratch.len() < scratch_len(nx) {
+        return Err(DynamicsError::Scratch);
     }
     if steps < 2 {
         return Ok(());
@@ -289,6 +253,19 @@ mod tests {
         c
     }
 
+    /// The record of `c` for the smoother, with the first `x_prior` prior states.
+    fn record(c: &mut Case, x_prior: usize) -> FilterRecord<'_, f64> {
+        FilterRecord {
+            nx: NX,
+            rows: 1,
+            x: &mut c.x,
+            p: &mut c.p,
+            x_prior: &c.x_prior[..x_prior],
+            p_prior: &c.p_prior,
+            transition: &c.transition,
+        }
+    }
+
     #[test]
     fn smoothing_a_constant_velocity_track_gives_the_batch_solution() {
         let mut c = case();
@@ -300,15 +277,7 @@ mod tests {
             "the test must need the smoother"
         );
         let mut scratch = [0.0; scratch_len(NX)];
-        let rec = FilterRecord {
-            nx: NX,
-            rows: 1,
-            x: &mut c.x,
-            p: &mut c.p,
-            x_prior: &c.x_prior,
-            p_prior: &c.p_prior,
-            transition: &c.transition,
-        };
+        let rec = record(&mut c, NB);
         rts_smooth(rec, &mut scratch).unwrap();
         for (s, b) in c.x.iter().zip(&c.batch_x) {
             assert!((s - b).abs() < 1e-12, "state {s} vs batch {b}");
@@ -322,35 +291,16 @@ mod tests {
     fn mismatched_slices_and_short_scratch_are_errors() {
         let mut c = case();
         let mut scratch = [0.0; scratch_len(NX) - 1];
-        let rec = FilterRecord {
-            nx: NX,
-            rows: 1,
-            x: &mut c.x,
-            p: &mut c.p,
-            x_prior: &c.x_prior,
-            p_prior: &c.p_prior,
-            transition: &c.transition,
-        };
+        let rec = record(&mut c, NB);
         assert!(matches!(
             rts_smooth(rec, &mut scratch),
-            Err(SmootherError::Dimension {
-                what: "scratch",
-                ..
-            })
+            Err(DynamicsError::Scratch)
         ));
         let mut scratch = [0.0; scratch_len(NX)];
-        let rec = FilterRecord {
-            nx: NX,
-            rows: 1,
-            x: &mut c.x,
-            p: &mut c.p,
-            x_prior: &c.x_prior[..NB - 1],
-            p_prior: &c.p_prior,
-            transition: &c.transition,
-        };
+        let rec = record(&mut c, NB - 1);
         assert!(matches!(
             rts_smooth(rec, &mut scratch),
-            Err(SmootherError::Dimension {
+            Err(DynamicsError::Dimension {
                 what: "x_prior",
                 ..
             })

@@ -65,6 +65,15 @@ pub fn check_len<T>(what: &'static str, s: &[T], expected: usize) -> Result<(), 
     }
 }
 
+/// Checks joint-space vectors, in order, against the length `n` each must have.
+#[inline]
+fn check_joint_vectors<R>(n: usize, vectors: &[(&'static str, &[R])]) -> Result<(), DynamicsError> {
+    for (what, v) in vectors {
+        check_len(what, v, n)?;
+    }
+    Ok(())
+}
+
 /// Output of [`DynamicsModel::derivatives`]: forward dynamics, sensor readings and all
 /// their first derivatives. Matrices are row-major, `d out[i] / d in[j]` at `[i * cols + j]`.
 pub struct Derivatives<'a, R> {
@@ -218,9 +227,7 @@ impl<'a, R: Real, const W: usize> GenericModel<'a, R, W> {
     ) -> Result<(), DynamicsError> {
         let n = self.model.dof();
         let ny = self.model.sensor_len();
-        check_len("q", q, n)?;
-        check_len("qd", qd, n)?;
-        check_len("tau", tau, n)?;
+        check_joint_vectors(n, &[("q", q), ("qd", qd), ("tau", tau)])?;
         out.check(n, ny)?;
         self.forward_unchecked(q, qd, tau, out.qdd, out.mass_chol)?;
 
@@ -402,10 +409,7 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
         tau: &mut [R],
     ) -> Result<(), DynamicsError> {
         let n = self.model.dof();
-        check_len("q", q, n)?;
-        check_len("qd", qd, n)?;
-        check_len("qdd", qdd, n)?;
-        check_len("tau", tau, n)?;
+        check_joint_vectors(n, &[("q", q), ("qd", qd), ("qdd", qdd), ("tau", &*tau)])?;
         let links = &mut self.scratch.links[..n];
         kinematics::positions(&self.model, q, links);
         kinematics::motion(&self.model, Some(qd), qdd, true, links);
@@ -421,10 +425,7 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
         qdd: &mut [R],
     ) -> Result<(), DynamicsError> {
         let n = self.model.dof();
-        check_len("q", q, n)?;
-        check_len("qd", qd, n)?;
-        check_len("tau", tau, n)?;
-        check_len("qdd", qdd, n)?;
+        check_joint_vectors(n, &[("q", q), ("qd", qd), ("tau", tau), ("qdd", &*qdd)])?;
         let chol = core::mem::take(&mut self.scratch.mat);
         let r = self.forward_unchecked(q, qd, tau, qdd, &mut chol[..n * n]);
         self.scratch.mat = chol;
@@ -433,9 +434,7 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
 
     fn sensors(&mut self, q: &[R], qd: &[R], qdd: &[R], y: &mut [R]) -> Result<(), DynamicsError> {
         let n = self.model.dof();
-        check_len("q", q, n)?;
-        check_len("qd", qd, n)?;
-        check_len("qdd", qdd, n)?;
+        check_joint_vectors(n, &[("q", q), ("qd", qd), ("qdd", qdd)])?;
         check_len("y", y, self.model.sensor_len())?;
         let links = &mut self.scratch.links[..n];
         kinematics::positions(&self.model, q, links);

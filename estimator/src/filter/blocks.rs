@@ -192,14 +192,15 @@ impl Block {
         }
     }
 
-    /// The block's noise standard deviation (`imu_noise`: the current per-IMU-block values).
-    pub(super) fn noise_std<R: Real>(&self, cfg: &FilterConfig<R>, imu_noise: &[R]) -> R {
-        match self.kind {
+    /// The block's noise weight `1 / std^2` (`imu_noise`: the current per-IMU-block std).
+    pub(super) fn weight<R: Real>(&self, cfg: &FilterConfig<R>, imu_noise: &[R]) -> R {
+        let s = match self.kind {
             BlockKind::Gyro | BlockKind::Acc => imu_noise[self.id],
             BlockKind::Marker => cfg.marker_std,
             BlockKind::Encoder => cfg.encoder_std,
             BlockKind::ZeroTorque => cfg.zero_torque_std,
-        }
+        };
+        R::from_f64(1.0) / (s * s)
     }
 }
 

@@ -116,6 +116,23 @@ impl FilterDims {
     }
 }
 
+/// The per-state-group fields of a setting, in the state layout's order: `[q, qd, tau,
+/// gyro_bias, imu_rotation, torque_rate, acc_bias]` (process noise and initial standard
+/// deviations name their groups alike).
+macro_rules! by_group {
+    ($s:expr) => {
+        [
+            $s.q,
+            $s.qd,
+            $s.tau,
+            $s.gyro_bias,
+            $s.imu_rotation,
+            $s.torque_rate,
+            $s.acc_bias,
+        ]
+    };
+}
+
 /// Process noise, as standard deviations of white noise per square root of a second
 /// (the variance added over an interval `dt` is `std^2 dt`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -165,15 +182,7 @@ impl<R: Copy> ProcessNoise<R> {
     /// The plain random walks per state group, in the order of [`FilterDims::state_len`]'s
     /// layout: `[q, qd, tau, gyro bias, registration, torque rate, accelerometer bias]`.
     pub(super) fn by_group(&self) -> [R; 7] {
-        [
-            self.q,
-            self.qd,
-            self.tau,
-            self.gyro_bias,
-            self.imu_rotation,
-            self.torque_rate,
-            self.acc_bias,
-        ]
+        by_group!(self)
     }
 }
 
@@ -200,15 +209,7 @@ impl<R: Copy> InitialStd<R> {
     /// The standard deviations per state group, in the order of
     /// [`ProcessNoise::by_group`].
     pub(super) fn by_group(&self) -> [R; 7] {
-        [
-            self.q,
-            self.qd,
-            self.tau,
-            self.gyro_bias,
-            self.imu_rotation,
-            self.torque_rate,
-            self.acc_bias,
-        ]
+        by_group!(self)
     }
 }
 

@@ -59,11 +59,13 @@ pub struct FilterCounters {
 
 /// State of a block in the last step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+// `Absent` first: discriminant zero, so a static array of statuses that starts absent is
+// zero-initialized (.bss, not an initializer in flash).
 pub enum BlockStatus {
-    /// Used.
-    Used,
     /// Not given this step.
     Absent,
+    /// Used.
+    Used,
     /// NaN or saturated: skipped.
     Skipped,
     /// Failed the gate.

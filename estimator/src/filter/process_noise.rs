@@ -36,8 +36,6 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         }
     }
 
-    /// One constant-acceleration step of length `h` with covariance propagation (or, with
-
     /// The torque noise of an interval `h`. Its spectral density on the torque block is
     /// `S = sigma_tau^2 I + sigma_a^2 M M^T + sigma_p^2 K K^T` (isotropic, inertia-shaped and
     /// pose-shaped walks; `M = L L^T` and `K = -M dqdd/dq`, the inverse dynamics' sensitivity to

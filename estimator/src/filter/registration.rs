@@ -22,15 +22,11 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
 
     /// The registration correction of an IMU (identity unless set or estimated).
     pub fn imu_registration(&self, imu: usize) -> Mat3<R> {
-        let mut m = Mat3::identity();
         if imu < self.dims.imus {
-            for i in 0..3 {
-                for j in 0..3 {
-                    m.0[i][j] = self.b.reg[9 * imu + 3 * i + j];
-                }
-            }
+            stored_registration(self.b.reg, imu)
+        } else {
+            Mat3::identity()
         }
-        m
     }
 
     /// Sets the prior covariance (rad^2, sensor frame) of IMU `imu`'s registration error,
@@ -95,6 +91,17 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     }
 }
 
+/// `C`: the registration correction of IMU `k` as stored in `reg` (9 per IMU, row-major).
+fn stored_registration<R: Real>(reg: &[R], k: usize) -> Mat3<R> {
+    let mut c = Mat3::identity();
+    for i in 0..3 {
+        for j in 0..3 {
+            c.0[i][j] = reg[9 * k + 3 * i + j];
+        }
+    }
+    c
+}
+
 /// `G = C Exp(d)`: the full registration of IMU `k` at state `xs`.
 pub(super) fn registration_total<R: Real>(
     reg: &[R],
@@ -102,12 +109,7 @@ pub(super) fn registration_total<R: Real>(
     xs: &[R],
     d: &FilterDims,
 ) -> Mat3<R> {
-    let mut c = Mat3::identity();
-    for i in 0..3 {
-        for j in 0..3 {
-            c.0[i][j] = reg[9 * k + 3 * i + j];
-        }
-    }
+    let mut c = stored_registration(reg, k);
     if d.imu_rotation {
         let ro = d.rotation_offset() + 3 * k;
         let e = Mat3::from_rotation_vector(&Vec3([xs[ro], xs[ro + 1], xs[ro + 2]]));
@@ -115,8 +117,6 @@ pub(super) fn registration_total<R: Real>(
     }
     c
 }
-
-/// Whether a sensor reading is usable: every component finite and, with a full-scale `range`
 
 /// A model reading `v` (in the model's sensor frame) expressed in the registered sensor
 /// frame: `G^T v`.

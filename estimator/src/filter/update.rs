@@ -3,7 +3,7 @@
 //! line search, over the blocks that are present, usable and pass the gate.
 
 use super::blocks::{block_columns, Block};
-use super::{health, BlockStatus, Iekf, Measurements, StepDiagnostics, XSel};
+use super::{health, BlockStatus, FilterDims, Iekf, Measurements, StepDiagnostics, XSel};
 use crate::dynamics::DynamicsModel;
 use crate::linalg::{factor_equilibrated, inverse_equilibrated, mirror_upper, solve_equilibrated};
 use crate::scalar::Real;
@@ -96,11 +96,9 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         let mut it = 0;
         while it < max_it {
             // linearize at the current iterate
-            let lin = if xi_is_x {
-                self.derivatives_with(XSel::X, true)
-            } else {
-                self.derivatives_with(XSel::Trial, true)
-            };
+            // one call site: the model's derivatives are large straight-line code (flash)
+            let at = if xi_is_x { XSel::X } else { XSel::Trial };
+            let lin = self.derivatives_with(at, true);
             if lin.is_err() || self.b.y.iter().any(|v| !v.is_finite()) {
                 diag.health |= health::DYNAMICS_FAILED;
                 break;
@@ -181,18 +179,17 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         let zero = R::from_f64(0.0);
         let mut ym = [zero; 3];
         let mut meas_cost = zero;
-        for blk in dims.blocks() {
-            if self.b.status[blk.id] != BlockStatus::Used {
+        for id in 0..dims.block_count() {
+            let Some(blk) = self.used_block(&dims, id) else {
                 continue;
-            }
+            };
             let _ = blk.reading(&self.cfg, meas, &mut ym);
             let mut yp = [zero; 3];
             blk.predict(&self.dims, self.b.reg, self.b.x, self.b.y, &mut yp);
             let sz = blk.size;
             self.block_jacobian(&blk);
             let cols = block_columns(self.b.hb, dims.state_len(), 3 * dims.dof, sz);
-            let s = blk.noise_std(&self.cfg, self.b.noise_imu);
-            let w = R::from_f64(1.0) / (s * s);
+            let w = blk.weight(&self.cfg, self.b.noise_imu);
             for r in 0..sz {
                 self.b.rb[r] = ym[r] - yp[r];
             }
@@ -228,6 +225,15 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             self.adapt_imu_noise(blk.id, blk.size, w, &inn);
         }
         reject
+    }
+
+    /// Block `id` if it is used in this step (the status is checked before the layout is
+    /// computed: most passes skip many blocks).
+    fn used_block(&self, dims: &FilterDims, id: usize) -> Option<Block> {
+        if self.b.status[id] != BlockStatus::Used {
+            return None;
+        }
+        dims.block(id)
     }
 
     /// Solves `lam step = grad` (the factor left in `lam_f`); false when `lam` does not
@@ -307,14 +313,13 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         let dims = self.dims;
         let mut ym = [R::from_f64(0.0); 3];
         let mut yp = [R::from_f64(0.0); 3];
-        for blk in dims.blocks() {
-            if self.b.status[blk.id] != BlockStatus::Used {
+        for id in 0..dims.block_count() {
+            let Some(blk) = self.used_block(&dims, id) else {
                 continue;
-            }
+            };
             let _ = blk.reading(&self.cfg, meas, &mut ym);
             blk.predict(&dims, self.b.reg, self.b.xtrial, self.b.y_eval, &mut yp);
-            let s = blk.noise_std(&self.cfg, self.b.noise_imu);
-            let w = R::from_f64(1.0) / (s * s);
+            let w = blk.weight(&self.cfg, self.b.noise_imu);
             for r in 0..blk.size {
                 let e = ym[r] - yp[r];
                 cost += e * e * w;
