@@ -5,7 +5,9 @@
 
 use dynamocap_codegen::{load_from_text, HostModel, LoadedModel};
 use dynamocap_estimator::filter::{health, FilterCounters, FilterError};
-use dynamocap_estimator::{DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements};
+use dynamocap_estimator::{
+    BlockStatus, DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements,
+};
 use std::path::Path;
 
 fn model() -> LoadedModel {
@@ -110,6 +112,7 @@ fn run_with(
     let n = m.dof();
     let dims = dims_of(m, false, false);
     let mut buf = vec![0.0; dims.buffer_len()];
+    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let x0: Vec<f64> = mo.q[0]
         .iter()
         .copied()
@@ -127,6 +130,7 @@ fn run_with(
         dims,
         config(),
         &mut buf,
+        &mut blocks,
         &x0,
     )
     .unwrap();
@@ -317,21 +321,25 @@ fn wrong_dimensions_are_errors_not_panics() {
     let n = m.dof();
     let dims = dims_of(&m, true, true);
     let mut small = vec![0.0; dims.buffer_len() - 1];
+    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let x0 = vec![0.0; 3 * n];
     let r = Iekf::new(
         HostModel::<f64>::from_loaded(&m),
         dims,
         config(),
         &mut small,
+        &mut blocks,
         &x0,
     );
     assert!(matches!(r, Err(FilterError::Storage { .. })));
     let mut buf = vec![0.0; dims.buffer_len()];
+    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let r = Iekf::new(
         HostModel::<f64>::from_loaded(&m),
         dims,
         config(),
         &mut buf,
+        &mut blocks,
         &x0[..n],
     );
     assert!(matches!(r, Err(FilterError::BadInitialState)));
@@ -340,6 +348,7 @@ fn wrong_dimensions_are_errors_not_panics() {
         dims,
         config(),
         &mut buf,
+        &mut blocks,
         &x0,
     )
     .unwrap();
@@ -381,11 +390,13 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
         .chain(mo.tau[0].iter().copied())
         .collect();
     let mut buf = vec![0.0; dims.buffer_len()];
+    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let mut f = Iekf::new(
         HostModel::<f64>::from_loaded(&m),
         dims,
         config(),
         &mut buf,
+        &mut blocks,
         &x0,
     )
     .unwrap();
@@ -441,6 +452,7 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
     // and a reset restores the prior set, not the configured one
     f.reset(&x0).unwrap();
     assert!((var_along(&f) - sp * sp).abs() < 1e-15);
+    let mut plain_blocks = vec![BlockStatus::Absent; dims.block_count()];
     let mut plain = vec![
         0.0;
         FilterDims {
@@ -457,6 +469,7 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
         },
         config(),
         &mut plain,
+        &mut plain_blocks,
         &x0,
     )
     .unwrap();
