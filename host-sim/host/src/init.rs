@@ -6,77 +6,10 @@
 //! wandering.
 
 use crate::io::Trial;
+/// Re-exported from [`crate::registration`], where calibration and the filter setup share it.
+pub use crate::registration::static_accelerometer_means;
 use dynamocap_codegen::{DerivativeBuffers, HostModel, LoadedModel};
 use dynamocap_estimator::DynamicsModel;
-
-/// Longest static interval used, s.
-const STATIC_WINDOW_S: f64 = 0.5;
-/// Gyro norm above which the system is taken to be moving, rad/s.
-const MOVING_GYRO: f64 = 0.1;
-
-/// Mean accelerometer reading of every IMU over the static interval at the start of the
-/// trial (until any gyroscope exceeds 0.1 rad/s, at most 0.5 s), with the sample count per
-/// IMU; an error if no sample is static.
-pub fn static_accelerometer_means(
-    model: &LoadedModel,
-    trial: &Trial,
-) -> Result<(Vec<[f64; 3]>, Vec<usize>), String> {
-    let nimu = model.imus.len();
-    let t = trial.t();
-    let mut mean = vec![[0.0f64; 3]; nimu];
-    let mut count = vec![0usize; nimu];
-    let t0 = t.first().copied().unwrap_or(0.0);
-    for k in 0..t.len() {
-        if t[k] - t0 > STATIC_WINDOW_S {
-            break;
-        }
-        let mut moving = false;
-        for (i, s) in model.imu_info.iter().enumerate() {
-            let g: Vec<f64> = ["gyr_x", "gyr_y", "gyr_z"]
-                .iter()
-                .map(|a| {
-                    trial
-                        .column(&format!("{}.{a}", s.name))
-                        .map(|c| c[k])
-                        .unwrap_or(f64::NAN)
-                })
-                .collect();
-            let a: Vec<f64> = ["acc_x", "acc_y", "acc_z"]
-                .iter()
-                .map(|a| {
-                    trial
-                        .column(&format!("{}.{a}", s.name))
-                        .map(|c| c[k])
-                        .unwrap_or(f64::NAN)
-                })
-                .collect();
-            let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-            if gn > MOVING_GYRO {
-                moving = true;
-            }
-            if a.iter().all(|v| v.is_finite()) && !moving {
-                for ax in 0..3 {
-                    mean[i][ax] += a[ax];
-                }
-                count[i] += 1;
-            }
-        }
-        if moving && k > 0 {
-            break;
-        }
-    }
-    if count.iter().all(|&c| c == 0) {
-        return Err("no static samples at the start of the trial".into());
-    }
-    for i in 0..nimu {
-        if count[i] > 0 {
-            for ax in 0..3 {
-                mean[i][ax] /= count[i] as f64;
-            }
-        }
-    }
-    Ok((mean, count))
-}
 
 /// Estimates the start pose from the accelerometers of the first samples (at rest); an error
 /// naming the joints that the static accelerometers do not determine (other than a vertical
@@ -207,7 +140,7 @@ pub fn static_pose(model: &LoadedModel, trial: &Trial) -> Result<Vec<f64>, Strin
     let undetermined: Vec<String> = (0..n)
         .filter(|&j| {
             inv[j * n + j].sqrt() > MAX_STATIC_POSE_STD
-                && !crate::calibrate::is_vertical_root_joint(model, j)
+                && !crate::registration::is_vertical_root_joint(model, j)
         })
         .map(|j| model.joint_info[j].name.clone())
         .collect();

@@ -20,6 +20,7 @@ pub mod jobs;
 pub mod pipeline;
 pub mod progress;
 pub mod reference_numbers;
+pub mod registration;
 pub mod score;
 pub mod shipped;
 pub mod simulate;

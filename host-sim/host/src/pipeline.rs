@@ -507,8 +507,8 @@ fn pinned_twists(
     model: &LoadedModel,
     cfg: &RunConfig,
     k: usize,
-) -> Vec<crate::calibrate::StructuralTwist> {
-    use crate::calibrate::{structural_twists, TwistKind, MAX_POSE_STD_FOR_REGISTRATION};
+) -> Vec<crate::registration::StructuralTwist> {
+    use crate::registration::{structural_twists, TwistKind, MAX_POSE_STD_FOR_REGISTRATION};
     structural_twists(model, k)
         .into_iter()
         .filter(|tw| {
@@ -542,7 +542,7 @@ fn prior_pinning(
     cfg: &RunConfig,
     k: usize,
     corr: Option<&Mat3<f64>>,
-    twists: &[crate::calibrate::StructuralTwist],
+    twists: &[crate::registration::StructuralTwist],
 ) -> Mat3<f64> {
     let s = model
         .imu_info
@@ -663,7 +663,7 @@ fn run_generic<R: Real>(
         }
     }
     if dims.imu_rotation {
-        let statics = crate::calibrate::static_start_readings(model, trial, &q0);
+        let statics = crate::registration::static_start_readings(model, trial, &q0);
         for k in 0..dims.imus {
             let twists = pinned_twists(model, cfg, k);
             let mut corr = None;
@@ -671,10 +671,10 @@ fn run_generic<R: Real>(
                 // a pinned twist about the IMU's own joint is taken from the static start
                 // at the start pose (as calibrate does with a known start pose)
                 for tw in &twists {
-                    if tw.kind == crate::calibrate::TwistKind::JointAxis {
+                    if tw.kind == crate::registration::TwistKind::JointAxis {
                         let c0: Mat3<f64> = corr.unwrap_or_else(Mat3::identity);
                         let u = c0.tr_mul_vec(&Vec3(tw.axis_sensor)).0;
-                        let c = crate::calibrate::with_static_twist(&c0, &pred[k], &meas[k], &u);
+                        let c = crate::registration::with_static_twist(&c0, &pred[k], &meas[k], &u);
                         f.set_imu_registration(k, &convert_mat(&c));
                         corr = Some(c);
                     }

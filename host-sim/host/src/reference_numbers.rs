@@ -25,72 +25,54 @@ pub struct TrialNumbers {
     pub tau_nm: Option<&'static [f64]>,
 }
 
+/// The KUKA model directory.
+const KUKA: &str = "kuka_iiwa7";
+/// The pendulum model directory.
+const PENDULUM: &str = "pendulum3";
+
+/// Angle and torque numbers of one trial (the tables' rows, one a line).
+const fn both(
+    model: &'static str,
+    trial: u32,
+    q: &'static [f64],
+    tau: &'static [f64],
+) -> TrialNumbers {
+    TrialNumbers {
+        model,
+        trial,
+        q_deg: Some(q),
+        tau_nm: Some(tau),
+    }
+}
+
+/// Angle numbers only (no torque number known).
+const fn angles(model: &'static str, trial: u32, q: &'static [f64]) -> TrialNumbers {
+    TrialNumbers {
+        model,
+        trial,
+        q_deg: Some(q),
+        tau_nm: None,
+    }
+}
+
 /// The paper's IMU-only results.
+#[rustfmt::skip] // one trial a line, as a table
 pub const PAPER_IMU_ONLY: &[TrialNumbers] = &[
-    TrialNumbers {
-        model: "kuka_iiwa7",
-        trial: 1,
-        q_deg: Some(&[2.72, 1.86, 3.01, 2.06, 1.52, 1.73]),
-        tau_nm: Some(&[0.66, 2.33, 0.82, 0.45, 0.08, 0.23]),
-    },
-    TrialNumbers {
-        model: "kuka_iiwa7",
-        trial: 3,
-        q_deg: Some(&[1.23, 0.87, 2.12, 1.24, 0.86, 1.77]),
-        tau_nm: Some(&[0.46, 1.65, 0.33, 0.36, 0.07, 0.22]),
-    },
-    TrialNumbers {
-        model: "pendulum3",
-        trial: 1,
-        q_deg: Some(&[1.27, 0.91, 3.49]),
-        tau_nm: Some(&[1.05, 0.39, 0.07]),
-    },
-    TrialNumbers {
-        model: "pendulum3",
-        trial: 3,
-        q_deg: Some(&[1.34, 0.76, 1.64]),
-        tau_nm: Some(&[1.23, 0.63, 0.14]),
-    },
-    TrialNumbers {
-        model: "pendulum3",
-        trial: 5,
-        q_deg: Some(&[1.05, 1.24, 2.67]),
-        tau_nm: Some(&[1.85, 1.02, 0.26]),
-    },
+    both(KUKA, 1, &[2.72, 1.86, 3.01, 2.06, 1.52, 1.73], &[0.66, 2.33, 0.82, 0.45, 0.08, 0.23]),
+    both(KUKA, 3, &[1.23, 0.87, 2.12, 1.24, 0.86, 1.77], &[0.46, 1.65, 0.33, 0.36, 0.07, 0.22]),
+    both(PENDULUM, 1, &[1.27, 0.91, 3.49], &[1.05, 0.39, 0.07]),
+    both(PENDULUM, 3, &[1.34, 0.76, 1.64], &[1.23, 0.63, 0.14]),
+    both(PENDULUM, 5, &[1.05, 1.24, 2.67], &[1.85, 1.02, 0.26]),
 ];
 
 /// The authors' filter, ported and run by the team (IMU only, registration as given).
+#[rustfmt::skip] // one trial a line, as a table
 pub const AUTHORS_FILTER: &[TrialNumbers] = &[
-    TrialNumbers {
-        model: "kuka_iiwa7",
-        trial: 1,
-        q_deg: Some(&[7.41, 3.23, 11.38, 7.69, 15.42, 1.91]),
-        tau_nm: Some(&[1.09, 2.25, 1.29, 1.73, 0.07, 0.27]),
-    },
-    TrialNumbers {
-        model: "kuka_iiwa7",
-        trial: 3,
-        q_deg: Some(&[4.97, 3.73, 16.40, 7.89, 20.11, 2.04]),
-        tau_nm: None,
-    },
-    TrialNumbers {
-        model: "pendulum3",
-        trial: 1,
-        q_deg: Some(&[1.07, 0.88, 2.95]),
-        tau_nm: Some(&[0.74, 0.38, 0.06]),
-    },
-    TrialNumbers {
-        model: "pendulum3",
-        trial: 3,
-        q_deg: Some(&[0.97, 1.13, 1.97]),
-        tau_nm: None,
-    },
-    TrialNumbers {
-        model: "pendulum3",
-        trial: 5,
-        q_deg: Some(&[0.98, 1.12, 1.98]),
-        tau_nm: None,
-    },
+    both(KUKA, 1, &[7.41, 3.23, 11.38, 7.69, 15.42, 1.91], &[1.09, 2.25, 1.29, 1.73, 0.07, 0.27]),
+    angles(KUKA, 3, &[4.97, 3.73, 16.40, 7.89, 20.11, 2.04]),
+    both(PENDULUM, 1, &[1.07, 0.88, 2.95], &[0.74, 0.38, 0.06]),
+    angles(PENDULUM, 3, &[0.97, 1.13, 1.97]),
+    angles(PENDULUM, 5, &[0.98, 1.12, 1.98]),
 ];
 
 /// The entry of `table` for `model`/`trial`, if any.

@@ -6,8 +6,8 @@
 use dynamocap_codegen::{load_from_text, load_model_dir, LoadedModel};
 use dynamocap_estimator::{Mat3, Vec3};
 use dynamocap_host::calibrate::{
-    calibrate, remove_twist, structural_twists, with_static_twist, write_calibrated_model,
-    TwistKind, Undetermined,
+    calibrate, remove_twist, set_rotation, structural_twists, with_static_twist,
+    write_calibrated_model, TwistKind, Undetermined,
 };
 use dynamocap_host::config::RunConfig;
 use dynamocap_host::init::static_pose;
@@ -38,13 +38,7 @@ fn with_rotations(toml: &str, rots: &[(String, Mat3<f64>)]) -> String {
         let t = entry.as_table_mut().unwrap();
         let name = t["name"].as_str().unwrap().to_string();
         if let Some((_, r)) = rots.iter().find(|(n, _)| *n == name) {
-            t.remove("rpy");
-            let rows: Vec<toml::Value> = r
-                .0
-                .iter()
-                .map(|row| toml::Value::Array(row.iter().map(|v| toml::Value::Float(*v)).collect()))
-                .collect();
-            t.insert("rotation".into(), toml::Value::Array(rows));
+            set_rotation(t, r);
         }
     }
     toml::to_string(&doc).unwrap()
@@ -56,6 +50,14 @@ fn angle_deg(a: &Mat3<f64>, b: &Mat3<f64>) -> f64 {
         .to_rotation_vector()
         .norm()
         .to_degrees()
+}
+
+/// The arm of models/arm6 as given and a trial of it moving with `amplitude`.
+fn arm6_moving(amplitude: f64) -> (LoadedModel, dynamocap_host::io::Trial) {
+    let (toml, urdf) = arm6_text();
+    let model = load(&toml, &urdf);
+    let trial = sim_trial(&model, amplitude);
+    (model, trial)
 }
 
 fn sim_trial(model: &LoadedModel, amplitude: f64) -> dynamocap_host::io::Trial {
@@ -268,9 +270,7 @@ fn registration_prior_pins_the_structural_twists() {
 
 #[test]
 fn calibrated_model_carries_its_uncertainty() {
-    let (toml, urdf) = arm6_text();
-    let model = load(&toml, &urdf);
-    let trial = sim_trial(&model, 0.6);
+    let (model, trial) = arm6_moving(0.6);
     let q0 = first_pose(&model, &trial);
     let cal = calibrate(&model, &trial, &RunConfig::default(), Some(&q0)).unwrap();
     let dir = std::env::temp_dir().join(format!("dynamocap-calibrated-{}", std::process::id()));
@@ -326,9 +326,7 @@ fn recovers_injected_rotation_errors() {
 
 #[test]
 fn reports_undetermined_directions() {
-    let (toml, urdf) = arm6_text();
-    let model = load(&toml, &urdf);
-    let trial = sim_trial(&model, 0.6);
+    let (model, trial) = arm6_moving(0.6);
     // no known start pose: the configuration gives the filter's starting values only
     let mut cfg = RunConfig::default();
     let q0 = first_pose(&model, &trial);
@@ -369,9 +367,7 @@ fn reports_undetermined_directions() {
 
 #[test]
 fn rejects_a_trial_without_motion() {
-    let (toml, urdf) = arm6_text();
-    let model = load(&toml, &urdf);
-    let trial = sim_trial(&model, 0.002);
+    let (model, trial) = arm6_moving(0.002);
     let q0 = vec![0.0; model.dof()];
     let err = calibrate(&model, &trial, &RunConfig::default(), Some(&q0)).unwrap_err();
     assert!(err.0.contains("too little motion"), "{err}");
@@ -402,9 +398,7 @@ fn static_twist_turns_the_prediction_onto_the_reading() {
 
 #[test]
 fn torque_rate_states_run_and_the_smoother_refuses_them_clearly() {
-    let (toml, urdf) = arm6_text();
-    let model = load(&toml, &urdf);
-    let trial = sim_trial(&model, 0.6);
+    let (model, trial) = arm6_moving(0.6);
     let mut cfg = RunConfig::default();
     cfg.estimate.torque_rate = true;
     cfg.process.tau = 0.0;

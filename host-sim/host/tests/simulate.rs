@@ -12,7 +12,7 @@ use dynamocap_estimator::dynamics::kinematics::{positions, LinkState};
 use dynamocap_estimator::DynamicsModel;
 use dynamocap_host::io::Trial;
 use dynamocap_host::simulate::{
-    simulate, simulate_full, Motion, NoiseModel, SimError, SimOptions, SinesReference,
+    simulate, simulate_full, Motion, NoiseModel, SimError, SimOptions, SimOutput, SinesReference,
 };
 
 const ARM2_URDF: &str = r#"<?xml version="1.0"?>
@@ -91,6 +91,17 @@ fn clean_opts(motion: Motion, duration: f64) -> SimOptions {
         noise: NoiseModel::none(),
         ..SimOptions::default()
     }
+}
+
+/// The two-link arm of [`arm2`] with `motion` for `duration` s at 100 Hz, seed `seed` and
+/// sensor errors `noise`.
+fn simulate_noisy(motion: Motion, duration: f64, seed: u64, noise: NoiseModel) -> SimOutput {
+    let opts = SimOptions {
+        seed,
+        noise,
+        ..clean_opts(motion, duration)
+    };
+    simulate_full(&arm2(), &opts).unwrap()
 }
 
 fn col<'a>(t: &'a Trial, name: &str) -> &'a [f64] {
@@ -346,17 +357,12 @@ fn white_noise_statistics() {
 
 #[test]
 fn constant_bias_equals_report() {
-    let model = arm2();
-    let opts = SimOptions {
-        seed: 11,
-        noise: NoiseModel {
-            gyro_bias: 0.02,
-            acc_bias: 0.1,
-            ..NoiseModel::none()
-        },
-        ..clean_opts(Motion::Sines, 2.0)
+    let noise = NoiseModel {
+        gyro_bias: 0.02,
+        acc_bias: 0.1,
+        ..NoiseModel::none()
     };
-    let out = simulate_full(&model, &opts).unwrap();
+    let out = simulate_noisy(Motion::Sines, 2.0, 11, noise);
     let mut drawn = Vec::new();
     for (s, imu) in IMUS.iter().enumerate() {
         let r = &out.report.imus[s];
@@ -380,17 +386,12 @@ fn constant_bias_equals_report() {
 
 #[test]
 fn bias_random_walk_increments() {
-    let model = arm2();
     let walk = 0.01;
-    let opts = SimOptions {
-        seed: 2,
-        noise: NoiseModel {
-            gyro_bias_walk: walk,
-            ..NoiseModel::none()
-        },
-        ..clean_opts(Motion::Sines, 200.0)
+    let noise = NoiseModel {
+        gyro_bias_walk: walk,
+        ..NoiseModel::none()
     };
-    let out = simulate_full(&model, &opts).unwrap();
+    let out = simulate_noisy(Motion::Sines, 200.0, 2, noise);
     let d: Vec<f64> = col(&out.trial, "imu_l.gyr_y")
         .iter()
         .zip(col(&out.clean, "imu_l.gyr_y"))
@@ -415,17 +416,12 @@ fn bias_random_walk_increments() {
 
 #[test]
 fn scale_and_misalignment_match_reported_matrices() {
-    let model = arm2();
-    let opts = SimOptions {
-        seed: 4,
-        noise: NoiseModel {
-            scale_error: 0.02,
-            misalignment: 0.01,
-            ..NoiseModel::none()
-        },
-        ..clean_opts(Motion::Track, 2.0)
+    let noise = NoiseModel {
+        scale_error: 0.02,
+        misalignment: 0.01,
+        ..NoiseModel::none()
     };
-    let out = simulate_full(&model, &opts).unwrap();
+    let out = simulate_noisy(Motion::Track, 2.0, 4, noise);
     for (s, imu) in IMUS.iter().enumerate() {
         let r = &out.report.imus[s];
         for (tri, m) in [(0usize, r.gyro_matrix), (3, r.acc_matrix)] {
@@ -450,17 +446,13 @@ fn scale_and_misalignment_match_reported_matrices() {
 
 #[test]
 fn quantization_steps() {
-    let model = arm2();
-    let opts = SimOptions {
-        noise: NoiseModel {
-            gyro_lsb: 0.01,
-            acc_lsb: 0.05,
-            gyro_noise: 0.003,
-            ..NoiseModel::none()
-        },
-        ..clean_opts(Motion::Sines, 5.0)
+    let noise = NoiseModel {
+        gyro_lsb: 0.01,
+        acc_lsb: 0.05,
+        gyro_noise: 0.003,
+        ..NoiseModel::none()
     };
-    let out = simulate_full(&model, &opts).unwrap();
+    let out = simulate_noisy(Motion::Sines, 5.0, 0, noise);
     for imu in IMUS {
         for (f, lsb) in [("gyr_x", 0.01), ("acc_z", 0.05)] {
             let name = format!("{imu}.{f}");
@@ -523,17 +515,12 @@ fn saturation_clips_at_the_range() {
 
 #[test]
 fn dropped_samples_are_nan_blocks_at_the_rate() {
-    let model = arm2();
     let rate = 0.1;
-    let opts = SimOptions {
-        seed: 8,
-        noise: NoiseModel {
-            drop_rate: rate,
-            ..NoiseModel::default()
-        },
-        ..clean_opts(Motion::Sines, 100.0)
+    let noise = NoiseModel {
+        drop_rate: rate,
+        ..NoiseModel::default()
     };
-    let out = simulate_full(&model, &opts).unwrap();
+    let out = simulate_noisy(Motion::Sines, 100.0, 8, noise);
     let n = out.trial.len();
     let mut patterns = Vec::new();
     for (s, imu) in IMUS.iter().enumerate() {
@@ -562,17 +549,12 @@ fn dropped_samples_are_nan_blocks_at_the_rate() {
 
 #[test]
 fn jittered_timestamps_stay_increasing() {
-    let model = arm2();
     for (jitter, check_std) in [(0.001, true), (0.05, false)] {
-        let opts = SimOptions {
-            seed: 3,
-            noise: NoiseModel {
-                jitter,
-                ..NoiseModel::none()
-            },
-            ..clean_opts(Motion::Sines, 60.0)
+        let noise = NoiseModel {
+            jitter,
+            ..NoiseModel::none()
         };
-        let out = simulate_full(&model, &opts).unwrap();
+        let out = simulate_noisy(Motion::Sines, 60.0, 3, noise);
         let t = out.trial.t();
         assert!(
             t.windows(2).all(|w| w[1] > w[0]),

@@ -10,9 +10,8 @@
 
 use std::path::Path;
 
-use super::{
-    check_column_name, memory_path, read_csv_table, write_csv_table, ErrorKind, TrialError,
-};
+use super::csv::{check_column_name, read_csv_table, write_csv_table};
+use super::error::{memory_path, ErrorKind, TrialError};
 
 /// Column suffixes of one joint, in file order.
 pub const JOINT_SUFFIXES: [&str; 6] = ["q", "qd", "tau", "q_std", "qd_std", "tau_std"];

@@ -33,7 +33,9 @@
 use std::io::Write;
 use std::path::Path;
 
-use super::{parse_cell, quote_cell, ErrorKind, EstimatesTable, TrialError};
+use super::csv::{non_numeric_cell, parse_cell, row_width_error};
+use super::error::{ErrorKind, TrialError};
+use super::estimates::EstimatesTable;
 
 /// Name line of the joint-angle `.mot` files we write.
 pub const MOT_NAME: &str = "Coordinates";
@@ -237,6 +239,9 @@ impl OpenSimTable {
         let bad = |line: usize, m: String| {
             Err(TrialError::new(ErrorKind::BadHeader, path, m).at_line(line))
         };
+        let mismatch = |line: usize, m: String| {
+            Err(TrialError::new(ErrorKind::CountMismatch, path, m).at_line(line))
+        };
         let mut first = true;
         let mut ended = false;
         for (no, raw) in lines.by_ref() {
@@ -327,12 +332,10 @@ impl OpenSimTable {
         let ncols = labels.len();
         if let Some((n, no)) = n_cols {
             if n != ncols {
-                return Err(TrialError::new(
-                    ErrorKind::CountMismatch,
-                    path,
+                return mismatch(
+                    no,
                     format!("nColumns={n} but the label row on line {label_no} has {ncols} labels"),
-                )
-                .at_line(no));
+                );
             }
         }
         let mut data: Vec<Vec<f64>> = vec![Vec::new(); ncols];
@@ -347,36 +350,18 @@ impl OpenSimTable {
                     continue;
                 }
                 let Some(v) = parse_cell(cell) else {
-                    return Err(TrialError::new(
-                        ErrorKind::NonNumeric,
-                        path,
-                        format!(
-                            "column {} {:?}: non-numeric cell {}",
-                            c + 1,
-                            labels[c],
-                            quote_cell(cell)
-                        ),
-                    )
-                    .at_line(no)
-                    .at_column(c + 1, &labels[c]));
+                    return Err(non_numeric_cell(path, no, c, &labels[c], cell));
                 };
                 data[c].push(v);
             }
-            if let Some(e) =
-                super::row_width_error(path, no, count, &labels, &format!("{ncols} labels"))
-            {
+            if let Some(e) = row_width_error(path, no, count, &labels, &format!("{ncols} labels")) {
                 return Err(e);
             }
         }
         let rows = data.first().map_or(0, Vec::len);
         if let Some((n, no)) = n_rows {
             if n != rows {
-                return Err(TrialError::new(
-                    ErrorKind::CountMismatch,
-                    path,
-                    format!("nRows={n} but the file has {rows} data rows"),
-                )
-                .at_line(no));
+                return mismatch(no, format!("nRows={n} but the file has {rows} data rows"));
             }
         }
         let mut labels = labels.into_iter();

@@ -26,16 +26,15 @@ use std::collections::HashMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use super::{
-    check_column_name, memory_path, read_csv_table, write_csv_table, ErrorKind, TrialError,
-};
+use super::csv::{check_column_name, read_csv_table, write_csv_table};
+use super::error::{memory_path, ErrorKind, TrialError};
 
-/// The field names of an IMU block `<imu>.<field>`: gyroscope (rad/s) then accelerometer (m/s^2).
-pub const IMU_FIELDS: [&str; 6] = ["gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z"];
-/// The field names of a marker block `<marker>.<field>` (world frame, m).
-pub const MARKER_FIELDS: [&str; 3] = ["x", "y", "z"];
-/// The required field names of a joint ground-truth block `<joint>.<field>` (rad, rad/s, N m).
-pub const JOINT_FIELDS: [&str; 3] = ["q", "qd", "tau"];
+/// The column names and the borrowed blocks live in [`crate::io::columns`]; re-exported here
+/// where the trial's readers have always found them.
+pub use super::columns::{
+    column_name, ImuColumns, ImuField, JointField, JointTruth, MarkerColumns, MarkerField,
+    MissingColumn, IMU_FIELDS, JOINT_FIELDS, MARKER_FIELDS,
+};
 
 /// A recorded or simulated trial: time stamps plus named, column-major data columns.
 ///
@@ -55,67 +54,6 @@ pub struct Trial {
     /// 1-based file column of `t`.
     t_col: usize,
     index: HashMap<String, usize>,
-}
-
-/// The six columns of one IMU, borrowed from a [`Trial`].
-#[derive(Debug, Clone, Copy)]
-pub struct ImuColumns<'a> {
-    /// IMU name (the `<imu>` prefix).
-    pub name: &'a str,
-    /// Gyroscope x, y, z in the sensor frame, rad/s.
-    pub gyr: [&'a [f64]; 3],
-    /// Accelerometer (specific force) x, y, z in the sensor frame, m/s^2.
-    pub acc: [&'a [f64]; 3],
-}
-
-impl ImuColumns<'_> {
-    /// Gyroscope reading of sample `k` (panics if `k` is out of range, like slice indexing).
-    pub fn gyr_at(&self, k: usize) -> [f64; 3] {
-        [self.gyr[0][k], self.gyr[1][k], self.gyr[2][k]]
-    }
-    /// Accelerometer reading of sample `k` (panics if `k` is out of range, like slice indexing).
-    pub fn acc_at(&self, k: usize) -> [f64; 3] {
-        [self.acc[0][k], self.acc[1][k], self.acc[2][k]]
-    }
-    /// Whether any of the six readings of sample `k` is NaN (missing).
-    pub fn missing_at(&self, k: usize) -> bool {
-        self.gyr
-            .iter()
-            .chain(self.acc.iter())
-            .any(|c| c[k].is_nan())
-    }
-}
-
-/// The three columns of one optical marker (world frame, m; NaN when occluded).
-#[derive(Debug, Clone, Copy)]
-pub struct MarkerColumns<'a> {
-    /// Marker name.
-    pub name: &'a str,
-    /// x, y, z.
-    pub xyz: [&'a [f64]; 3],
-}
-
-impl MarkerColumns<'_> {
-    /// Position at sample `k`, `None` if any coordinate is NaN (occluded). Panics if out of range.
-    pub fn at(&self, k: usize) -> Option<[f64; 3]> {
-        let p = [self.xyz[0][k], self.xyz[1][k], self.xyz[2][k]];
-        p.iter().all(|v| !v.is_nan()).then_some(p)
-    }
-}
-
-/// Ground truth of one joint: angle, velocity, generalized force, and acceleration if present.
-#[derive(Debug, Clone, Copy)]
-pub struct JointTruth<'a> {
-    /// Joint name.
-    pub name: &'a str,
-    /// Angle, rad.
-    pub q: &'a [f64],
-    /// Velocity, rad/s.
-    pub qd: &'a [f64],
-    /// Generalized force (torque on the child link about the joint axis), N m.
-    pub tau: &'a [f64],
-    /// Acceleration, rad/s^2, where the file has `<joint>.qdd`.
-    pub qdd: Option<&'a [f64]>,
 }
 
 /// Whether a time stamp repeats or goes back.
@@ -375,6 +313,75 @@ impl Trial {
         self.row_lines.get(row).copied()
     }
 
+    /// The column `name`, or the [`MissingColumn`] naming it (for a column the caller names,
+    /// such as a configured flag).
+    pub fn require_column(&self, name: &str) -> Result<&[f64], MissingColumn> {
+        self.column(name)
+            .ok_or_else(|| MissingColumn(name.to_string()))
+    }
+
+    /// The columns `names`, in order; the first absent one is the error.
+    fn require_columns<const N: usize>(
+        &self,
+        names: [String; N],
+    ) -> Result<[&[f64]; N], MissingColumn> {
+        let mut out: [&[f64]; N] = [&[]; N];
+        for (slot, name) in out.iter_mut().zip(names) {
+            *slot = self.column(&name).ok_or(MissingColumn(name))?;
+        }
+        Ok(out)
+    }
+
+    /// Column `field` of IMU `imu` (`<imu>.gyr_x`, ...).
+    pub fn imu_column(&self, imu: &str, field: ImuField) -> Result<&[f64], MissingColumn> {
+        self.require_column(&field.column(imu))
+    }
+
+    /// The gyroscope columns x, y, z of IMU `imu` (rad/s); the first absent one is the error.
+    pub fn gyro(&self, imu: &str) -> Result<[&[f64]; 3], MissingColumn> {
+        self.require_columns(ImuField::GYRO.map(|f| f.column(imu)))
+    }
+
+    /// The accelerometer columns x, y, z of IMU `imu` (m/s^2); the first absent one is the
+    /// error.
+    pub fn accel(&self, imu: &str) -> Result<[&[f64]; 3], MissingColumn> {
+        self.require_columns(ImuField::ACC.map(|f| f.column(imu)))
+    }
+
+    /// The columns of IMU `imu`'s block that the trial has, with their names, in field order
+    /// (an incomplete block gives the columns it has).
+    pub fn imu_columns_present(&self, imu: &str) -> Vec<(String, &[f64])> {
+        self.columns_present(ImuField::ALL.map(|f| f.column(imu)))
+    }
+
+    /// Column `field` of marker `marker` (`<marker>.x`, ...).
+    pub fn marker_column(&self, marker: &str, field: MarkerField) -> Result<&[f64], MissingColumn> {
+        self.require_column(&field.column(marker))
+    }
+
+    /// The x, y, z columns of marker `marker` (m); the first absent one is the error.
+    pub fn marker_xyz(&self, marker: &str) -> Result<[&[f64]; 3], MissingColumn> {
+        self.require_columns(MarkerField::ALL.map(|f| f.column(marker)))
+    }
+
+    /// The columns of marker `marker`'s block that the trial has, with their names.
+    pub fn marker_columns_present(&self, marker: &str) -> Vec<(String, &[f64])> {
+        self.columns_present(MarkerField::ALL.map(|f| f.column(marker)))
+    }
+
+    /// The columns `names` that the trial has, with their names, in that order.
+    fn columns_present<const N: usize>(&self, names: [String; N]) -> Vec<(String, &[f64])> {
+        names
+            .into_iter()
+            .filter_map(|name| self.column(&name).map(|c| (name, c)))
+            .collect()
+    }
+
+    /// Ground-truth column `field` of joint `joint` (`<joint>.q`, `.qd`, `.tau`, `.qdd`).
+    pub fn joint_column(&self, joint: &str, field: JointField) -> Result<&[f64], MissingColumn> {
+        self.require_column(&field.column(joint))
+    }
+
     /// Entity prefixes of columns `<prefix>.<field>` with `field` in `fields`, in order of first
     /// appearance.
     fn prefixes_with(&self, fields: &[&str]) -> Vec<String> {
@@ -412,7 +419,7 @@ impl Trial {
         prefix: &str,
         fields: [&str; N],
     ) -> Result<Option<[&[f64]; N]>, TrialError> {
-        let names = fields.map(|f| format!("{prefix}.{f}"));
+        let names = fields.map(|f| column_name(prefix, f));
         let found = names.each_ref().map(|n| self.column(n));
         if found.iter().all(Option::is_none) {
             return Ok(None);
@@ -448,7 +455,7 @@ impl Trial {
         let Some(c) = self.block("IMU", name, IMU_FIELDS)? else {
             return Ok(None);
         };
-        let name = self.name_ref(name, "gyr_x");
+        let name = self.name_ref(name, ImuField::GyrX.name());
         Ok(Some(ImuColumns {
             name,
             gyr: [c[0], c[1], c[2]],
@@ -458,7 +465,7 @@ impl Trial {
 
     /// The borrowed prefix of the existing column `<prefix>.<field>`.
     fn name_ref(&self, prefix: &str, field: &str) -> &str {
-        let full = format!("{prefix}.{field}");
+        let full = column_name(prefix, field);
         self.index
             .get_key_value(&full)
             .map(|(k, _)| &k[..prefix.len()])
@@ -478,7 +485,7 @@ impl Trial {
             match self.imu_block(name)? {
                 Some(imu) => out.push(imu),
                 None => {
-                    let col = format!("{name}.{}", IMU_FIELDS[0]);
+                    let col = ImuField::GyrX.column(name);
                     return Err(TrialError {
                         column_name: Some(col.clone()),
                         ..TrialError::new(
@@ -503,7 +510,7 @@ impl Trial {
             return Ok(None);
         };
         Ok(Some(MarkerColumns {
-            name: self.name_ref(name, "x"),
+            name: self.name_ref(name, MarkerField::X.name()),
             xyz,
         }))
     }
@@ -515,11 +522,11 @@ impl Trial {
             return Ok(None);
         };
         Ok(Some(JointTruth {
-            name: self.name_ref(name, "q"),
+            name: self.name_ref(name, JointField::Q.name()),
             q,
             qd,
             tau,
-            qdd: self.column(&format!("{name}.qdd")),
+            qdd: self.joint_column(name, JointField::Qdd).ok(),
         }))
     }
 
@@ -605,388 +612,4 @@ impl Trial {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::testing::{shared_dir, write};
-
-    fn read_str(text: &str) -> (tempfile::TempDir, Result<Trial, TrialError>) {
-        let dir = tempfile::tempdir().unwrap();
-        let p = write(dir.path(), "trial.csv", text);
-        let r = Trial::read(&p);
-        (dir, r)
-    }
-
-    fn err_of(text: &str) -> TrialError {
-        let (_d, r) = read_str(text);
-        r.expect_err("expected an error")
-    }
-
-    const GOOD: &str = "t,imu_1.gyr_x,imu_1.gyr_y,imu_1.gyr_z,imu_1.acc_x,imu_1.acc_y,imu_1.acc_z,j1.q,j1.qd,j1.tau,m.x,m.y,m.z,free_swing,extra\n\
-        0,0.1,0.2,0.3,1,2,9.81,0.5,0,1.5,1,2,3,0,7\n\
-        0.01,0.1,0.2,0.3,1,2,9.81,0.5,0,1.5,NaN,nan,,1,7\n";
-
-    #[test]
-    fn reads_good_file() {
-        let (_d, r) = read_str(GOOD);
-        let tr = r.unwrap();
-        assert_eq!(tr.len(), 2);
-        assert_eq!(tr.t(), &[0.0, 0.01]);
-        assert_eq!(tr.column("imu_1.acc_z"), Some(&[9.81, 9.81][..]));
-        assert_eq!(tr.column("t"), Some(&[0.0, 0.01][..]));
-        assert!(tr.column("nope").is_none());
-        assert_eq!(tr.nan_count("m.x"), Some(1));
-        assert_eq!(tr.nan_count("m.z"), Some(1));
-        assert_eq!(tr.nan_count("imu_1.gyr_x"), Some(0));
-        assert_eq!(tr.total_nan_count(), 3);
-        assert_eq!(tr.imu_names(), vec!["imu_1"]);
-        assert_eq!(tr.marker_names(), vec!["m"]);
-        assert_eq!(tr.joint_names(), vec!["j1"]);
-        let imu = tr.imu_block("imu_1").unwrap().unwrap();
-        assert_eq!(imu.name, "imu_1");
-        assert_eq!(imu.gyr_at(1), [0.1, 0.2, 0.3]);
-        assert_eq!(imu.acc_at(0), [1.0, 2.0, 9.81]);
-        assert!(!imu.missing_at(0));
-        assert!(tr.imu_block("imu_2").unwrap().is_none());
-        let m = tr.marker("m").unwrap().unwrap();
-        assert_eq!(m.at(0), Some([1.0, 2.0, 3.0]));
-        assert_eq!(m.at(1), None);
-        let j = tr.joint_truth("j1").unwrap().unwrap();
-        assert_eq!((j.name, j.q[0], j.tau[1], j.qdd), ("j1", 0.5, 1.5, None));
-        assert_eq!(tr.flag("free_swing").unwrap(), Some(vec![false, true]));
-        assert_eq!(tr.flag("absent").unwrap(), None);
-        assert!(tr.check_time().is_empty());
-        tr.require_monotonic_time().unwrap();
-        assert_eq!(tr.line_of_row(1), Some(3));
-        assert_eq!(tr.require_imus(&["imu_1"]).unwrap().len(), 1);
-    }
-
-    #[test]
-    fn tolerates_crlf_bom_blank_lines_and_spaces() {
-        let (_d, r) = read_str("\u{feff}t, a\r\n\r\n0, 1\r\n\n1 ,2\r\n\n");
-        let tr = r.unwrap();
-        assert_eq!(tr.t(), &[0.0, 1.0]);
-        assert_eq!(tr.column("a"), Some(&[1.0, 2.0][..]));
-        assert_eq!(tr.line_of_row(0), Some(3));
-        assert_eq!(tr.line_of_row(1), Some(5));
-    }
-
-    #[test]
-    fn error_missing_file() {
-        let e = Trial::read("/nonexistent/dir/trial.csv").unwrap_err();
-        assert_eq!(e.kind, ErrorKind::Io);
-        assert!(e
-            .to_string()
-            .starts_with("/nonexistent/dir/trial.csv: cannot open"));
-    }
-
-    #[test]
-    fn error_empty_and_header_only() {
-        assert_eq!(err_of("").kind, ErrorKind::EmptyFile);
-        assert_eq!(err_of("\n\n").kind, ErrorKind::EmptyFile);
-        let e = err_of("t,a\n");
-        assert_eq!(e.kind, ErrorKind::NoRows);
-        assert!(
-            e.to_string()
-                .ends_with("trial.csv: header only: no data rows"),
-            "{e}"
-        );
-    }
-
-    #[test]
-    fn error_missing_t() {
-        let e = err_of("time,a\n0,1\n");
-        assert_eq!(e.kind, ErrorKind::MissingTimeColumn);
-        assert_eq!(e.line, Some(1));
-    }
-
-    #[test]
-    fn error_duplicate_and_empty_names() {
-        let e = err_of("t,a,b,a\n0,1,2,3\n");
-        assert_eq!(e.kind, ErrorKind::DuplicateColumn);
-        assert_eq!((e.line, e.column), (Some(1), Some(4)));
-        assert_eq!(e.column_name.as_deref(), Some("a"));
-        assert!(
-            e.to_string()
-                .ends_with(":1:4: column 4 \"a\": duplicate column name (also column 2)"),
-            "{e}"
-        );
-        let e = err_of("t,a,\n0,1,2\n");
-        assert_eq!(e.kind, ErrorKind::EmptyColumnName);
-        assert_eq!(e.column, Some(3));
-    }
-
-    #[test]
-    fn error_truncated_row() {
-        let e = err_of("t,a,b\n0,1,2\n0.1,1\n");
-        assert_eq!(e.kind, ErrorKind::TruncatedRow);
-        assert_eq!((e.line, e.column), (Some(3), Some(3)));
-        assert_eq!(e.column_name.as_deref(), Some("b"));
-        let s = e.to_string();
-        assert!(
-            s.contains("trial.csv:3:3: truncated row: 2 cells, the header has 3"),
-            "{s}"
-        );
-        assert!(s.contains("\"b\""), "{s}");
-    }
-
-    #[test]
-    fn error_too_many_cells() {
-        let e = err_of("t,a\n0,1\n0.1,1,5\n");
-        assert_eq!(e.kind, ErrorKind::TooManyCells);
-        assert_eq!((e.line, e.column), (Some(3), Some(3)));
-        assert!(e
-            .to_string()
-            .contains(":3:3: too many cells: 3, the header has 2"));
-    }
-
-    #[test]
-    fn error_non_numeric() {
-        let e = err_of("t,a,b\n0,1,2\n0.1,1,abc\n");
-        assert_eq!(e.kind, ErrorKind::NonNumeric);
-        assert_eq!((e.line, e.column), (Some(3), Some(3)));
-        assert_eq!(
-            e.to_string().rsplit_once("trial.csv").unwrap().1,
-            ":3:3: column 3 \"b\": non-numeric cell \"abc\""
-        );
-        let e = err_of("t,a\n0,\"1\"\n");
-        assert_eq!(e.kind, ErrorKind::NonNumeric);
-        assert!(e.message.contains("\"\\\"1\\\"\""), "{}", e.message);
-    }
-
-    #[test]
-    fn error_non_finite_time() {
-        for cell in ["NaN", "", "inf"] {
-            let e = err_of(&format!("a,t\n1,0\n2,{cell}\n"));
-            assert_eq!(e.kind, ErrorKind::NonFiniteTime, "{cell:?}");
-            assert_eq!((e.line, e.column), (Some(3), Some(2)));
-        }
-    }
-
-    #[test]
-    fn error_infinite_value() {
-        let e = err_of("t,a\n0,1\n1,-inf\n");
-        assert_eq!(e.kind, ErrorKind::InfiniteValue);
-        assert_eq!((e.line, e.column), (Some(3), Some(2)));
-    }
-
-    #[test]
-    fn time_problems_listed_not_fatal() {
-        let (_d, r) = read_str("t,a\n0,1\n0.1,1\n\n0.1,1\n0.05,1\n0.2,1\n");
-        let tr = r.unwrap();
-        let p = tr.check_time();
-        assert_eq!(p.len(), 2);
-        assert_eq!(p[0].kind, TimeProblemKind::Repeated);
-        assert_eq!((p[0].row, p[0].line, p[0].prev_line), (2, 5, 3));
-        assert_eq!(p[1].kind, TimeProblemKind::Backwards);
-        assert_eq!((p[1].line, p[1].prev_line), (6, 5));
-        assert_eq!(
-            p[1].to_string(),
-            "line 6: time goes backwards: t = 0.05 s is not after t = 0.1 s on line 5"
-        );
-        let e = tr.require_monotonic_time().unwrap_err();
-        assert_eq!(e.kind, ErrorKind::NonMonotonicTime);
-        assert_eq!((e.line, e.column), (Some(5), Some(1)));
-        let s = e.to_string();
-        assert!(
-            s.contains(":5:1: column 1 \"t\": repeated time stamp"),
-            "{s}"
-        );
-        assert!(s.contains("on line 3 (2 such time stamps in all)"), "{s}");
-    }
-
-    #[test]
-    fn error_partial_blocks_and_missing_imu() {
-        let (_d, r) = read_str(
-            "t,imu_1.gyr_x,imu_1.gyr_y,imu_1.acc_x,imu_1.acc_y,imu_1.acc_z,m.x,m.y,j.q,j.tau,flag\n\
-             0,1,1,1,1,1,1,1,1,1,0\n0.1,1,1,1,1,1,1,1,1,1,0.5\n",
-        );
-        let tr = r.unwrap();
-        let e = tr.imu_block("imu_1").unwrap_err();
-        assert_eq!(e.kind, ErrorKind::PartialBlock);
-        assert_eq!(e.column_name.as_deref(), Some("imu_1.gyr_z"));
-        assert!(e.to_string().contains("missing column imu_1.gyr_z"), "{e}");
-        let e = tr.require_imus(&["imu_1"]).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::PartialBlock);
-        let e = tr.require_imus(&["imu_9"]).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::MissingColumn);
-        assert_eq!(e.column_name.as_deref(), Some("imu_9.gyr_x"));
-        assert!(e.to_string().contains("\"imu_9.gyr_x\""), "{e}");
-        let e = tr.marker("m").unwrap_err();
-        assert_eq!(e.kind, ErrorKind::PartialBlock);
-        assert!(e.message.contains("m.z"));
-        let e = tr.joint_truth("j").unwrap_err();
-        assert_eq!(e.kind, ErrorKind::PartialBlock);
-        assert!(e.message.contains("j.qd"));
-        let e = tr.flag("flag").unwrap_err();
-        assert_eq!(e.kind, ErrorKind::NotAFlag);
-        assert_eq!((e.line, e.column), (Some(3), Some(11)));
-        assert!(
-            e.to_string()
-                .contains(":3:11: column 11 \"flag\": flag value 0.5"),
-            "{e}"
-        );
-    }
-
-    #[test]
-    fn write_read_round_trip_bit_exact() {
-        let n = 257;
-        let t: Vec<f64> = (0..n)
-            .map(|k| k as f64 / 128.0 + 1e-9 * (k as f64).sin())
-            .collect();
-        let mut cols = Vec::new();
-        for c in 0..7 {
-            let v: Vec<f64> = (0..n)
-                .map(|k| {
-                    let x = ((k * 7 + c * 13) as f64 * 0.37).sin() * 10f64.powi(c * 40 - 120);
-                    if (k + c) % 31 == 0 {
-                        f64::NAN
-                    } else if k % 17 == 0 {
-                        -0.0
-                    } else {
-                        x
-                    }
-                })
-                .collect();
-            cols.push((format!("imu_{c}.gyr_x"), v));
-        }
-        cols.push(("flag".into(), (0..n).map(|k| (k % 2) as f64).collect()));
-        let tr = Trial::from_columns(t, cols).unwrap();
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("rt.csv");
-        tr.write_csv(&p).unwrap();
-        let back = Trial::read(&p).unwrap();
-        assert_eq!(back.columns(), tr.columns());
-        assert_eq!(back.len(), tr.len());
-        let bits = |v: &[f64]| {
-            v.iter()
-                .map(|x| if x.is_nan() { u64::MAX } else { x.to_bits() })
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(bits(back.t()), bits(tr.t()));
-        for (a, b) in back.data().iter().zip(tr.data()) {
-            assert_eq!(bits(a), bits(b));
-        }
-        assert_eq!(
-            back.nan_counts().collect::<Vec<_>>(),
-            tr.nan_counts().collect::<Vec<_>>()
-        );
-        let text = std::fs::read_to_string(&p).unwrap();
-        assert!(text.starts_with("t,imu_0.gyr_x,"));
-    }
-
-    #[test]
-    fn from_columns_errors() {
-        let e = Trial::from_columns(vec![0.0, 1.0], vec![("a".into(), vec![1.0])]).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::InvalidTable);
-        let e = Trial::from_columns(
-            vec![0.0],
-            vec![("a".into(), vec![1.0]), ("a".into(), vec![1.0])],
-        )
-        .unwrap_err();
-        assert_eq!(e.kind, ErrorKind::DuplicateColumn);
-        let e = Trial::from_columns(vec![0.0], vec![("a,b".into(), vec![1.0])]).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::InvalidTable);
-        let e = Trial::from_columns(vec![f64::NAN], vec![]).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::NonFiniteTime);
-        let e =
-            Trial::from_columns(vec![0.0], vec![("a".into(), vec![f64::INFINITY])]).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::InfiniteValue);
-    }
-
-    #[test]
-    fn real_kuka_trial() {
-        let Some(shared) = shared_dir() else { return };
-        let p = shared.join("data/kuka_iiwa7/trial_1.csv");
-        let tr = Trial::read(&p).unwrap();
-        assert_eq!(tr.len(), 5541);
-        assert!((tr.t()[5540] - 55.4).abs() < 1e-9);
-        let names: Vec<String> = (1..=6).map(|k| format!("imu_{k}")).collect();
-        let imus = tr.require_imus(&names).unwrap();
-        assert_eq!(imus.len(), 6);
-        assert_eq!(tr.imu_names(), names);
-        for k in 1..=6 {
-            let j = tr.joint_truth(&format!("joint_{k}")).unwrap().unwrap();
-            assert_eq!(j.q.len(), 5541);
-            assert!(j.qdd.is_none());
-        }
-        assert_eq!(tr.total_nan_count(), 0);
-        assert!(tr.check_time().is_empty());
-        // Gravity: the accelerometer norm of a sensor at rest is about 9.81 m/s^2.
-        let a = imus[0].acc_at(0);
-        let norm = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-        assert!((norm - 9.81).abs() < 0.3, "{norm}");
-    }
-
-    #[test]
-    fn real_pendulum_trial() {
-        let Some(shared) = shared_dir() else { return };
-        let p = shared.join("data/pendulum3/trial_1.csv");
-        let tr = Trial::read(&p).unwrap();
-        assert_eq!(tr.len(), 1023);
-        assert_eq!(
-            tr.imu_names(),
-            ["imu_upper", "imu_middle", "imu_lower", "imu_static"]
-        );
-        tr.require_imus(&["imu_upper", "imu_middle", "imu_lower"])
-            .unwrap();
-        assert_eq!(tr.joint_names(), ["j1", "j2", "j3"]);
-        let j = tr.joint_truth("j2").unwrap().unwrap();
-        assert!(j.qdd.is_some());
-        let free = tr.flag("free_swing").unwrap().unwrap();
-        let edge = tr.flag("ref_edge").unwrap().unwrap();
-        assert!(free.iter().any(|&b| b) && free.iter().any(|&b| !b));
-        assert!(edge.iter().any(|&b| b));
-        for imu in ["imu_upper", "imu_middle", "imu_lower", "imu_static"] {
-            tr.flag(&format!("{imu}.gapfill")).unwrap().unwrap();
-        }
-        // Marker cells are NaN where occluded: counted, and NaN only in marker columns.
-        assert!(tr.total_nan_count() > 0);
-        let markers = tr.marker_names();
-        assert!(markers.len() >= 10, "{markers:?}");
-        for (col, n) in tr.nan_counts() {
-            if n > 0 {
-                let prefix = col.rsplit_once('.').map(|p| p.0).unwrap_or("");
-                assert!(markers.iter().any(|m| m == prefix), "NaN in {col}");
-            }
-        }
-        for m in &markers {
-            tr.marker(m).unwrap().unwrap();
-        }
-        // Also every simulated trial parses.
-        let sim = shared.join("sim");
-        let mut n = 0;
-        for entry in std::fs::read_dir(&sim).unwrap() {
-            let p = entry.unwrap().path();
-            if p.extension().is_some_and(|e| e == "csv") {
-                let tr = Trial::read(&p).unwrap_or_else(|e| panic!("{e}"));
-                assert!(!tr.imu_names().is_empty(), "{}", p.display());
-                n += 1;
-            }
-        }
-        assert!(n >= 3);
-    }
-
-    /// Parse time of the KUKA trial (5541 x 55). Prints the time; asserts a loose bound only in
-    /// optimized builds (debug builds of the test harness are much slower).
-    #[test]
-    fn parse_speed_kuka() {
-        let Some(shared) = shared_dir() else { return };
-        let p = shared.join("data/kuka_iiwa7/trial_1.csv");
-        let _ = Trial::read(&p).unwrap(); // warm the page cache
-        let reps = 5;
-        let start = std::time::Instant::now();
-        for _ in 0..reps {
-            let tr = Trial::read(&p).unwrap();
-            assert_eq!(tr.len(), 5541);
-        }
-        let per = start.elapsed() / reps;
-        println!(
-            "parse_speed_kuka: {:.2} ms per read of {}",
-            per.as_secs_f64() * 1e3,
-            p.display()
-        );
-        if !cfg!(debug_assertions) {
-            assert!(per.as_millis() < 50, "parsing took {per:?}");
-        }
-    }
-}
+mod tests;
