@@ -73,6 +73,22 @@ fn sim_trial(model: &LoadedModel, amplitude: f64) -> dynamocap_host::io::Trial {
     simulate(model, &opts).unwrap()
 }
 
+/// The arm as given (the truth), a trial of it moving, and the model with the [`INJECTED`]
+/// rotation errors with the injected rotations (see [`injected_model`]).
+#[allow(clippy::type_complexity)] // four results of one setup, named at the call
+fn arm6_injected() -> (
+    LoadedModel,
+    dynamocap_host::io::Trial,
+    LoadedModel,
+    Vec<(String, Mat3<f64>, usize)>,
+) {
+    let (toml, urdf) = arm6_text();
+    let truth = load(&toml, &urdf);
+    let trial = sim_trial(&truth, 0.6);
+    let (wrong, rots) = injected_model(&toml, &urdf, &truth, &INJECTED);
+    (truth, trial, wrong, rots)
+}
+
 /// The model with IMU rotation errors `errs` (index, rotation vector in the sensor frame)
 /// injected into its model.toml, and per error (name, injected rotation, index).
 fn injected_model(
@@ -163,10 +179,7 @@ fn q_rmsd_deg(model: &LoadedModel, trial: &Trial, out: &RunOutput, t_from: f64) 
 
 #[test]
 fn online_registration_states_absorb_injected_errors() {
-    let (toml, urdf) = arm6_text();
-    let truth = load(&toml, &urdf);
-    let trial = sim_trial(&truth, 0.6);
-    let (wrong, _) = injected_model(&toml, &urdf, &truth, &INJECTED);
+    let (_, trial, wrong, _) = arm6_injected();
     let opts = RunOptions::default();
     let mut cfg = RunConfig::default();
     cfg.estimate.imu_rotation = false;
@@ -296,10 +309,7 @@ fn calibrated_model_carries_its_uncertainty() {
 
 #[test]
 fn recovers_injected_rotation_errors() {
-    let (toml, urdf) = arm6_text();
-    let truth = load(&toml, &urdf);
-    let trial = sim_trial(&truth, 0.6);
-    let (wrong, rots) = injected_model(&toml, &urdf, &truth, &INJECTED);
+    let (truth, trial, wrong, rots) = arm6_injected();
     let q0 = first_pose(&truth, &trial);
     let cfg = RunConfig::default();
     let cal = calibrate(&wrong, &trial, &cfg, Some(&q0)).expect("calibration");

@@ -23,6 +23,18 @@ pub fn column_name(entity: &str, field: &str) -> String {
     format!("{entity}.{field}")
 }
 
+/// A field of an `<entity>.<field>` block ([`ImuField`], [`MarkerField`], [`JointField`]):
+/// its name, and the column it names for an entity.
+pub trait BlockField: Copy {
+    /// The field name (`gyr_x`, `x`, `q`, ...).
+    fn name(self) -> &'static str;
+
+    /// The column of this field of `entity` (`imu_1.gyr_x`, `m1.x`, `joint_1.q`).
+    fn column(self, entity: &str) -> String {
+        column_name(entity, self.name())
+    }
+}
+
 /// One of the six columns of an IMU block.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ImuField {
@@ -54,15 +66,11 @@ impl ImuField {
     pub const GYRO: [ImuField; 3] = [ImuField::GyrX, ImuField::GyrY, ImuField::GyrZ];
     /// The accelerometer's x, y, z.
     pub const ACC: [ImuField; 3] = [ImuField::AccX, ImuField::AccY, ImuField::AccZ];
+}
 
-    /// The field name (`gyr_x`, ...).
-    pub fn name(self) -> &'static str {
+impl BlockField for ImuField {
+    fn name(self) -> &'static str {
         IMU_FIELDS[self as usize]
-    }
-
-    /// The column of this field of IMU `imu` (`imu_1.gyr_x`).
-    pub fn column(self, imu: &str) -> String {
-        column_name(imu, self.name())
     }
 }
 
@@ -80,15 +88,11 @@ pub enum MarkerField {
 impl MarkerField {
     /// x, y, z, in file order ([`MARKER_FIELDS`]).
     pub const ALL: [MarkerField; 3] = [MarkerField::X, MarkerField::Y, MarkerField::Z];
+}
 
-    /// The field name (`x`, `y`, `z`).
-    pub fn name(self) -> &'static str {
+impl BlockField for MarkerField {
+    fn name(self) -> &'static str {
         MARKER_FIELDS[self as usize]
-    }
-
-    /// The column of this field of marker `marker` (`m1.x`).
-    pub fn column(self, marker: &str) -> String {
-        column_name(marker, self.name())
     }
 }
 
@@ -108,20 +112,16 @@ pub enum JointField {
 impl JointField {
     /// The required fields, in file order ([`JOINT_FIELDS`]).
     pub const REQUIRED: [JointField; 3] = [JointField::Q, JointField::Qd, JointField::Tau];
+}
 
-    /// The field name (`q`, `qd`, `tau`, `qdd`).
-    pub fn name(self) -> &'static str {
+impl BlockField for JointField {
+    fn name(self) -> &'static str {
         match self {
             JointField::Q => JOINT_FIELDS[0],
             JointField::Qd => JOINT_FIELDS[1],
             JointField::Tau => JOINT_FIELDS[2],
             JointField::Qdd => JOINT_ACCELERATION_FIELD,
         }
-    }
-
-    /// The column of this field of joint `joint` (`joint_1.q`).
-    pub fn column(self, joint: &str) -> String {
-        column_name(joint, self.name())
     }
 }
 

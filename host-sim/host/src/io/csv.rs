@@ -35,6 +35,43 @@ pub(crate) fn parse_cell(cell: &str) -> Option<f64> {
     }
 }
 
+/// Checks the names of a header row at `line`: the first empty one, or the first that
+/// repeats an earlier one, is an error. `what` words a name in the messages ("column name",
+/// "label"), and `empty_where` ends the message of an empty one (" in the header").
+pub(crate) fn check_header_names(
+    path: &Path,
+    line: usize,
+    names: &[String],
+    what: &str,
+    empty_where: &str,
+) -> Result<(), TrialError> {
+    for (i, name) in names.iter().enumerate() {
+        if name.is_empty() {
+            return Err(TrialError::at_cell(
+                ErrorKind::EmptyColumnName,
+                path,
+                (line, i + 1),
+                "",
+                format!("column {}: empty {what}{empty_where}", i + 1),
+            ));
+        }
+        if let Some(first) = names[..i].iter().position(|c| c == name) {
+            return Err(TrialError::at_cell(
+                ErrorKind::DuplicateColumn,
+                path,
+                (line, i + 1),
+                name,
+                format!(
+                    "column {} {name:?}: duplicate {what} (also column {})",
+                    i + 1,
+                    first + 1
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The error for `cell` at `line` of the 0-based column `c` (named `name`), which is not a
 /// number.
 pub(crate) fn non_numeric_cell(
@@ -44,17 +81,17 @@ pub(crate) fn non_numeric_cell(
     name: &str,
     cell: &str,
 ) -> TrialError {
-    TrialError::new(
+    TrialError::at_cell(
         ErrorKind::NonNumeric,
         path,
+        (line, c + 1),
+        name,
         format!(
             "column {} {name:?}: non-numeric cell {}",
             c + 1,
             quote_cell(cell)
         ),
     )
-    .at_line(line)
-    .at_column(c + 1, name)
 }
 
 /// Quotes a cell for an error message, shortened if very long.
@@ -80,29 +117,25 @@ pub(crate) fn row_width_error(
 ) -> Option<TrialError> {
     let n = labels.len();
     if count < n {
-        Some(
-            TrialError::new(
-                ErrorKind::TruncatedRow,
-                path,
-                format!(
-                    "truncated row: {count} cells, {expected}; first missing column {} {:?}",
-                    count + 1,
-                    labels[count]
-                ),
-            )
-            .at_line(line)
-            .at_column(count + 1, &labels[count]),
-        )
+        Some(TrialError::at_cell(
+            ErrorKind::TruncatedRow,
+            path,
+            (line, count + 1),
+            &labels[count],
+            format!(
+                "truncated row: {count} cells, {expected}; first missing column {} {:?}",
+                count + 1,
+                labels[count]
+            ),
+        ))
     } else if count > n {
-        Some(
-            TrialError::new(
-                ErrorKind::TooManyCells,
-                path,
-                format!("too many cells: {count}, {expected}"),
-            )
-            .at_line(line)
-            .at_column(n + 1, ""),
-        )
+        Some(TrialError::at_cell(
+            ErrorKind::TooManyCells,
+            path,
+            (line, n + 1),
+            "",
+            format!("too many cells: {count}, {expected}"),
+        ))
     } else {
         None
     }
@@ -138,33 +171,11 @@ pub(crate) fn read_csv_table(path: &Path, allow_infinite: bool) -> Result<CsvTab
         }
     };
     let header_no = line_no;
-    let mut columns: Vec<String> = Vec::new();
-    for (i, name) in header_line.split(',').enumerate() {
-        let name = name.trim_ascii();
-        if name.is_empty() {
-            return Err(TrialError::new(
-                ErrorKind::EmptyColumnName,
-                path,
-                format!("column {}: empty column name in the header", i + 1),
-            )
-            .at_line(header_no)
-            .at_column(i + 1, ""));
-        }
-        if let Some(first) = columns.iter().position(|c| c == name) {
-            return Err(TrialError::new(
-                ErrorKind::DuplicateColumn,
-                path,
-                format!(
-                    "column {} {name:?}: duplicate column name (also column {})",
-                    i + 1,
-                    first + 1
-                ),
-            )
-            .at_line(header_no)
-            .at_column(i + 1, name));
-        }
-        columns.push(name.to_string());
-    }
+    let columns: Vec<String> = header_line
+        .split(',')
+        .map(|name| name.trim_ascii().to_string())
+        .collect();
+    check_header_names(path, header_no, &columns, "column name", " in the header")?;
     let ncols = columns.len();
     let Some(t_index) = columns.iter().position(|c| c == "t") else {
         return Err(TrialError::new(
@@ -203,33 +214,33 @@ pub(crate) fn read_csv_table(path: &Path, allow_infinite: bool) -> Result<CsvTab
             };
             if c == t_index {
                 if !v.is_finite() {
-                    return Err(TrialError::new(
+                    return Err(TrialError::at_cell(
                         ErrorKind::NonFiniteTime,
                         path,
+                        (line_no, c + 1),
+                        "t",
                         format!(
                             "column {} \"t\": time must be finite, found {}",
                             c + 1,
                             quote_cell(cell)
                         ),
-                    )
-                    .at_line(line_no)
-                    .at_column(c + 1, "t"));
+                    ));
                 }
             } else if v.is_nan() {
                 nan_counts[c] += 1;
             } else if v.is_infinite() && !allow_infinite {
-                return Err(TrialError::new(
+                return Err(TrialError::at_cell(
                     ErrorKind::InfiniteValue,
                     path,
+                    (line_no, c + 1),
+                    &columns[c],
                     format!(
                         "column {} {:?}: infinite value {} (use NaN for a missing value)",
                         c + 1,
                         columns[c],
                         quote_cell(cell)
                     ),
-                )
-                .at_line(line_no)
-                .at_column(c + 1, &columns[c]));
+                ));
             }
             data[c].push(v);
         }

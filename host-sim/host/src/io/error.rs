@@ -94,6 +94,25 @@ impl TrialError {
         self
     }
 
+    /// Names the column concerned (without locating it in the file).
+    pub fn naming_column(mut self, name: &str) -> Self {
+        self.column_name = Some(name.to_string());
+        self
+    }
+
+    /// A `kind` error at the 1-based `line` and `column` (named `name`) of `path`.
+    pub(crate) fn at_cell(
+        kind: ErrorKind,
+        path: &Path,
+        (line, column): (usize, usize),
+        name: &str,
+        message: impl Into<String>,
+    ) -> Self {
+        TrialError::new(kind, path, message)
+            .at_line(line)
+            .at_column(column, name)
+    }
+
     pub(crate) fn io(path: &Path, what: &str, err: &std::io::Error) -> Self {
         TrialError::new(ErrorKind::Io, path, format!("{what}: {err}"))
     }

@@ -32,7 +32,7 @@ pub mod staged;
 pub mod trial;
 
 pub use columns::{
-    column_name, ImuField, JointField, MarkerField, MissingColumn, FREE_SWING_FLAG,
+    column_name, BlockField, ImuField, JointField, MarkerField, MissingColumn, FREE_SWING_FLAG,
     TRUE_TIME_COLUMN,
 };
 pub use error::{ErrorKind, TrialError};

@@ -33,7 +33,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use super::csv::{non_numeric_cell, parse_cell, row_width_error};
+use super::csv::{check_header_names, non_numeric_cell, parse_cell, row_width_error};
 use super::error::{ErrorKind, TrialError};
 use super::estimates::EstimatesTable;
 
@@ -305,30 +305,7 @@ impl OpenSimTable {
             ));
         };
         let labels: Vec<String> = split_row(label_line).map(str::to_string).collect();
-        for (i, l) in labels.iter().enumerate() {
-            if l.is_empty() {
-                return Err(TrialError::new(
-                    ErrorKind::EmptyColumnName,
-                    path,
-                    format!("column {}: empty label", i + 1),
-                )
-                .at_line(label_no)
-                .at_column(i + 1, ""));
-            }
-            if let Some(j) = labels[..i].iter().position(|x| x == l) {
-                return Err(TrialError::new(
-                    ErrorKind::DuplicateColumn,
-                    path,
-                    format!(
-                        "column {} {l:?}: duplicate label (also column {})",
-                        i + 1,
-                        j + 1
-                    ),
-                )
-                .at_line(label_no)
-                .at_column(i + 1, l));
-            }
-        }
+        check_header_names(path, label_no, &labels, "label", "")?;
         let ncols = labels.len();
         if let Some((n, no)) = n_cols {
             if n != ncols {
@@ -424,23 +401,27 @@ fn trim_zeros(s: &str) -> &str {
 
 /// Writes the joint angles of `table` to a `.mot` file (degrees, `inDegrees=yes`).
 pub fn write_mot_angles(path: impl AsRef<Path>, table: &EstimatesTable) -> Result<(), TrialError> {
-    let path = path.as_ref();
-    table.validate().map_err(|e| TrialError {
-        path: path.to_path_buf(),
-        ..e
-    })?;
-    OpenSimTable::joint_angles(table).write(path)
+    write_validated(path.as_ref(), table, OpenSimTable::joint_angles)
 }
 
 /// Writes the joint torques of `table` to a `.sto` file (`<joint>_moment` columns, N m,
 /// `inDegrees=no`).
 pub fn write_sto_moments(path: impl AsRef<Path>, table: &EstimatesTable) -> Result<(), TrialError> {
-    let path = path.as_ref();
+    write_validated(path.as_ref(), table, OpenSimTable::joint_moments)
+}
+
+/// Writes `storage(table)` to `path` once `table` is valid (an invalid one is an error
+/// naming `path`, and nothing is written).
+fn write_validated(
+    path: &Path,
+    table: &EstimatesTable,
+    storage: fn(&EstimatesTable) -> OpenSimTable,
+) -> Result<(), TrialError> {
     table.validate().map_err(|e| TrialError {
         path: path.to_path_buf(),
         ..e
     })?;
-    OpenSimTable::joint_moments(table).write(path)
+    storage(table).write(path)
 }
 
 #[cfg(test)]

@@ -32,8 +32,8 @@ use super::error::{memory_path, ErrorKind, TrialError};
 /// The column names and the borrowed blocks live in [`crate::io::columns`]; re-exported here
 /// where the trial's readers have always found them.
 pub use super::columns::{
-    column_name, ImuColumns, ImuField, JointField, JointTruth, MarkerColumns, MarkerField,
-    MissingColumn, IMU_FIELDS, JOINT_FIELDS, MARKER_FIELDS,
+    column_name, BlockField, ImuColumns, ImuField, JointField, JointTruth, MarkerColumns,
+    MarkerField, MissingColumn, IMU_FIELDS, JOINT_FIELDS, MARKER_FIELDS,
 };
 
 /// A recorded or simulated trial: time stamps plus named, column-major data columns.
@@ -432,18 +432,16 @@ impl Trial {
             .collect();
         if !missing.is_empty() {
             let first = missing[0];
-            return Err(TrialError {
-                column_name: Some(first.to_string()),
-                ..TrialError::new(
-                    ErrorKind::PartialBlock,
-                    &self.err_path(),
-                    format!(
-                        "{what} {prefix:?} is incomplete: missing column{} {}",
-                        if missing.len() > 1 { "s" } else { "" },
-                        missing.join(", ")
-                    ),
-                )
-            });
+            return Err(TrialError::new(
+                ErrorKind::PartialBlock,
+                &self.err_path(),
+                format!(
+                    "{what} {prefix:?} is incomplete: missing column{} {}",
+                    if missing.len() > 1 { "s" } else { "" },
+                    missing.join(", ")
+                ),
+            )
+            .naming_column(first));
         }
         // All present: unwrap_or is never taken.
         Ok(Some(found.map(|f| f.unwrap_or(&[]))))
@@ -486,17 +484,15 @@ impl Trial {
                 Some(imu) => out.push(imu),
                 None => {
                     let col = ImuField::GyrX.column(name);
-                    return Err(TrialError {
-                        column_name: Some(col.clone()),
-                        ..TrialError::new(
-                            ErrorKind::MissingColumn,
-                            &self.err_path(),
-                            format!(
-                                "IMU {name:?} required but column {col:?} (and the rest of its block) is missing; the file has IMUs [{}]",
-                                self.imu_names().join(", ")
-                            ),
-                        )
-                    });
+                    return Err(TrialError::new(
+                        ErrorKind::MissingColumn,
+                        &self.err_path(),
+                        format!(
+                            "IMU {name:?} required but column {col:?} (and the rest of its block) is missing; the file has IMUs [{}]",
+                            self.imu_names().join(", ")
+                        ),
+                    )
+                    .naming_column(&col));
                 }
             }
         }
@@ -545,16 +541,16 @@ impl Trial {
             } else if v == 1.0 {
                 out.push(true);
             } else {
-                return Err(TrialError::new(
+                return Err(TrialError::at_cell(
                     ErrorKind::NotAFlag,
                     &self.err_path(),
+                    (self.row_lines[k], self.file_cols[i]),
+                    name,
                     format!(
                         "column {} {name:?}: flag value {v:?} is neither 0 nor 1",
                         self.file_cols[i]
                     ),
-                )
-                .at_line(self.row_lines[k])
-                .at_column(self.file_cols[i], name));
+                ));
             }
         }
         Ok(Some(out))

@@ -9,7 +9,9 @@ use super::error::SimError;
 use super::integrate::Truth;
 use super::options::{Motion, NoiseModel};
 use super::reference::SinesReference;
-use crate::io::{ImuField, JointField, MarkerField, Trial, FREE_SWING_FLAG, TRUE_TIME_COLUMN};
+use crate::io::{
+    BlockField, ImuField, JointField, MarkerField, Trial, FREE_SWING_FLAG, TRUE_TIME_COLUMN,
+};
 
 /// The error parameters drawn for one IMU, and what happened to it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
