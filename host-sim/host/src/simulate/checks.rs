@@ -44,7 +44,7 @@ fn energy(
 }
 
 /// The largest difference between `clean` and the readings re-predicted from the truth.
-pub(super) fn clean_check(
+pub(crate) fn clean_check(
     host: &mut HostModel<f64>,
     truth: &Truth,
     clean: &[Vec<f64>],
@@ -68,7 +68,7 @@ pub(super) fn clean_check(
 
 /// The energy bookkeeping of the passive phase, when the motion has one (release); a drift
 /// beyond [`ENERGY_DRIFT_WARN`] without damping adds a warning.
-pub(super) fn energy_check(
+pub(crate) fn energy_check(
     model: &LoadedModel,
     host: &mut HostModel<f64>,
     truth: &Truth,
@@ -129,19 +129,19 @@ pub(super) fn energy_check(
 }
 
 /// The range of the true motion per joint.
-pub(super) struct MotionRanges {
+pub(crate) struct MotionRanges {
     /// Minimum of q.
-    pub(super) q_min: Vec<f64>,
+    pub(crate) q_min: Vec<f64>,
     /// Maximum of q.
-    pub(super) q_max: Vec<f64>,
+    pub(crate) q_max: Vec<f64>,
     /// Maximum of |qd|.
-    pub(super) qd_absmax: Vec<f64>,
+    pub(crate) qd_absmax: Vec<f64>,
     /// Maximum of |tau|.
-    pub(super) tau_absmax: Vec<f64>,
+    pub(crate) tau_absmax: Vec<f64>,
 }
 
 /// The range of the true motion; a joint that leaves its limits adds a warning.
-pub(super) fn motion_ranges(
+pub(crate) fn motion_ranges(
     model: &LoadedModel,
     truth: &Truth,
     warnings: &mut Vec<String>,

@@ -107,6 +107,6 @@ impl std::error::Error for SimError {
 }
 
 /// Maps a dynamics failure at time `t` to [`SimError::Dynamics`].
-pub(super) fn dyn_err(t: f64) -> impl Fn(DynamicsError) -> SimError {
+pub(crate) fn dyn_err(t: f64) -> impl Fn(DynamicsError) -> SimError {
     move |error| SimError::Dynamics { t, error }
 }

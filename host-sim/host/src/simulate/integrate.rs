@@ -9,22 +9,22 @@ use super::options::SimOptions;
 use super::validate::Timing;
 
 /// Time series of the true motion, sample-major.
-pub(super) struct Truth {
+pub(crate) struct Truth {
     /// Angles per sample.
-    pub(super) q: Vec<Vec<f64>>,
+    pub(crate) q: Vec<Vec<f64>>,
     /// Velocities per sample.
-    pub(super) qd: Vec<Vec<f64>>,
+    pub(crate) qd: Vec<Vec<f64>>,
     /// Accelerations per sample.
-    pub(super) qdd: Vec<Vec<f64>>,
+    pub(crate) qdd: Vec<Vec<f64>>,
     /// Actuator torques per sample.
-    pub(super) tau: Vec<Vec<f64>>,
+    pub(crate) tau: Vec<Vec<f64>>,
     /// 1 where the motion is passive (release), else 0; `None` for other motions.
-    pub(super) free_swing: Option<Vec<f64>>,
+    pub(crate) free_swing: Option<Vec<f64>>,
 }
 
 impl Truth {
     /// An empty series with room for `samples`.
-    pub(super) fn with_capacity(samples: usize) -> Self {
+    pub(crate) fn with_capacity(samples: usize) -> Self {
         Truth {
             q: Vec::with_capacity(samples),
             qd: Vec::with_capacity(samples),
@@ -34,7 +34,7 @@ impl Truth {
         }
     }
     /// Appends one sample.
-    pub(super) fn push(&mut self, q: &[f64], qd: &[f64], qdd: &[f64], tau: &[f64]) {
+    pub(crate) fn push(&mut self, q: &[f64], qd: &[f64], qdd: &[f64], tau: &[f64]) {
         self.q.push(q.to_vec());
         self.qd.push(qd.to_vec());
         self.qdd.push(qdd.to_vec());
@@ -43,7 +43,7 @@ impl Truth {
 }
 
 /// Buffers of one RK4 step.
-pub(super) struct Rk4 {
+pub(crate) struct Rk4 {
     k_q: [Vec<f64>; 4],
     k_qd: [Vec<f64>; 4],
     q: Vec<f64>,
@@ -53,7 +53,7 @@ pub(super) struct Rk4 {
 
 impl Rk4 {
     /// Buffers for `n` joints.
-    pub(super) fn new(n: usize) -> Self {
+    pub(crate) fn new(n: usize) -> Self {
         let z = || vec![0.0; n];
         Rk4 {
             k_q: [z(), z(), z(), z()],
@@ -65,7 +65,7 @@ impl Rk4 {
     }
 
     /// Accelerations under actuator torque `tau` plus damping `-d qd`.
-    pub(super) fn accel(
+    pub(crate) fn accel(
         host: &mut HostModel<f64>,
         q: &[f64],
         qd: &[f64],
@@ -83,7 +83,7 @@ impl Rk4 {
     /// One step of length `h` with `tau` held; `qdd0` is the acceleration at the start (the
     /// first stage, already evaluated by the caller). Updates `q`, `qd` in place.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn step(
+    pub(crate) fn step(
         &mut self,
         host: &mut HostModel<f64>,
         q: &mut [f64],
@@ -127,7 +127,7 @@ impl Rk4 {
 }
 
 /// A [`SimError::Diverged`] naming the first joint whose state is not finite.
-pub(super) fn check_finite(
+pub(crate) fn check_finite(
     model: &LoadedModel,
     t: f64,
     q: &[f64],
@@ -146,7 +146,7 @@ pub(super) fn check_finite(
 
 /// RK4 under the torque that `torque(j, t, host, q, qd, tau)` sets at integration step `j`
 /// (time `t`, state `q`, `qd`), held over that step; the truth recorded at every sample.
-pub(super) fn integrate_under_torque(
+pub(crate) fn integrate_under_torque(
     model: &LoadedModel,
     host: &mut HostModel<f64>,
     (q0, qd0): (&[f64], &[f64]),

@@ -227,24 +227,24 @@ fn run_walk(
 
 /// The true motion of a simulation and what was drawn or measured to make it (for the
 /// report).
-pub(super) struct SimulatedMotion {
+pub(crate) struct SimulatedMotion {
     /// The truth at every sample.
-    pub(super) truth: Truth,
+    pub(crate) truth: Truth,
     /// The joint reference (sines, track).
-    pub(super) reference: Option<SinesReference>,
+    pub(crate) reference: Option<SinesReference>,
     /// Tracking gains `(Kp, Kd)` (track).
-    pub(super) gains: Option<(f64, f64)>,
+    pub(crate) gains: Option<(f64, f64)>,
     /// Largest tracking error per joint (track).
-    pub(super) tracking_error_max: Option<Vec<f64>>,
+    pub(crate) tracking_error_max: Option<Vec<f64>>,
     /// Held (release) or start (walk) pose.
-    pub(super) release_pose: Option<Vec<f64>>,
+    pub(crate) release_pose: Option<Vec<f64>>,
     /// Time of the release, s (release).
-    pub(super) release_time: Option<f64>,
+    pub(crate) release_time: Option<f64>,
 }
 
 /// Simulates the motion `opts.motion` from the motion stream of `opts.seed`; a release whose
 /// hold covers the whole trial adds a warning.
-pub(super) fn simulate_motion(
+pub(crate) fn simulate_motion(
     model: &LoadedModel,
     host: &mut HostModel<f64>,
     opts: &SimOptions,

@@ -148,7 +148,7 @@ pub struct SimOutput {
 /// The trial table of `readings` (`[sample][6 per IMU, 3 per marker]`) at times `t`, with
 /// the truth columns, `free_swing` when the motion has one, and `t_true` when given (the
 /// nominal times of a trial with jittered time stamps).
-pub(super) fn trial_table(
+pub(crate) fn trial_table(
     model: &LoadedModel,
     readings: &[Vec<f64>],
     truth: &Truth,

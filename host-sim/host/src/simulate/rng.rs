@@ -3,7 +3,7 @@
 
 /// xoshiro256** (Blackman & Vigna), seeded by SplitMix64; normals by Box-Muller.
 #[derive(Clone, Debug)]
-pub(super) struct Rng {
+pub(crate) struct Rng {
     s: [u64; 4],
     spare: Option<f64>,
 }
@@ -18,7 +18,7 @@ fn splitmix64(x: &mut u64) -> u64 {
 
 /// Stream purposes (combined with the seed and an index into an independent generator).
 #[derive(Clone, Copy)]
-pub(super) enum Stream {
+pub(crate) enum Stream {
     /// The motion's reference or pose, and the torque walk.
     Motion = 1,
     /// Per IMU: its fixed errors.
@@ -35,7 +35,7 @@ pub(super) enum Stream {
 
 impl Rng {
     /// The generator of `stream` number `index` for `seed`.
-    pub(super) fn new(seed: u64, stream: Stream, index: u64) -> Self {
+    pub(crate) fn new(seed: u64, stream: Stream, index: u64) -> Self {
         let mut x = seed
             ^ (stream as u64).wrapping_mul(0xD1B5_4A32_D192_ED03)
             ^ index.wrapping_mul(0x8CB9_2BA7_2F3D_8DD7);
@@ -64,17 +64,17 @@ impl Rng {
     }
 
     /// Uniform in (0, 1].
-    pub(super) fn uniform(&mut self) -> f64 {
+    pub(crate) fn uniform(&mut self) -> f64 {
         ((self.next_u64() >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
     /// Uniform in (lo, hi].
-    pub(super) fn uniform_in(&mut self, lo: f64, hi: f64) -> f64 {
+    pub(crate) fn uniform_in(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.uniform()
     }
 
     /// Standard normal.
-    pub(super) fn normal(&mut self) -> f64 {
+    pub(crate) fn normal(&mut self) -> f64 {
         if let Some(z) = self.spare.take() {
             return z;
         }

@@ -73,7 +73,7 @@ fn digitize(x: f64, lsb: f64, range: f64, saturated: &mut usize) -> f64 {
 
 /// The noise-free readings of every sample, `[sample][6 per IMU (gyro, acc), 3 per marker]`,
 /// at the truth's `(q, qd, qdd)`.
-pub(super) fn clean_readings(
+pub(crate) fn clean_readings(
     model: &LoadedModel,
     host: &mut HostModel<f64>,
     truth: &Truth,
@@ -91,7 +91,7 @@ pub(super) fn clean_readings(
 
 /// The readings `clean` with the sensor errors of `opts.noise` drawn per IMU (and marker)
 /// from their own streams, and per IMU what was drawn; saturated IMUs add a warning.
-pub(super) fn with_sensor_errors(
+pub(crate) fn with_sensor_errors(
     model: &LoadedModel,
     clean: &[Vec<f64>],
     opts: &SimOptions,
@@ -178,7 +178,7 @@ pub(super) fn with_sensor_errors(
 
 /// The nominal sample times and the measured ones (the nominal with the truncated jitter of
 /// `opts.noise`, drawn from the time stream).
-pub(super) fn time_stamps(samples: usize, opts: &SimOptions) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn time_stamps(samples: usize, opts: &SimOptions) -> (Vec<f64>, Vec<f64>) {
     let nm = &opts.noise;
     let dt = 1.0 / opts.rate;
     let t_true: Vec<f64> = (0..samples).map(|k| k as f64 / opts.rate).collect();

@@ -96,17 +96,17 @@ impl SinesReference {
 }
 
 /// Validated timing.
-pub(super) struct Timing {
+pub(crate) struct Timing {
     /// Output samples.
-    pub(super) samples: usize,
+    pub(crate) samples: usize,
     /// Integration steps per sample.
-    pub(super) substeps: usize,
+    pub(crate) substeps: usize,
     /// Integration rate, Hz.
-    pub(super) sim_rate: f64,
+    pub(crate) sim_rate: f64,
 }
 
 /// Validates `opts` for `model`: the timing, or the first problem.
-pub(super) fn check_options(model: &LoadedModel, opts: &SimOptions) -> Result<Timing, SimError> {
+pub(crate) fn check_options(model: &LoadedModel, opts: &SimOptions) -> Result<Timing, SimError> {
     let bad = |name: &'static str, detail: String| Err(SimError::InvalidOption { name, detail });
     if model.dof() == 0 {
         return Err(SimError::NoJoints {
