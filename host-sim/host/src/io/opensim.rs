@@ -33,7 +33,9 @@
 use std::io::Write;
 use std::path::Path;
 
-use super::{parse_cell, quote_cell, ErrorKind, EstimatesTable, TrialError};
+use super::csv::{check_header_names, non_numeric_cell, parse_cell, row_width_error};
+use super::error::{ErrorKind, TrialError};
+use super::estimates::EstimatesTable;
 
 /// Name line of the joint-angle `.mot` files we write.
 pub const MOT_NAME: &str = "Coordinates";
@@ -237,6 +239,9 @@ impl OpenSimTable {
         let bad = |line: usize, m: String| {
             Err(TrialError::new(ErrorKind::BadHeader, path, m).at_line(line))
         };
+        let mismatch = |line: usize, m: String| {
+            Err(TrialError::new(ErrorKind::CountMismatch, path, m).at_line(line))
+        };
         let mut first = true;
         let mut ended = false;
         for (no, raw) in lines.by_ref() {
@@ -300,39 +305,14 @@ impl OpenSimTable {
             ));
         };
         let labels: Vec<String> = split_row(label_line).map(str::to_string).collect();
-        for (i, l) in labels.iter().enumerate() {
-            if l.is_empty() {
-                return Err(TrialError::new(
-                    ErrorKind::EmptyColumnName,
-                    path,
-                    format!("column {}: empty label", i + 1),
-                )
-                .at_line(label_no)
-                .at_column(i + 1, ""));
-            }
-            if let Some(j) = labels[..i].iter().position(|x| x == l) {
-                return Err(TrialError::new(
-                    ErrorKind::DuplicateColumn,
-                    path,
-                    format!(
-                        "column {} {l:?}: duplicate label (also column {})",
-                        i + 1,
-                        j + 1
-                    ),
-                )
-                .at_line(label_no)
-                .at_column(i + 1, l));
-            }
-        }
+        check_header_names(path, label_no, &labels, "label", "")?;
         let ncols = labels.len();
         if let Some((n, no)) = n_cols {
             if n != ncols {
-                return Err(TrialError::new(
-                    ErrorKind::CountMismatch,
-                    path,
+                return mismatch(
+                    no,
                     format!("nColumns={n} but the label row on line {label_no} has {ncols} labels"),
-                )
-                .at_line(no));
+                );
             }
         }
         let mut data: Vec<Vec<f64>> = vec![Vec::new(); ncols];
@@ -347,36 +327,18 @@ impl OpenSimTable {
                     continue;
                 }
                 let Some(v) = parse_cell(cell) else {
-                    return Err(TrialError::new(
-                        ErrorKind::NonNumeric,
-                        path,
-                        format!(
-                            "column {} {:?}: non-numeric cell {}",
-                            c + 1,
-                            labels[c],
-                            quote_cell(cell)
-                        ),
-                    )
-                    .at_line(no)
-                    .at_column(c + 1, &labels[c]));
+                    return Err(non_numeric_cell(path, no, c, &labels[c], cell));
                 };
                 data[c].push(v);
             }
-            if let Some(e) =
-                super::row_width_error(path, no, count, &labels, &format!("{ncols} labels"))
-            {
+            if let Some(e) = row_width_error(path, no, count, &labels, &format!("{ncols} labels")) {
                 return Err(e);
             }
         }
         let rows = data.first().map_or(0, Vec::len);
         if let Some((n, no)) = n_rows {
             if n != rows {
-                return Err(TrialError::new(
-                    ErrorKind::CountMismatch,
-                    path,
-                    format!("nRows={n} but the file has {rows} data rows"),
-                )
-                .at_line(no));
+                return mismatch(no, format!("nRows={n} but the file has {rows} data rows"));
             }
         }
         let mut labels = labels.into_iter();
@@ -439,23 +401,27 @@ fn trim_zeros(s: &str) -> &str {
 
 /// Writes the joint angles of `table` to a `.mot` file (degrees, `inDegrees=yes`).
 pub fn write_mot_angles(path: impl AsRef<Path>, table: &EstimatesTable) -> Result<(), TrialError> {
-    let path = path.as_ref();
-    table.validate().map_err(|e| TrialError {
-        path: path.to_path_buf(),
-        ..e
-    })?;
-    OpenSimTable::joint_angles(table).write(path)
+    write_validated(path.as_ref(), table, OpenSimTable::joint_angles)
 }
 
 /// Writes the joint torques of `table` to a `.sto` file (`<joint>_moment` columns, N m,
 /// `inDegrees=no`).
 pub fn write_sto_moments(path: impl AsRef<Path>, table: &EstimatesTable) -> Result<(), TrialError> {
-    let path = path.as_ref();
+    write_validated(path.as_ref(), table, OpenSimTable::joint_moments)
+}
+
+/// Writes `storage(table)` to `path` once `table` is valid (an invalid one is an error
+/// naming `path`, and nothing is written).
+fn write_validated(
+    path: &Path,
+    table: &EstimatesTable,
+    storage: fn(&EstimatesTable) -> OpenSimTable,
+) -> Result<(), TrialError> {
     table.validate().map_err(|e| TrialError {
         path: path.to_path_buf(),
         ..e
     })?;
-    OpenSimTable::joint_moments(table).write(path)
+    storage(table).write(path)
 }
 
 #[cfg(test)]
