@@ -18,7 +18,7 @@ const ACC_STD: f64 = 0.05;
 const TORQUE_WALK_ACCEL: f64 = 0.5;
 
 fn pendulum() -> LoadedModel {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pendulum3");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/pendulum3");
     load_model_dir(&dir, Default::default()).expect("models/pendulum3")
 }
 

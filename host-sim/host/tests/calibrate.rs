@@ -19,7 +19,7 @@ use dynamocap_host::simulate::{simulate, Motion, NoiseModel, SimOptions};
 use std::path::Path;
 
 fn arm6_text() -> (String, String) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/arm6");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/arm6");
     (
         std::fs::read_to_string(dir.join("model.toml")).unwrap(),
         std::fs::read_to_string(dir.join("model.urdf")).unwrap(),
@@ -27,7 +27,7 @@ fn arm6_text() -> (String, String) {
 }
 
 fn load(toml: &str, urdf: &str) -> LoadedModel {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/arm6");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/arm6");
     load_from_text(&dir, toml, urdf, Default::default()).unwrap()
 }
 
@@ -538,7 +538,7 @@ fn static_start_pose_names_the_joints_gravity_does_not_see() {
     let e = calibrate(&arm, &trial, &cfg, None).unwrap_err();
     assert!(e.0.contains("wrist_roll"), "{e}");
     // the bundled pendulum hangs with its axes horizontal: every angle is seen, and found
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pendulum3");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/pendulum3");
     let pendulum = load_model_dir(&dir, Default::default()).unwrap();
     let pose = [0.3, -0.2, 0.25];
     let trial = held_trial(&pendulum, &pose);

@@ -85,7 +85,7 @@ fn std_dev(x: &[f64]) -> f64 {
 }
 
 fn shared_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared");
+    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared");
     if d.is_dir() {
         Some(d)
     } else if std::env::var("CI").as_deref() == Ok("true") {

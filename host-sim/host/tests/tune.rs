@@ -34,7 +34,7 @@ const RPY_ERRORS: [(&str, [f64; 3]); 3] = [
 ];
 
 fn pendulum_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/pendulum3")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/pendulum3")
 }
 
 fn texts() -> (String, String) {

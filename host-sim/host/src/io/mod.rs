@@ -19,7 +19,7 @@
 //! names; comma separated; one row per sample; every row has exactly as many cells as the header;
 //! cells are decimal floating point numbers as accepted by Rust's `f64::from_str` (which is an
 //! Eisel-Lemire/fast-float style parser, fast enough that no parsing crate is needed: see
-//! `trial::tests::parse_speed_kuka`), or `NaN`/`nan`/an empty cell for a missing value.
+//! the `trial_read` benchmark, `cargo bench -p dynamocap-host --bench trial_read`), or `NaN`/`nan`/an empty cell for a missing value.
 //! Surrounding ASCII whitespace, a UTF-8 byte order mark, `\r\n` line ends and blank lines are
 //! tolerated.
 

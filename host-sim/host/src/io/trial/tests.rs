@@ -359,27 +359,3 @@ fn real_pendulum_trial() {
     }
     assert!(n >= 3);
 }
-
-/// Parse time of the KUKA trial (5541 x 55). Prints the time; asserts a loose bound only in
-/// optimized builds (debug builds of the test harness are much slower).
-#[test]
-fn parse_speed_kuka() {
-    let Some(shared) = shared_dir() else { return };
-    let p = shared.join("data/kuka_iiwa7/trial_1.csv");
-    let _ = Trial::read(&p).unwrap(); // warm the page cache
-    let reps = 5;
-    let start = std::time::Instant::now();
-    for _ in 0..reps {
-        let tr = Trial::read(&p).unwrap();
-        assert_eq!(tr.len(), 5541);
-    }
-    let per = start.elapsed() / reps;
-    println!(
-        "parse_speed_kuka: {:.2} ms per read of {}",
-        per.as_secs_f64() * 1e3,
-        p.display()
-    );
-    if !cfg!(debug_assertions) {
-        assert!(per.as_millis() < 50, "parsing took {per:?}");
-    }
-}
