@@ -1,7 +1,7 @@
 """Helpers shared by the measurement scripts in this directory (imported by them; not a
 script itself): the repository paths, running the release `dynamocap`, editing one key of a
-configuration text, `dynamocap model eval` on a list of states, the model's own torque error
-along a trial's ground-truth motion, and a trial's IMU-block NIS."""
+configuration text, `dynamocap model eval` on a list of states, and the model's own torque
+error along a trial's ground-truth motion (`dynamocap model torque-floor`)."""
 import json
 import os
 import re
@@ -47,23 +47,11 @@ def model_eval(model_dir, states):
         os.unlink(path)
 
 
-def inverse_dynamics_error(model_dir, rows, joints, window=5):
-    """The URDF's inverse dynamics along a trial's ground-truth motion (encoder q, qd; qdd by
-    central differences of qd over +-window samples) minus its `tau` columns: (the sample
-    indices used, per joint the list of errors, per joint the gravity torque G(q) at them)."""
-    n = len(joints)
-    t = [float(r["t"]) for r in rows]
-    q = [[float(r[f"{j}.q"]) for j in joints] for r in rows]
-    qd = [[float(r[f"{j}.qd"]) for j in joints] for r in rows]
-    tau = [[float(r[f"{j}.tau"]) for j in joints] for r in rows]
-    ks = range(window, len(rows) - window)
-    dyn = model_eval(model_dir, [{"q": q[k], "qd": qd[k], "tau": [0.0] * n} for k in ks])["samples"]
-    grav = model_eval(model_dir, [{"q": q[k], "qd": [0.0] * n, "tau": [0.0] * n} for k in ks])["samples"]
-    err = [[] for _ in joints]
-    for s, k in zip(dyn, ks):
-        dt = t[k + window] - t[k - window]
-        qdd = [(qd[k + window][i] - qd[k - window][i]) / dt for i in range(n)]
-        for i in range(n):
-            tid = sum(s["M"][i][c] * qdd[c] for c in range(n)) + s["bias"][i]
-            err[i].append(tid - tau[k][i])
-    return list(ks), err, [[g["bias"][i] for g in grav] for i in range(n)]
+def torque_floor(model_dir, trial, window=5, per_sample=False):
+    """`dynamocap model torque-floor` (JSON) on a trial CSV: the model's own torque error
+    along the trial's ground-truth motion (qdd by central differences of qd over +-window
+    samples), per joint; with `per_sample` also every sample's error and the model's gravity
+    torque G(q) (see `dynamocap model torque-floor --help`)."""
+    args = [BIN, "model", "torque-floor", "--model-dir", model_dir, "--trial", trial,
+            "--window", str(window)]
+    return json.loads(sh(args + (["--per-sample"] if per_sample else [])))

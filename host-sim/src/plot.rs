@@ -289,38 +289,18 @@ fn draw_all<DB: DrawingBackend>(
         EST_COLOR.mix(0.22).filled(),
     ))
     .map_err(e)?;
-    top.draw(&PathElement::new(
-        vec![(x, y), (x + 34, y)],
-        EST_COLOR.stroke_width(2),
-    ))
-    .map_err(e)?;
-    top.draw(&Text::new(
-        "estimate ±2σ",
-        (x + 42, y - 10),
-        legend_font.clone(),
-    ))
-    .map_err(e)?;
-    x += 190;
-    top.draw(&PathElement::new(
-        vec![(x, y), (x + 34, y)],
-        EST_COLOR.stroke_width(2),
-    ))
-    .map_err(e)?;
-    top.draw(&Text::new(
-        "estimate",
-        (x + 42, y - 10),
-        legend_font.clone(),
-    ))
-    .map_err(e)?;
-    if truth.is_some() {
-        x += 160;
-        top.draw(&PathElement::new(
-            vec![(x, y), (x + 34, y)],
-            TRUTH_COLOR.stroke_width(1),
-        ))
-        .map_err(e)?;
-        top.draw(&Text::new("ground truth", (x + 42, y - 10), legend_font))
+    // a legend entry: a line sample and its label
+    let entry = |x: i32, style: ShapeStyle, label: &str| -> Result<(), String> {
+        top.draw(&PathElement::new(vec![(x, y), (x + 34, y)], style))
             .map_err(e)?;
+        top.draw(&Text::new(label, (x + 42, y - 10), legend_font.clone()))
+            .map_err(e)
+    };
+    entry(x, EST_COLOR.stroke_width(2), "estimate ±2σ")?;
+    x += 190;
+    entry(x, EST_COLOR.stroke_width(2), "estimate")?;
+    if truth.is_some() {
+        entry(x + 160, TRUTH_COLOR.stroke_width(1), "ground truth")?;
     }
     let cells = body.split_evenly((table.joint_names.len(), 2));
     let rad2deg = 180.0 / std::f64::consts::PI;

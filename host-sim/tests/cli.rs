@@ -192,17 +192,10 @@ fn run_kuka_trial_json_and_opensim_round_trip() {
 #[test]
 fn run_simulated_kuka_track_table() {
     let Some(sh) = shared() else { return };
-    let o = run(
-        &[
-            "run",
-            "--model-dir",
-            s(&sh.join("data/kuka_iiwa7")),
-            "--trial",
-            s(&sh.join("sim/kuka_iiwa7_track.csv")),
-            "--format",
-            "json",
-        ],
-        None,
+    let o = run_on(
+        &sh.join("data/kuka_iiwa7"),
+        &sh.join("sim/kuka_iiwa7_track.csv"),
+        &["--format", "json"],
     );
     let v = check_run_json(&ok(&o), &KUKA_JOINTS);
     // exact ground truth and a matching model: joints 2..6 are well observed
@@ -213,17 +206,10 @@ fn run_simulated_kuka_track_table() {
             v["rmsd_after_1s"][j]
         );
     }
-    let o = run(
-        &[
-            "run",
-            "--model-dir",
-            s(&sh.join("data/kuka_iiwa7")),
-            "--trial",
-            s(&sh.join("sim/kuka_iiwa7_track.csv")),
-            "--precision",
-            "f32",
-        ],
-        None,
+    let o = run_on(
+        &sh.join("data/kuka_iiwa7"),
+        &sh.join("sim/kuka_iiwa7_track.csv"),
+        &["--precision", "f32"],
     );
     let out = ok(&o);
     assert!(

@@ -282,95 +282,31 @@ pub fn check_reference<M: DynamicsModel<f64>>(
     }
 }
 
-/// The accuracy issue's bounds for a run with the calibrated registration, IMU only, on
-/// recorded trial `trial` of `model` (`kuka_iiwa7` or `pendulum3`), as (met, description)
-/// per check: KUKA q mean at most 1.0 deg, every joint at most the larger of the paper's and
-/// 2.0 deg, torque at most the paper's on every joint; pendulum every joint at most the larger
-/// of the paper's and the authors'-filter value. Numbers from `refs` (a data README's table,
-/// else built in); for a trial without them (a held-back trial whose README does not list
-/// it) only the bounds that need none are checked: the KUKA mean and 2.0 deg per joint.
+/// [`dynamocap_host::bounds::calibrated_bounds`] as (met, description) per check.
 pub fn calibrated_bounds(
     model: &str,
     trial: u32,
     r: &[dynamocap_host::pipeline::JointRmsd],
     refs: &dynamocap_host::reference_numbers::References,
 ) -> Vec<(bool, String)> {
-    let paper = refs.paper(model, trial).unwrap_or_default();
-    let authors = refs.authors(model, trial).unwrap_or_default();
-    let at = |v: Option<&[f64]>, j: usize| v.and_then(|v| v.get(j).copied());
-    let mut out = Vec::new();
-    if model == "kuka_iiwa7" {
-        let mean = r.iter().map(|j| j.q_deg).sum::<f64>() / r.len() as f64;
-        out.push((mean <= 1.0, format!("mean q {mean:.3} deg vs 1.0")));
-        for (k, j) in r.iter().enumerate() {
-            let b = at(paper.values(true), k).unwrap_or(0.0).max(2.0);
-            out.push((
-                j.q_deg <= b,
-                format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
-            ));
-            if let Some(p) = at(paper.values(false), k) {
-                out.push((
-                    j.tau_nm <= p,
-                    format!("{} tau {:.3} N m vs paper {p}", j.joint, j.tau_nm),
-                ));
-            }
-        }
-    } else {
-        for (k, j) in r.iter().enumerate() {
-            let b = match (at(paper.values(true), k), at(authors.values(true), k)) {
-                (Some(p), Some(a)) => p.max(a),
-                (Some(v), None) | (None, Some(v)) => v,
-                (None, None) => continue,
-            };
-            out.push((
-                j.q_deg <= b,
-                format!("{} q {:.3} deg vs {b}", j.joint, j.q_deg),
-            ));
-        }
-    }
-    out
+    dynamocap_host::bounds::calibrated_bounds(model, trial, r, refs)
+        .into_iter()
+        .map(|c| (c.met, c.text))
+        .collect()
 }
 
 /// The torque error of the model itself on a recorded trial, per joint (N m RMS, joint order
-/// of the model): the inverse dynamics of the ground-truth motion (q, qd; qdd by central
-/// differences of qd over +-5 samples) against the trial's `tau` columns, over the samples at
-/// or after `t_from` (s from the trial's start). An estimate built on this model reaches
-/// below it on a joint only where its own errors happen to cancel the model's. The same
-/// computation as `scripts/torque-floor`.
+/// of the model), over the samples at or after `t_from` (s from the trial's start): see
+/// [`dynamocap_host::torque_floor`] (what `dynamocap model torque-floor` prints).
 pub fn model_torque_floor(
     model_dir: &std::path::Path,
     trial: &dynamocap_host::io::Trial,
     t_from: f64,
 ) -> Vec<f64> {
-    use dynamocap_codegen::{load_model_dir, HostModel, LoadOptions};
-    let loaded = load_model_dir(model_dir, LoadOptions::default()).expect("model loads");
-    let names = loaded.joint_names();
-    let truth: Vec<_> = names
-        .iter()
-        .map(|j| trial.joint_truth(j).unwrap().expect("ground-truth columns"))
-        .collect();
-    let n = names.len();
-    let t = trial.t();
-    let mut model = HostModel::<f64>::from_loaded(&loaded);
-    let (mut q, mut qd, mut qdd, mut tau) =
-        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let (mut sum, mut count) = (vec![0.0; n], 0usize);
-    let w = 5;
-    for k in w..t.len().saturating_sub(w) {
-        if t[k] < t[0] + t_from {
-            continue;
-        }
-        let dt = t[k + w] - t[k - w];
-        for (i, j) in truth.iter().enumerate() {
-            q[i] = j.q[k];
-            qd[i] = j.qd[k];
-            qdd[i] = (j.qd[k + w] - j.qd[k - w]) / dt;
-        }
-        model.inverse_dynamics(&q, &qd, &qdd, &mut tau).unwrap();
-        for (i, j) in truth.iter().enumerate() {
-            sum[i] += (tau[i] - j.tau[k]).powi(2);
-        }
-        count += 1;
-    }
-    sum.iter().map(|s| (s / count as f64).sqrt()).collect()
+    use dynamocap_host::torque_floor::{torque_errors, DEFAULT_WINDOW};
+    let loaded =
+        dynamocap_codegen::load_model_dir(model_dir, Default::default()).expect("model loads");
+    torque_errors(&loaded, trial, t_from, DEFAULT_WINDOW)
+        .expect("ground-truth columns")
+        .rms()
 }

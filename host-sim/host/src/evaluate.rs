@@ -6,11 +6,11 @@
 use std::path::{Path, PathBuf};
 
 use crate::config::RunConfig;
-use crate::error::{Error as CliError, Result as CliResult};
-use crate::inputs::{check_model_matches_trial, load_model, read_trial, warn};
+use crate::error::{Error, Result};
+use crate::inputs::{check_model_matches_trial, load_model, read_trial};
 use crate::io::Trial;
+use crate::observer::{Observer, Quiet};
 use crate::pipeline::{first_sample_pose, Precision, RunOptions};
-use crate::progress::Progress;
 use crate::score::{run_with_progress, RmsdSet};
 use dynamocap_codegen::LoadedModel;
 
@@ -57,18 +57,20 @@ pub struct Entry {
 }
 
 impl Entry {
-    /// The entry of one run: its scores and base tilt, or why it failed (said as a warning).
+    /// The entry of one run: its scores and base tilt, or why it failed (said as a warning
+    /// to `observer`).
     pub fn new(
         model: &str,
         trial: u32,
         set: MeasurementSet,
         calibrated: bool,
-        result: CliResult<(RmsdSet, Option<f64>)>,
+        result: Result<(RmsdSet, Option<f64>)>,
+        observer: &mut dyn Observer,
     ) -> Self {
         let (rmsd, gravity_tilt_deg, error) = match result {
             Ok((rmsd, tilt)) => (rmsd, tilt, None),
             Err(e) => {
-                warn(format!("{e}; the other runs go on"));
+                observer.warning(&format!("{e}; the other runs go on"));
                 let none = RmsdSet {
                     whole: None,
                     after_1s: None,
@@ -90,9 +92,8 @@ impl Entry {
 }
 
 /// Trial files `trial_N.csv` of a directory, sorted by N.
-pub fn trial_files(dir: &Path) -> CliResult<Vec<(u32, PathBuf)>> {
-    let rd =
-        std::fs::read_dir(dir).map_err(|e| CliError::bad(format!("{}: {e}", dir.display())))?;
+pub fn trial_files(dir: &Path) -> Result<Vec<(u32, PathBuf)>> {
+    let rd = std::fs::read_dir(dir).map_err(|e| Error::bad(format!("{}: {e}", dir.display())))?;
     let mut v = Vec::new();
     for e in rd.flatten() {
         let name = e.file_name().to_string_lossy().to_string();
@@ -108,14 +109,19 @@ pub fn trial_files(dir: &Path) -> CliResult<Vec<(u32, PathBuf)>> {
     Ok(v)
 }
 
-/// The configuration for a model directory name.
-pub fn model_config(config_dir: Option<&Path>, name: &str) -> CliResult<RunConfig> {
+/// The configuration for a model directory name: `<config_dir>/<name>.toml`, else (with a
+/// warning to `observer` when `config_dir` is given) the shipped one.
+pub fn model_config(
+    config_dir: Option<&Path>,
+    name: &str,
+    observer: &mut dyn Observer,
+) -> Result<RunConfig> {
     if let Some(d) = config_dir {
         let p = d.join(format!("{name}.toml"));
         if p.is_file() {
-            return RunConfig::read(&p).map_err(|e| CliError::bad(e.to_string()));
+            return RunConfig::read(&p).map_err(|e| Error::bad(e.to_string()));
         }
-        warn(format!(
+        observer.warning(&format!(
             "{}: not found; using the shipped configuration for \"{name}\"",
             p.display()
         ));
@@ -153,14 +159,25 @@ fn config_for(base: &RunConfig, set: MeasurementSet) -> RunConfig {
     c
 }
 
-/// Evaluates every model and trial under `data`.
+/// Evaluates every model and trial under `data` (its warnings and progress are dropped: see
+/// [`evaluate_all_reporting`]).
 pub fn evaluate_all(
     data: &Path,
     config_dir: Option<&Path>,
     precision: Precision,
-) -> CliResult<Vec<Entry>> {
-    let rd =
-        std::fs::read_dir(data).map_err(|e| CliError::bad(format!("{}: {e}", data.display())))?;
+) -> Result<Vec<Entry>> {
+    evaluate_all_reporting(data, config_dir, precision, &mut Quiet)
+}
+
+/// [`evaluate_all`] with its warnings (a run that failed, a missing configuration or trial)
+/// and its progress (one step per trial, as the task `evaluate`) going to `observer`.
+pub fn evaluate_all_reporting(
+    data: &Path,
+    config_dir: Option<&Path>,
+    precision: Precision,
+    observer: &mut dyn Observer,
+) -> Result<Vec<Entry>> {
+    let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
     let mut models: Vec<PathBuf> = rd
         .flatten()
         .map(|e| e.path())
@@ -168,7 +185,7 @@ pub fn evaluate_all(
         .collect();
     models.sort();
     if models.is_empty() {
-        return Err(CliError::bad(format!(
+        return Err(Error::bad(format!(
             "{}: no model directory (<model>/model.toml) found",
             data.display()
         )));
@@ -181,38 +198,50 @@ pub fn evaluate_all(
             .unwrap_or_default();
         let trials = trial_files(dir)?;
         if trials.is_empty() {
-            warn(format!("{}: no trial_N.csv", dir.display()));
+            observer.warning(&format!("{}: no trial_N.csv", dir.display()));
             continue;
         }
         jobs.push((dir.clone(), name, trials));
     }
     let total: usize = jobs.iter().map(|j| j.2.len()).sum();
-    let mut bar = Progress::new("evaluate", total, 1);
+    let progress = |observer: &mut dyn Observer, done| {
+        if total > 0 {
+            observer.progress("evaluate", done, total)
+        }
+    };
     let mut done = 0;
     let mut entries = Vec::new();
     for (dir, name, trials) in jobs {
-        let model = load_model(&dir, false)?;
-        let base = model_config(config_dir, &name)?;
+        let model = load_model(&dir, false, observer)?;
+        let base = model_config(config_dir, &name, observer)?;
         for (n, path) in trials {
-            bar.update(done, total);
-            match read_trial(&path, false).and_then(|trial| {
+            progress(observer, done);
+            match read_trial(&path, false, observer).and_then(|trial| {
                 check_model_matches_trial(&model, &trial, &path, &base, None)?;
                 Ok(trial)
             }) {
                 Ok(trial) => entries.extend(evaluate_trial(
-                    &model, &name, n, &path, &trial, &base, precision,
+                    &model, &name, n, &path, &trial, &base, precision, observer,
                 )),
-                Err(e) => entries.push(Entry::new(&name, n, MeasurementSet::Imu, false, Err(e))),
+                Err(e) => entries.push(Entry::new(
+                    &name,
+                    n,
+                    MeasurementSet::Imu,
+                    false,
+                    Err(e),
+                    observer,
+                )),
             }
             done += 1;
         }
     }
-    bar.update(total, total);
+    progress(observer, total);
     Ok(entries)
 }
 
 /// Every run of one trial (see [`evaluate_all`]); a run that fails is an entry with its
 /// error, and the trial's other runs go on.
+#[allow(clippy::too_many_arguments)]
 fn evaluate_trial(
     model: &LoadedModel,
     name: &str,
@@ -221,6 +250,7 @@ fn evaluate_trial(
     trial: &Trial,
     base: &RunConfig,
     precision: Precision,
+    observer: &mut dyn Observer,
 ) -> Vec<Entry> {
     let opts = RunOptions {
         precision,
@@ -229,20 +259,29 @@ fn evaluate_trial(
     let mut entries = Vec::new();
     for set in measurement_sets(model, trial) {
         let cfg = config_for(base, set);
-        let given = run_with_progress(model, trial, &cfg, &opts, "")
+        let given = run_with_progress(model, trial, &cfg, &opts, false, "", observer)
             .map(|out| (RmsdSet::of(model, trial, &out), None));
-        entries.push(Entry::new(name, n, set, false, given));
+        entries.push(Entry::new(name, n, set, false, given, observer));
         if set == MeasurementSet::Imu {
             // the registration from this trial's IMU data, started at its first-sample pose
-            let calibrated = (|| {
+            let mut calibrated = || {
                 let q0 = first_sample_pose(model, trial, &cfg);
                 let cal = crate::calibrate::calibrate(model, trial, &cfg, q0.as_deref())
-                    .map_err(|e| CliError::bad(format!("{}: calibrate: {e}", path.display())))?;
-                let out = run_with_progress(&cal.apply(model), trial, &cfg, &opts, "")?;
+                    .map_err(|e| Error::bad(format!("{}: calibrate: {e}", path.display())))?;
+                let out = run_with_progress(
+                    &cal.apply(model),
+                    trial,
+                    &cfg,
+                    &opts,
+                    false,
+                    "",
+                    &mut *observer,
+                )?;
                 let tilt = cal.accepted_gravity().map(|g| g.tilt_deg);
                 Ok((RmsdSet::of(model, trial, &out), tilt))
-            })();
-            entries.push(Entry::new(name, n, set, true, calibrated));
+            };
+            let calibrated = calibrated();
+            entries.push(Entry::new(name, n, set, true, calibrated, observer));
         }
     }
     entries

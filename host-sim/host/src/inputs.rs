@@ -5,8 +5,9 @@
 use std::path::Path;
 
 use crate::config::RunConfig;
-use crate::error::{Error as CliError, Result as CliResult};
+use crate::error::{Error, Result};
 use crate::io::Trial;
+use crate::observer::Observer;
 use dynamocap_codegen::{load_model_dir, LoadOptions, LoadedModel};
 
 /// The name of a directory (after resolving `.` and `..`), e.g. `kuka_iiwa7`.
@@ -17,30 +18,25 @@ pub fn dir_name(dir: &Path) -> String {
         .unwrap_or_default()
 }
 
-/// Prints a warning to stderr.
-pub fn warn(msg: impl AsRef<str>) {
-    eprintln!("warning: {}", msg.as_ref());
-}
-
-/// Loads a model directory; load problems are bad input.
-pub fn load_model(dir: &Path, strict: bool) -> CliResult<LoadedModel> {
-    let m =
-        load_model_dir(dir, LoadOptions { strict }).map_err(|e| CliError::bad(e.to_string()))?;
+/// Loads a model directory; load problems are bad input, load warnings (suspicious inertia,
+/// ..) go to `observer` prefixed with the directory.
+pub fn load_model(dir: &Path, strict: bool, observer: &mut dyn Observer) -> Result<LoadedModel> {
+    let m = load_model_dir(dir, LoadOptions { strict }).map_err(|e| Error::bad(e.to_string()))?;
     for w in &m.warnings {
-        warn(format!("{}: {w}", dir.display()));
+        observer.warning(&format!("{}: {w}", dir.display()));
     }
     Ok(m)
 }
 
 /// Reads a trial CSV; a located error on failure. Time stamps that do not increase are a
-/// warning listing their lines (the estimator counts them as time anomalies), or an error
-/// with `strict_time`.
-pub fn read_trial(path: &Path, strict_time: bool) -> CliResult<Trial> {
-    let trial = Trial::read(path).map_err(|e| CliError::bad(locate_header(e)))?;
+/// warning to `observer` listing their lines (the estimator counts them as time anomalies),
+/// or an error with `strict_time`.
+pub fn read_trial(path: &Path, strict_time: bool, observer: &mut dyn Observer) -> Result<Trial> {
+    let trial = Trial::read(path).map_err(|e| Error::bad(locate_header(e)))?;
     let problems = trial.check_time();
     if !problems.is_empty() {
         if strict_time {
-            return Err(CliError::bad(
+            return Err(Error::bad(
                 trial
                     .require_monotonic_time()
                     .err()
@@ -58,7 +54,7 @@ pub fn read_trial(path: &Path, strict_time: bool) -> CliResult<Trial> {
         } else {
             String::new()
         };
-        warn(format!(
+        observer.warning(&format!(
             "{}: {} time stamp{} not after the previous one, on line{} {}{more}; the estimator \
              counts them as time anomalies (use --strict-time to refuse such a trial)",
             path.display(),
@@ -93,7 +89,7 @@ pub const MODEL_DIR_CONFIG: &str = "filter.toml";
 /// directory has one (calibrate writes the configuration it used beside its model.toml, so a
 /// calibrated directory keeps its system's settings whatever it is called), else the shipped
 /// one for the directory's name.
-pub fn default_config(model_dir: &Path) -> CliResult<RunConfig> {
+pub fn default_config(model_dir: &Path) -> Result<RunConfig> {
     let p = model_dir.join(MODEL_DIR_CONFIG);
     if p.is_file() {
         return read_config(Some(&p));
@@ -101,10 +97,19 @@ pub fn default_config(model_dir: &Path) -> CliResult<RunConfig> {
     crate::shipped::parse_shipped(&dir_name(model_dir))
 }
 
+/// The configuration of `config` when given, else the model directory's default (see
+/// [`default_config`]).
+pub fn config_or_default(config: Option<&Path>, model_dir: &Path) -> Result<RunConfig> {
+    match config {
+        Some(p) => read_config(Some(p)),
+        None => default_config(model_dir),
+    }
+}
+
 /// Reads a filter configuration file (`None`: the built-in defaults).
-pub fn read_config(path: Option<&Path>) -> CliResult<RunConfig> {
+pub fn read_config(path: Option<&Path>) -> Result<RunConfig> {
     match path {
-        Some(p) => RunConfig::read(p).map_err(|e| CliError::bad(e.to_string())),
+        Some(p) => RunConfig::read(p).map_err(|e| Error::bad(e.to_string())),
         None => Ok(RunConfig::default()),
     }
 }
@@ -117,7 +122,7 @@ pub fn check_model_matches_trial(
     trial_path: &Path,
     cfg: &RunConfig,
     cfg_path: Option<&Path>,
-) -> CliResult {
+) -> Result {
     let model_toml = model.dir.join("model.toml");
     let trial_imus = trial.imu_names();
     let unknown: Vec<&String> = trial_imus
@@ -147,7 +152,7 @@ pub fn check_model_matches_trial(
                         if unknown.len() == 1 { "is" } else { "are" }
                     )
                 };
-                return Err(CliError::bad(format!(
+                return Err(Error::bad(format!(
                     "{}:1: the model {} has IMU \"{}\" but the trial has no column \"{}.gyr_x\" (nor the rest of its block){hint}; \
                      use the model directory the trial was recorded with",
                     trial_path.display(),
@@ -156,7 +161,7 @@ pub fn check_model_matches_trial(
                     s.name
                 )));
             }
-            Err(e) => return Err(CliError::bad(locate_header(e))),
+            Err(e) => return Err(Error::bad(locate_header(e))),
         }
     }
     if cfg.measurements.markers {
@@ -164,7 +169,7 @@ pub fn check_model_matches_trial(
             match trial.marker(&s.name) {
                 Ok(Some(_)) => {}
                 Ok(None) => {
-                    return Err(CliError::bad(format!(
+                    return Err(Error::bad(format!(
                         "{}:1: measurements.markers = true, but the trial has no column \"{}.x\" for marker \"{}\" of {}",
                         trial_path.display(),
                         s.name,
@@ -172,7 +177,7 @@ pub fn check_model_matches_trial(
                         model_toml.display()
                     )))
                 }
-                Err(e) => return Err(CliError::bad(locate_header(e))),
+                Err(e) => return Err(Error::bad(locate_header(e))),
             }
         }
     }
@@ -180,7 +185,7 @@ pub fn check_model_matches_trial(
         for j in &model.joint_info {
             let c = format!("{}.q", j.name);
             if !trial.has_column(&c) {
-                return Err(CliError::bad(format!(
+                return Err(Error::bad(format!(
                     "{}:1: measurements.encoders = true, but the trial has no column \"{c}\" (joint of {})",
                     trial_path.display(),
                     model_toml.display()
@@ -191,8 +196,8 @@ pub fn check_model_matches_trial(
     if let Ok(crate::config::ZeroTorqueMode::Flag(c)) =
         crate::config::ZeroTorqueMode::parse(&cfg.measurements.zero_torque)
     {
-        trial.flag(&c).map_err(|e| CliError::bad(e.to_string()))?.ok_or_else(|| {
-            CliError::bad(format!(
+        trial.flag(&c).map_err(|e| Error::bad(e.to_string()))?.ok_or_else(|| {
+            Error::bad(format!(
                 "{}:1: measurements.zero_torque = \"flag:{c}\", but the trial has no column \"{c}\"",
                 trial_path.display()
             ))
@@ -203,7 +208,7 @@ pub fn check_model_matches_trial(
             let loc = cfg_path
                 .map(|p| locate_in_toml(p, &format!("noise.imu.{name}")))
                 .unwrap_or_else(|| "configuration".into());
-            return Err(CliError::bad(format!(
+            return Err(Error::bad(format!(
                 "{loc}: [noise.imu.{name}]: the model {} has no IMU \"{name}\" (its IMUs: {})",
                 model_toml.display(),
                 model.imu_names().join(", ")

@@ -4,11 +4,13 @@
 //! tuning, simulation, trial and estimates input/output, OpenSim export and scoring.
 //!
 //! No argument parsing and no terminal output live here: the `dynamocap` binary
-//! (`host-sim/src`) parses arguments, formats results and draws plots on top of this crate.
+//! (`host-sim/src`) parses arguments, formats results and draws plots on top of this crate's
+//! [`workflow`]s, and prints the warnings and progress they hand to an [`observer::Observer`].
 #![warn(missing_docs)]
 // Index loops mirror the per-axis / per-joint algebra they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod bounds;
 pub mod calibrate;
 pub mod config;
 pub mod error;
@@ -17,11 +19,13 @@ pub mod init;
 pub mod inputs;
 pub mod io;
 pub mod jobs;
+pub mod observer;
 pub mod pipeline;
-pub mod progress;
 pub mod reference_numbers;
 pub mod score;
 pub mod shipped;
 pub mod simulate;
 pub mod testing;
+pub mod torque_floor;
 pub mod tune;
+pub mod workflow;

@@ -1,12 +1,14 @@
 //! A run's results for its outputs: RMSD against the trial's ground truth over the scoring
 //! windows, the estimates table with its per-step diagnostics, the trial's duration; and one
-//! run with a progress line.
+//! run reporting its progress.
 
 use crate::config::RunConfig;
-use crate::error::{Error as CliError, Result as CliResult};
+use crate::error::{Error, Result};
 use crate::io::{EstimatesTable, Trial};
-use crate::pipeline::{rmsd, run_trial_with_progress, JointRmsd, RunOptions, RunOutput};
-use crate::progress::Progress;
+use crate::observer::Observer;
+use crate::pipeline::{
+    rmsd, run_trial_smoothed, run_trial_with_progress, JointRmsd, RunOptions, RunOutput,
+};
 use dynamocap_codegen::LoadedModel;
 
 /// RMSD per joint over the whole trial, without its first second, and over the
@@ -128,17 +130,33 @@ pub fn nan_cells_per_row(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) ->
         .collect()
 }
 
-/// Runs one trial with a progress line on a terminal.
+/// Trials shorter than this (samples) report no progress: they take a moment.
+pub const RUN_PROGRESS_MIN_SAMPLES: usize = 20_000;
+
+/// Runs one trial (followed by the fixed-interval smoother with `smooth`), reporting the
+/// progress of a long trial to `observer` as the task `label`.
 pub fn run_with_progress(
     model: &LoadedModel,
     trial: &Trial,
     cfg: &RunConfig,
     opts: &RunOptions,
+    smooth: bool,
     label: &str,
-) -> CliResult<RunOutput> {
-    let mut bar = Progress::new(label, trial.len(), 20_000);
-    run_trial_with_progress(model, trial, cfg, opts, &mut |d, t| bar.update(d, t))
-        .map_err(|e| CliError::bad(format!("{}: {e}", trial_label(trial))))
+    observer: &mut dyn Observer,
+) -> Result<RunOutput> {
+    let shown = trial.len() >= RUN_PROGRESS_MIN_SAMPLES;
+    let mut progress = |done, total| {
+        if shown {
+            observer.progress(label, done, total)
+        }
+    };
+    let run = if smooth {
+        run_trial_smoothed
+    } else {
+        run_trial_with_progress
+    };
+    run(model, trial, cfg, opts, &mut progress)
+        .map_err(|e| Error::bad(format!("{}: {e}", trial_label(trial))))
 }
 
 /// The trial's path for messages, or "trial" for one made in memory.

@@ -2,7 +2,7 @@
 //! tuned, and a default), and any configuration written back as fully commented TOML.
 
 use crate::config::{InitialPose, RunConfig};
-use crate::error::{Error as CliError, Result as CliResult};
+use crate::error::{Error, Result};
 
 /// The shipped configuration for the KUKA iiwa 7 trials (`host-sim/configs/kuka_iiwa7.toml`).
 pub const KUKA_IIWA7_TOML: &str = include_str!("../../configs/kuka_iiwa7.toml");
@@ -23,9 +23,9 @@ pub fn shipped_config(model_dir_name: &str) -> (&'static str, &'static str) {
 }
 
 /// Parses a shipped configuration (a failure is a bug: they are tested).
-pub fn parse_shipped(model_dir_name: &str) -> CliResult<RunConfig> {
+pub fn parse_shipped(model_dir_name: &str) -> Result<RunConfig> {
     let (text, name) = shipped_config(model_dir_name);
-    RunConfig::parse(text).map_err(|e| CliError::internal(format!("{name} (built in): {e}")))
+    RunConfig::parse(text).map_err(|e| Error::internal(format!("{name} (built in): {e}")))
 }
 
 fn f(v: f64) -> String {

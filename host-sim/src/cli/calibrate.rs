@@ -2,8 +2,9 @@
 
 use std::path::PathBuf;
 
-use super::{check_model_matches_trial, load_model, read_config, read_trial, CliError, CliResult};
-pub use dynamocap_host::calibrate::imu_only;
+use super::terminal::Stderr;
+use dynamocap_host::error::Result;
+use dynamocap_host::workflow::calibrate::{calibrate_to_dir, CalibrateRequest};
 
 /// Shown at the end of `dynamocap calibrate --help`.
 pub const AFTER_HELP: &str = "\
@@ -53,69 +54,21 @@ pub struct CalibrateArgs {
 }
 
 /// `dynamocap calibrate`.
-pub fn calibrate(a: &CalibrateArgs) -> CliResult {
-    let model = load_model(&a.model_dir, false)?;
-    let full = read_trial(&a.trial, a.strict_time)?;
-    // the configuration as given: calibrate uses its IMU measurements only, and it is written
-    // beside the calibrated model.toml
-    let cfg = match &a.config {
-        Some(p) => read_config(Some(p))?,
-        None => super::default_config(&a.model_dir)?,
+pub fn calibrate(a: &CalibrateArgs, stderr: &mut Stderr) -> Result {
+    let req = CalibrateRequest {
+        model_dir: &a.model_dir,
+        trial: &a.trial,
+        out: &a.out,
+        q0: a.q0.as_deref(),
+        config: a.config.as_deref(),
+        strict_time: a.strict_time,
     };
-    let imu_cfg = dynamocap_host::calibrate::imu_measurements_only(&cfg);
-    check_model_matches_trial(&model, &full, &a.trial, &imu_cfg, a.config.as_deref())?;
-    let trial = imu_only(&full, &model.imu_names())?;
-    drop(full);
-    if let Some(q) = &a.q0 {
-        if q.len() != model.dof() {
-            return Err(CliError::bad(format!(
-                "--q0 has {} values, the model has {} joints ({})",
-                q.len(),
-                model.dof(),
-                model.joint_names().join(", ")
-            )));
-        }
-    }
-    if a.out.exists() && !a.out.is_dir() {
-        return Err(CliError::bad(format!(
-            "--out {}: exists and is not a directory",
-            a.out.display()
-        )));
-    }
-    let cal = dynamocap_host::calibrate::calibrate(&model, &trial, &cfg, a.q0.as_deref())
-        .map_err(|e| CliError::bad(format!("{}: {e}", a.trial.display())))?;
-    // write into a temporary directory inside OUT_DIR, then move the files into place
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| CliError::bad(format!("{}: {e}", a.out.display())))?;
-    let tmp = a.out.join(format!(".calibrate.{}.tmp", std::process::id()));
-    let result = (|| -> CliResult {
-        dynamocap_host::calibrate::write_calibrated_model(&model, &cal, &tmp)
-            .map_err(|e| CliError::bad(e.to_string()))?;
-        let header = format!(
-            "Filter configuration written by `dynamocap calibrate` with this calibrated model\n(from {}); `dynamocap run --model-dir` on this directory uses it by default.",
-            match &a.config {
-                Some(p) => p.display().to_string(),
-                None => format!("the default for {}", a.model_dir.display()),
-            }
-        );
-        let text = super::config_cmd::commented_config(&cfg, &model.imu_names(), &header);
-        let dst = tmp.join(dynamocap_host::inputs::MODEL_DIR_CONFIG);
-        std::fs::write(&dst, text).map_err(|e| CliError::bad(format!("{}: {e}", dst.display())))?;
-        let entries = std::fs::read_dir(&tmp)
-            .map_err(|e| CliError::internal(format!("{}: {e}", tmp.display())))?;
-        for e in entries.flatten() {
-            let dest = a.out.join(e.file_name());
-            std::fs::rename(e.path(), &dest)
-                .map_err(|err| CliError::bad(format!("{}: {err}", dest.display())))?;
-        }
-        Ok(())
-    })();
-    let _ = std::fs::remove_dir_all(&tmp);
-    result?;
+    let calibrated = calibrate_to_dir(&req, stderr)?;
+    let cal = &calibrated.calibration;
     println!(
         "registration calibrated from {} ({} samples; IMU columns only)",
         a.trial.display(),
-        trial.len()
+        calibrated.samples
     );
     println!(
         "start pose (rad): [{}]",

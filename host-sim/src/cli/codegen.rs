@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
-use super::{load_model, CliError, CliResult, Staged};
+use super::terminal::Stderr;
+use dynamocap_host::error::Result;
+use dynamocap_host::workflow::emit::emit_to_file;
 
 /// Shown at the end of `dynamocap codegen --help`.
 pub const AFTER_HELP: &str = "\
@@ -28,34 +30,8 @@ pub struct CodegenArgs {
 }
 
 /// `dynamocap codegen`.
-pub fn codegen(a: &CodegenArgs) -> CliResult {
-    let model = load_model(&a.model_dir, false)?;
-    let type_name = match &a.type_name {
-        Some(t) => {
-            let ok = t.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
-                && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-            if !ok {
-                return Err(CliError::bad(format!("--type-name {t:?}: not a Rust type name (letters, digits, _; starting with a letter)")));
-            }
-            t.clone()
-        }
-        None => {
-            let dir = a
-                .model_dir
-                .canonicalize()
-                .unwrap_or_else(|_| a.model_dir.clone());
-            let name = dir
-                .file_name()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_default();
-            dynamocap_codegen::emit::type_name_for(&name)
-        }
-    };
-    let code = dynamocap_codegen::emit::emit_rust(&model, &type_name);
-    let mut staged = Staged::new();
-    let tmp = staged.stage(&a.out)?;
-    std::fs::write(&tmp, code).map_err(|e| CliError::bad(format!("{}: {e}", a.out.display())))?;
-    staged.commit()?;
+pub fn codegen(a: &CodegenArgs, stderr: &mut Stderr) -> Result {
+    let (model, type_name) = emit_to_file(&a.model_dir, a.type_name.as_deref(), &a.out, stderr)?;
     println!(
         "wrote {} (type {type_name}, {} joints, {} sensor outputs)",
         a.out.display(),

@@ -1,10 +1,11 @@
-//! `dynamocap config`: a starting filter configuration (commented TOML) for a model; and
+//! `dynamocap config`: a starting filter configuration (commented TOML) for a model, from
 //! the configurations shipped in `host-sim/configs/`.
 
 use std::path::PathBuf;
 
-use super::{load_model, CliResult};
-pub use dynamocap_host::shipped::{commented_config, parse_shipped, shipped_config};
+use super::terminal::Stderr;
+use dynamocap_host::error::Result;
+use dynamocap_host::workflow::starting_config::starting_config;
 
 /// Shown at the end of `dynamocap config --help`.
 pub const AFTER_HELP: &str = "\
@@ -23,18 +24,7 @@ pub struct ConfigArgs {
 }
 
 /// `dynamocap config`.
-pub fn config(a: &ConfigArgs) -> CliResult {
-    let model = load_model(&a.model_dir, false)?;
-    let dir_name = super::dir_name(&a.model_dir);
-    let (_, shipped_name) = shipped_config(&dir_name);
-    let cfg = parse_shipped(&dir_name)?;
-    let header = format!(
-        "Filter configuration for model \"{}\" ({}), from {shipped_name}.\n\
-         Use with: dynamocap run --model-dir {} --trial TRIAL.csv --config THIS.toml",
-        model.name,
-        a.model_dir.display(),
-        a.model_dir.display()
-    );
-    print!("{}", commented_config(&cfg, &model.imu_names(), &header));
+pub fn config(a: &ConfigArgs, stderr: &mut Stderr) -> Result {
+    print!("{}", starting_config(&a.model_dir, stderr)?);
     Ok(())
 }

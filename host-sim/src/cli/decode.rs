@@ -1,11 +1,16 @@
 //! `dynamocap decode`: a hub's link byte stream (COBS frames of postcard-encoded
 //! `EstimateFrame`s with a CRC, see `firmware/src/link.rs`) to an estimates CSV.
+//!
+//! The decoding stays in the binary, not in `dynamocap_host`: it is the firmware crate's
+//! link decoder, and the firmware's build script depends on the host library, so the
+//! library cannot depend on the firmware.
 
 use std::io::Read;
 use std::path::PathBuf;
 
-use super::{CliError, CliResult, Staged};
 use dynamocap_firmware::link::{EstimateFrame, FrameDecoder};
+use dynamocap_host::error::{Error, Result};
+use dynamocap_host::io::staged::Staged;
 use dynamocap_host::io::EstimatesTable;
 
 /// Shown at the end of `dynamocap decode --help`.
@@ -108,15 +113,15 @@ pub fn frames_table(frames: &[EstimateFrame], joints: Vec<String>) -> EstimatesT
 }
 
 /// `dynamocap decode`.
-pub fn decode(a: &DecodeArgs) -> CliResult {
+pub fn decode(a: &DecodeArgs) -> Result {
     let mut staged = Staged::new();
     let tmp = staged.stage(&a.out)?;
     let mut f = std::fs::File::open(&a.input)
-        .map_err(|e| CliError::bad(format!("{}: {e}", a.input.display())))?;
+        .map_err(|e| Error::bad(format!("{}: {e}", a.input.display())))?;
     let d = decode_stream(&mut f, a.frames)
-        .map_err(|e| CliError::bad(format!("{}: {e}", a.input.display())))?;
+        .map_err(|e| Error::bad(format!("{}: {e}", a.input.display())))?;
     let Some(first) = d.frames.first() else {
-        return Err(CliError::bad(format!(
+        return Err(Error::bad(format!(
             "{}: no valid frame in {} bytes ({} corrupt frames); is this a dynamocap link stream?",
             a.input.display(),
             d.bytes,
@@ -127,7 +132,7 @@ pub fn decode(a: &DecodeArgs) -> CliResult {
     let joints = match &a.joints {
         Some(j) => {
             if j.len() != n {
-                return Err(CliError::bad(format!(
+                return Err(Error::bad(format!(
                     "--joints names {} joints, the frames carry {n}",
                     j.len()
                 )));
@@ -139,7 +144,7 @@ pub fn decode(a: &DecodeArgs) -> CliResult {
     let table = frames_table(&d.frames, joints);
     table
         .write_csv(&tmp)
-        .map_err(|e| CliError::bad(format!("{}: {}", a.out.display(), e.message)))?;
+        .map_err(|e| Error::bad(format!("{}: {}", a.out.display(), e.message)))?;
     staged.commit()?;
     let non_monotonic = d.frames.windows(2).filter(|w| w[1].t <= w[0].t).count();
     println!(

@@ -7,8 +7,10 @@ use std::path::PathBuf;
 use serde_json::{json, Value};
 
 use super::run::rmsd_json;
-use super::{CliError, CliResult};
-pub use dynamocap_host::evaluate::{evaluate_all, Entry, MeasurementSet};
+use super::terminal::Stderr;
+use dynamocap_host::bounds::entry_checks;
+use dynamocap_host::error::{Error, Result};
+use dynamocap_host::evaluate::{evaluate_all_reporting, Entry, MeasurementSet};
 use dynamocap_host::pipeline::JointRmsd;
 use dynamocap_host::reference_numbers::{Numbers, References};
 
@@ -33,7 +35,13 @@ numbers built in for the public trials.
 {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..}, \"gravity_tilt_deg\": the base tilt
 calibrate estimated for a calibrated run (estimate.gravity_tilt), else null, \"error\": why the
 run failed, else null}, ..]}. A trial that does not read or match its model, or a calibration
-that stops, fails that run only: the others go on, and the exit status is 2 at the end.";
+that stops, fails that run only: the others go on, and the exit status is 2 at the end.
+
+--bounds (with --format json) adds to every run \"checks\": [{\"window\": \"whole\" | \"after_1s\",
+\"name\", \"value\", \"bound\", \"met\", \"text\"}, ..], the accuracy issue's bounds that the
+recorded-trial tests apply: IMU only, calibrated registration: KUKA mean q <= 1.0 deg, every
+joint q <= max(paper, 2.0 deg) and tau <= paper; pendulum q <= max(paper, authors' filter);
+registration as given: q and tau <= the authors' filter where listed; other runs: [].";
 
 /// Output format of `evaluate`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -59,14 +67,17 @@ pub struct EvaluateArgs {
     /// Arithmetic.
     #[arg(long, value_enum, default_value_t = super::run::PrecisionArg::F64)]
     pub precision: super::run::PrecisionArg,
+    /// With --format json: each run's checks against the accuracy bounds (see below).
+    #[arg(long)]
+    pub bounds: bool,
 }
 
-/// The JSON document.
-pub fn entries_json(entries: &[Entry]) -> Value {
+/// The JSON document; with `bounds`, each run's checks against them.
+pub fn entries_json(entries: &[Entry], bounds: Option<&References>) -> Value {
     let trials: Vec<Value> = entries
         .iter()
         .map(|e| {
-            json!({
+            let mut v = json!({
                 "model": e.model,
                 "trial": e.trial,
                 "measurements": e.measurements.name(),
@@ -75,7 +86,18 @@ pub fn entries_json(entries: &[Entry]) -> Value {
                 "rmsd_after_1s": rmsd_json(&e.rmsd.after_1s),
                 "gravity_tilt_deg": e.gravity_tilt_deg,
                 "error": e.error,
-            })
+            });
+            if let Some(refs) = bounds {
+                let checks: Vec<Value> = entry_checks(e, refs)
+                    .into_iter()
+                    .map(|(window, c)| {
+                        json!({"window": window, "name": c.name, "value": c.value,
+                               "bound": c.bound, "met": c.met, "text": c.text})
+                    })
+                    .collect();
+                v["checks"] = Value::Array(checks);
+            }
+            v
         })
         .collect();
     json!({ "trials": trials })
@@ -199,18 +221,25 @@ pub fn entries_markdown(entries: &[Entry], refs: &References) -> String {
 }
 
 /// `dynamocap evaluate`.
-pub fn evaluate(a: &EvaluateArgs) -> CliResult {
+pub fn evaluate(a: &EvaluateArgs, stderr: &mut Stderr) -> Result {
     let start = std::time::Instant::now();
+    if a.bounds && a.format != EvalFormat::Json {
+        return Err(Error::bad("--bounds goes with --format json"));
+    }
     // read first: a README table that does not read stops before the long runs
-    let refs = References::for_data(&a.data).map_err(CliError::bad)?;
-    let entries = evaluate_all(&a.data, a.config_dir.as_deref(), a.precision.into())?;
+    let refs = References::for_data(&a.data).map_err(Error::bad)?;
+    let (config_dir, precision) = (a.config_dir.as_deref(), a.precision.into());
+    let entries = evaluate_all_reporting(&a.data, config_dir, precision, stderr)?;
     match a.format {
-        EvalFormat::Json => println!("{}", super::to_json_pretty(&entries_json(&entries))),
+        EvalFormat::Json => {
+            let v = entries_json(&entries, a.bounds.then_some(&refs));
+            println!("{}", super::to_json_pretty(&v))
+        }
         EvalFormat::Markdown => print!("{}", entries_markdown(&entries, &refs)),
     }
     let failed: Vec<&Entry> = entries.iter().filter(|e| e.error.is_some()).collect();
     if let Some(first) = failed.first() {
-        return Err(CliError::bad(format!(
+        return Err(Error::bad(format!(
             "{} of {} runs failed (the table has the others); the first: {}",
             failed.len(),
             entries.len(),

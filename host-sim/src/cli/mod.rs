@@ -1,6 +1,6 @@
 //! The `dynamocap` command line: clap types, dispatch, error and exit-code policy, and the
-//! helpers the commands share (loading models, trials and configurations with located
-//! errors, writing outputs atomically, a progress line on a terminal).
+//! formatting helpers the commands share; the work itself is the `dynamocap_host` library's
+//! (its `workflow` modules), whose warnings and progress [`terminal::Stderr`] prints.
 //!
 //! Policy (see `--help`): results go to stdout, messages and warnings to stderr as
 //! `error: ...` / `warning: ...`; exit status 0 on success, 2 for bad input (files, flags,
@@ -12,12 +12,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-pub use dynamocap_host::error::{Error as CliError, Result as CliResult};
-pub use dynamocap_host::inputs::{
-    check_model_matches_trial, default_config, dir_name, load_model, read_config, read_trial, warn,
-};
-pub use dynamocap_host::io::staged::Staged;
-pub use dynamocap_host::progress::Progress;
+use dynamocap_host::error::Result;
+use terminal::Stderr;
 
 pub mod calibrate;
 pub mod codegen;
@@ -28,6 +24,7 @@ pub mod evaluate;
 pub mod model;
 pub mod run;
 pub mod simulate;
+pub mod terminal;
 pub mod tune;
 
 /// Shown at the end of `dynamocap --help`.
@@ -116,7 +113,7 @@ where
             return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
         }
     };
-    match dispatch(cli.command) {
+    match dispatch(cli.command, &mut Stderr::new()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {}", e.message());
@@ -125,18 +122,18 @@ where
     }
 }
 
-/// Runs one parsed command.
-pub fn dispatch(cmd: Command) -> CliResult {
+/// Runs one parsed command; warnings and progress go to `stderr`.
+pub fn dispatch(cmd: Command, stderr: &mut Stderr) -> Result {
     match cmd {
-        Command::Run(a) => run::run(&a),
-        Command::Evaluate(a) => evaluate::evaluate(&a),
-        Command::Simulate(a) => simulate::simulate(&a),
-        Command::Demo(a) => demo::demo(&a),
-        Command::Config(a) => config_cmd::config(&a),
-        Command::Model(m) => model::model(&m),
-        Command::Codegen(a) => codegen::codegen(&a),
-        Command::Calibrate(a) => calibrate::calibrate(&a),
-        Command::Tune(a) => tune::tune(&a),
+        Command::Run(a) => run::run(&a, stderr),
+        Command::Evaluate(a) => evaluate::evaluate(&a, stderr),
+        Command::Simulate(a) => simulate::simulate(&a, stderr),
+        Command::Demo(a) => demo::demo(&a, stderr),
+        Command::Config(a) => config_cmd::config(&a, stderr),
+        Command::Model(m) => model::model(&m, stderr),
+        Command::Codegen(a) => codegen::codegen(&a, stderr),
+        Command::Calibrate(a) => calibrate::calibrate(&a, stderr),
+        Command::Tune(a) => tune::tune(&a, stderr),
         Command::Decode(a) => decode::decode(&a),
     }
 }

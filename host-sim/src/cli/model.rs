@@ -1,13 +1,15 @@
-//! `dynamocap model show` and `dynamocap model eval`.
+//! `dynamocap model show`, `dynamocap model eval` and `dynamocap model torque-floor`.
 
 use std::path::PathBuf;
 
-use serde::Deserialize;
-use serde_json::{json, Map, Value};
+use serde_json::json;
 
-use super::{load_model, CliError, CliResult};
-use dynamocap_codegen::{describe, DerivativeBuffers, HostModel, LoadedModel};
-use dynamocap_estimator::DynamicsModel;
+use super::terminal::Stderr;
+use dynamocap_codegen::describe;
+use dynamocap_host::error::{Error, Result};
+use dynamocap_host::inputs::{load_model, read_trial};
+use dynamocap_host::torque_floor::{torque_errors, DEFAULT_WINDOW};
+use dynamocap_host::workflow::model_eval::eval_states_file;
 
 const SHOW_HELP: &str = "\
 Example:
@@ -25,6 +27,19 @@ STATES.json: {\"states\": [{\"q\": [..], \"qd\": [..], \"tau\": [..]}, ..]} in t
 qdd, matrices as nested row lists d out[i] / d in[j] at [i][j]; rows of dy_* in sensor order (per
 IMU gyro xyz then acc xyz, model.toml order, then per marker xyz).";
 
+const TORQUE_FLOOR_HELP: &str = "\
+Example:
+  dynamocap model torque-floor --model-dir ../shared/data/kuka_iiwa7 \\
+      --trial ../shared/data/kuka_iiwa7/trial_1.csv
+
+The inverse dynamics of the trial's ground-truth motion (q, qd; qdd by central differences of
+qd over +-WINDOW samples) against its `tau` columns, per joint: no estimate built on this model
+can be expected to do much better on a joint. Output: {\"joint_names\": [..],
+\"window\", \"from_s\", \"samples\": samples used, \"joints\": [{\"joint\", \"rms_nm\": the error's RMS,
+\"mean_nm\": its mean, \"torque_rms_nm\": the trial's torque RMS over all samples}, ..]} and with
+--per-sample also \"per_sample\": {\"index\": [sample indices], \"error_nm\": [[per sample] per
+joint], \"gravity_nm\": [[the model's gravity torque G(q) per sample] per joint]}.";
+
 /// `dynamocap model ...`.
 #[derive(clap::Subcommand, Debug, Clone)]
 pub enum ModelCommand {
@@ -34,6 +49,9 @@ pub enum ModelCommand {
     /// Evaluate dynamics, sensors and derivatives at given states (JSON in, JSON out).
     #[command(after_help = EVAL_HELP)]
     Eval(EvalArgs),
+    /// The model's own torque error along a trial's ground-truth motion, per joint (JSON).
+    #[command(after_help = TORQUE_FLOOR_HELP)]
+    TorqueFloor(TorqueFloorArgs),
 }
 
 /// Flags of `model show`.
@@ -58,106 +76,63 @@ pub struct EvalArgs {
     pub states: PathBuf,
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct StatesFile {
-    states: Vec<State>,
-}
-
-#[derive(Deserialize)]
-struct State {
-    q: Vec<f64>,
-    qd: Vec<f64>,
-    tau: Vec<f64>,
+/// Flags of `model torque-floor`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct TorqueFloorArgs {
+    /// Model directory (model.toml + URDF).
+    #[arg(long, value_name = "DIR")]
+    pub model_dir: PathBuf,
+    /// Trial CSV with the joints' `q`, `qd` and `tau` columns.
+    #[arg(long, value_name = "TRIAL.csv")]
+    pub trial: PathBuf,
+    /// Samples on each side of qdd's central difference.
+    #[arg(long, default_value_t = DEFAULT_WINDOW)]
+    pub window: usize,
+    /// Use the samples from this time on, s from the trial's start.
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    pub from: f64,
+    /// Also every sample's error and gravity torque.
+    #[arg(long)]
+    pub per_sample: bool,
 }
 
 /// `dynamocap model ...`.
-pub fn model(cmd: &ModelCommand) -> CliResult {
+pub fn model(cmd: &ModelCommand, stderr: &mut Stderr) -> Result {
     match cmd {
         ModelCommand::Show(a) => {
-            let m = load_model(&a.model_dir, a.strict)?;
+            let m = load_model(&a.model_dir, a.strict, stderr)?;
             print!("{}", describe(&m));
-            Ok(())
         }
         ModelCommand::Eval(a) => {
-            let m = load_model(&a.model_dir, false)?;
-            let text = std::fs::read_to_string(&a.states)
-                .map_err(|e| CliError::bad(format!("{}: {e}", a.states.display())))?;
-            let v = eval_states(&m, &text, &a.states.display().to_string())?;
+            let m = load_model(&a.model_dir, false, stderr)?;
+            let v = eval_states_file(&m, &a.states)?;
             println!(
                 "{}",
-                serde_json::to_string(&v).map_err(|e| CliError::internal(e.to_string()))?
-            );
-            Ok(())
-        }
-    }
-}
-
-fn rows(v: &[f64], cols: usize) -> Value {
-    Value::Array(v.chunks(cols.max(1)).map(|r| json!(r)).collect())
-}
-
-/// Evaluates the states of `text` (the STATES.json document; `name` for messages).
-pub fn eval_states(m: &LoadedModel, text: &str, name: &str) -> CliResult<Value> {
-    let sf: StatesFile = serde_json::from_str(text)
-        .map_err(|e| CliError::bad(format!("{name}:{}:{}: {e}", e.line(), e.column())))?;
-    let n = m.dof();
-    let mut hm = HostModel::<f64>::from_loaded(m);
-    let ny = hm.sensor_len();
-    let mut bufs = DerivativeBuffers::<f64>::new(n, ny);
-    let mut mm = vec![0.0; n * n];
-    let mut bias = vec![0.0; n];
-    let zero = vec![0.0; n];
-    let mut samples = Vec::with_capacity(sf.states.len());
-    for (k, s) in sf.states.iter().enumerate() {
-        for (what, v) in [("q", &s.q), ("qd", &s.qd), ("tau", &s.tau)] {
-            if v.len() != n {
-                return Err(CliError::bad(format!(
-                    "{name}: states[{k}].{what} has {} values, the model has {n} joints ({})",
-                    v.len(),
-                    m.joint_names().join(", ")
-                )));
-            }
-            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(CliError::bad(format!(
-                    "{name}: states[{k}].{what}[{i}] is not finite"
-                )));
-            }
-        }
-        let dyn_err = |e: dynamocap_estimator::DynamicsError| {
-            CliError::bad(format!("{name}: states[{k}]: {e}"))
-        };
-        hm.mass_matrix(&s.q, &mut mm).map_err(dyn_err)?;
-        hm.inverse_dynamics(&s.q, &s.qd, &zero, &mut bias)
-            .map_err(dyn_err)?;
-        hm.derivatives(&s.q, &s.qd, &s.tau, &mut bufs.view())
-            .map_err(dyn_err)?;
-        let mut imu = Map::new();
-        for (i, info) in m.imu_info.iter().enumerate() {
-            let y = &bufs.y[6 * i..6 * i + 6];
-            imu.insert(info.name.clone(), json!({"gyro": &y[..3], "acc": &y[3..]}));
-        }
-        let mut marker = Map::new();
-        let off = 6 * m.imu_info.len();
-        for (i, info) in m.marker_info.iter().enumerate() {
-            marker.insert(
-                info.name.clone(),
-                json!(&bufs.y[off + 3 * i..off + 3 * i + 3]),
+                serde_json::to_string(&v).map_err(|e| Error::internal(e.to_string()))?
             );
         }
-        samples.push(json!({
-            "M": rows(&mm, n),
-            "bias": bias,
-            "qdd": bufs.qdd,
-            "imu": imu,
-            "marker": marker,
-            "dqdd_dq": rows(&bufs.dqdd_dq, n),
-            "dqdd_dqd": rows(&bufs.dqdd_dqd, n),
-            "dqdd_dtau": rows(&bufs.dqdd_dtau, n),
-            "dy_dq": rows(&bufs.dy_dq, n),
-            "dy_dqd": rows(&bufs.dy_dqd, n),
-            "dy_dtau": rows(&bufs.dy_dtau, n),
-        }));
+        ModelCommand::TorqueFloor(a) => torque_floor(a, stderr)?,
     }
-    Ok(json!({"joint_names": m.joint_names(), "samples": samples}))
+    Ok(())
+}
+
+/// `dynamocap model torque-floor`.
+fn torque_floor(a: &TorqueFloorArgs, stderr: &mut Stderr) -> Result {
+    let m = load_model(&a.model_dir, false, stderr)?;
+    let trial = read_trial(&a.trial, false, stderr)?;
+    let e = torque_errors(&m, &trial, a.from, a.window)?;
+    let (rms, mean) = (e.rms(), e.mean());
+    let joints: Vec<_> = (0..e.joints.len())
+        .map(|i| {
+            json!({"joint": e.joints[i], "rms_nm": rms[i], "mean_nm": mean[i],
+                   "torque_rms_nm": e.torque_rms[i]})
+        })
+        .collect();
+    let mut v = json!({"joint_names": e.joints, "window": a.window, "from_s": a.from,
+                       "samples": e.samples.len(), "joints": joints});
+    if a.per_sample {
+        v["per_sample"] = json!({"index": e.samples, "error_nm": e.error, "gravity_nm": e.gravity});
+    }
+    println!("{}", super::to_json_pretty(&v));
+    Ok(())
 }

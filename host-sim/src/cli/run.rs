@@ -5,15 +5,14 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{json, Map, Value};
 
-use super::{
-    check_model_matches_trial, load_model, read_config, read_trial, CliError, CliResult, Format,
-    Progress, Staged,
-};
+use super::terminal::Stderr;
+use super::Format;
+use dynamocap_host::error::{Error, Result};
+use dynamocap_host::io::staged::Staged;
 use dynamocap_host::io::{EstimatesTable, Trial};
 use dynamocap_host::pipeline::{JointRmsd, Precision, RunOptions, RunOutput};
-pub use dynamocap_host::score::{
-    duration, estimates_table, run_with_progress, trial_label, RmsdSet,
-};
+use dynamocap_host::score::{duration, RmsdSet};
+use dynamocap_host::workflow::run::{write_estimates, RunInputs};
 
 /// Shown at the end of `dynamocap run --help`.
 pub const AFTER_HELP: &str = "\
@@ -198,70 +197,45 @@ pub fn speed_text(out: &RunOutput, precision: Precision) -> String {
     )
 }
 
-/// Writes the requested outputs of a run through `staged` (committed by the caller).
+/// Stages the estimates (`out`, `mot`, see [`write_estimates`]) and the plot of `table`
+/// against `trial`'s ground truth (`plot`, a checked file name) in `staged`.
 pub fn write_outputs(
     staged: &mut Staged,
     table: &EstimatesTable,
     trial: &Trial,
-    out: Option<&Path>,
-    mot: Option<&Path>,
-    plot: Option<&Path>,
-) -> CliResult {
-    if let Some(p) = out {
-        let tmp = staged.stage(p)?;
-        table
-            .write_csv(&tmp)
-            .map_err(|e| CliError::bad(format!("{}: {}", p.display(), e.message)))?;
-    }
-    if let Some(p) = mot {
-        let tmp = staged.stage(p)?;
-        dynamocap_host::io::opensim::write_mot_angles(&tmp, table)
-            .map_err(|e| CliError::bad(format!("{}: {}", p.display(), e.message)))?;
-        let sto = p.with_extension("sto");
-        let tmp = staged.stage(&sto)?;
-        dynamocap_host::io::opensim::write_sto_moments(&tmp, table)
-            .map_err(|e| CliError::bad(format!("{}: {}", sto.display(), e.message)))?;
-    }
+    [out, mot, plot]: [Option<&Path>; 3],
+) -> Result {
+    write_estimates(staged, table, out, mot)?;
     if let Some(p) = plot {
-        let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase());
-        if !matches!(ext.as_deref(), Some("png") | Some("svg")) {
-            return Err(CliError::bad(format!(
-                "--plot {}: use a .png or .svg file name",
-                p.display()
-            )));
-        }
         let tmp = staged.stage(p)?;
         let truth = crate::plot::Truth::from_trial(trial);
-        let truth = if truth.joints.is_empty() {
-            None
-        } else {
-            Some(&truth)
-        };
+        let truth = (!truth.joints.is_empty()).then_some(&truth);
         let title = p
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
         crate::plot::plot_estimates_titled(&tmp, table, truth, &title)
-            .map_err(|e| CliError::internal(format!("{}: {e}", p.display())))?;
+            .map_err(|e| Error::internal(format!("{}: {e}", p.display())))?;
     }
     Ok(())
 }
 
 /// `dynamocap run`.
-pub fn run(a: &RunArgs) -> CliResult {
-    let model = load_model(&a.model_dir, false)?;
-    let trial = read_trial(&a.trial, a.strict_time)?;
-    let cfg = match &a.config {
-        Some(p) => read_config(Some(p))?,
-        None => super::default_config(&a.model_dir)?,
-    };
-    check_model_matches_trial(&model, &trial, &a.trial, &cfg, a.config.as_deref())?;
+pub fn run(a: &RunArgs, stderr: &mut Stderr) -> Result {
+    let inputs = RunInputs::read(
+        &a.model_dir,
+        &a.trial,
+        a.config.as_deref(),
+        a.strict_time,
+        false,
+        stderr,
+    )?;
     if let Some(p) = &a.plot {
         let ext = p.extension().map(|e| e.to_string_lossy().to_lowercase());
         if !matches!(ext.as_deref(), Some("png") | Some("svg")) {
-            return Err(CliError::bad(format!(
-                "--plot {}: use a .png or .svg file name",
-                p.display()
+            let p = p.display();
+            return Err(Error::bad(format!(
+                "--plot {p}: use a .png or .svg file name"
             )));
         }
     }
@@ -271,36 +245,13 @@ pub fn run(a: &RunArgs) -> CliResult {
         q0: None,
         hold_out: a.hold_out.clone(),
     };
-    if a.smooth && !a.hold_out.is_empty() {
-        return Err(CliError::bad(
-            "--hold-out scores the filter's own estimates; it does not go with --smooth",
-        ));
-    }
-    let out = if a.smooth {
-        let mut bar = Progress::new("run", trial.len(), 20_000);
-        dynamocap_host::pipeline::run_trial_smoothed(&model, &trial, &cfg, &opts, &mut |d, t| {
-            bar.update(d, t)
-        })
-        .map_err(|e| CliError::bad(format!("{}: {e}", trial_label(&trial))))?
-    } else {
-        run_with_progress(&model, &trial, &cfg, &opts, "run")?
-    };
-    let table = estimates_table(&model, &trial, &cfg, &out);
+    let r = dynamocap_host::workflow::run::run(&inputs, &opts, a.smooth, stderr)?;
+    let (model, trial, out) = (&inputs.model, &inputs.trial, &r.out);
     let mut staged = Staged::new();
-    write_outputs(
-        &mut staged,
-        &table,
-        &trial,
-        a.out.as_deref(),
-        a.mot.as_deref(),
-        a.plot.as_deref(),
-    )?;
+    let files = [a.out.as_deref(), a.mot.as_deref(), a.plot.as_deref()];
+    write_outputs(&mut staged, &r.table, trial, files)?;
     staged.commit()?;
-    let set = RmsdSet::of(&model, &trial, &out);
-    let nan_cells: f64 = table
-        .diagnostic("nan_cells")
-        .map(|c| c.iter().sum())
-        .unwrap_or(0.0);
+    let (set, nan_cells) = (&r.rmsd, r.nan_cells);
     match a.format {
         Format::Json => {
             let secs = out.filter_seconds;
@@ -309,10 +260,10 @@ pub fn run(a: &RunArgs) -> CliResult {
                 "rmsd_after_1s": rmsd_json(&set.after_1s),
                 "steps": out.t.len(),
                 "seconds": secs,
-                "realtime_factor": if secs > 0.0 { duration(&out) / secs } else { 0.0 },
+                "realtime_factor": if secs > 0.0 { duration(out) / secs } else { 0.0 },
                 "skipped_blocks": out.counters.skipped_blocks,
                 "rejected_blocks": out.counters.rejected_blocks,
-                "held_out": held_out_json(&out),
+                "held_out": held_out_json(out),
             });
             println!("{}", super::to_json_pretty(&v));
             if nan_cells > 0.0 {
@@ -326,13 +277,13 @@ pub fn run(a: &RunArgs) -> CliResult {
                 "trial {} ({} samples, {:.2} s); model {} ({}, {})",
                 a.trial.display(),
                 trial.len(),
-                duration(&out),
+                duration(out),
                 a.model_dir.display(),
                 super::plural(model.dof(), "joint"),
                 super::plural(model.imus.len(), "IMU")
             );
-            print!("{}", rmsd_table_text(&set));
-            println!("{}", speed_text(&out, precision));
+            print!("{}", rmsd_table_text(set));
+            println!("{}", speed_text(out, precision));
             let c = &out.counters;
             println!(
                 "blocks skipped {}, rejected {}; time anomalies {}; recoveries {}; NaN measurement cells {nan_cells} (treated as missing)",

@@ -3,13 +3,15 @@
 
 use std::path::PathBuf;
 
-use super::{load_model, warn, CliError, CliResult, Staged};
+use super::terminal::Stderr;
+use dynamocap_host::error::Result;
 use dynamocap_host::simulate::{
-    simulate_full, Motion, NoiseModel, SimError, SimOptions, DEFAULT_ACC_BIAS,
-    DEFAULT_ACC_BIAS_WALK, DEFAULT_ACC_LSB, DEFAULT_ACC_NOISE, DEFAULT_ACC_RANGE,
-    DEFAULT_GYRO_BIAS, DEFAULT_GYRO_BIAS_WALK, DEFAULT_GYRO_LSB, DEFAULT_GYRO_NOISE,
-    DEFAULT_GYRO_RANGE, DEFAULT_MARKER_NOISE, DEFAULT_MISALIGNMENT, DEFAULT_SCALE_ERROR,
+    Motion, NoiseModel, SimOptions, DEFAULT_ACC_BIAS, DEFAULT_ACC_BIAS_WALK, DEFAULT_ACC_LSB,
+    DEFAULT_ACC_NOISE, DEFAULT_ACC_RANGE, DEFAULT_GYRO_BIAS, DEFAULT_GYRO_BIAS_WALK,
+    DEFAULT_GYRO_LSB, DEFAULT_GYRO_NOISE, DEFAULT_GYRO_RANGE, DEFAULT_MARKER_NOISE,
+    DEFAULT_MISALIGNMENT, DEFAULT_SCALE_ERROR,
 };
+use dynamocap_host::workflow::simulate::{simulate_to_files, SimFiles};
 
 /// Shown at the end of `dynamocap simulate --help`.
 pub const AFTER_HELP: &str = "\
@@ -45,39 +47,14 @@ pub struct SimulateCmd {
     pub clean: Option<PathBuf>,
 }
 
-/// A simulation error as a command-line error.
-pub fn sim_error(e: SimError) -> CliError {
-    match e {
-        SimError::Trial(t) => CliError::internal(format!("simulate: {t}")),
-        other => CliError::bad(other.to_string()),
-    }
-}
-
 /// `dynamocap simulate`.
-pub fn simulate(a: &SimulateCmd) -> CliResult {
-    let model = load_model(&a.model_dir, false)?;
-    let opts = sim_options(&a.sim);
-    let out = simulate_full(&model, &opts).map_err(sim_error)?;
-    for w in &out.report.warnings {
-        warn(w);
-    }
-    let mut staged = Staged::new();
-    let tmp = staged.stage(&a.out)?;
-    out.trial
-        .write_csv(&tmp)
-        .map_err(|e| CliError::bad(format!("{}: {}", a.out.display(), e.message)))?;
-    if let Some(p) = &a.meta {
-        let tmp = staged.stage(p)?;
-        std::fs::write(&tmp, out.report.to_json())
-            .map_err(|e| CliError::bad(format!("{}: {e}", p.display())))?;
-    }
-    if let Some(p) = &a.clean {
-        let tmp = staged.stage(p)?;
-        out.clean
-            .write_csv(&tmp)
-            .map_err(|e| CliError::bad(format!("{}: {}", p.display(), e.message)))?;
-    }
-    staged.commit()?;
+pub fn simulate(a: &SimulateCmd, stderr: &mut Stderr) -> Result {
+    let files = SimFiles {
+        out: &a.out,
+        meta: a.meta.as_deref(),
+        clean: a.clean.as_deref(),
+    };
+    let (model, out) = simulate_to_files(&a.model_dir, &sim_options(&a.sim), &files, stderr)?;
     println!(
         "simulated {} ({}, {} s at {} Hz, seed {}): {} samples",
         model.name,
@@ -95,7 +72,7 @@ pub fn simulate(a: &SimulateCmd) -> CliResult {
 }
 
 /// `--motion`: one of [`Motion::ALL`] by name.
-fn parse_motion(s: &str) -> Result<Motion, String> {
+fn parse_motion(s: &str) -> std::result::Result<Motion, String> {
     s.parse()
 }
 

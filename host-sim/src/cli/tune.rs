@@ -2,18 +2,14 @@
 //! of the calibrated registration (see [`dynamocap_host::tune`]).
 
 use std::path::PathBuf;
-use std::sync::Mutex;
 
 use serde_json::{json, Map, Value};
 
-use super::{
-    check_model_matches_trial, load_model, read_config, read_trial, CliError, CliResult, Format,
-    Progress, Staged,
-};
-use dynamocap_host::pipeline::first_sample_pose;
-use dynamocap_host::tune::{
-    coordinate_search, settings, start_indices, tune as tune_settings, GridAxis, Setting,
-};
+use super::terminal::Stderr;
+use super::Format;
+use dynamocap_host::error::Result;
+use dynamocap_host::tune::{GridAxis, Setting};
+use dynamocap_host::workflow::tune::{self as workflow, tune_grid, TuneRequest};
 
 /// Shown at the end of `dynamocap tune --help`.
 pub const AFTER_HELP: &str = "\
@@ -46,7 +42,7 @@ axis's middle value where the base's is not on it), and when no axis alone impro
 along two axes at once, until neither improves: about the sum of the axes' lengths per sweep
 instead of their product, at the risk of stopping at a local best.";
 
-/// Where each trial's start pose comes from.
+/// Where each trial's start pose comes from ([`workflow::StartPose`]).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StartPose {
     /// The trial's first-sample `<joint>.q` columns where present.
@@ -55,7 +51,7 @@ pub enum StartPose {
     Config,
 }
 
-/// How the grid is searched.
+/// How the grid is searched ([`workflow::SearchMode`]).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SearchMode {
     /// Every combination of the axes' values.
@@ -114,120 +110,26 @@ fn setting_json(axes: &[GridAxis], s: &Setting) -> Value {
 }
 
 /// `dynamocap tune`.
-pub fn tune(a: &TuneArgs) -> CliResult {
-    let model = load_model(&a.model_dir, false)?;
-    let base = match &a.config {
-        Some(p) => read_config(Some(p))?,
-        None => super::default_config(&a.model_dir)?,
+pub fn tune(a: &TuneArgs, stderr: &mut Stderr) -> Result {
+    let req = TuneRequest {
+        model_dir: &a.model_dir,
+        trials: &a.trial,
+        config: a.config.as_deref(),
+        grid: &a.grid,
+        start: match a.start {
+            StartPose::FirstSample => workflow::StartPose::FirstSample,
+            StartPose::Config => workflow::StartPose::Config,
+        },
+        out: a.out.as_deref(),
+        search: match a.search {
+            SearchMode::Grid => workflow::SearchMode::Grid,
+            SearchMode::Coordinate => workflow::SearchMode::Coordinate,
+        },
+        threads: a.threads,
     };
-    let axes: Vec<GridAxis> = a
-        .grid
-        .iter()
-        .map(|g| GridAxis::parse(g).map_err(CliError::bad))
-        .collect::<CliResult<_>>()?;
-    for (i, ax) in axes.iter().enumerate() {
-        if axes[..i].iter().any(|b| b.key == ax.key) {
-            return Err(CliError::bad(format!("--grid {}: given twice", ax.key)));
-        }
-    }
-    // the settings are the base as given with the grid's values (what --out writes);
-    // calibrate uses their IMU measurements only
-    let grid = settings(&base, &axes).map_err(|e| CliError::bad(format!("--grid {e}")))?;
-    let imu_base = dynamocap_host::calibrate::imu_measurements_only(&base);
-    let mut trials = Vec::new();
-    let mut q0 = Vec::new();
-    for p in &a.trial {
-        let full = read_trial(p, false)?;
-        check_model_matches_trial(&model, &full, p, &imu_base, a.config.as_deref())?;
-        q0.push(match a.start {
-            StartPose::FirstSample => first_sample_pose(&model, &full, &base),
-            StartPose::Config => None,
-        });
-        trials.push(super::calibrate::imu_only(&full, &model.imu_names())?);
-    }
-    let threads = a.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    if threads == 0 {
-        return Err(CliError::bad("--threads must be at least 1"));
-    }
-    let bar = Mutex::new(Progress::new("tune", grid.len() * trials.len(), 1));
-    let report = |d: usize, t: usize| {
-        if let Ok(mut b) = bar.lock() {
-            b.update(d, t);
-        }
-    };
-    let (scores, sweeps) = match a.search {
-        SearchMode::Grid => (
-            tune_settings(&model, &trials, &q0, &grid, threads, &report)
-                .map_err(|e| CliError::bad(e.to_string()))?,
-            None,
-        ),
-        SearchMode::Coordinate => {
-            let start = start_indices(&base, &axes);
-            let r = coordinate_search(&model, &trials, &q0, &axes, &grid, &start, threads, &report)
-                .map_err(|e| CliError::bad(e.to_string()))?;
-            (r.scores, Some(r.sweeps))
-        }
-    };
-    let searched = match sweeps {
-        None => format!("the whole grid of {} settings", grid.len()),
-        Some(k) => format!(
-            "a coordinate search: {} of the grid's {} settings in {k} sweeps",
-            scores.len(),
-            grid.len()
-        ),
-    };
-    let best = scores
-        .first()
-        .filter(|s| s.score_deg.is_finite())
-        .ok_or_else(|| {
-            let why = scores
-                .first()
-                .and_then(|s| s.error.clone())
-                .unwrap_or_default();
-            CliError::bad(format!(
-                "no setting could be calibrated on every trial ({why})"
-            ))
-        })?;
-    // a best value at the end of its axis may lie beyond the grid
-    for (ax, label) in axes.iter().zip(&best.labels) {
-        let n = ax.values.len();
-        if n >= 3 && (ax.values[0].to_string() == *label || ax.values[n - 1].to_string() == *label)
-        {
-            super::warn(format!(
-                "the best {} = {label} is at the end of its grid: the optimum may lie beyond it, extend the grid",
-                ax.key
-            ));
-        }
-    }
-    if let Some(out) = &a.out {
-        let cfg = &grid[best.setting].cfg;
-        let chosen: Vec<String> = axes
-            .iter()
-            .zip(&best.labels)
-            .map(|(ax, l)| format!("{} = {l}", ax.key))
-            .collect();
-        let header = format!(
-            "Filter configuration chosen by `dynamocap tune` for {}:\n{}\n(registration consistency {:.3} deg RMS across the trials {})\nover the grid {} ({searched}).",
-            a.model_dir.display(),
-            chosen.join(", "),
-            best.score_deg,
-            a.trial
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", "),
-            a.grid.join(" ")
-        );
-        let text = super::config_cmd::commented_config(cfg, &model.imu_names(), &header);
-        let mut staged = Staged::new();
-        let tmp = staged.stage(out)?;
-        std::fs::write(&tmp, text).map_err(|e| CliError::bad(format!("{}: {e}", out.display())))?;
-        staged.commit()?;
-    }
+    let tuned = tune_grid(&req, stderr)?;
+    let (axes, grid, scores, best) = (&tuned.axes, &tuned.grid, &tuned.scores, tuned.best());
+    let searched = &tuned.searched;
     match a.format {
         Format::Json => {
             let list: Vec<Value> = scores
@@ -239,7 +141,7 @@ pub fn tune(a: &TuneArgs) -> CliResult {
                         .map(|(n, v)| (n.clone(), json!(v)))
                         .collect();
                     json!({
-                        "setting": setting_json(&axes, &grid[s.setting]),
+                        "setting": setting_json(axes, &grid[s.setting]),
                         "score_deg": if s.score_deg.is_finite() { json!(s.score_deg) } else { Value::Null },
                         "per_imu_deg": per,
                         "gravity_deg": s.gravity_deg,
@@ -249,16 +151,16 @@ pub fn tune(a: &TuneArgs) -> CliResult {
                 .collect();
             let v = json!({
                 "scores": list,
-                "best": setting_json(&axes, &grid[best.setting]),
+                "best": setting_json(axes, &grid[best.setting]),
                 "grid_size": grid.len(),
-                "sweeps": sweeps,
+                "sweeps": tuned.sweeps,
             });
             println!("{}", super::to_json_pretty(&v));
         }
         Format::Table => {
             println!(
                 "registration consistency across {} trials (RMS angle between trials' estimates, deg; lower is better), {searched}",
-                trials.len()
+                tuned.trials
             );
             let imus: Vec<String> = best.per_imu.iter().map(|(n, _)| n.clone()).collect();
             let grav = scores.iter().any(|s| s.gravity_deg.is_some());
@@ -276,7 +178,7 @@ pub fn tune(a: &TuneArgs) -> CliResult {
                     .map(|(i, _)| if i < axes.len() { "---|" } else { "---:|" })
                     .collect::<String>()
             );
-            for s in &scores {
+            for s in scores {
                 let mut row = s.labels.clone();
                 match &s.error {
                     Some(e) => row.push(format!("failed: {e}")),
@@ -290,12 +192,8 @@ pub fn tune(a: &TuneArgs) -> CliResult {
                 }
                 println!("| {} |", row.join(" | "));
             }
-            let chosen: Vec<String> = axes
-                .iter()
-                .zip(&best.labels)
-                .map(|(ax, l)| format!("{} = {l}", ax.key))
-                .collect();
-            println!("best: {} ({:.3} deg)", chosen.join(", "), best.score_deg);
+            let chosen = tuned.best_values().join(", ");
+            println!("best: {chosen} ({:.3} deg)", best.score_deg);
             if let Some(out) = &a.out {
                 println!("wrote {}", out.display());
             }

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::error::{Error as CliError, Result as CliResult};
+use crate::error::{Error, Result};
 
 /// Output files written to temporaries in their destination directories and renamed into
 /// place by [`Staged::commit`]; dropped without commit, the temporaries are removed.
@@ -21,13 +21,13 @@ impl Staged {
 
     /// A temporary path next to `dest` with the same extension (writers choose formats by
     /// it); checks that the destination directory exists.
-    pub fn stage(&mut self, dest: &Path) -> CliResult<PathBuf> {
+    pub fn stage(&mut self, dest: &Path) -> Result<PathBuf> {
         let dir = match dest.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
         };
         if !dir.is_dir() {
-            return Err(CliError::bad(format!(
+            return Err(Error::bad(format!(
                 "{}: the directory {} does not exist",
                 dest.display(),
                 dir.display()
@@ -35,7 +35,7 @@ impl Staged {
         }
         let name = dest
             .file_name()
-            .ok_or_else(|| CliError::bad(format!("{}: not a file name", dest.display())))?
+            .ok_or_else(|| Error::bad(format!("{}: not a file name", dest.display())))?
             .to_string_lossy()
             .to_string();
         let ext = dest
@@ -51,18 +51,26 @@ impl Staged {
         Ok(tmp)
     }
 
+    /// Stages `dest` and writes it with `write` (given the temporary path); a failure is bad
+    /// input `<dest>: <message>`.
+    pub fn write_file(
+        &mut self,
+        dest: &Path,
+        write: impl FnOnce(&Path) -> std::result::Result<(), String>,
+    ) -> Result {
+        let tmp = self.stage(dest)?;
+        write(&tmp).map_err(|e| Error::bad(format!("{}: {e}", dest.display())))
+    }
+
     /// Renames every temporary into place.
-    pub fn commit(mut self) -> CliResult {
+    pub fn commit(mut self) -> Result {
         let items = std::mem::take(&mut self.items);
         for (i, (tmp, dest)) in items.iter().enumerate() {
             if let Err(e) = std::fs::rename(tmp, dest) {
                 for (t, _) in &items[i..] {
                     let _ = std::fs::remove_file(t);
                 }
-                return Err(CliError::bad(format!(
-                    "{}: cannot write: {e}",
-                    dest.display()
-                )));
+                return Err(Error::bad(format!("{}: cannot write: {e}", dest.display())));
             }
         }
         Ok(())

@@ -1,0 +1,141 @@
+//! `dynamocap demo`'s workflow: a trial of a built-in model simulated, estimated and
+//! written (the trial and the estimates; the binary adds its plot).
+
+use std::path::{Path, PathBuf};
+
+use super::run::write_estimates;
+use super::simulate::sim_error;
+use crate::error::{Error, Result};
+use crate::io::staged::Staged;
+use crate::io::{EstimatesTable, Trial};
+use crate::observer::Observer;
+use crate::pipeline::{RunOptions, RunOutput};
+use crate::score::{estimates_table, run_with_progress, RmsdSet};
+use crate::simulate::{simulate_full, Motion, SimOptions};
+use dynamocap_codegen::{load_from_text, LoadOptions, LoadedModel};
+
+/// The built-in models (the repository's `models/`, embedded at build time).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BuiltinModel {
+    /// A 6-DoF arm, one IMU per link; tracked sums of sines.
+    Arm6,
+    /// A 3-link pendulum; held, then released to swing freely.
+    Pendulum3,
+}
+
+impl BuiltinModel {
+    /// Directory name in `models/`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BuiltinModel::Arm6 => "arm6",
+            BuiltinModel::Pendulum3 => "pendulum3",
+        }
+    }
+
+    /// `(model.toml, model.urdf)` text.
+    pub fn texts(self) -> (&'static str, &'static str) {
+        match self {
+            BuiltinModel::Arm6 => (
+                include_str!("../../../../models/arm6/model.toml"),
+                include_str!("../../../../models/arm6/model.urdf"),
+            ),
+            BuiltinModel::Pendulum3 => (
+                include_str!("../../../../models/pendulum3/model.toml"),
+                include_str!("../../../../models/pendulum3/model.urdf"),
+            ),
+        }
+    }
+
+    /// The loaded model.
+    pub fn load(self) -> Result<LoadedModel> {
+        let (toml, urdf) = self.texts();
+        let dir = PathBuf::from(format!("<built-in>/models/{}", self.name()));
+        load_from_text(&dir, toml, urdf, LoadOptions::default())
+            .map_err(|e| Error::internal(format!("built-in model: {e}")))
+    }
+
+    /// The motion the demo simulates for this model.
+    pub fn motion(self) -> Motion {
+        match self {
+            BuiltinModel::Arm6 => Motion::Track,
+            BuiltinModel::Pendulum3 => Motion::Release,
+        }
+    }
+}
+
+/// A demo to run: the model and the simulation.
+pub struct Demo {
+    /// Which built-in model.
+    pub builtin: BuiltinModel,
+    /// The model.
+    pub model: LoadedModel,
+    /// The simulation (100 Hz, the model's motion).
+    pub sim: SimOptions,
+}
+
+/// What a demo produced; its files are staged, not yet in place.
+pub struct DemoRun {
+    /// The simulated trial.
+    pub trial: Trial,
+    /// The filter's output.
+    pub out: RunOutput,
+    /// The estimates table.
+    pub table: EstimatesTable,
+    /// RMSD against the simulated truth.
+    pub rmsd: RmsdSet,
+    /// The trial and estimates CSVs, staged (the caller may add files, then commits).
+    pub staged: Staged,
+    /// Where the trial goes.
+    pub trial_path: PathBuf,
+    /// Where the estimates go.
+    pub estimates_path: PathBuf,
+}
+
+impl Demo {
+    /// The demo of `builtin`: `duration` s simulated with `seed`.
+    pub fn new(builtin: BuiltinModel, duration: f64, seed: u64) -> Result<Self> {
+        Ok(Demo {
+            builtin,
+            model: builtin.load()?,
+            sim: SimOptions {
+                motion: builtin.motion(),
+                duration,
+                rate: 100.0,
+                seed,
+                ..SimOptions::default()
+            },
+        })
+    }
+
+    /// Simulates, estimates (progress as the task `demo`) and stages `out_dir/trial.csv`
+    /// and `out_dir/estimates.csv` (the directory is created if needed).
+    pub fn run(&self, out_dir: &Path, observer: &mut dyn Observer) -> Result<DemoRun> {
+        let model = &self.model;
+        let trial = simulate_full(model, &self.sim).map_err(sim_error)?.trial;
+        std::fs::create_dir_all(out_dir)
+            .map_err(|e| Error::bad(format!("{}: {e}", out_dir.display())))?;
+        let mut cfg = crate::shipped::parse_shipped(self.builtin.name())?;
+        // the simulated IMUs are consumer MEMS parts with gyroscope biases: estimate them
+        cfg.estimate.gyro_bias = true;
+        let opts = RunOptions::default();
+        let out = run_with_progress(model, &trial, &cfg, &opts, false, "demo", observer)?;
+        let table = estimates_table(model, &trial, &cfg, &out);
+        let (trial_path, estimates_path) =
+            (out_dir.join("trial.csv"), out_dir.join("estimates.csv"));
+        let mut staged = Staged::new();
+        staged.write_file(&trial_path, |tmp| {
+            trial.write_csv(tmp).map_err(|e| e.message)
+        })?;
+        write_estimates(&mut staged, &table, Some(&estimates_path), None)?;
+        let rmsd = RmsdSet::of(model, &trial, &out);
+        Ok(DemoRun {
+            trial,
+            out,
+            table,
+            rmsd,
+            staged,
+            trial_path,
+            estimates_path,
+        })
+    }
+}

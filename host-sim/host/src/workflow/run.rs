@@ -1,0 +1,118 @@
+//! `dynamocap run`'s workflow: a model, a trial and a configuration read and checked against
+//! each other, one run (optionally smoothed) scored against the trial's ground truth, and
+//! the estimates written as CSV and OpenSim files.
+
+use std::path::Path;
+
+use crate::config::RunConfig;
+use crate::error::{Error, Result};
+use crate::inputs::{check_model_matches_trial, config_or_default, load_model, read_trial};
+use crate::io::staged::Staged;
+use crate::io::{EstimatesTable, Trial};
+use crate::observer::Observer;
+use crate::pipeline::{RunOptions, RunOutput};
+use crate::score::{estimates_table, run_with_progress, RmsdSet};
+use dynamocap_codegen::LoadedModel;
+
+/// A model, a trial and the configuration to run it with, checked to fit together.
+pub struct RunInputs {
+    /// The model.
+    pub model: LoadedModel,
+    /// The trial.
+    pub trial: Trial,
+    /// The configuration as given (or the model directory's default).
+    pub cfg: RunConfig,
+}
+
+impl RunInputs {
+    /// Reads the model directory, the trial and the configuration (`config`, else the model
+    /// directory's default) and checks that the trial has every column they need; with
+    /// `imu_only` only the IMU columns are checked (calibration and tuning use no others).
+    pub fn read(
+        model_dir: &Path,
+        trial: &Path,
+        config: Option<&Path>,
+        strict_time: bool,
+        imu_only: bool,
+        observer: &mut dyn Observer,
+    ) -> Result<Self> {
+        let model = load_model(model_dir, false, observer)?;
+        let full = read_trial(trial, strict_time, observer)?;
+        let cfg = config_or_default(config, model_dir)?;
+        let checked = if imu_only {
+            crate::calibrate::imu_measurements_only(&cfg)
+        } else {
+            cfg.clone()
+        };
+        check_model_matches_trial(&model, &full, trial, &checked, config)?;
+        Ok(RunInputs {
+            model,
+            trial: full,
+            cfg,
+        })
+    }
+}
+
+/// What one run gives: the filter's output, its estimates table, its scores and the NaN
+/// measurement cells it treated as missing.
+pub struct RunResult {
+    /// The filter's (or smoother's) output.
+    pub out: RunOutput,
+    /// The estimates table with the per-step diagnostics.
+    pub table: EstimatesTable,
+    /// RMSD against the trial's ground truth.
+    pub rmsd: RmsdSet,
+    /// NaN measurement cells over the whole trial.
+    pub nan_cells: f64,
+}
+
+/// Runs the trial of `inputs` (followed by the smoother with `smooth`), progress as the
+/// task `run`.
+pub fn run(
+    inputs: &RunInputs,
+    opts: &RunOptions,
+    smooth: bool,
+    observer: &mut dyn Observer,
+) -> Result<RunResult> {
+    if smooth && !opts.hold_out.is_empty() {
+        return Err(Error::bad(
+            "--hold-out scores the filter's own estimates; it does not go with --smooth",
+        ));
+    }
+    let RunInputs { model, trial, cfg } = inputs;
+    let out = run_with_progress(model, trial, cfg, opts, smooth, "run", observer)?;
+    let table = estimates_table(model, trial, cfg, &out);
+    let rmsd = RmsdSet::of(model, trial, &out);
+    let nan_cells = table
+        .diagnostic("nan_cells")
+        .map(|c| c.iter().sum())
+        .unwrap_or(0.0);
+    Ok(RunResult {
+        out,
+        table,
+        rmsd,
+        nan_cells,
+    })
+}
+
+/// Stages the estimates CSV (`out`) and the OpenSim angles (`mot`, with the torques next to
+/// it as `.sto`) of `table` in `staged` (committed by the caller).
+pub fn write_estimates(
+    staged: &mut Staged,
+    table: &EstimatesTable,
+    out: Option<&Path>,
+    mot: Option<&Path>,
+) -> Result {
+    if let Some(p) = out {
+        staged.write_file(p, |tmp| table.write_csv(tmp).map_err(|e| e.message))?;
+    }
+    if let Some(p) = mot {
+        staged.write_file(p, |tmp| {
+            crate::io::opensim::write_mot_angles(tmp, table).map_err(|e| e.message)
+        })?;
+        staged.write_file(&p.with_extension("sto"), |tmp| {
+            crate::io::opensim::write_sto_moments(tmp, table).map_err(|e| e.message)
+        })?;
+    }
+    Ok(())
+}
