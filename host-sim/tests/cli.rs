@@ -650,18 +650,7 @@ fn simulate_then_run_builtin_model() {
     let trial = dir.path().join("sim.csv");
     simulate_release(&model, &trial, 3);
     let plot = dir.path().join("p.svg");
-    let out = ok(&run(
-        &[
-            "run",
-            "--model-dir",
-            s(&model),
-            "--trial",
-            s(&trial),
-            "--plot",
-            s(&plot),
-        ],
-        None,
-    ));
+    let out = ok(&run_on(&model, &trial, &["--plot", s(&plot)]));
     assert!(out.contains("free swing"), "{out}");
     assert!(plot.is_file());
     // an invalid option is bad input

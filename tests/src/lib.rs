@@ -172,6 +172,29 @@ pub fn close_abs(what: &str, a: &[f64], b: &[f64], tol: f64) {
 pub type FdOnly =
     fn(&[f64], &[f64], &[f64], &mut Derivatives<'_, f64>) -> Result<(), DynamicsError>;
 
+/// Checks derivative buffers against a reference sample `s`: qdd to 1e-10 relative and the
+/// forward-dynamics Jacobians to 1e-7 absolute, with `sensors` also the readings and their
+/// Jacobians; `what` names the check in failures.
+fn check_derivatives(what: &str, b: &DerivativeBuffers<f64>, s: &serde_json::Value, sensors: bool) {
+    close_rel(&format!("{what} qdd"), &b.qdd, &vec_f64(&s["qdd"]), 1e-10);
+    let mut jacobians = vec![
+        ("dqdd_dq", &b.dqdd_dq),
+        ("dqdd_dqd", &b.dqdd_dqd),
+        ("dqdd_dtau", &b.dqdd_dtau),
+    ];
+    if sensors {
+        close_rel(&format!("{what} y"), &b.y, &vec_f64(&s["sensor_y"]), 1e-10);
+        jacobians.extend([
+            ("dy_dq", &b.dy_dq),
+            ("dy_dqd", &b.dy_dqd),
+            ("dy_dtau", &b.dy_dtau),
+        ]);
+    }
+    for (name, got) in jacobians {
+        close_abs(&format!("{what} {name}"), got, &mat_f64(&s[name]), 1e-7);
+    }
+}
+
 /// Checks `dm` against `../shared/reference/<ref_name>`: joint order, M, bias, RNEA, qdd and
 /// sensor readings to 1e-10 relative, all Jacobians to 1e-7 absolute, `L L^T = M`, and
 /// (when given) the forward-dynamics-only derivatives.
@@ -227,48 +250,10 @@ pub fn check_reference<M: DynamicsModel<f64>>(
         if let Some(f) = fd_only {
             let mut b2 = DerivativeBuffers::<f64>::new(n, 0);
             f(&q, &qd, &tau, &mut b2.view()).unwrap();
-            close_rel(
-                &format!("sample {k} fd-only qdd"),
-                &b2.qdd,
-                &vec_f64(&s["qdd"]),
-                1e-10,
-            );
-            for (what, got) in [
-                ("dqdd_dq", &b2.dqdd_dq),
-                ("dqdd_dqd", &b2.dqdd_dqd),
-                ("dqdd_dtau", &b2.dqdd_dtau),
-            ] {
-                close_abs(
-                    &format!("sample {k} fd-only {what}"),
-                    got,
-                    &mat_f64(&s[what]),
-                    1e-7,
-                );
-            }
+            check_derivatives(&format!("sample {k} fd-only"), &b2, s, false);
         }
         dm.derivatives(&q, &qd, &tau, &mut buf.view()).unwrap();
-        close_rel(
-            &format!("sample {k} d.qdd"),
-            &buf.qdd,
-            &vec_f64(&s["qdd"]),
-            1e-10,
-        );
-        close_rel(
-            &format!("sample {k} d.y"),
-            &buf.y,
-            &vec_f64(&s["sensor_y"]),
-            1e-10,
-        );
-        for (what, got) in [
-            ("dqdd_dq", &buf.dqdd_dq),
-            ("dqdd_dqd", &buf.dqdd_dqd),
-            ("dqdd_dtau", &buf.dqdd_dtau),
-            ("dy_dq", &buf.dy_dq),
-            ("dy_dqd", &buf.dy_dqd),
-            ("dy_dtau", &buf.dy_dtau),
-        ] {
-            close_abs(&format!("sample {k} {what}"), got, &mat_f64(&s[what]), 1e-7);
-        }
+        check_derivatives(&format!("sample {k} d."), &buf, s, true);
         // the factor is the one of M
         let l = &buf.mass_chol;
         let mref = mat_f64(&s["M"]);
