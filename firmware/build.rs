@@ -7,28 +7,31 @@
 //! 2. The estimator's model: runs `dynamocap_codegen::emit::emit_rust` on the model
 //!    directory `DYNAMOCAP_REPLAY_MODEL_DIR` (default: the project's `models/arm6`) into
 //!    `OUT_DIR/replay_model.rs` (module `replay_model`, type `ReplayModel`).
-//! 3. The replay trial, `OUT_DIR/trial.rs`: `DYNAMOCAP_REPLAY_TRIAL=trial.csv` (columns
-//!    `t`, `<imu>.gyr_x/y/z`, `<imu>.acc_x/y/z` for the model's IMUs, looked up by name;
-//!    optional `<joint>.q` ground truth), or, unset, a simulated trial of the model
-//!    (smooth sums-of-sines joint motion with analytic velocities and accelerations, the
-//!    model's IMU readings plus a little deterministic noise). `DYNAMOCAP_REPLAY_MAX_STEPS`
-//!    (default 300) limits the samples embedded. The simulated IMUs get, per IMU, the
+//! 3. The replay trial, `OUT_DIR/trial.rs`: `DYNAMOCAP_REPLAY_TRIAL=trial.csv`, read with
+//!    the host library's trial reader (the model's IMUs looked up by name; optional
+//!    `<joint>.q` ground truth), or, unset, a trial of the model simulated by the host
+//!    library (`dynamocap_host::simulate`: sines of 0.4 rad, white sensor noise of gyro
+//!    0.005 rad/s, acc 0.05 m/s^2). `DYNAMOCAP_REPLAY_MAX_STEPS` (default 300) limits the
+//!    samples embedded; the IMU readings are embedded in f32. The IMUs get, per IMU, the
 //!    finest ICM-42688-P ranges that hold the trial's readings with 25 % margin.
 //! 4. The filter configuration, `OUT_DIR/replay_config.rs`: the TOML file
 //!    `DYNAMOCAP_REPLAY_CONFIG` (default `host-sim/configs/<model dir name>.toml` when it
-//!    exists, else codegen's defaults with noise gyro 0.02 rad/s, acc 0.3 m/s^2, process
-//!    qd 0, tau 5), optionally `DYNAMOCAP_REPLAY_ITERATIONS`; the initial state as the host
-//!    pipeline builds it (q0 per `initial.pose`, qd0 = 0, tau0 = the gravity torque at q0
-//!    by inverse dynamics in f64), converted to f32 the way `convert_config::<f32>` does.
+//!    exists, else the defaults with noise gyro 0.02 rad/s, acc 0.3 m/s^2, process qd 0,
+//!    tau 5), optionally `DYNAMOCAP_REPLAY_ITERATIONS`; the filter's setup (start pose,
+//!    velocity and torque, per-IMU noise, the f32 configuration) is the host library's
+//!    `dynamocap_host::setup` on the embedded trial, so the firmware starts exactly where
+//!    `dynamocap run` on that trial does.
 //!
 //! Relative paths in these variables are taken relative to the workspace root.
 
 #[cfg(feature = "replay")]
-use dynamocap_codegen::{load_model_dir, HostModel, LoadOptions, LoadedModel};
+use dynamocap_codegen::{load_model_dir, LoadOptions, LoadedModel};
 #[cfg(feature = "replay")]
-use dynamocap_estimator::DynamicsModel;
+use dynamocap_host::config::{RunConfig, ZeroTorqueMode};
 #[cfg(feature = "replay")]
-use dynamocap_host::config::{InitialPose, RunConfig, ZeroTorqueMode};
+use dynamocap_host::io::Trial;
+#[cfg(feature = "replay")]
+use dynamocap_host::setup::{convert_config, f32_literal, render_filter_config, FilterSetup};
 use std::env;
 #[cfg(feature = "replay")]
 use std::fmt::Write as _;
@@ -43,16 +46,9 @@ const MAX_IMUS: usize = 8;
 #[cfg(feature = "replay")]
 /// Type name of the generated model.
 const TYPE_NAME: &str = "ReplayModel";
-
 #[cfg(feature = "replay")]
-struct Trial {
-    times_s: Vec<f64>,
-    /// [sample][imu] = gx gy gz ax ay az
-    data: Vec<Vec<[f32; 6]>>,
-    /// [sample][joint] ground-truth angles, when the trial has them.
-    truth_q: Option<Vec<Vec<f64>>>,
-    source: String,
-}
+/// Sample rate of the simulated default trial, Hz.
+const SIM_RATE_HZ: f64 = 100.0;
 
 #[cfg(feature = "replay")]
 fn fnv1a(bytes: &[u8]) -> u32 {
@@ -65,155 +61,63 @@ fn fnv1a(bytes: &[u8]) -> u32 {
 }
 
 #[cfg(feature = "replay")]
-/// Deterministic noise: xorshift64* mapped to a sum of uniforms (approximately normal,
-/// unit variance).
-struct Noise(u64);
-#[cfg(feature = "replay")]
-impl Noise {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let v = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11;
-        v as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        // Irwin-Hall with 12 terms: mean 6, variance 1.
-        (0..12).map(|_| self.uniform()).sum::<f64>() - 6.0
+/// The trial the firmware replays: `DYNAMOCAP_REPLAY_TRIAL` or a simulated one, with its
+/// description.
+fn source_trial(model: &LoadedModel, path: Option<PathBuf>, max_steps: usize) -> (Trial, String) {
+    match path {
+        Some(path) => {
+            let trial =
+                Trial::read(&path).unwrap_or_else(|e| panic!("DYNAMOCAP_REPLAY_TRIAL: {e}"));
+            (trial, path.display().to_string())
+        }
+        None => {
+            let opts = dynamocap_host::simulate::SimOptions {
+                duration: max_steps as f64 / SIM_RATE_HZ,
+                rate: SIM_RATE_HZ,
+                amplitude: 0.4,
+                noise: dynamocap_host::simulate::NoiseModel::white(0.005, 0.05, 0.0),
+                ..Default::default()
+            };
+            let trial = dynamocap_host::simulate::simulate(model, &opts)
+                .unwrap_or_else(|e| panic!("simulating the replay trial: {e}"));
+            let source = format!(
+                "simulated trial of {} (dynamocap_host::simulate, {max_steps} samples at 100 Hz)",
+                model.dir.display()
+            );
+            (trial, source)
+        }
     }
 }
 
 #[cfg(feature = "replay")]
-/// A simulated trial of `model`: joint j follows
-/// `q_j(t) = c_j + a_j sin(w_j t + p_j) + a_j/3 sin(2.3 w_j t + 2 p_j)` at 100 Hz, with the
-/// exact derivatives; the sensor readings come from the host model (f64) plus noise
-/// (gyro 0.005 rad/s, acc 0.05 m/s^2).
-fn simulate(model: &LoadedModel, samples: usize) -> Trial {
-    let n = model.dof();
-    let k = model.imus.len();
-    let mut hm = HostModel::<f64>::from_loaded(model);
-    let ny = hm.sensor_len();
-    let mut noise = Noise(0x9E37_79B9_7F4A_7C15);
-    let mut times_s = Vec::new();
-    let mut data = Vec::new();
-    let mut truth = Vec::new();
-    let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let mut y = vec![0.0; ny];
-    for s in 0..samples {
-        let t = s as f64 / 100.0;
-        for j in 0..n {
-            let jf = j as f64;
-            let c = if j % 2 == 0 { 0.2 } else { -0.3 } * (1.0 + 0.2 * jf);
-            let a = 0.35 + 0.05 * jf;
-            let w = 2.0 * std::f64::consts::PI * (0.35 + 0.13 * jf);
-            let p = 0.9 * jf;
-            let (w2, p2, a2) = (2.3 * w, 2.0 * p, a / 3.0);
-            q[j] = c + a * (w * t + p).sin() + a2 * (w2 * t + p2).sin();
-            qd[j] = a * w * (w * t + p).cos() + a2 * w2 * (w2 * t + p2).cos();
-            qdd[j] = -a * w * w * (w * t + p).sin() - a2 * w2 * w2 * (w2 * t + p2).sin();
+/// The trial as the firmware sees it: the first `max_steps` samples of the model's IMU
+/// columns rounded to f32 (what is embedded), and the `<joint>.q` ground truth when the
+/// trial has it for every joint.
+fn replay_trial(model: &LoadedModel, source: &Trial, max_steps: usize) -> Trial {
+    let m = source.len().min(max_steps);
+    let cut = |c: &[f64]| c[..m].to_vec();
+    let f32_cut = |c: &[f64]| c[..m].iter().map(|v| f64::from(*v as f32)).collect();
+    let imus = source
+        .require_imus(&model.imu_names())
+        .unwrap_or_else(|e| panic!("DYNAMOCAP_REPLAY_TRIAL: {e}"));
+    let mut columns = Vec::new();
+    for imu in &imus {
+        let fields = imu.gyr.iter().chain(imu.acc.iter());
+        for (c, f) in fields.zip(dynamocap_host::io::trial::IMU_FIELDS) {
+            columns.push((format!("{}.{f}", imu.name), f32_cut(c)));
         }
-        hm.sensors(&q, &qd, &qdd, &mut y)
-            .unwrap_or_else(|e| panic!("simulating the trial: sensors: {e}"));
-        let mut row = Vec::with_capacity(k);
-        for i in 0..k {
-            let mut v = [0f32; 6];
-            for a in 0..3 {
-                v[a] = (y[6 * i + a] + 0.005 * noise.normal()) as f32;
-                v[3 + a] = (y[6 * i + 3 + a] + 0.05 * noise.normal()) as f32;
-            }
-            row.push(v);
-        }
-        times_s.push(t);
-        data.push(row);
-        truth.push(q.clone());
     }
-    Trial {
-        times_s,
-        data,
-        truth_q: Some(truth),
-        source: format!(
-            "simulated trial of {} (build.rs, {samples} samples at 100 Hz)",
-            model.dir.display()
-        ),
-    }
-}
-
-#[cfg(feature = "replay")]
-fn from_csv(path: &Path, model: &LoadedModel, max_steps: usize) -> Result<Trial, String> {
-    let p = path.display();
-    let text = fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
-    let mut lines = text
-        .lines()
-        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
-    let header: Vec<String> = lines
-        .next()
-        .ok_or("empty CSV")?
-        .split(',')
-        .map(|s| s.trim().trim_matches('"').to_string())
-        .collect();
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let tcol = col("t").ok_or(format!("{p}: no column `t`"))?;
-    let mut cols = Vec::new();
-    for s in &model.imu_info {
-        let mut c = [0usize; 6];
-        for (j, f) in ["gyr_x", "gyr_y", "gyr_z", "acc_x", "acc_y", "acc_z"]
-            .iter()
-            .enumerate()
-        {
-            let name = format!("{}.{f}", s.name);
-            c[j] = col(&name).ok_or(format!(
-                "{p}: no column `{name}` (the model has IMU `{}`)",
-                s.name
-            ))?;
-        }
-        cols.push(c);
-    }
-    let qcols: Option<Vec<usize>> = model
+    let truth: Option<Vec<(String, Vec<f64>)>> = model
         .joint_info
         .iter()
-        .map(|j| col(&format!("{}.q", j.name)))
+        .map(|j| {
+            let name = format!("{}.q", j.name);
+            source.column(&name).map(|c| (name, cut(c)))
+        })
         .collect();
-    let mut times_s = Vec::new();
-    let mut data = Vec::new();
-    let mut truth = Vec::new();
-    for (ln, line) in lines.enumerate() {
-        if data.len() >= max_steps {
-            break;
-        }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        let num = |i: usize| -> Result<f64, String> {
-            let s = f
-                .get(i)
-                .ok_or(format!("{p}: row {}: too few fields", ln + 2))?;
-            if s.is_empty() || s.eq_ignore_ascii_case("nan") {
-                return Ok(f64::NAN);
-            }
-            s.parse::<f64>()
-                .map_err(|e| format!("{p}: row {}: `{s}`: {e}", ln + 2))
-        };
-        times_s.push(num(tcol)?);
-        let mut row = Vec::new();
-        for c in &cols {
-            let mut v = [0f32; 6];
-            for j in 0..6 {
-                v[j] = num(c[j])? as f32;
-            }
-            row.push(v);
-        }
-        data.push(row);
-        if let Some(qc) = &qcols {
-            truth.push(qc.iter().map(|&c| num(c)).collect::<Result<Vec<_>, _>>()?);
-        }
-    }
-    if data.is_empty() {
-        return Err(format!("{p}: no data rows"));
-    }
-    Ok(Trial {
-        times_s,
-        data,
-        truth_q: qcols.map(|_| truth),
-        source: p.to_string(),
-    })
+    columns.extend(truth.into_iter().flatten());
+    Trial::from_columns(cut(source.t()), columns)
+        .unwrap_or_else(|e| panic!("DYNAMOCAP_REPLAY_TRIAL: {e}"))
 }
 
 #[cfg(feature = "replay")]
@@ -229,21 +133,24 @@ fn pick_range(max: f64, ranges: &[(u8, f64)]) -> u8 {
 }
 
 #[cfg(feature = "replay")]
-fn write_trial(t: &Trial, names: &[String], dof: usize, out: &Path) {
-    let n = t.data.len();
+fn write_trial(t: &Trial, model: &LoadedModel, source: &str, out: &Path) {
+    let names = model.imu_names();
+    let imus = t.require_imus(&names).unwrap_or_else(|e| panic!("{e}"));
+    let truth: Vec<&[f64]> = model
+        .joint_info
+        .iter()
+        .filter_map(|j| t.column(&format!("{}.q", j.name)))
+        .collect();
+    let n = t.len();
     let k = names.len();
-    let t0 = t.times_s.first().copied().unwrap_or(0.0);
+    let times = t.t();
+    let t0 = times.first().copied().unwrap_or(0.0);
     let mut s = String::new();
     let w = &mut s;
+    let _ = writeln!(w, "// Generated by build.rs from {source}. Do not edit.");
     let _ = writeln!(
         w,
-        "// Generated by build.rs from {}. Do not edit.",
-        t.source
-    );
-    let _ = writeln!(
-        w,
-        "/// Where the trial came from.\npub const SOURCE: &str = {:?};",
-        t.source
+        "/// Where the trial came from.\npub const SOURCE: &str = {source:?};"
     );
     let _ = writeln!(
         w,
@@ -259,7 +166,7 @@ fn write_trial(t: &Trial, names: &[String], dof: usize, out: &Path) {
         "/// IMU names, model order.\npub static NAMES: [&str; IMUS] = [{}];",
         quoted.join(", ")
     );
-    let mut dts: Vec<f64> = t.times_s.windows(2).map(|p| p[1] - p[0]).collect();
+    let mut dts: Vec<f64> = times.windows(2).map(|p| p[1] - p[0]).collect();
     dts.sort_by(f64::total_cmp);
     let period_us = dts
         .get(dts.len() / 2)
@@ -274,7 +181,7 @@ fn write_trial(t: &Trial, names: &[String], dof: usize, out: &Path) {
         w,
         "/// Sample times relative to the first, µs.\npub static TIMES_US: [u32; STEPS] = ["
     );
-    for (i, tt) in t.times_s.iter().enumerate() {
+    for (i, tt) in times.iter().enumerate() {
         let us = ((tt - t0) * 1e6).round().max(0.0) as u32;
         let _ = write!(w, "{us},{}", if i % 16 == 15 { "\n" } else { "" });
     }
@@ -290,16 +197,16 @@ fn write_trial(t: &Trial, names: &[String], dof: usize, out: &Path) {
     let acc_ranges = [(0u8, 16.0f64), (1, 8.0), (2, 4.0), (3, 2.0)];
     let mut gsel = Vec::new();
     let mut asel = Vec::new();
-    for i in 0..k {
+    for imu in &imus {
         let mut gmax = 0.0f64;
         let mut amax = 0.0f64;
-        for row in &t.data {
-            for a in 0..3 {
-                if row[i][a].is_finite() {
-                    gmax = gmax.max(f64::from(row[i][a].abs()).to_degrees());
+        for r in 0..n {
+            for (g, a) in imu.gyr_at(r).into_iter().zip(imu.acc_at(r)) {
+                if g.is_finite() {
+                    gmax = gmax.max(g.abs().to_degrees());
                 }
-                if row[i][3 + a].is_finite() {
-                    amax = amax.max(f64::from(row[i][3 + a].abs()) / 9.80665);
+                if a.is_finite() {
+                    amax = amax.max(a.abs() / 9.80665);
                 }
             }
         }
@@ -321,76 +228,29 @@ fn write_trial(t: &Trial, names: &[String], dof: usize, out: &Path) {
         "/// `[sample * IMUS + imu] = [gx, gy, gz, ax, ay, az]` (rad/s, m/s^2), exact f32 bits."
     );
     let _ = writeln!(w, "pub static DATA: [[f32; 6]; STEPS * IMUS] = [");
-    for row in &t.data {
-        for v in row {
-            let bits: Vec<String> = v
-                .iter()
-                .map(|x| format!("f32::from_bits({:#010x})", x.to_bits()))
-                .collect();
-            let _ = writeln!(w, "[{}],", bits.join(", "));
+    let lits = |v: &mut dyn Iterator<Item = f64>| {
+        v.map(|x| f32_literal(x as f32))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for r in 0..n {
+        for imu in &imus {
+            let mut v = imu.gyr_at(r).into_iter().chain(imu.acc_at(r));
+            let _ = writeln!(w, "[{}],", lits(&mut v));
         }
     }
     let _ = writeln!(w, "];");
-    let truth = t.truth_q.as_deref().unwrap_or(&[]);
+    let rows = if truth.len() == model.dof() { n } else { 0 };
+    let dof = model.dof();
     let _ = writeln!(
         w,
-        "/// Ground-truth joint angles per sample (empty when the trial has none), rad.\npub static TRUTH_Q: [[f32; {dof}]; {}] = [",
-        truth.len()
+        "/// Ground-truth joint angles per sample (empty when the trial has none), rad.\npub static TRUTH_Q: [[f32; {dof}]; {rows}] = ["
     );
-    for row in truth {
-        let bits: Vec<String> = row
-            .iter()
-            .map(|x| format!("f32::from_bits({:#010x})", (*x as f32).to_bits()))
-            .collect();
-        let _ = writeln!(w, "[{}],", bits.join(", "));
+    for r in 0..rows {
+        let _ = writeln!(w, "[{}],", lits(&mut truth.iter().map(|c| c[r])));
     }
     let _ = writeln!(w, "];");
     fs::write(out.join("trial.rs"), s).unwrap();
-}
-
-#[cfg(feature = "replay")]
-fn f32_lit(x: f64) -> String {
-    format!("f32::from_bits({:#010x})", (x as f32).to_bits())
-}
-
-#[cfg(feature = "replay")]
-/// Replaces every float literal (a number token with `.` or an exponent) in Debug text
-/// by `f32::from_bits(..)` of the f64 value rounded to f32; integers stay.
-fn floats_to_f32_bits(text: &str) -> String {
-    let b = text.as_bytes();
-    let mut out = String::new();
-    let mut i = 0;
-    while i < b.len() {
-        let c = b[i];
-        let prev_ident = i > 0 && (b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_');
-        let starts_num =
-            c.is_ascii_digit() || (c == b'-' && b.get(i + 1).is_some_and(u8::is_ascii_digit));
-        if starts_num && !prev_ident {
-            let mut j = i + 1;
-            while j < b.len()
-                && (b[j].is_ascii_digit()
-                    || b[j] == b'.'
-                    || b[j] == b'e'
-                    || (b[j] == b'-' && b[j - 1] == b'e'))
-            {
-                j += 1;
-            }
-            let tok = &text[i..j];
-            if tok.contains('.') || tok.contains('e') {
-                let v: f64 = tok
-                    .parse()
-                    .unwrap_or_else(|e| panic!("filter config literal `{tok}`: {e}"));
-                out.push_str(&f32_lit(v));
-            } else {
-                out.push_str(tok);
-            }
-            i = j;
-        } else {
-            out.push(c as char);
-            i += 1;
-        }
-    }
-    out
 }
 
 #[cfg(feature = "replay")]
@@ -489,19 +349,38 @@ fn replay(out: &Path, root: &Path) {
         })
         .unwrap_or(300usize)
         .max(1);
-    let trial = match var("DYNAMOCAP_REPLAY_TRIAL") {
-        Some(p) => {
-            let path = resolve(root, &p);
-            println!("cargo:rerun-if-changed={}", path.display());
-            from_csv(&path, &model, max_steps)
-                .unwrap_or_else(|e| panic!("DYNAMOCAP_REPLAY_TRIAL: {e}"))
-        }
-        None => simulate(&model, max_steps),
-    };
-    let names: Vec<String> = model.imu_info.iter().map(|s| s.name.clone()).collect();
-    write_trial(&trial, &names, n, out);
+    let trial_path = var("DYNAMOCAP_REPLAY_TRIAL").map(|p| resolve(root, &p));
+    if let Some(p) = &trial_path {
+        println!("cargo:rerun-if-changed={}", p.display());
+    }
+    let (source, trial_source) = source_trial(&model, trial_path, max_steps);
+    let trial = replay_trial(&model, &source, max_steps);
+    write_trial(&trial, &model, &trial_source, out);
 
     // 4. filter configuration and initial state
+    let (cfg, cfg_source) = replay_config(root, &model_name, var);
+    let setup = FilterSetup::new(&model, &trial, &cfg, None)
+        .unwrap_or_else(|e| panic!("replay filter setup ({cfg_source}): {e}"));
+    write_config(
+        &setup,
+        &cfg,
+        &model,
+        &model_name,
+        model_hash,
+        &cfg_source,
+        out,
+    );
+}
+
+/// The filter configuration the firmware runs, with where it came from: the configuration
+/// file, `DYNAMOCAP_REPLAY_ITERATIONS`, and the firmware's limits (IMU only, the model's
+/// registration as built).
+#[cfg(feature = "replay")]
+fn replay_config(
+    root: &Path,
+    model_name: &str,
+    var: impl Fn(&str) -> Option<String>,
+) -> (RunConfig, String) {
     let default_cfg = root.join(format!("host-sim/configs/{model_name}.toml"));
     println!("cargo:rerun-if-changed={}", default_cfg.display());
     let (mut cfg, cfg_source) = match var("DYNAMOCAP_REPLAY_CONFIG") {
@@ -547,83 +426,40 @@ fn replay(out: &Path, root: &Path) {
         );
         cfg.estimate.imu_rotation = false;
     }
-    let zero_torque = match ZeroTorqueMode::parse(&cfg.measurements.zero_torque) {
-        Ok(ZeroTorqueMode::None) => "ZeroTorque::Never".to_string(),
-        Ok(ZeroTorqueMode::Always) => "ZeroTorque::Always".to_string(),
-        Ok(ZeroTorqueMode::Window(a, b)) => format!("ZeroTorque::Window({a:?}, {b:?})"),
-        Ok(ZeroTorqueMode::Flag(c)) => {
-            println!(
-                "cargo:warning=replay: zero_torque = flag:{c} is not replayed (never applied)"
-            );
-            "ZeroTorque::Never".to_string()
-        }
-        Err(e) => panic!("{e}"),
-    };
-    let q0: Vec<f64> = match &cfg.initial.pose {
-        InitialPose::Values(v) => {
-            assert_eq!(
-                v.len(),
-                n,
-                "initial.pose has {} values, the model {n} joints",
-                v.len()
-            );
-            v.clone()
-        }
-        InitialPose::Named(s) if s == "zero" => vec![0.0; n],
-        InitialPose::Named(s) => {
-            if s == "static" {
-                println!("cargo:warning=replay: initial.pose = \"static\" is not supported at build time; using the trial's first `<joint>.q` row (or zeros)");
-            }
-            match trial.truth_q.as_ref().and_then(|t| t.first()) {
-                Some(row) if row.iter().all(|v| v.is_finite()) => row.clone(),
-                _ => vec![0.0; n],
-            }
-        }
-    };
-    // the start velocity as the host pipeline chooses it (initial.velocity)
-    let qd0 = if cfg.initial.velocity == "gyros" && cfg.measurements.gyro {
-        let gyro: Vec<Option<[f64; 3]>> = trial
-            .data
-            .first()
-            .map(|row| {
-                row.iter()
-                    .map(|s| {
-                        let g = [s[0] as f64, s[1] as f64, s[2] as f64];
-                        // saturated readings are left out, as in the host pipeline
-                        let sat = g.iter().any(|v| v.abs() >= cfg.filter.gyro_range);
-                        (!sat).then_some(g)
-                    })
-                    .collect()
-            })
-            .unwrap_or_default();
-        dynamocap_codegen::velocity_from_gyros(&model, &q0, &gyro).unwrap_or_else(|| vec![0.0; n])
-    } else {
-        vec![0.0; n]
-    };
-    let mut hm = HostModel::<f64>::from_loaded(&model);
-    let mut tau0 = vec![0.0; n];
-    hm.inverse_dynamics(&q0, &qd0, &vec![0.0; n], &mut tau0)
-        .unwrap_or_else(|e| panic!("torque at q0, qd0: {e}"));
-    let x0: Vec<String> = q0
+    if let ZeroTorqueMode::Flag(c) = &cfg.measurements.zero_torque {
+        println!("cargo:warning=replay: zero_torque = flag:{c} is not replayed (never applied)");
+    }
+    (cfg, cfg_source)
+}
+
+/// `OUT_DIR/replay_config.rs`: the filter's dimensions, initial state, per-IMU noise,
+/// measurement switches and f32 configuration, from the host library's setup.
+#[cfg(feature = "replay")]
+fn write_config(
+    setup: &FilterSetup,
+    cfg: &RunConfig,
+    model: &LoadedModel,
+    model_name: &str,
+    model_hash: u32,
+    cfg_source: &str,
+    out: &Path,
+) {
+    let d = &setup.dims;
+    let x0: Vec<String> = setup.x0_in::<f32>().into_iter().map(f32_literal).collect();
+    let noise: Vec<String> = setup
+        .imu_noise
         .iter()
-        .chain(qd0.iter())
-        .chain(tau0.iter())
-        .map(|v| f32_lit(*v))
+        .map(|[g, a]| format!("[{}, {}]", f32_literal(*g as f32), f32_literal(*a as f32)))
         .collect();
-    let fc = cfg.filter_config();
-    let mut noise = Vec::new();
-    for s in &model.imu_info {
-        let ov = cfg.noise.imu.get(&s.name);
-        let g = ov.and_then(|o| o.gyro).unwrap_or(cfg.noise.gyro);
-        let a = ov.and_then(|o| o.acc).unwrap_or(cfg.noise.acc);
-        noise.push(format!("[{}, {}]", f32_lit(g), f32_lit(a)));
-    }
-    for name in cfg.noise.imu.keys() {
-        assert!(
-            names.contains(name),
-            "noise.imu.{name}: the model has no IMU \"{name}\""
-        );
-    }
+    let zero_torque = match &cfg.measurements.zero_torque {
+        ZeroTorqueMode::None | ZeroTorqueMode::Flag(_) => "ZeroTorque::Never".to_string(),
+        ZeroTorqueMode::Always => "ZeroTorque::Always".to_string(),
+        ZeroTorqueMode::Window(a, b) => format!("ZeroTorque::Window({a:?}, {b:?})"),
+    };
+    // The per-block NIS is a host diagnostic; the hub does not report it.
+    let mut fc = setup.config.clone();
+    fc.block_nis = false;
+    let fc32 = convert_config::<f32>(&fc);
     let mut s = String::new();
     let w = &mut s;
     let _ = writeln!(w, "// Generated by build.rs. Do not edit.");
@@ -633,19 +469,19 @@ fn replay(out: &Path, root: &Path) {
     );
     let _ = writeln!(w, "/// FNV-1a (32 bit) of the generated model source (`EstimateFrame::model_hash`).\npub const MODEL_HASH: u32 = {model_hash:#010x};");
     let _ = writeln!(w, "/// Where the filter configuration came from.\npub const CONFIG_SOURCE: &str = {cfg_source:?};");
-    let _ = writeln!(w, "/// Degrees of freedom.\npub const DOF: usize = {n};");
     let _ = writeln!(
         w,
-        "/// Filter dimensions.\npub const DIMS: FilterDims = FilterDims {{ dof: {n}, imus: {nimu}, markers: {}, gyro_bias: {}, imu_rotation: {}, torque_rate: {}, acc_bias: {} }};",
-        model.markers.len(),
-        cfg.estimate.gyro_bias,
-        cfg.estimate.imu_rotation,
-        cfg.estimate.torque_rate,
-        cfg.estimate.acc_bias
+        "/// Degrees of freedom.\npub const DOF: usize = {};",
+        d.dof
+    );
+    let _ = writeln!(
+        w,
+        "/// Filter dimensions.\npub const DIMS: dynamocap_estimator::FilterDims = dynamocap_estimator::FilterDims {{ dof: {}, imus: {}, markers: {}, gyro_bias: {}, imu_rotation: {}, torque_rate: {}, acc_bias: {} }};",
+        d.dof, d.imus, d.markers, d.gyro_bias, d.imu_rotation, d.torque_rate, d.acc_bias
     );
     let _ = writeln!(w, "/// Storage the filter needs, f32 elements.\npub const BUFFER_LEN: usize = DIMS.buffer_len();");
     let _ = writeln!(w, "/// Initial state `[q0, qd0 (initial.velocity), tau0 = torque holding q0, qd0 without acceleration]`.\npub static X0: [f32; 3 * DOF] = [{}];", x0.join(", "));
-    let _ = writeln!(w, "/// Per-IMU `[gyro std, acc std]` (defaults or `noise.imu` overrides).\npub static IMU_NOISE: [[f32; 2]; {nimu}] = [{}];", noise.join(", "));
+    let _ = writeln!(w, "/// Per-IMU `[gyro std, acc std]` (defaults or `noise.imu` overrides).\npub static IMU_NOISE: [[f32; 2]; {}] = [{}];", model.imus.len(), noise.join(", "));
     let _ = writeln!(
         w,
         "/// Use the gyroscopes.\npub const USE_GYRO: bool = {};",
@@ -660,16 +496,10 @@ fn replay(out: &Path, root: &Path) {
         w,
         "/// Zero-torque pseudo-measurements.\npub const ZERO_TORQUE: ZeroTorque = {zero_torque};"
     );
-    // The f64 configuration's Debug text is a Rust struct expression; every float
-    // literal in it becomes the exact bits of `value as f32` (what `R::from_f64` does),
-    // so new fields of `FilterConfig` are carried over without changes here.
-    let mut fc32 = fc;
-    fc32.variance_floor = 1e-10; // the host's convert_config::<f32> floor
-    fc32.block_nis = false; // a host diagnostic; the hub does not report it
     let _ = writeln!(
         w,
-        "/// The filter configuration in f32 (as the host's `convert_config::<f32>`).\npub const fn filter_config() -> FilterConfig<f32> {{\n    {}\n}}",
-        floats_to_f32_bits(&format!("{fc32:?}"))
+        "/// The filter configuration in f32 (as the host's `convert_config::<f32>`).\npub const fn filter_config() -> dynamocap_estimator::FilterConfig<f32> {{\n{}\n}}",
+        render_filter_config(&fc32)
     );
     fs::write(out.join("replay_config.rs"), s).unwrap();
 }

@@ -11,6 +11,8 @@
 //! * [`link`]: framed estimate messages to the host (postcard + CRC-32 + COBS);
 //! * [`sim`]: a simulated ICM-42688-P that answers the register protocol from recorded
 //!   data (used by the QEMU replay binary and by tests);
+//! * `replay_config` (feature `replay`): the filter configuration and initial state generated
+//!   at build time;
 //! * `replay_step` (feature `replay`): the per-sample-set estimator step (the IEKF over
 //!   the model generated at build time) used by the binaries;
 //! * `replay` (feature `replay`): the replay loop (simulated parts -> drivers -> hub -> queue -> estimator
@@ -27,6 +29,8 @@ pub mod link;
 pub mod queue;
 #[cfg(feature = "replay")]
 pub mod replay;
+#[cfg(feature = "replay")]
+pub mod replay_config;
 #[cfg(feature = "replay")]
 pub mod replay_step;
 pub mod sim;

@@ -25,32 +25,14 @@ pub mod model {
     include!(concat!(env!("OUT_DIR"), "/replay_model.rs"));
 }
 
-/// The build-time filter configuration and initial state (`OUT_DIR/replay_config.rs`).
-pub mod config {
-    use super::ZeroTorque;
-    use dynamocap_estimator::filter::{InitialStd, ProcessNoise};
-    use dynamocap_estimator::{FilterConfig, FilterDims};
-    include!(concat!(env!("OUT_DIR"), "/replay_config.rs"));
-}
-
-pub use config::{BUFFER_LEN, DIMS, DOF, MODEL_HASH};
+/// The build-time filter configuration and initial state (see [`crate::replay_config`]).
+pub use crate::replay_config as config;
+pub use crate::replay_config::{ZeroTorque, BUFFER_LEN, DIMS, DOF, MODEL_HASH};
 /// The estimator's model.
 pub use model::replay_model::ReplayModel;
 
 /// IMUs of the model.
 pub const MODEL_IMUS: usize = DIMS.imus;
-
-/// When the zero-torque pseudo-measurements apply (from the configuration's
-/// `measurements.zero_torque`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ZeroTorque {
-    /// Never.
-    Never,
-    /// At every sample.
-    Always,
-    /// Within `[from, to]` seconds of the trial.
-    Window(f64, f64),
-}
 
 /// FNV-1a accumulation of 32-bit words (the per-step checksum).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

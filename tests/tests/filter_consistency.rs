@@ -87,6 +87,7 @@ fn checks(model: &LoadedModel, runs: &[(Trial, RunOutput)]) -> Vec<Check> {
             let (mut sum, mut count, mut n_eff) = (0.0, 0usize, 0.0);
             for (trial, o) in runs {
                 let truth = trial.column(&format!("{}.{what}", info.name)).unwrap();
+                let o = &o.estimates;
                 let (est, std) = match what {
                     "q" => (&o.q, &o.q_std),
                     "qd" => (&o.qd, &o.qd_std),
@@ -94,7 +95,7 @@ fn checks(model: &LoadedModel, runs: &[(Trial, RunOutput)]) -> Vec<Check> {
                 };
                 let e: Vec<f64> = (0..o.t.len())
                     .filter(|&k| o.t[k] >= T_FROM)
-                    .map(|k| (est[k][j] - truth[k]) / std[k][j])
+                    .map(|k| (est[j][k] - truth[k]) / std[j][k])
                     .collect();
                 sum += e.iter().map(|v| v * v).sum::<f64>();
                 count += e.len();
@@ -118,8 +119,9 @@ fn checks(model: &LoadedModel, runs: &[(Trial, RunOutput)]) -> Vec<Check> {
             if name.ends_with(".encoder") || name.ends_with(".zero_torque") {
                 dof = 1.0;
             }
-            let x: Vec<f64> = (0..o.t.len())
-                .filter(|&k| o.t[k] >= T_FROM)
+            let t = &o.estimates.t;
+            let x: Vec<f64> = (0..t.len())
+                .filter(|&k| t[k] >= T_FROM)
                 .map(|k| o.step_nis[k][b])
                 .filter(|v| v.is_finite())
                 .collect();

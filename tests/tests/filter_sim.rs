@@ -156,7 +156,8 @@ fn check_consistency(case: &Case, out: &RunOutput) {
         case.cfg.initial.qd_std,
         case.cfg.initial.tau_std,
     ];
-    let rows: Vec<usize> = (0..out.t.len()).filter(|&k| out.t[k] >= 1.0).collect();
+    let e = &out.estimates;
+    let rows: Vec<usize> = (0..e.t.len()).filter(|&k| e.t[k] >= 1.0).collect();
     let alpha = 0.01 / (3 * n) as f64;
     let mut tested = 0;
     let mut failures = Vec::new();
@@ -165,19 +166,19 @@ fn check_consistency(case: &Case, out: &RunOutput) {
         for (g, what) in ["q", "qd", "tau"].iter().enumerate() {
             let truth = case.trial.column(&format!("{name}.{what}")).unwrap();
             let (est, std) = match g {
-                0 => (&out.q, &out.q_std),
-                1 => (&out.qd, &out.qd_std),
-                _ => (&out.tau, &out.tau_std),
+                0 => (&e.q, &e.q_std),
+                1 => (&e.qd, &e.qd_std),
+                _ => (&e.tau, &e.tau_std),
             };
             let e: Vec<f64> = rows
                 .iter()
-                .map(|&k| (est[k][j] - truth[k]) / std[k][j])
+                .map(|&k| (est[j][k] - truth[k]) / std[j][k])
                 .collect();
             let nees = e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64;
             let n_eff = effective_samples(&e);
             let (lo, hi) = chi2_mean_interval_at(n_eff, alpha);
             let (lo, hi) = (lo / 2.0, hi * 1.25);
-            let informed = std[*rows.last().unwrap()][j] < 0.5 * prior[g];
+            let informed = std[j][*rows.last().unwrap()] < 0.5 * prior[g];
             eprintln!(
                 "NEES {name}.{what}: {nees:.3} ({n_eff:.0} effective samples, tested interval [{lo:.2}, {hi:.2}]){}",
                 if informed { "" } else { " - not informed by the data, not tested" }
@@ -258,8 +259,9 @@ fn f32_matches_f64_on_real_kuka_trial() {
     let n = model.dof();
     for j in 0..n {
         let mut s = 0.0;
+        let (a, b) = (&a.estimates, &b.estimates);
         for k in 0..a.t.len() {
-            s += (a.q[k][j] - b.q[k][j]).powi(2);
+            s += (a.q[j][k] - b.q[j][k]).powi(2);
         }
         let rms_deg = (s / a.t.len() as f64).sqrt().to_degrees();
         eprintln!(

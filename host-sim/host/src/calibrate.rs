@@ -183,7 +183,7 @@ pub fn imu_measurements_only(cfg: &RunConfig) -> RunConfig {
     let mut c = cfg.clone();
     c.measurements.markers = false;
     c.measurements.encoders = false;
-    c.measurements.zero_torque = "none".into();
+    c.measurements.zero_torque = crate::config::ZeroTorqueMode::None;
     c
 }
 
@@ -248,8 +248,8 @@ pub fn calibrate(
             q.to_vec()
         }
         None => {
-            if matches!(&c1.initial.pose, InitialPose::Named(s) if s == "first_sample") {
-                c1.initial.pose = InitialPose::Named("static".into());
+            if c1.initial.pose == InitialPose::FirstSample {
+                c1.initial.pose = InitialPose::Static;
             }
             crate::pipeline::initial_pose(model, trial, &c1)?
         }

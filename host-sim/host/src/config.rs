@@ -168,15 +168,120 @@ impl Default for ProcessSection {
     }
 }
 
-/// How the initial pose is chosen.
+/// How the initial pose is chosen (`initial.pose`: a name or a list of joint values).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(untagged)]
+#[serde(try_from = "PoseValue", into = "PoseValue")]
 pub enum InitialPose {
-    /// `"first_sample"` (the trial's `<joint>.q` at its first row, as the paper does),
-    /// `"zero"`, or `"static"` (fit to the accelerometers of the first samples).
-    Named(String),
+    /// `"first_sample"`: the trial's `<joint>.q` at its first row, as the paper does.
+    FirstSample,
+    /// `"zero"`: every joint at 0.
+    Zero,
+    /// `"static"`: fit to the accelerometers of the first samples.
+    Static,
     /// Explicit joint values, rad, tool joint order.
     Values(Vec<f64>),
+}
+
+/// `initial.pose` as written in the file (a name or a list), before it is checked.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(untagged)]
+enum PoseValue {
+    Named(String),
+    Values(Vec<f64>),
+}
+
+impl TryFrom<PoseValue> for InitialPose {
+    type Error = ConfigError;
+    fn try_from(v: PoseValue) -> Result<Self, ConfigError> {
+        match v {
+            PoseValue::Values(v) => Ok(InitialPose::Values(v)),
+            PoseValue::Named(s) => match s.as_str() {
+                "first_sample" => Ok(InitialPose::FirstSample),
+                "zero" => Ok(InitialPose::Zero),
+                "static" => Ok(InitialPose::Static),
+                _ => Err(ConfigError(format!(
+                    "initial.pose must be \"first_sample\", \"zero\", \"static\" or a list of joint values, got \"{s}\""
+                ))),
+            },
+        }
+    }
+}
+
+impl From<InitialPose> for PoseValue {
+    fn from(p: InitialPose) -> Self {
+        match p {
+            InitialPose::Values(v) => PoseValue::Values(v),
+            named => PoseValue::Named(named.name().unwrap_or_default().into()),
+        }
+    }
+}
+
+impl InitialPose {
+    /// The name as written in the file (`"first_sample"`, `"zero"`, `"static"`); `None` for
+    /// explicit values.
+    pub fn name(&self) -> Option<&'static str> {
+        match self {
+            InitialPose::FirstSample => Some("first_sample"),
+            InitialPose::Zero => Some("zero"),
+            InitialPose::Static => Some("static"),
+            InitialPose::Values(_) => None,
+        }
+    }
+
+    /// The value as TOML text: a quoted name, or the joint values as a list (shortest
+    /// round-trip form).
+    pub fn toml_value(&self) -> String {
+        match self {
+            InitialPose::Values(v) => format!(
+                "[{}]",
+                v.iter()
+                    .map(|x| format!("{x:?}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            named => format!("\"{}\"", named.name().unwrap_or_default()),
+        }
+    }
+}
+
+/// How the initial joint velocities are chosen (`initial.velocity`).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(try_from = "String", into = "String")]
+pub enum InitialVelocity {
+    /// `"gyros"`: least squares on the first sample's gyroscopes, for a trial that starts in
+    /// motion (at rest when they do not determine every joint).
+    Gyros,
+    /// `"zero"`: at rest.
+    Zero,
+}
+
+impl TryFrom<String> for InitialVelocity {
+    type Error = ConfigError;
+    fn try_from(s: String) -> Result<Self, ConfigError> {
+        match s.as_str() {
+            "gyros" => Ok(InitialVelocity::Gyros),
+            "zero" => Ok(InitialVelocity::Zero),
+            _ => Err(ConfigError(format!(
+                "initial.velocity must be \"gyros\" or \"zero\", got \"{s}\""
+            ))),
+        }
+    }
+}
+
+impl From<InitialVelocity> for String {
+    fn from(v: InitialVelocity) -> String {
+        v.to_string()
+    }
+}
+
+impl std::fmt::Display for InitialVelocity {
+    /// The name as written in the file.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            InitialVelocity::Gyros => "gyros",
+            InitialVelocity::Zero => "zero",
+        })
+    }
 }
 
 /// `[initial]`.
@@ -185,10 +290,8 @@ pub enum InitialPose {
 pub struct InitialSection {
     /// The pose.
     pub pose: InitialPose,
-    /// The joint velocities: `"gyros"` (least squares on the first sample's gyroscopes, for
-    /// a trial that starts in motion; at rest when they do not determine every joint) or
-    /// `"zero"`.
-    pub velocity: String,
+    /// The joint velocities.
+    pub velocity: InitialVelocity,
     /// Std of q, rad.
     pub q_std: f64,
     /// Std of qd, rad/s.
@@ -213,8 +316,8 @@ pub struct InitialSection {
 impl Default for InitialSection {
     fn default() -> Self {
         InitialSection {
-            pose: InitialPose::Named("first_sample".into()),
-            velocity: "gyros".into(),
+            pose: InitialPose::FirstSample,
+            velocity: InitialVelocity::Gyros,
             q_std: 0.03,
             qd_std: 0.3,
             tau_std: 10.0,
@@ -241,7 +344,7 @@ pub struct MeasurementSection {
     pub encoders: bool,
     /// Zero-torque pseudo-measurements: `"none"`, `"always"`, `"flag:<column>"` (where the
     /// 0/1 column is 1), or `"window:<from>:<to>"` in seconds.
-    pub zero_torque: String,
+    pub zero_torque: ZeroTorqueMode,
 }
 
 impl Default for MeasurementSection {
@@ -251,7 +354,7 @@ impl Default for MeasurementSection {
             acc: true,
             markers: false,
             encoders: false,
-            zero_torque: "none".into(),
+            zero_torque: ZeroTorqueMode::None,
         }
     }
 }
@@ -301,7 +404,8 @@ impl RunConfig {
         Ok(c)
     }
 
-    /// Checks ranges: positive noise, at least one iteration, a known zero-torque mode.
+    /// Checks ranges: positive noise, at least one iteration (the named values, e.g. the
+    /// zero-torque mode, are checked when read).
     pub fn validate(&self) -> Result<(), ConfigError> {
         let pos = [
             ("noise.gyro", self.noise.gyro),
@@ -364,20 +468,6 @@ impl RunConfig {
                 }
             }
         }
-        ZeroTorqueMode::parse(&self.measurements.zero_torque)?;
-        if !matches!(self.initial.velocity.as_str(), "gyros" | "zero") {
-            return Err(ConfigError(format!(
-                "initial.velocity must be \"gyros\" or \"zero\", got \"{}\"",
-                self.initial.velocity
-            )));
-        }
-        if let InitialPose::Named(s) = &self.initial.pose {
-            if !matches!(s.as_str(), "first_sample" | "zero" | "static") {
-                return Err(ConfigError(format!(
-                    "initial.pose must be \"first_sample\", \"zero\", \"static\" or a list of joint values, got \"{s}\""
-                )));
-            }
-        }
         Ok(())
     }
 
@@ -433,8 +523,9 @@ impl RunConfig {
     }
 }
 
-/// When to apply the zero-torque pseudo-measurements.
-#[derive(Clone, Debug, PartialEq)]
+/// When to apply the zero-torque pseudo-measurements (`measurements.zero_torque`).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(try_from = "String", into = "String")]
 pub enum ZeroTorqueMode {
     /// Never.
     None,
@@ -485,6 +576,31 @@ impl ZeroTorqueMode {
     }
 }
 
+impl TryFrom<String> for ZeroTorqueMode {
+    type Error = ConfigError;
+    fn try_from(s: String) -> Result<Self, ConfigError> {
+        ZeroTorqueMode::parse(&s)
+    }
+}
+
+impl From<ZeroTorqueMode> for String {
+    fn from(m: ZeroTorqueMode) -> String {
+        m.to_string()
+    }
+}
+
+impl std::fmt::Display for ZeroTorqueMode {
+    /// The mode as written in the file (`window:<from>:<to>` in shortest form).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ZeroTorqueMode::None => f.write_str("none"),
+            ZeroTorqueMode::Always => f.write_str("always"),
+            ZeroTorqueMode::Flag(c) => write!(f, "flag:{c}"),
+            ZeroTorqueMode::Window(a, b) => write!(f, "window:{a}:{b}"),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -500,7 +616,16 @@ mod tests {
             assert!(e.contains(key), "{text}: {e}");
         }
         let ok = RunConfig::parse("[initial]\nvelocity = \"zero\"\n").unwrap();
-        assert_eq!(ok.initial.velocity, "zero");
-        assert_eq!(RunConfig::default().initial.velocity, "gyros");
+        assert_eq!(ok.initial.velocity, InitialVelocity::Zero);
+        assert_eq!(
+            RunConfig::default().initial.velocity,
+            InitialVelocity::Gyros
+        );
+        let zt = RunConfig::parse("[measurements]\nzero_torque = \"window:1.5:3\"\n").unwrap();
+        assert_eq!(
+            zt.measurements.zero_torque,
+            ZeroTorqueMode::Window(1.5, 3.0)
+        );
+        assert_eq!(RunConfig::parse(&zt.to_toml()).unwrap(), zt);
     }
 }

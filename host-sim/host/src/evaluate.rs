@@ -147,7 +147,7 @@ fn config_for(base: &RunConfig, set: MeasurementSet) -> RunConfig {
         MeasurementSet::ImuMarkers => c.measurements.markers = true,
         MeasurementSet::ImuMarkersZeroTorque => {
             c.measurements.markers = true;
-            c.measurements.zero_torque = "flag:free_swing".into();
+            c.measurements.zero_torque = crate::config::ZeroTorqueMode::Flag("free_swing".into());
         }
     }
     c

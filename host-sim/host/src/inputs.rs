@@ -188,10 +188,8 @@ pub fn check_model_matches_trial(
             }
         }
     }
-    if let Ok(crate::config::ZeroTorqueMode::Flag(c)) =
-        crate::config::ZeroTorqueMode::parse(&cfg.measurements.zero_torque)
-    {
-        trial.flag(&c).map_err(|e| CliError::bad(e.to_string()))?.ok_or_else(|| {
+    if let crate::config::ZeroTorqueMode::Flag(c) = &cfg.measurements.zero_torque {
+        trial.flag(c).map_err(|e| CliError::bad(e.to_string()))?.ok_or_else(|| {
             CliError::bad(format!(
                 "{}:1: measurements.zero_torque = \"flag:{c}\", but the trial has no column \"{c}\"",
                 trial_path.display()

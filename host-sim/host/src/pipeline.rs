@@ -2,11 +2,19 @@
 //! measurements, the filter loop in f32 or f64, and the estimates with their standard
 //! deviations and per-step diagnostics.
 
-use crate::config::{InitialPose, RunConfig, ZeroTorqueMode};
-use crate::io::Trial;
+use crate::config::{RunConfig, ZeroTorqueMode};
+use crate::io::{EstimatesTable, Trial};
+use crate::setup::{required_column, setup_registration, FilterSetup};
+use crate::smoother::{rts_smooth, SmootherRecord};
 use dynamocap_codegen::{HostModel, LoadedModel};
-use dynamocap_estimator::filter::{FilterCounters, StepDiagnostics};
-use dynamocap_estimator::{DynamicsModel, FilterDims, Iekf, Mat3, Measurements, Real, Vec3};
+use dynamocap_estimator::filter::{BlockKind, BlockStatus, FilterCounters, StepDiagnostics};
+use dynamocap_estimator::{DynamicsModel, FilterDims, Iekf, Mat3, Measurements, Real};
+
+pub use crate::rmsd::{rmsd, JointRmsd};
+pub use crate::setup::{
+    convert_config, first_sample_pose, initial_pose, initial_velocity, registration_prior,
+    RunError, PINNED_REGISTRATION_RATIO,
+};
 
 /// Arithmetic of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -17,23 +25,13 @@ pub enum Precision {
     F64,
 }
 
-/// What a run produced, per sample (row-major `[sample][joint]`), in f64.
+/// What a run produced, in f64.
 #[derive(Clone, Debug)]
 pub struct RunOutput {
-    /// Sample times, s.
-    pub t: Vec<f64>,
-    /// Joint angle estimates, rad.
-    pub q: Vec<Vec<f64>>,
-    /// Joint velocity estimates, rad/s.
-    pub qd: Vec<Vec<f64>>,
-    /// Torque estimates, N m.
-    pub tau: Vec<Vec<f64>>,
-    /// Standard deviations of q.
-    pub q_std: Vec<Vec<f64>>,
-    /// Standard deviations of qd.
-    pub qd_std: Vec<Vec<f64>>,
-    /// Standard deviations of tau.
-    pub tau_std: Vec<Vec<f64>>,
+    /// The estimates of every joint at every sample with their standard deviations
+    /// (`[joint][sample]`, model joint order); its diagnostics columns are left empty (see
+    /// [`crate::score::estimates_table`]).
+    pub estimates: EstimatesTable,
     /// Per-step diagnostics.
     pub diagnostics: Vec<StepDiagnostics<f64>>,
     /// Totals.
@@ -135,18 +133,6 @@ fn held_out_blocks(model: &LoadedModel, names: &[String]) -> Result<Vec<(usize, 
     Ok(out)
 }
 
-/// A problem that stops a run (bad inputs; data problems inside a trial are not errors).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunError(pub String);
-
-impl std::fmt::Display for RunError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for RunError {}
-
 /// The measurement columns of a trial for a model, resolved once.
 pub struct TrialColumns<'a> {
     gyro: Vec<[&'a [f64]; 3]>,
@@ -158,14 +144,6 @@ pub struct TrialColumns<'a> {
     pub nan_cells: usize,
 }
 
-fn col<'a>(trial: &'a Trial, name: &str) -> Result<&'a [f64], RunError> {
-    trial.column(name).ok_or_else(|| {
-        RunError(format!(
-            "trial has no column \"{name}\" (required by the model)"
-        ))
-    })
-}
-
 impl<'a> TrialColumns<'a> {
     /// Resolves the columns the model and configuration need; a missing IMU column is an
     /// error naming it; markers and encoders are used only if configured and present.
@@ -174,55 +152,47 @@ impl<'a> TrialColumns<'a> {
         trial: &'a Trial,
         cfg: &RunConfig,
     ) -> Result<Self, RunError> {
-        let mut gyro = Vec::new();
-        let mut acc = Vec::new();
+        let missing = |e: crate::io::TrialError| RunError(required_column(&e));
         let mut nan_cells = 0;
         let count = |c: &[f64]| c.iter().filter(|v| v.is_nan()).count();
-        for s in &model.imu_info {
-            let g = [
-                col(trial, &format!("{}.gyr_x", s.name))?,
-                col(trial, &format!("{}.gyr_y", s.name))?,
-                col(trial, &format!("{}.gyr_z", s.name))?,
-            ];
-            let a = [
-                col(trial, &format!("{}.acc_x", s.name))?,
-                col(trial, &format!("{}.acc_y", s.name))?,
-                col(trial, &format!("{}.acc_z", s.name))?,
-            ];
-            nan_cells += g.iter().chain(a.iter()).map(|c| count(c)).sum::<usize>();
-            gyro.push(g);
-            acc.push(a);
+        let imus = trial.require_imus(&model.imu_names()).map_err(missing)?;
+        for imu in &imus {
+            nan_cells += imu
+                .gyr
+                .iter()
+                .chain(imu.acc.iter())
+                .map(|c| count(c))
+                .sum::<usize>();
         }
         let mut markers = Vec::new();
         if cfg.measurements.markers {
             for s in &model.marker_info {
-                let m = [
-                    col(trial, &format!("{}.x", s.name))?,
-                    col(trial, &format!("{}.y", s.name))?,
-                    col(trial, &format!("{}.z", s.name))?,
-                ];
-                nan_cells += m.iter().map(|c| count(c)).sum::<usize>();
-                markers.push(m);
+                let m = trial.marker(&s.name).map_err(missing)?.ok_or_else(|| {
+                    RunError(format!(
+                        "trial has no column \"{}.x\" (required by the model)",
+                        s.name
+                    ))
+                })?;
+                nan_cells += m.xyz.iter().map(|c| count(c)).sum::<usize>();
+                markers.push(m.xyz);
             }
         }
         let mut encoders = Vec::new();
         if cfg.measurements.encoders {
             for j in &model.joint_info {
-                encoders.push(col(trial, &format!("{}.q", j.name))?);
+                encoders.push(required(trial, &format!("{}.q", j.name))?);
             }
         }
-        let mode =
-            ZeroTorqueMode::parse(&cfg.measurements.zero_torque).map_err(|e| RunError(e.0))?;
         let n = trial.t().len();
-        let zero_torque: Vec<bool> = match mode {
+        let zero_torque: Vec<bool> = match &cfg.measurements.zero_torque {
             ZeroTorqueMode::None => Vec::new(),
             ZeroTorqueMode::Always => vec![true; n],
-            ZeroTorqueMode::Window(a, b) => trial.t().iter().map(|&t| t >= a && t <= b).collect(),
-            ZeroTorqueMode::Flag(c) => col(trial, &c)?.iter().map(|v| *v > 0.5).collect(),
+            ZeroTorqueMode::Window(a, b) => trial.t().iter().map(|&t| t >= *a && t <= *b).collect(),
+            ZeroTorqueMode::Flag(c) => required(trial, c)?.iter().map(|v| *v > 0.5).collect(),
         };
         Ok(TrialColumns {
-            gyro,
-            acc,
+            gyro: imus.iter().map(|i| i.gyr).collect(),
+            acc: imus.iter().map(|i| i.acc).collect(),
             markers,
             encoders,
             zero_torque,
@@ -231,85 +201,13 @@ impl<'a> TrialColumns<'a> {
     }
 }
 
-/// The start pose `evaluate` and `tune` calibrate from: the trial's first-sample joint angles
-/// when it has `<joint>.q` columns (a robot's encoders at the start), else `None` (calibrate
-/// then uses the configuration's start pose or a static fit).
-pub fn first_sample_pose(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) -> Option<Vec<f64>> {
-    let mut c = cfg.clone();
-    c.initial.pose = InitialPose::Named("first_sample".into());
-    initial_pose(model, trial, &c).ok()
-}
-
-/// The initial joint velocities of `initial.velocity`: `"gyros"` fits them to the first
-/// row's gyroscope readings at `q0` (an IMU whose reading is missing or saturated is left
-/// out; zero when the rest do not determine every joint, e.g. a first row of NaN); `"zero"`
-/// starts at rest.
-pub fn initial_velocity(
-    model: &LoadedModel,
-    trial: &Trial,
-    cfg: &RunConfig,
-    q0: &[f64],
-) -> Result<Vec<f64>, RunError> {
-    let n = model.dof();
-    if cfg.initial.velocity != "gyros" || !cfg.measurements.gyro {
-        return Ok(vec![0.0; n]);
-    }
-    let mut gyro = Vec::with_capacity(model.imu_info.len());
-    for s in &model.imu_info {
-        let mut g = [0.0; 3];
-        for (a, axis) in ["x", "y", "z"].iter().enumerate() {
-            let c = col(trial, &format!("{}.gyr_{axis}", s.name))?;
-            g[a] = c.first().copied().unwrap_or(f64::NAN);
-        }
-        // a saturated reading (as the filter treats it) says nothing about the velocity
-        let saturated = g.iter().any(|v| v.abs() >= cfg.filter.gyro_range);
-        gyro.push((!saturated).then_some(g));
-    }
-    Ok(dynamocap_codegen::velocity_from_gyros(model, q0, &gyro).unwrap_or_else(|| vec![0.0; n]))
-}
-
-/// The initial joint angles the configuration asks for.
-pub fn initial_pose(
-    model: &LoadedModel,
-    trial: &Trial,
-    cfg: &RunConfig,
-) -> Result<Vec<f64>, RunError> {
-    let n = model.dof();
-    match &cfg.initial.pose {
-        InitialPose::Values(v) => {
-            if v.len() != n {
-                return Err(RunError(format!(
-                    "initial.pose has {} values, the model has {n} joints",
-                    v.len()
-                )));
-            }
-            Ok(v.clone())
-        }
-        InitialPose::Named(s) if s == "zero" => Ok(vec![0.0; n]),
-        InitialPose::Named(s) if s == "static" => {
-            crate::init::static_pose(model, trial).map_err(RunError)
-        }
-        InitialPose::Named(_) => {
-            let mut q = Vec::with_capacity(n);
-            for j in &model.joint_info {
-                let c = col(trial, &format!("{}.q", j.name)).map_err(|_| {
-                    RunError(format!(
-                        "initial.pose = \"first_sample\" needs the column \"{}.q\"; give initial.pose as values or \"static\"",
-                        j.name
-                    ))
-                })?;
-                let v = c.first().copied().unwrap_or(f64::NAN);
-                if !v.is_finite() {
-                    return Err(RunError(format!(
-                        "{}.q is not finite in the first row",
-                        j.name
-                    )));
-                }
-                q.push(v);
-            }
-            Ok(q)
-        }
-    }
+/// Column `name` of the trial, or the error a run gives for a missing one.
+fn required<'a>(trial: &'a Trial, name: &str) -> Result<&'a [f64], RunError> {
+    trial.column(name).ok_or_else(|| {
+        RunError(format!(
+            "trial has no column \"{name}\" (required by the model)"
+        ))
+    })
 }
 
 /// Options of one run beyond the configuration file.
@@ -355,9 +253,22 @@ pub fn run_trial_with_progress(
     opts: &RunOptions,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunOutput, RunError> {
+    run_at_precision(model, trial, cfg, opts, progress, None)
+}
+
+/// The run in the scalar of `opts.precision`, recording for the smoother when `record` is
+/// given.
+fn run_at_precision(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+    record: Option<&mut SmootherRecord>,
+) -> Result<RunOutput, RunError> {
     match opts.precision {
-        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, None),
-        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, None),
+        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, record),
+        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, record),
     }
 }
 
@@ -375,371 +286,66 @@ pub fn run_trial_smoothed(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunOutput, RunError> {
     let mut rec = SmootherRecord::default();
-    let mut out = match opts.precision {
-        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, Some(&mut rec))?,
-        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, Some(&mut rec))?,
-    };
+    let mut out = run_at_precision(model, trial, cfg, opts, progress, Some(&mut rec))?;
     rts_smooth(&mut rec);
     let n = model.dof();
     let nx = rec.nx;
-    for k in 0..out.t.len() {
+    let e = &mut out.estimates;
+    for k in 0..e.t.len() {
         let x = &rec.x[k];
         let p = &rec.p[k];
-        out.q[k] = x[..n].to_vec();
-        out.qd[k] = x[n..2 * n].to_vec();
-        out.tau[k] = x[2 * n..3 * n].to_vec();
-        out.q_std[k] = (0..n).map(|i| p[i * nx + i].max(0.0).sqrt()).collect();
-        out.qd_std[k] = (n..2 * n).map(|i| p[i * nx + i].max(0.0).sqrt()).collect();
-        out.tau_std[k] = (2 * n..3 * n)
-            .map(|i| p[i * nx + i].max(0.0).sqrt())
-            .collect();
+        for j in 0..n {
+            e.q[j][k] = x[j];
+            e.qd[j][k] = x[n + j];
+            e.tau[j][k] = x[2 * n + j];
+            e.q_std[j][k] = p[j * nx + j].max(0.0).sqrt();
+            e.qd_std[j][k] = p[(n + j) * nx + n + j].max(0.0).sqrt();
+            e.tau_std[j][k] = p[(2 * n + j) * nx + 2 * n + j].max(0.0).sqrt();
+        }
     }
     Ok(out)
 }
 
-/// What the smoother needs per step, in f64.
-#[derive(Default)]
-struct SmootherRecord {
-    nx: usize,
-    n2: usize,
-    /// Posterior state (smoothed in place).
-    x: Vec<Vec<f64>>,
-    /// Posterior covariance (smoothed in place).
-    p: Vec<Vec<f64>>,
-    /// Prior state of the step.
-    xp: Vec<Vec<f64>>,
-    /// Prior covariance of the step.
-    pp: Vec<Vec<f64>>,
-    /// First 2n rows of the transition into this step.
-    tr: Vec<Vec<f64>>,
+/// The per-sample measurement buffers of a run in scalar `R`, filled from the trial's
+/// columns sample by sample.
+struct SampleInputs<R> {
+    gyro: Vec<[R; 3]>,
+    acc: Vec<[R; 3]>,
+    markers: Vec<[R; 3]>,
+    encoders: Vec<R>,
+    zero_torque: Vec<bool>,
+    /// The held-out readings of the sample, f64, in [`RunOptions::hold_out`] order.
+    held: Vec<[f64; 3]>,
 }
 
-/// `x_k += C (xs_{k+1} - xp_{k+1})`, `P_k += C (Ps_{k+1} - Pp_{k+1}) C^T` with
-/// `C = P_k F^T Pp_{k+1}^-1`, backwards from the last step.
-fn rts_smooth(rec: &mut SmootherRecord) {
-    let nx = rec.nx;
-    let n2 = rec.n2;
-    let steps = rec.x.len();
-    if steps < 2 {
-        return;
-    }
-    let mut fp = vec![0.0; nx * nx];
-    let mut c = vec![0.0; nx * nx];
-    let mut col = vec![0.0; nx];
-    let mut scale = vec![0.0; nx];
-    let mut lf = vec![0.0; nx * nx];
-    let mut dp = vec![0.0; nx * nx];
-    let mut tmp = vec![0.0; nx * nx];
-    for k in (0..steps - 1).rev() {
-        let tr = &rec.tr[k + 1];
-        let pk = &rec.p[k];
-        // F P_k: rows < n2 from the transition, the rest identity
-        for r in 0..nx {
-            for j in 0..nx {
-                fp[r * nx + j] = if r < n2 {
-                    (0..nx).map(|m| tr[r * nx + m] * pk[m * nx + j]).sum()
-                } else {
-                    pk[r * nx + j]
-                };
-            }
-        }
-        lf.copy_from_slice(&rec.pp[k + 1]);
-        if dynamocap_estimator::linalg::factor_equilibrated(&mut lf, nx, &mut scale).is_err() {
-            continue; // keep the filtered estimate at this step
-        }
-        // Pp C^T = F P_k, solved column by column
-        for j in 0..nx {
-            for i in 0..nx {
-                col[i] = fp[i * nx + j];
-            }
-            dynamocap_estimator::linalg::solve_equilibrated(&lf, nx, &scale, &mut col);
-            for i in 0..nx {
-                c[j * nx + i] = col[i];
-            }
-        }
-        let (head, tail) = rec.x.split_at_mut(k + 1);
-        let xs_next = &tail[0];
-        let xk = &mut head[k];
-        let xp = &rec.xp[k + 1];
-        for i in 0..nx {
-            let v: f64 = (0..nx).map(|j| c[i * nx + j] * (xs_next[j] - xp[j])).sum();
-            xk[i] += v;
-        }
-        let (ph, pt) = rec.p.split_at_mut(k + 1);
-        let ps_next = &pt[0];
-        let pp = &rec.pp[k + 1];
-        for i in 0..nx * nx {
-            dp[i] = ps_next[i] - pp[i];
-        }
-        for i in 0..nx {
-            for j in 0..nx {
-                tmp[i * nx + j] = (0..nx).map(|m| c[i * nx + m] * dp[m * nx + j]).sum();
-            }
-        }
-        let pk = &mut ph[k];
-        for i in 0..nx {
-            for j in 0..nx {
-                let v: f64 = (0..nx).map(|m| tmp[i * nx + m] * c[j * nx + m]).sum();
-                pk[i * nx + j] += v;
-            }
-        }
-        for i in 0..nx {
-            for j in i + 1..nx {
-                let v = 0.5 * (pk[i * nx + j] + pk[j * nx + i]);
-                pk[i * nx + j] = v;
-                pk[j * nx + i] = v;
-            }
+impl<R: Real> SampleInputs<R> {
+    fn new(cols: &TrialColumns<'_>, n: usize, held_out: usize) -> Self {
+        let z = R::from_f64(0.0);
+        SampleInputs {
+            gyro: vec![[z; 3]; cols.gyro.len()],
+            acc: vec![[z; 3]; cols.acc.len()],
+            markers: vec![[z; 3]; cols.markers.len()],
+            encoders: vec![z; cols.encoders.len()],
+            zero_torque: vec![false; if cols.zero_torque.is_empty() { 0 } else { n }],
+            held: vec![[0.0; 3]; held_out],
         }
     }
-}
 
-fn to_r<R: Real>(v: f64) -> R {
-    R::from_f64(v)
-}
-
-/// The registration prior of a pinned direction, as a fraction of `initial.imu_rotation_std`.
-pub const PINNED_REGISTRATION_RATIO: f64 = 0.01;
-
-/// The structural twists of IMU `k` that the registration states keep (almost) fixed: all
-/// of them, except the twist about the IMU's own joint when the start pose is precise
-/// (`initial.q_std` at most [`crate::calibrate::MAX_POSE_STD_FOR_REGISTRATION`]).
-fn pinned_twists(
-    model: &LoadedModel,
-    cfg: &RunConfig,
-    k: usize,
-) -> Vec<crate::calibrate::StructuralTwist> {
-    use crate::calibrate::{structural_twists, TwistKind, MAX_POSE_STD_FOR_REGISTRATION};
-    structural_twists(model, k)
-        .into_iter()
-        .filter(|tw| {
-            tw.kind != TwistKind::JointAxis || cfg.initial.q_std > MAX_POSE_STD_FOR_REGISTRATION
-        })
-        .collect()
-}
-
-/// The prior covariance (rad^2, sensor frame) of IMU `k`'s registration error: the
-/// registration's own uncertainty squared (model.toml's `rotation_std_deg`, written by
-/// calibrate), else `initial.imu_rotation_std^2`, in every direction except those the
-/// model's structure leaves undetermined ([`crate::calibrate::structural_twists`]), which get
-/// [`PINNED_REGISTRATION_RATIO`] of that std. Free, such a direction trades with a joint
-/// angle offset (or the unobserved vertical angle) and drifts (development run on the
-/// simulated KUKA trial with exact registration: joint 6 off by 2.5 deg). The twist about the
-/// IMU's own joint is left free when the start pose is precise (`initial.q_std` at most
-/// [`crate::calibrate::MAX_POSE_STD_FOR_REGISTRATION`]): the start pose then determines it.
-/// `corr`: a registration correction already applied (the axes turn with it).
-pub fn registration_prior(
-    model: &LoadedModel,
-    cfg: &RunConfig,
-    k: usize,
-    corr: Option<&Mat3<f64>>,
-) -> Mat3<f64> {
-    prior_pinning(model, cfg, k, corr, &pinned_twists(model, cfg, k))
-}
-
-/// [`registration_prior`] with IMU `k`'s pinned twists already at hand.
-fn prior_pinning(
-    model: &LoadedModel,
-    cfg: &RunConfig,
-    k: usize,
-    corr: Option<&Mat3<f64>>,
-    twists: &[crate::calibrate::StructuralTwist],
-) -> Mat3<f64> {
-    let s = model
-        .imu_info
-        .get(k)
-        .and_then(|i| i.rotation_std)
-        .unwrap_or(cfg.initial.imu_rotation_std);
-    let mut pinned: Vec<Vec3<f64>> = Vec::new();
-    for tw in twists {
-        let a = Vec3(tw.axis_sensor);
-        let mut u = match corr {
-            Some(c) => c.tr_mul_vec(&a),
-            None => a,
-        };
-        // Gram-Schmidt against the axes already pinned (the vertical first joint is also the
-        // first IMU's own joint axis)
-        for p in &pinned {
-            u = u - p.scale(p.dot(&u));
-        }
-        let nu = u.norm();
-        if nu > 0.1 {
-            pinned.push(u.scale(1.0 / nu));
-        }
-    }
-    // s^2 (I - (1 - ratio^2) sum u u^T)
-    let mut c = Mat3::<f64>::identity();
-    let shrink = 1.0 - PINNED_REGISTRATION_RATIO * PINNED_REGISTRATION_RATIO;
-    for i in 0..3 {
-        for j in 0..3 {
-            let mut v = if i == j { 1.0 } else { 0.0 };
-            for u in &pinned {
-                v -= shrink * u.0[i] * u.0[j];
-            }
-            c.0[i][j] = s * s * v;
-        }
-    }
-    // exact symmetry for the filter's check ((shrink u_i) u_j and (shrink u_j) u_i round
-    // differently)
-    for i in 0..3 {
-        for j in 0..i {
-            c.0[j][i] = c.0[i][j];
-        }
-    }
-    c
-}
-
-fn run_generic<R: Real>(
-    model: &LoadedModel,
-    trial: &Trial,
-    cfg: &RunConfig,
-    opts: &RunOptions,
-    progress: &mut dyn FnMut(usize, usize),
-    mut record: Option<&mut SmootherRecord>,
-) -> Result<RunOutput, RunError> {
-    cfg.validate().map_err(|e| RunError(e.0))?;
-    if record.is_some() && cfg.estimate.torque_rate {
-        return Err(RunError(
-            "the smoother (--smooth) does not support estimate.torque_rate yet: turn one off"
-                .into(),
-        ));
-    }
-    let cols = TrialColumns::resolve(model, trial, cfg)?;
-    let hold = held_out_blocks(model, &opts.hold_out)?;
-    let n = model.dof();
-    let dims = FilterDims {
-        dof: n,
-        imus: model.imus.len(),
-        markers: model.markers.len(),
-        gyro_bias: cfg.estimate.gyro_bias,
-        imu_rotation: cfg.estimate.imu_rotation,
-        torque_rate: cfg.estimate.torque_rate,
-        acc_bias: cfg.estimate.acc_bias,
-    };
-    let q0 = match &opts.q0 {
-        Some(q) => {
-            if q.len() != n {
-                return Err(RunError(format!(
-                    "--q0 has {} values, the model has {n} joints",
-                    q.len()
-                )));
-            }
-            q.clone()
-        }
-        None => initial_pose(model, trial, cfg)?,
-    };
-    let qd0 = initial_velocity(model, trial, cfg, &q0)?;
-    // tau0 holds the pose and velocity without acceleration: the gravity and Coriolis torque
-    let mut hm = HostModel::<f64>::from_loaded(model);
-    let mut g0 = vec![0.0; n];
-    hm.inverse_dynamics(&q0, &qd0, &vec![0.0; n], &mut g0)
-        .map_err(|e| RunError(e.to_string()))?;
-    let x0: Vec<R> = q0
-        .iter()
-        .chain(qd0.iter())
-        .chain(g0.iter())
-        .map(|v| to_r(*v))
-        .collect();
-
-    let mut fc = cfg.filter_config();
-    fc.record_transition = record.is_some();
-    let fcr = convert_config::<R>(&fc);
-    let mut storage = vec![R::from_f64(0.0); dims.buffer_len()];
-    let rm = HostModel::<R>::from_loaded(model);
-    let mut f = Iekf::new(rm, dims, fcr, &mut storage, &x0).map_err(|e| RunError(e.to_string()))?;
-    for (k, s) in model.imu_info.iter().enumerate() {
-        if let Some(ov) = cfg.noise.imu.get(&s.name) {
-            f.set_imu_noise(
-                k,
-                to_r(ov.gyro.unwrap_or(cfg.noise.gyro)),
-                to_r(ov.acc.unwrap_or(cfg.noise.acc)),
-            );
-        }
-    }
-    for name in cfg.noise.imu.keys() {
-        if !model.imu_info.iter().any(|s| &s.name == name) {
-            return Err(RunError(format!(
-                "noise.imu.{name}: the model has no IMU \"{name}\""
-            )));
-        }
-    }
-    if dims.imu_rotation {
-        let statics = crate::calibrate::static_start_readings(model, trial, &q0);
-        for k in 0..dims.imus {
-            let twists = pinned_twists(model, cfg, k);
-            let mut corr = None;
-            if let Some((pred, meas)) = &statics {
-                // a pinned twist about the IMU's own joint is taken from the static start
-                // at the start pose (as calibrate does with a known start pose)
-                for tw in &twists {
-                    if tw.kind == crate::calibrate::TwistKind::JointAxis {
-                        let c0: Mat3<f64> = corr.unwrap_or_else(Mat3::identity);
-                        let u = c0.tr_mul_vec(&Vec3(tw.axis_sensor)).0;
-                        let c = crate::calibrate::with_static_twist(&c0, &pred[k], &meas[k], &u);
-                        f.set_imu_registration(k, &convert_mat(&c));
-                        corr = Some(c);
-                    }
-                }
-            }
-            let cov = prior_pinning(model, cfg, k, corr.as_ref(), &twists);
-            f.set_registration_prior(k, &convert_mat(&cov))
-                .map_err(|e| RunError(format!("registration prior of IMU {k}: {e}")))?;
-        }
-    }
-    let t = trial.t();
-    let steps = t.len();
-    let nimu = dims.imus;
-    let nm = cols.markers.len();
-    let mut gyro = vec![[R::from_f64(0.0); 3]; nimu];
-    let mut acc = vec![[R::from_f64(0.0); 3]; nimu];
-    let mut mk = vec![[R::from_f64(0.0); 3]; nm];
-    let mut enc = vec![R::from_f64(0.0); cols.encoders.len()];
-    let mut zt = vec![false; if cols.zero_torque.is_empty() { 0 } else { n }];
-    let mut out = RunOutput {
-        t: Vec::with_capacity(steps),
-        q: Vec::with_capacity(steps),
-        qd: Vec::with_capacity(steps),
-        tau: Vec::with_capacity(steps),
-        q_std: Vec::with_capacity(steps),
-        qd_std: Vec::with_capacity(steps),
-        tau_std: Vec::with_capacity(steps),
-        diagnostics: Vec::with_capacity(steps),
-        counters: FilterCounters::default(),
-        nan_cells: cols.nan_cells,
-        registration: Vec::new(),
-        gyro_bias: Vec::new(),
-        acc_bias: Vec::new(),
-        rotation_cov: Vec::new(),
-        filter_seconds: 0.0,
-        block_nis: Vec::new(),
-        step_nis: Vec::with_capacity(if cfg.filter.block_nis { steps } else { 0 }),
-        step_log_det_s: Vec::with_capacity(if cfg.filter.block_nis { steps } else { 0 }),
-        held_out: opts
-            .hold_out
-            .iter()
-            .map(|name| HeldOutBlock {
-                name: name.clone(),
-                residual: Vec::with_capacity(steps),
-            })
-            .collect(),
-    };
-    let mut held = vec![[0.0f64; 3]; hold.len()];
-    let nb = dims.block_count();
-    let mut nis_sum = vec![0.0f64; nb];
-    let mut nis_cnt = vec![0usize; nb];
-    let start = std::time::Instant::now();
-    for k in 0..steps {
-        if k % 256 == 0 {
-            progress(k, steps);
-        }
-        for i in 0..nimu {
+    /// Sample `k` of the columns; a held-out reading goes to `held`, the filter sees it
+    /// missing.
+    fn load(&mut self, cols: &TrialColumns<'_>, hold: &[(usize, bool)], k: usize) {
+        for i in 0..self.gyro.len() {
             for a in 0..3 {
-                gyro[i][a] = to_r(cols.gyro[i][a][k]);
-                acc[i][a] = to_r(cols.acc[i][a][k]);
+                self.gyro[i][a] = R::from_f64(cols.gyro[i][a][k]);
+                self.acc[i][a] = R::from_f64(cols.acc[i][a][k]);
             }
         }
-        // a held-out reading goes to the comparison, the filter sees it missing
-        for (h, &(i, is_acc)) in held.iter_mut().zip(&hold) {
-            let src = if is_acc { &mut acc[i] } else { &mut gyro[i] };
+        for (h, &(i, is_acc)) in self.held.iter_mut().zip(hold) {
+            let src = if is_acc {
+                &mut self.acc[i]
+            } else {
+                &mut self.gyro[i]
+            };
             for a in 0..3 {
                 h[a] = src[a].to_f64();
                 src[a] = R::from_f64(f64::NAN);
@@ -747,38 +353,64 @@ fn run_generic<R: Real>(
         }
         for (i, m) in cols.markers.iter().enumerate() {
             for a in 0..3 {
-                mk[i][a] = to_r(m[a][k]);
+                self.markers[i][a] = R::from_f64(m[a][k]);
             }
         }
         for (i, e) in cols.encoders.iter().enumerate() {
-            enc[i] = to_r(e[k]);
+            self.encoders[i] = R::from_f64(e[k]);
         }
-        if !zt.is_empty() {
-            zt.fill(cols.zero_torque[k]);
+        if !self.zero_torque.is_empty() {
+            self.zero_torque.fill(cols.zero_torque[k]);
         }
-        let meas = Measurements {
-            gyro: if cfg.measurements.gyro { &gyro } else { &[] },
-            acc: if cfg.measurements.acc { &acc } else { &[] },
-            markers: &mk,
-            encoders: &enc,
-            zero_torque: &zt,
-        };
-        let d = f.step(t[k], &meas).map_err(|e| RunError(e.to_string()))?;
+    }
+
+    /// The measurements of the loaded sample (the configured sensor types only).
+    fn measurements(&self, cfg: &RunConfig) -> Measurements<'_, R> {
+        Measurements {
+            gyro: if cfg.measurements.gyro {
+                &self.gyro
+            } else {
+                &[]
+            },
+            acc: if cfg.measurements.acc { &self.acc } else { &[] },
+            markers: &self.markers,
+            encoders: &self.encoders,
+            zero_torque: &self.zero_torque,
+        }
+    }
+}
+
+/// The per-block NIS sums and counts of a run (the first sample left out: it has no
+/// prediction step, its innovation is the prior's).
+struct NisTotals {
+    sum: Vec<f64>,
+    count: Vec<usize>,
+}
+
+impl NisTotals {
+    /// Adds step `k`'s used blocks; with `filter.block_nis`, also the step's rows of
+    /// [`RunOutput::step_nis`] and [`RunOutput::step_log_det_s`].
+    fn add<R: Real, M: DynamicsModel<R>>(
+        &mut self,
+        f: &Iekf<'_, R, M>,
+        k: usize,
+        rows: bool,
+        out: &mut RunOutput,
+    ) {
+        let nb = self.sum.len();
         // the per-step rows only when computed (NaN otherwise); the counts always
-        let rows = cfg.filter.block_nis;
         let mut row = if rows { vec![f64::NAN; nb] } else { Vec::new() };
         let mut log_det = row.clone();
         for b in 0..nb {
             let (st, nis) = f.block_status(b);
-            if st == dynamocap_estimator::filter::BlockStatus::Used {
+            if st == BlockStatus::Used {
                 if rows {
                     row[b] = nis.to_f64();
                     log_det[b] = f.block_innovation_det(b).to_f64().ln();
                 }
-                // the first sample has no prediction step: its innovation is the prior's
                 if k > 0 {
-                    nis_sum[b] += nis.to_f64();
-                    nis_cnt[b] += 1;
+                    self.sum[b] += nis.to_f64();
+                    self.count[b] += 1;
                 }
             }
         }
@@ -786,62 +418,97 @@ fn run_generic<R: Real>(
             out.step_nis.push(row);
             out.step_log_det_s.push(log_det);
         }
-        for ((h, &(i, is_acc)), o) in held.iter().zip(&hold).zip(out.held_out.iter_mut()) {
-            let range = if is_acc {
-                cfg.filter.acc_range
-            } else {
-                cfg.filter.gyro_range
-            };
-            // the filter's own test of a reading: a missing or saturated one is not compared
-            let mut p = [R::from_f64(0.0); 3];
-            let predicted = dynamocap_estimator::filter::reading_usable(h, range)
-                && f.predicted_block(dims.imu_block(i, is_acc), &mut p)
-                    .is_some();
-            o.residual.push(if predicted {
-                [0, 1, 2].map(|a| h[a] - p[a].to_f64())
-            } else {
-                [f64::NAN; 3]
-            });
-        }
-        if let Some(rec) = record.as_deref_mut() {
-            let to64 = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
-            rec.nx = dims.state_len();
-            rec.n2 = 2 * n;
-            rec.x.push(to64(f.state()));
-            rec.p.push(to64(f.covariance()));
-            let (xp, pp) = f.prior();
-            rec.xp.push(to64(xp));
-            rec.pp.push(to64(pp));
-            rec.tr.push(to64(f.transition()));
-        }
-        let x = f.state();
-        out.t.push(t[k]);
-        out.q.push(x[..n].iter().map(|v| v.to_f64()).collect());
-        out.qd
-            .push(x[n..2 * n].iter().map(|v| v.to_f64()).collect());
-        out.tau
-            .push(x[2 * n..3 * n].iter().map(|v| v.to_f64()).collect());
-        out.q_std.push((0..n).map(|i| f.std(i).to_f64()).collect());
-        out.qd_std
-            .push((n..2 * n).map(|i| f.std(i).to_f64()).collect());
-        out.tau_std
-            .push((2 * n..3 * n).map(|i| f.std(i).to_f64()).collect());
-        out.diagnostics.push(StepDiagnostics {
-            iterations: d.iterations,
-            cost_before: d.cost_before.to_f64(),
-            cost_after: d.cost_after.to_f64(),
-            blocks_used: d.blocks_used,
-            blocks_skipped: d.blocks_skipped,
-            blocks_rejected: d.blocks_rejected,
-            health: d.health,
-            dt: d.dt.to_f64(),
+    }
+}
+
+/// Appends each held-out block's residual of the loaded sample: measured minus predicted
+/// at the state after the update, NaN where the filter's own test rejects the reading.
+fn push_held_out<R: Real, M: DynamicsModel<R>>(
+    f: &mut Iekf<'_, R, M>,
+    dims: &FilterDims,
+    cfg: &RunConfig,
+    hold: &[(usize, bool)],
+    held: &[[f64; 3]],
+    out: &mut [HeldOutBlock],
+) {
+    for ((h, &(i, is_acc)), o) in held.iter().zip(hold).zip(out.iter_mut()) {
+        let range = if is_acc {
+            cfg.filter.acc_range
+        } else {
+            cfg.filter.gyro_range
+        };
+        // the filter's own test of a reading: a missing or saturated one is not compared
+        let mut p = [R::from_f64(0.0); 3];
+        let predicted = dynamocap_estimator::filter::reading_usable(h, range)
+            && f.predicted_block(dims.imu_block(i, is_acc), &mut p)
+                .is_some();
+        o.residual.push(if predicted {
+            [0, 1, 2].map(|a| h[a] - p[a].to_f64())
+        } else {
+            [f64::NAN; 3]
         });
     }
-    out.filter_seconds = start.elapsed().as_secs_f64();
-    progress(steps, steps);
-    for b in 0..nb {
+}
+
+/// Appends the filter's state after a step to the smoother's record.
+fn record_for_smoother<R: Real, M: DynamicsModel<R>>(
+    f: &Iekf<'_, R, M>,
+    dims: &FilterDims,
+    rec: &mut SmootherRecord,
+) {
+    let to64 = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
+    rec.nx = dims.state_len();
+    rec.n2 = 2 * dims.dof;
+    rec.x.push(to64(f.state()));
+    rec.p.push(to64(f.covariance()));
+    let (xp, pp) = f.prior();
+    rec.xp.push(to64(xp));
+    rec.pp.push(to64(pp));
+    rec.tr.push(to64(f.transition()));
+}
+
+/// Appends the estimates and diagnostics of the step at time `t`.
+fn push_estimates<R: Real, M: DynamicsModel<R>>(
+    f: &Iekf<'_, R, M>,
+    t: f64,
+    d: &StepDiagnostics<R>,
+    out: &mut RunOutput,
+) {
+    let n = out.estimates.joint_names.len();
+    let x = f.state();
+    let e = &mut out.estimates;
+    e.t.push(t);
+    for j in 0..n {
+        e.q[j].push(x[j].to_f64());
+        e.qd[j].push(x[n + j].to_f64());
+        e.tau[j].push(x[2 * n + j].to_f64());
+        e.q_std[j].push(f.std(j).to_f64());
+        e.qd_std[j].push(f.std(n + j).to_f64());
+        e.tau_std[j].push(f.std(2 * n + j).to_f64());
+    }
+    out.diagnostics.push(StepDiagnostics {
+        iterations: d.iterations,
+        cost_before: d.cost_before.to_f64(),
+        cost_after: d.cost_after.to_f64(),
+        blocks_used: d.blocks_used,
+        blocks_skipped: d.blocks_skipped,
+        blocks_rejected: d.blocks_rejected,
+        health: d.health,
+        dt: d.dt.to_f64(),
+    });
+}
+
+/// The end of a run: each block's name, use count and mean NIS; the counters; per IMU the
+/// registration, its covariance and the biases, when estimated.
+fn finish<R: Real, M: DynamicsModel<R>>(
+    f: &Iekf<'_, R, M>,
+    model: &LoadedModel,
+    dims: &FilterDims,
+    nis: &NisTotals,
+    out: &mut RunOutput,
+) {
+    for b in 0..nis.sum.len() {
         let (kind, i) = f.block_info(b);
-        use dynamocap_estimator::filter::BlockKind;
         let name = match kind {
             BlockKind::Gyro => format!("{}.gyro", model.imu_info[i].name),
             BlockKind::Acc => format!("{}.acc", model.imu_info[i].name),
@@ -849,15 +516,15 @@ fn run_generic<R: Real>(
             BlockKind::Encoder => format!("{}.encoder", model.joint_info[i].name),
             BlockKind::ZeroTorque => format!("{}.zero_torque", model.joint_info[i].name),
         };
-        let mean = if nis_cnt[b] > 0 {
-            nis_sum[b] / nis_cnt[b] as f64
+        let mean = if nis.count[b] > 0 {
+            nis.sum[b] / nis.count[b] as f64
         } else {
             f64::NAN
         };
-        out.block_nis.push((name, nis_cnt[b], mean));
+        out.block_nis.push((name, nis.count[b], mean));
     }
     out.counters = f.counters();
-    for k in 0..nimu {
+    for k in 0..dims.imus {
         let r = f.imu_registration(k);
         let mut m = Mat3::<f64>::identity();
         for i in 0..3 {
@@ -885,139 +552,117 @@ fn run_generic<R: Real>(
             }
         }
     }
-    Ok(out)
 }
 
-fn convert_mat<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
-    let mut r = Mat3::<R>::identity();
-    for i in 0..3 {
-        for j in 0..3 {
-            r.0[i][j] = R::from_f64(m.0[i][j]);
-        }
-    }
-    r
-}
-
-/// The f64 configuration in scalar `R`.
-pub fn convert_config<R: Real>(
-    c: &dynamocap_estimator::FilterConfig<f64>,
-) -> dynamocap_estimator::FilterConfig<R> {
-    use dynamocap_estimator::filter::{InitialStd, ProcessNoise};
-    let f = R::from_f64;
-    dynamocap_estimator::FilterConfig {
-        max_iterations: c.max_iterations,
-        convergence: f(c.convergence),
-        gyro_std: f(c.gyro_std),
-        acc_std: f(c.acc_std),
-        marker_std: f(c.marker_std),
-        encoder_std: f(c.encoder_std),
-        zero_torque_std: f(c.zero_torque_std),
-        process: ProcessNoise {
-            q: f(c.process.q),
-            qd: f(c.process.qd),
-            tau: f(c.process.tau),
-            gyro_bias: f(c.process.gyro_bias),
-            imu_rotation: f(c.process.imu_rotation),
-            torque_rate: f(c.process.torque_rate),
-            acc_bias: f(c.process.acc_bias),
-            tau_accel: f(c.process.tau_accel),
-            tau_jerk: f(c.process.tau_jerk),
-            tau_pose: f(c.process.tau_pose),
-            tau_pose_rate: f(c.process.tau_pose_rate),
-        },
-        initial: InitialStd {
-            q: f(c.initial.q),
-            qd: f(c.initial.qd),
-            tau: f(c.initial.tau),
-            gyro_bias: f(c.initial.gyro_bias),
-            imu_rotation: f(c.initial.imu_rotation),
-            torque_rate: f(c.initial.torque_rate),
-            acc_bias: f(c.initial.acc_bias),
-        },
-        gate_chi2_3: f(c.gate_chi2_3),
-        gate_chi2_1: f(c.gate_chi2_1),
-        gyro_range: f(c.gyro_range),
-        acc_range: f(c.acc_range),
-        max_substep: f(c.max_substep),
-        max_substeps: c.max_substeps,
-        variance_floor: f(if std::mem::size_of::<R>() == 4 {
-            1e-10
-        } else {
-            c.variance_floor
-        }),
-        adaptive_noise: f(c.adaptive_noise),
-        jerk_step: c.jerk_step,
-        record_transition: c.record_transition,
-        block_nis: c.block_nis,
+/// An empty output for `steps` samples of `model`, with room for the per-step rows.
+fn empty_output(
+    model: &LoadedModel,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+    steps: usize,
+    nan_cells: usize,
+) -> RunOutput {
+    let rows = if cfg.filter.block_nis { steps } else { 0 };
+    RunOutput {
+        estimates: EstimatesTable::with_joints(model.joint_names(), steps),
+        diagnostics: Vec::with_capacity(steps),
+        counters: FilterCounters::default(),
+        nan_cells,
+        registration: Vec::new(),
+        gyro_bias: Vec::new(),
+        acc_bias: Vec::new(),
+        rotation_cov: Vec::new(),
+        filter_seconds: 0.0,
+        block_nis: Vec::new(),
+        step_nis: Vec::with_capacity(rows),
+        step_log_det_s: Vec::with_capacity(rows),
+        held_out: opts
+            .hold_out
+            .iter()
+            .map(|name| HeldOutBlock {
+                name: name.clone(),
+                residual: Vec::with_capacity(steps),
+            })
+            .collect(),
     }
 }
 
-/// Root-mean-square differences per joint between estimates and truth columns
-/// (`<joint>.q`, `.qd`, `.tau`) over the samples with `t >= t_from` and `mask` true.
-#[derive(Clone, Debug, PartialEq)]
-pub struct JointRmsd {
-    /// Joint name.
-    pub joint: String,
-    /// Angle RMSD, degrees.
-    pub q_deg: f64,
-    /// Velocity RMSD, rad/s.
-    pub qd_rad_s: f64,
-    /// Torque RMSD, N m.
-    pub tau_nm: f64,
-}
-
-/// RMSD per joint of a run against the truth columns of its trial; `None` if the trial has
-/// no truth.
-pub fn rmsd(
+/// The filter over `model` in scalar `R` as `setup` and `cfg` ask (per-IMU noise, and the
+/// registration priors when estimated), in `storage`.
+fn build_filter<'s, R: Real>(
     model: &LoadedModel,
     trial: &Trial,
-    out: &RunOutput,
-    t_from: f64,
-    mask: Option<&[f64]>,
-) -> Option<Vec<JointRmsd>> {
-    let mut res = Vec::new();
-    for (j, info) in model.joint_info.iter().enumerate() {
-        let q = trial.column(&format!("{}.q", info.name))?;
-        let qd = trial.column(&format!("{}.qd", info.name));
-        let tau = trial.column(&format!("{}.tau", info.name));
-        let mut acc = [0.0f64; 3];
-        let mut cnt = [0usize; 3];
-        for k in 0..out.t.len() {
-            if out.t[k] < t_from {
-                continue;
-            }
-            if let Some(m) = mask {
-                if m[k].is_nan() || m[k] <= 0.5 {
-                    continue;
-                }
-            }
-            let add = |a: &mut f64, c: &mut usize, e: f64| {
-                if e.is_finite() {
-                    *a += e * e;
-                    *c += 1;
-                }
-            };
-            add(&mut acc[0], &mut cnt[0], out.q[k][j] - q[k]);
-            if let Some(c) = qd {
-                add(&mut acc[1], &mut cnt[1], out.qd[k][j] - c[k]);
-            }
-            if let Some(c) = tau {
-                add(&mut acc[2], &mut cnt[2], out.tau[k][j] - c[k]);
-            }
-        }
-        let r = |i: usize| {
-            if cnt[i] > 0 {
-                (acc[i] / cnt[i] as f64).sqrt()
-            } else {
-                f64::NAN
-            }
-        };
-        res.push(JointRmsd {
-            joint: info.name.clone(),
-            q_deg: r(0).to_degrees(),
-            qd_rad_s: r(1),
-            tau_nm: r(2),
-        });
+    cfg: &RunConfig,
+    setup: &FilterSetup,
+    storage: &'s mut [R],
+) -> Result<Iekf<'s, R, HostModel<R>>, RunError> {
+    let rm = HostModel::<R>::from_loaded(model);
+    let mut f = Iekf::new(
+        rm,
+        setup.dims,
+        setup.config_in::<R>(),
+        storage,
+        &setup.x0_in::<R>(),
+    )
+    .map_err(|e| RunError(e.to_string()))?;
+    setup.apply_imu_noise(&mut f);
+    if setup.dims.imu_rotation {
+        setup_registration(&mut f, model, trial, cfg, setup.q0())?;
     }
-    Some(res)
+    Ok(f)
+}
+
+/// One run in scalar `R`: the columns and the setup, then per sample the update, its NIS,
+/// the held-out residuals, the smoother's record and the estimates.
+fn run_generic<R: Real>(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+    mut record: Option<&mut SmootherRecord>,
+) -> Result<RunOutput, RunError> {
+    cfg.validate().map_err(|e| RunError(e.0))?;
+    if record.is_some() && cfg.estimate.torque_rate {
+        return Err(RunError(
+            "the smoother (--smooth) does not support estimate.torque_rate yet: turn one off"
+                .into(),
+        ));
+    }
+    let cols = TrialColumns::resolve(model, trial, cfg)?;
+    let hold = held_out_blocks(model, &opts.hold_out)?;
+    let mut setup = FilterSetup::new(model, trial, cfg, opts.q0.as_deref())?;
+    setup.config.record_transition = record.is_some();
+    let dims = setup.dims;
+    let mut storage = vec![R::from_f64(0.0); dims.buffer_len()];
+    let mut f = build_filter(model, trial, cfg, &setup, &mut storage)?;
+    let t = trial.t();
+    let steps = t.len();
+    let mut inputs = SampleInputs::<R>::new(&cols, dims.dof, hold.len());
+    let mut out = empty_output(model, cfg, opts, steps, cols.nan_cells);
+    let nb = dims.block_count();
+    let mut nis = NisTotals {
+        sum: vec![0.0; nb],
+        count: vec![0; nb],
+    };
+    let start = std::time::Instant::now();
+    for k in 0..steps {
+        if k % 256 == 0 {
+            progress(k, steps);
+        }
+        inputs.load(&cols, &hold, k);
+        let d = f
+            .step(t[k], &inputs.measurements(cfg))
+            .map_err(|e| RunError(e.to_string()))?;
+        nis.add(&f, k, cfg.filter.block_nis, &mut out);
+        push_held_out(&mut f, &dims, cfg, &hold, &inputs.held, &mut out.held_out);
+        if let Some(rec) = record.as_deref_mut() {
+            record_for_smoother(&f, &dims, rec);
+        }
+        push_estimates(&f, t[k], &d, &mut out);
+    }
+    out.filter_seconds = start.elapsed().as_secs_f64();
+    progress(steps, steps);
+    finish(&f, model, &dims, &nis, &mut out);
+    Ok(out)
 }

@@ -46,21 +46,8 @@ pub fn estimates_table(
     cfg: &RunConfig,
     out: &RunOutput,
 ) -> EstimatesTable {
-    let n = out.t.len();
-    let mut table = EstimatesTable::with_joints(model.joint_names(), n);
-    for k in 0..n {
-        table.push_sample(
-            out.t[k],
-            [
-                &out.q[k],
-                &out.qd[k],
-                &out.tau[k],
-                &out.q_std[k],
-                &out.qd_std[k],
-                &out.tau_std[k],
-            ],
-        );
-    }
+    let n = out.estimates.len();
+    let mut table = out.estimates.clone();
     let d = &out.diagnostics;
     let col = |f: &dyn Fn(usize) -> f64| (0..n).map(f).collect::<Vec<f64>>();
     table.diagnostics = vec![
@@ -151,7 +138,7 @@ pub fn trial_label(trial: &Trial) -> String {
 
 /// Trial duration, s.
 pub fn duration(out: &RunOutput) -> f64 {
-    match (out.t.first(), out.t.last()) {
+    match (out.estimates.t.first(), out.estimates.t.last()) {
         (Some(a), Some(b)) => b - a,
         _ => 0.0,
     }

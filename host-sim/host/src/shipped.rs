@@ -1,7 +1,7 @@
 //! The filter configurations shipped in `host-sim/configs/` (one per system the project has
 //! tuned, and a default), and any configuration written back as fully commented TOML.
 
-use crate::config::{InitialPose, RunConfig};
+use crate::config::RunConfig;
 use crate::error::{Error as CliError, Result as CliResult};
 
 /// The shipped configuration for the KUKA iiwa 7 trials (`host-sim/configs/kuka_iiwa7.toml`).
@@ -45,13 +45,7 @@ pub fn commented_config(cfg: &RunConfig, imu_names: &[String], header: &str) -> 
     let i = &cfg.initial;
     let m = &cfg.measurements;
     let e = &cfg.estimate;
-    let pose = match &i.pose {
-        InitialPose::Named(x) => format!("\"{x}\""),
-        InitialPose::Values(v) => format!(
-            "[{}]",
-            v.iter().map(|x| f(*x)).collect::<Vec<_>>().join(", ")
-        ),
-    };
+    let pose = i.pose.toml_value();
     s.push_str(&format!(
         r#"# Every key is optional; a missing key takes its built-in default.
 

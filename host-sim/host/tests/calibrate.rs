@@ -148,9 +148,9 @@ fn q_rmsd_deg(model: &LoadedModel, trial: &Trial, out: &RunOutput, t_from: f64) 
                 .column(&format!("{}.q", model.joint_info[j].name))
                 .unwrap();
             let (mut s, mut c) = (0.0, 0);
-            for (k, t) in out.t.iter().enumerate() {
+            for (k, t) in out.estimates.t.iter().enumerate() {
                 if *t >= t_from {
-                    s += (out.q[k][j] - truth[k]).powi(2);
+                    s += (out.estimates.q[j][k] - truth[k]).powi(2);
                     c += 1;
                 }
             }
@@ -530,7 +530,7 @@ fn static_start_pose_names_the_joints_gravity_does_not_see() {
     assert!(!err.contains("base_yaw"), "{err}");
     // calibrate without a start pose then stops with that message
     let mut cfg = RunConfig::default();
-    cfg.initial.pose = dynamocap_host::config::InitialPose::Named("static".into());
+    cfg.initial.pose = dynamocap_host::config::InitialPose::Static;
     let e = calibrate(&arm, &trial, &cfg, None).unwrap_err();
     assert!(e.0.contains("wrist_roll"), "{e}");
     // the bundled pendulum hangs with its axes horizontal: every angle is seen, and found

@@ -1179,7 +1179,10 @@ fn start_velocity_is_fitted_to_the_first_gyroscope_sample() {
         "the trial starts in motion"
     );
     let mut cfg = RunConfig::default();
-    assert_eq!(cfg.initial.velocity, "gyros");
+    assert_eq!(
+        cfg.initial.velocity,
+        dynamocap_host::config::InitialVelocity::Gyros
+    );
     let qd0 = initial_velocity(&model, &out.trial, &cfg, &q0).unwrap();
     for (a, b) in qd0.iter().zip(&qd_true) {
         assert!((a - b).abs() < 1e-9, "{qd0:?} vs {qd_true:?}");
@@ -1189,7 +1192,7 @@ fn start_velocity_is_fitted_to_the_first_gyroscope_sample() {
     sat.filter.gyro_range = 1e-3;
     let rest = initial_velocity(&model, &out.trial, &sat, &q0).unwrap();
     assert!(rest.iter().all(|v| *v == 0.0), "{rest:?}");
-    cfg.initial.velocity = "zero".into();
+    cfg.initial.velocity = dynamocap_host::config::InitialVelocity::Zero;
     let rest = initial_velocity(&model, &out.trial, &cfg, &q0).unwrap();
     assert!(rest.iter().all(|v| *v == 0.0));
 }

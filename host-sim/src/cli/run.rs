@@ -119,7 +119,7 @@ pub fn held_out_json(out: &RunOutput) -> Value {
     let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
     let mut m = Map::new();
     for h in &out.held_out {
-        let (whole, after_1s) = h.rms_whole_and_after_1s(&out.t);
+        let (whole, after_1s) = h.rms_whole_and_after_1s(&out.estimates.t);
         m.insert(
             h.name.clone(),
             json!({"rms": num(whole), "rms_after_1s": num(after_1s)}),
@@ -187,7 +187,7 @@ pub fn rmsd_table_text(set: &RmsdSet) -> String {
 
 /// The speed line: steps per second and times real time.
 pub fn speed_text(out: &RunOutput, precision: Precision) -> String {
-    let steps = out.t.len();
+    let steps = out.estimates.len();
     let secs = out.filter_seconds.max(1e-12);
     format!(
         "speed: {steps} steps in {:.3} s ({:?}): {:.0} steps/s, {:.1}x real time",
@@ -307,7 +307,7 @@ pub fn run(a: &RunArgs) -> CliResult {
             let v = json!({
                 "rmsd": rmsd_json(&set.whole),
                 "rmsd_after_1s": rmsd_json(&set.after_1s),
-                "steps": out.t.len(),
+                "steps": out.estimates.len(),
                 "seconds": secs,
                 "realtime_factor": if secs > 0.0 { duration(&out) / secs } else { 0.0 },
                 "skipped_blocks": out.counters.skipped_blocks,
@@ -352,7 +352,7 @@ pub fn run(a: &RunArgs) -> CliResult {
                 );
             }
             for h in &out.held_out {
-                let (whole, after_1s) = h.rms_whole_and_after_1s(&out.t);
+                let (whole, after_1s) = h.rms_whole_and_after_1s(&out.estimates.t);
                 println!(
                     "held out {}: residual RMS {whole:.4} (after 1 s {after_1s:.4}) {}",
                     h.name,
