@@ -55,6 +55,10 @@ struct CrateScan {
     modules: BTreeSet<Vec<String>>,
     /// (module, path as written, file), resolved once every module is known.
     refs: Vec<(Vec<String>, Vec<String>, PathBuf)>,
+    /// `pub use` items: (module, name it is known by there or `*`, path as written).
+    reexports: Vec<(Vec<String>, String, Vec<String>)>,
+    /// Items defined in each module (structs, enums, functions, ...): (module, name).
+    defined: BTreeSet<(Vec<String>, String)>,
 }
 
 fn is_cfg_test(attrs: &[syn::Attribute]) -> bool {
@@ -113,6 +117,9 @@ impl CrateScan {
                     }
                 }
                 other => {
+                    if let Some(name) = item_name(other) {
+                        self.defined.insert((module.clone(), name));
+                    }
                     let mut v = RefVisitor {
                         scan: self,
                         module: &module,
@@ -175,7 +182,20 @@ impl<'ast> Visit<'ast> for RefVisitor<'_> {
     }
 
     fn visit_item_use(&mut self, u: &'ast syn::ItemUse) {
+        let before = self.scan.refs.len();
         self.use_tree(&mut Vec::new(), &u.tree);
+        if !matches!(u.vis, syn::Visibility::Inherited) {
+            // a re-export: who names this module's item reaches the module that defines it
+            let mut names = Vec::new();
+            leaf_names(&u.tree, &mut names);
+            for ((_, segs, _), name) in self.scan.refs[before..].iter().zip(names) {
+                let mut path = segs.clone();
+                if path.last().map(String::as_str) == Some("*") {
+                    path.pop();
+                }
+                self.scan.reexports.push((self.module.to_vec(), name, path));
+            }
+        }
     }
 
     fn visit_path(&mut self, p: &'ast syn::Path) {
@@ -189,9 +209,89 @@ impl<'ast> Visit<'ast> for RefVisitor<'_> {
         syn::visit::visit_path(self, p);
     }
 
+    fn visit_visibility(&mut self, _: &'ast syn::Visibility) {
+        // `pub(super)` / `pub(in crate::x)` say who may see an item; they import nothing
+    }
+
     fn visit_attribute(&mut self, _: &'ast syn::Attribute) {
         // doc links and attribute arguments are not imports
     }
+}
+
+/// The name an item defines in its module, for the items a path can name.
+fn item_name(item: &syn::Item) -> Option<String> {
+    Some(match item {
+        syn::Item::Struct(i) => i.ident.to_string(),
+        syn::Item::Enum(i) => i.ident.to_string(),
+        syn::Item::Fn(i) => i.sig.ident.to_string(),
+        syn::Item::Const(i) => i.ident.to_string(),
+        syn::Item::Static(i) => i.ident.to_string(),
+        syn::Item::Type(i) => i.ident.to_string(),
+        syn::Item::Trait(i) => i.ident.to_string(),
+        syn::Item::Union(i) => i.ident.to_string(),
+        syn::Item::Macro(i) => i.ident.as_ref()?.to_string(),
+        _ => return None,
+    })
+}
+
+/// The names a `use` tree's leaves are known by (a glob is `*`), in the tree's order.
+fn leaf_names(tree: &syn::UseTree, out: &mut Vec<String>) {
+    match tree {
+        syn::UseTree::Path(p) => leaf_names(&p.tree, out),
+        syn::UseTree::Name(n) => out.push(n.ident.to_string()),
+        syn::UseTree::Rename(r) => out.push(r.rename.to_string()),
+        syn::UseTree::Glob(_) => out.push("*".into()),
+        syn::UseTree::Group(g) => g.items.iter().for_each(|t| leaf_names(t, out)),
+    }
+}
+
+/// The module a path names, followed through re-exports: a path to an item that its module
+/// only re-exports (`pub use child::Item`) names the module the item comes from.
+fn resolve(
+    scan: &CrateScan,
+    from: &[String],
+    segs: &[String],
+    depth: usize,
+) -> Option<Vec<String>> {
+    let module = target_module(&scan.modules, from, segs)?;
+    if depth > 8 {
+        return Some(module);
+    }
+    // the segment after the module part of the path: the item's name there
+    let item = segs
+        .iter()
+        .skip_while(|s| matches!(s.as_str(), "crate" | "self" | "super"))
+        .find(|s| {
+            let mut m = module.clone();
+            m.push((*s).clone());
+            !scan.modules.contains(&m) && !module.ends_with(std::slice::from_ref(*s))
+        })
+        .cloned();
+    let Some(item) = item else {
+        return Some(module);
+    };
+    if scan.defined.contains(&(module.clone(), item.clone())) {
+        return Some(module);
+    }
+    for (m, name, path) in &scan.reexports {
+        if *m != module {
+            continue;
+        }
+        if *name == item {
+            if let Some(t) = resolve(scan, m, path, depth + 1) {
+                return Some(t);
+            }
+        } else if name == "*" {
+            let mut p = path.clone();
+            p.push(item.clone());
+            if let Some(t) = resolve(scan, m, &p, depth + 1) {
+                if t != module {
+                    return Some(t);
+                }
+            }
+        }
+    }
+    Some(module)
 }
 
 /// The module a path names: resolved from `crate`, `super`, `self`, or a child module of the
@@ -320,6 +420,8 @@ fn module_edges(src: &Path, root: &Path) -> Edges {
     let mut scan = CrateScan {
         modules: BTreeSet::new(),
         refs: Vec::new(),
+        reexports: Vec::new(),
+        defined: BTreeSet::new(),
     };
     let dir = if root
         .file_name()
@@ -336,7 +438,7 @@ fn module_edges(src: &Path, root: &Path) -> Edges {
         edges.entry(m.clone()).or_default();
     }
     for (from, segs, file) in &scan.refs {
-        if let Some(to) = target_module(&scan.modules, from, segs) {
+        if let Some(to) = resolve(&scan, from, segs, 0) {
             if &to != from {
                 edges
                     .entry(from.clone())
@@ -349,6 +451,16 @@ fn module_edges(src: &Path, root: &Path) -> Edges {
     edges
 }
 
+/// Circles known and not yet removed, each with why it is there and how it goes: the test
+/// accepts exactly these member sets (a circle that grows, shrinks or is new fails).
+const KNOWN_CIRCLES: [(&str, &[&str], &str); 1] = [(
+    "dynamocap_estimator",
+    &["filter", "filter::blocks", "filter::registration"],
+    "`Iekf` is defined in filter/mod.rs and the block and registration methods are `impl Iekf` \
+     blocks in the child modules; moving the struct into a leaf module removes the circle \
+     (the firmware's instruction counts must be re-measured then)",
+)];
+
 #[test]
 fn no_module_imports_another_in_a_circle() {
     let mut failures = Vec::new();
@@ -357,6 +469,14 @@ fn no_module_imports_another_in_a_circle() {
         let n_edges: usize = edges.values().map(|e| e.len()).sum();
         println!("{name}: {} modules, {n_edges} import edges", edges.len());
         for comp in cycles(&edges) {
+            let names: Vec<String> = comp.iter().map(|m| module_name(m)).collect();
+            if let Some((_, _, why)) = KNOWN_CIRCLES
+                .iter()
+                .find(|(c, members, _)| *c == name && *members == names.as_slice())
+            {
+                println!("{name}: known circle {}: {why}", names.join(", "));
+                continue;
+            }
             let members: BTreeSet<&Vec<String>> = comp.iter().collect();
             let mut why = Vec::new();
             for m in &comp {

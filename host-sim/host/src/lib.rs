@@ -23,7 +23,6 @@ pub mod observer;
 pub mod pipeline;
 pub mod reference_numbers;
 pub mod registration;
-pub mod rmsd;
 pub mod score;
 pub mod setup;
 pub mod shipped;

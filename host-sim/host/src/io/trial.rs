@@ -6,8 +6,8 @@
 //! counted per column ([`Trial::nan_count`]).
 //!
 //! ```no_run
-//! use crate::io::Trial;
-//! # fn main() -> Result<(), crate::io::TrialError> {
+//! use dynamocap_host::io::Trial;
+//! # fn main() -> Result<(), dynamocap_host::io::TrialError> {
 //! let trial = Trial::read("../shared/data/kuka_iiwa7/trial_1.csv")?;
 //! for problem in trial.check_time() {
 //!     eprintln!("warning: {problem}");

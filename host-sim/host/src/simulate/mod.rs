@@ -33,7 +33,7 @@
 //! it, in `release` the truth `tau` is 0 while the joints are damped.
 //!
 //! ```no_run
-//! use crate::simulate::{simulate_full, Motion, SimOptions};
+//! use dynamocap_host::simulate::{simulate_full, Motion, SimOptions};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let model = dynamocap_codegen::load_model_dir("../shared/data/pendulum3".as_ref(), Default::default())?;
 //! let opts = SimOptions { motion: Motion::Release, duration: 10.0, rate: 128.0, ..SimOptions::default() };
