@@ -453,13 +453,7 @@ fn module_edges(src: &Path, root: &Path) -> Edges {
 
 /// Circles known and not yet removed, each with why it is there and how it goes: the test
 /// accepts exactly these member sets (a circle that grows, shrinks or is new fails).
-const KNOWN_CIRCLES: [(&str, &[&str], &str); 1] = [(
-    "dynamocap_estimator",
-    &["filter", "filter::blocks", "filter::registration"],
-    "`Iekf` is defined in filter/mod.rs and the block and registration methods are `impl Iekf` \
-     blocks in the child modules; moving the struct into a leaf module removes the circle \
-     (the firmware's instruction counts must be re-measured then)",
-)];
+const KNOWN_CIRCLES: [(&str, &[&str], &str); 0] = [];
 
 #[test]
 fn no_module_imports_another_in_a_circle() {

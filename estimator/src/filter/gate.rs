@@ -1,7 +1,8 @@
 //! The chi-square gate: the innovation covariance of a block at the prior, its normalized
 //! innovation squared (NIS) and determinant, and the decision to reject the block.
 
-use super::blocks::{Block, BlockColumns};
+use super::blocks::Block;
+use super::jacobian::BlockColumns;
 use super::Iekf;
 use crate::dynamics::DynamicsModel;
 use crate::linalg::{axpy, cholesky_in_place, cholesky_solve, dot};

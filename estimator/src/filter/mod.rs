@@ -42,8 +42,12 @@
 //!
 //! Layout: [`config`] (sizes and settings), [`blocks`] (the measurement-block table and
 //! what each kind measures), `predict` and `process_noise` (the prediction), `update`,
-//! `gate` and `adaptive` (the update, the chi-square gate, the adaptive IMU noise),
-//! `registration` (the IMU registrations), [`diagnostics`] (flags, counters, errors).
+//! `jacobian`, `gate` and `adaptive` (the update, the block Jacobians and their
+//! accumulation, the chi-square gate, the adaptive IMU noise), `registration` and
+//! `sensor_frame` (the IMU registrations, the registered sensor frame), [`diagnostics`]
+//! (flags, counters, errors). `Iekf` is defined here and its methods live in the
+//! concern's module; the modules this one re-exports from ([`blocks`], [`config`],
+//! [`diagnostics`]) never name `Iekf`, so no module imports another in a circle.
 
 pub mod blocks;
 pub mod config;
@@ -51,9 +55,11 @@ pub mod diagnostics;
 
 mod adaptive;
 mod gate;
+mod jacobian;
 mod predict;
 mod process_noise;
 mod registration;
+mod sensor_frame;
 mod update;
 
 pub use blocks::{reading_usable, Block, BlockKind, Measurements};

@@ -2,7 +2,8 @@
 //! `J(x) = |x - xbar|^2_{Pbar^-1} + sum_b |y_b - h_b(x)|^2_{R_b^-1}`, with a backtracking
 //! line search, over the blocks that are present, usable and pass the gate.
 
-use super::blocks::{block_columns, Block};
+use super::blocks::Block;
+use super::jacobian::block_columns;
 use super::{health, BlockStatus, FilterDims, Iekf, Measurements, StepDiagnostics, XSel};
 use crate::dynamics::DynamicsModel;
 use crate::linalg::{factor_equilibrated, inverse_equilibrated, mirror_upper, solve_equilibrated};
@@ -210,7 +211,7 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     /// The first iteration's look at a block (residual in `rb`, Jacobian in `hb`, weight
     /// `w`): its NIS and determinant when a diagnostic, the gate or the adaptive noise needs
     /// them (else NIS NaN), the gate's decision (true = reject) and the adaptive noise.
-    fn screen_block(&mut self, blk: &Block, w: R, cols: super::blocks::BlockColumns) -> bool {
+    fn screen_block(&mut self, blk: &Block, w: R, cols: super::jacobian::BlockColumns) -> bool {
         let zero = R::from_f64(0.0);
         let adaptive = self.cfg.adaptive_noise > zero;
         if !(self.cfg.block_nis || adaptive || blk.gate_threshold(&self.cfg) > zero) {
