@@ -91,6 +91,14 @@ impl FilterDims {
             + 4 * self.imus
             + 4 * n * nx
             + 2 * nb
+            + self.monitor_len()
+    }
+
+    /// Scalars of the health monitor's storage: per IMU block the last reading, the
+    /// prediction when it started to repeat and the repeat count and moved flag (8 x 2 per
+    /// IMU), the windowed NIS of every block, and the joint limits (2 per joint).
+    pub const fn monitor_len(&self) -> usize {
+        16 * self.imus + self.block_count() + 2 * self.dof
     }
 
     /// The value of state `i`'s group out of `values` = `[q, qd, tau, gyro bias,
@@ -270,6 +278,109 @@ pub struct FilterConfig<R> {
     /// diagnostic; costs about `nx^2` multiply-adds per measurement row). Gating and adaptive
     /// noise compute it regardless; off, [`super::Iekf::block_status`] reports NaN.
     pub block_nis: bool,
+    /// The health monitor: gaps, loss and re-acquisition of the motion, divergence, stuck
+    /// sensors.
+    pub monitor: MonitorConfig<R>,
+}
+
+/// The default chi-square gate of a 3-row block: the 1 - 1e-6 quantile of chi-square with 3
+/// degrees of freedom (a consistent filter rejects one good block in a million).
+pub const GATE_CHI2_3: f64 = 30.66;
+/// The default chi-square gate of a 1-row block (the 1 - 1e-6 quantile, 1 degree of freedom).
+pub const GATE_CHI2_1: f64 = 23.93;
+
+/// Settings of the health monitor ([`FilterConfig::monitor`]).
+///
+/// The motion `(q, qd, tau)` is *lost* when no motion measurement (an IMU, marker or
+/// encoder block) has been used for longer than `hold` (a blackout), when one sample
+/// interval is longer than `hold` (a gap in time), or when the monitor finds the filter
+/// diverged. The filter then stops integrating the dynamics (open-loop integration over a
+/// long blind interval diverges), holds `q` and `tau`, sets `qd` to zero, raises their
+/// standard deviations to at least the `lost_*` values (cross-covariances cleared; biases
+/// and registrations are kept: a blackout does not change them) and waits. The first step
+/// with motion measurements re-acquires the pose from them: up to `reacquire_iterations`
+/// Gauss-Newton iterations from the held state, without the gate, for that step and the
+/// `reacquire_steps` after it. What the measurements cannot give back (the heading about a
+/// vertical first joint at a fixed base) keeps its raised standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MonitorConfig<R> {
+    /// Longest blind time or sample interval over which the motion is predicted, s; `<= 0`
+    /// never loses the motion (every interval is integrated, in at most `max_substeps`).
+    pub hold: R,
+    /// Standard deviation of the joint angles when the motion is lost, rad.
+    pub lost_q_std: R,
+    /// Standard deviation of the joint velocities when the motion is lost, rad/s.
+    pub lost_qd_std: R,
+    /// Standard deviation of the torques when the motion is lost, N m.
+    pub lost_tau_std: R,
+    /// Gauss-Newton iterations of a re-acquisition step.
+    pub reacquire_iterations: usize,
+    /// Steps after the re-acquisition that still run without the gate and with
+    /// `reacquire_iterations`.
+    pub reacquire_steps: usize,
+    /// A sensor block whose reading repeats bit for bit for this many samples while its
+    /// prediction moved by more than `stuck_sigma` noise standard deviations is stuck (or
+    /// dead): skipped until the reading changes. 0 disables. A still sensor on a still
+    /// link, or a noiseless simulation, is not flagged: its prediction does not move.
+    pub stuck_samples: usize,
+    /// See `stuck_samples`, in noise standard deviations of the block.
+    pub stuck_sigma: R,
+    /// The gate rejects a block only when its NIS also exceeds this many times the block's
+    /// windowed NIS over the used steps (`window`); `<= 0`: the chi-square gate alone.
+    pub gate_ratio: R,
+    /// Steps of the exponential window of the block statistics (the windowed NIS per block
+    /// and the rejected fraction of the IMU blocks).
+    pub window: usize,
+    /// Windowed fraction of the read IMU blocks that the gate rejected above which the
+    /// filter counts as diverged (it is the state, not the sensors, that is wrong); `<= 0`
+    /// disables.
+    pub diverged_rejection: R,
+    /// Largest plausible joint speed, rad/s (or m/s); beyond it the filter counts as
+    /// diverged. `<= 0` disables.
+    pub max_speed: R,
+    /// How far a joint angle may go beyond its limits ([`super::Iekf::set_joint_limits`])
+    /// before the filter counts as diverged, rad (or m).
+    pub limit_margin: R,
+}
+
+impl<R: Real> MonitorConfig<R> {
+    /// The defaults: hold 0.2 s; lost at 1 rad, 3 rad/s, 20 N m; 10 iterations for the
+    /// re-acquisition and 10 steps after it; stuck after 10 repeats with the prediction 5
+    /// standard deviations away; the gate at 50 times the windowed NIS at least; a 25-step
+    /// window; diverged at 60 % rejected, 50 rad/s or
+    /// 0.5 rad beyond a limit.
+    pub fn standard() -> Self {
+        let f = R::from_f64;
+        MonitorConfig {
+            hold: f(0.2),
+            lost_q_std: f(1.0),
+            lost_qd_std: f(3.0),
+            lost_tau_std: f(20.0),
+            reacquire_iterations: 10,
+            reacquire_steps: 10,
+            stuck_samples: 10,
+            stuck_sigma: f(5.0),
+            gate_ratio: f(50.0),
+            window: 25,
+            diverged_rejection: f(0.6),
+            max_speed: f(50.0),
+            limit_margin: f(0.5),
+        }
+    }
+
+    /// Every check off: the filter integrates every interval and never resets (the
+    /// behaviour before the monitor existed).
+    pub fn off() -> Self {
+        let f = R::from_f64;
+        MonitorConfig {
+            hold: f(0.0),
+            stuck_samples: 0,
+            diverged_rejection: f(0.0),
+            max_speed: f(0.0),
+            limit_margin: f(f64::INFINITY),
+            ..Self::standard()
+        }
+    }
 }
 
 impl<R: Real> FilterConfig<R> {
@@ -306,8 +417,8 @@ impl<R: Real> FilterConfig<R> {
                 torque_rate: f(5.0),
                 acc_bias: f(0.1),
             },
-            gate_chi2_3: f(0.0),
-            gate_chi2_1: f(0.0),
+            gate_chi2_3: f(GATE_CHI2_3),
+            gate_chi2_1: f(GATE_CHI2_1),
             gyro_range: f(34.9),
             acc_range: f(156.9),
             max_substep: f(0.011),
@@ -317,6 +428,7 @@ impl<R: Real> FilterConfig<R> {
             jerk_step: false,
             record_transition: false,
             block_nis: true,
+            monitor: MonitorConfig::standard(),
         }
     }
 }

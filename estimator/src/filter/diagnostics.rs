@@ -19,6 +19,21 @@ pub mod health {
     pub const LINE_SEARCH_STALLED: u16 = 1 << 6;
     /// At least one block was rejected by the gate.
     pub const BLOCK_REJECTED: u16 = 1 << 7;
+    /// The motion is lost ([`crate::filter::MonitorConfig`]): a blackout or a gap longer
+    /// than `monitor.hold`, or a divergence; the motion states are held with raised
+    /// standard deviations until measurements re-acquire them.
+    pub const MOTION_LOST: u16 = 1 << 8;
+    /// This step's measurements re-acquired the lost motion (a reset of the pose).
+    pub const REACQUIRED: u16 = 1 << 9;
+    /// The health monitor found the state or covariance implausible (non-finite, a speed
+    /// or angle out of bounds, most IMU blocks rejected over its window); the motion was
+    /// lost and is re-acquired from the next measurements.
+    pub const DIVERGED: u16 = 1 << 10;
+    /// At least one sensor block was skipped as stuck or dead.
+    pub const SENSOR_STUCK: u16 = 1 << 11;
+    /// The sample interval was longer than `monitor.hold`: not integrated (with
+    /// [`MOTION_LOST`]).
+    pub const TIME_GAP: u16 = 1 << 12;
 }
 
 /// What happened in one step.
@@ -36,6 +51,8 @@ pub struct StepDiagnostics<R> {
     pub blocks_skipped: u16,
     /// Blocks rejected by the gate.
     pub blocks_rejected: u16,
+    /// Blocks skipped as stuck or dead (also counted in `blocks_skipped`).
+    pub blocks_stuck: u16,
     /// Health flags ([`health`]).
     pub health: u16,
     /// The interval integrated, s.
@@ -55,6 +72,18 @@ pub struct FilterCounters {
     pub time_anomalies: u64,
     /// Steps with any recovery flag (repaired prior, failed update, failed dynamics, restored state).
     pub recoveries: u64,
+    /// Sample intervals longer than `monitor.hold` (not integrated).
+    pub time_gaps: u64,
+    /// Times the motion was lost (blackout, gap or divergence).
+    pub motion_lost: u64,
+    /// Re-acquisitions of the lost motion from the measurements.
+    pub reacquisitions: u64,
+    /// Divergence episodes found by the health monitor.
+    pub divergences: u64,
+    /// Blocks skipped as stuck or dead, summed over the steps.
+    pub stuck_blocks: u64,
+    /// Episodes of a block turning stuck or dead.
+    pub stuck_episodes: u64,
 }
 
 /// State of a block in the last step.
@@ -70,6 +99,9 @@ pub enum BlockStatus {
     Skipped,
     /// Failed the gate.
     Rejected,
+    /// Reading repeated bit for bit while its prediction moved, or dead (all zero):
+    /// skipped until the reading changes.
+    Stuck,
 }
 
 /// Errors of filter construction and stepping (dimension problems; data problems are

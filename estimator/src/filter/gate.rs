@@ -84,9 +84,23 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     }
 
     /// Whether the gate rejects block `blk` with normalized innovation squared `nis` (a NaN
-    /// NIS fails the gate).
+    /// NIS fails the gate): above the chi-square gate and above `monitor.gate_ratio` times
+    /// the block's windowed NIS of the used steps. The second bound keeps a block whose
+    /// innovations are heavier-tailed than its noise says (model mismatch in fast motion)
+    /// from being starved of its most informative samples; a filter whose noise is set well
+    /// above the sensors' (small NIS) keeps the chi-square gate.
     pub(super) fn gate_rejects(&self, blk: &Block, nis: R) -> bool {
-        let thr = blk.gate_threshold(&self.cfg);
-        blk.is_gated() && thr > R::from_f64(0.0) && !(nis <= thr)
+        let zero = R::from_f64(0.0);
+        let mut thr = blk.gate_threshold(&self.cfg);
+        // re-acquiring a lost motion, every reading is far from the held state
+        if !blk.is_gated() || thr <= zero || self.reacquiring() {
+            return false;
+        }
+        let ema = self.b.nis_ema[blk.id];
+        let ratio = self.cfg.monitor.gate_ratio;
+        if ratio > zero && ema.is_finite() && ratio * ema > thr {
+            thr = ratio * ema;
+        }
+        !(nis <= thr)
     }
 }

@@ -56,6 +56,7 @@ pub mod diagnostics;
 mod adaptive;
 mod gate;
 mod jacobian;
+mod monitor;
 mod predict;
 mod process_noise;
 mod registration;
@@ -63,7 +64,9 @@ mod sensor_frame;
 mod update;
 
 pub use blocks::{reading_usable, Block, BlockKind, Measurements};
-pub use config::{FilterConfig, FilterDims, InitialStd, ProcessNoise};
+pub use config::{
+    FilterConfig, FilterDims, InitialStd, MonitorConfig, ProcessNoise, GATE_CHI2_1, GATE_CHI2_3,
+};
 pub use diagnostics::{health, BlockStatus, FilterCounters, FilterError, StepDiagnostics};
 
 use crate::dynamics::{Derivatives, DynamicsError, DynamicsModel};
@@ -107,6 +110,12 @@ struct Bufs<'a, R> {
     noise_floor: &'a mut [R],
     nis: &'a mut [R],
     s_det: &'a mut [R],
+    stuck_last: &'a mut [R],
+    stuck_pred: &'a mut [R],
+    stuck_count: &'a mut [R],
+    stuck_moved: &'a mut [R],
+    nis_ema: &'a mut [R],
+    limits: &'a mut [R],
     status: &'a mut [BlockStatus],
 }
 
@@ -126,6 +135,16 @@ pub struct Iekf<'a, R: Real, M: DynamicsModel<R>> {
     t_prev: Option<f64>,
     counters: FilterCounters,
     last: StepDiagnostics<R>,
+    /// Time since a motion measurement was last used, s.
+    blind: f64,
+    /// The motion is lost and held ([`MonitorConfig`]).
+    lost: bool,
+    /// Steps after a re-acquisition that still run as one.
+    reacquire_left: usize,
+    /// Windowed fraction of the read IMU blocks that the gate rejected.
+    reject_ema: R,
+    /// In a divergence episode (counted once).
+    diverged: bool,
 }
 
 impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
@@ -201,6 +220,12 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             noise_floor: carve(&mut rest, 2 * dims.imus),
             nis: carve(&mut rest, nb),
             s_det: carve(&mut rest, nb),
+            stuck_last: carve(&mut rest, 6 * dims.imus),
+            stuck_pred: carve(&mut rest, 6 * dims.imus),
+            stuck_count: carve(&mut rest, 2 * dims.imus),
+            stuck_moved: carve(&mut rest, 2 * dims.imus),
+            nis_ema: carve(&mut rest, nb),
+            limits: carve(&mut rest, 2 * n),
             status: &mut blocks[..nb],
         };
         let mut f = Iekf {
@@ -211,7 +236,16 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             t_prev: None,
             counters: FilterCounters::default(),
             last: StepDiagnostics::default(),
+            blind: 0.0,
+            lost: false,
+            reacquire_left: 0,
+            reject_ema: R::from_f64(0.0),
+            diverged: false,
         };
+        for l in f.b.limits.chunks_exact_mut(2) {
+            l[0] = R::from_f64(f64::NEG_INFINITY);
+            l[1] = R::from_f64(f64::INFINITY);
+        }
         // registration priors: initial.imu_rotation^2 I per IMU until set otherwise
         let s2 = cfg.initial.imu_rotation * cfg.initial.imu_rotation;
         f.b.rot_prior.fill(R::from_f64(0.0));
@@ -242,6 +276,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         self.t_prev = None;
         self.counters = FilterCounters::default();
         self.b.status.fill(BlockStatus::Absent);
+        self.reset_monitor();
         Ok(())
     }
 
@@ -392,14 +427,26 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             self.t_prev = Some(t);
             if dt > 0.0 {
                 diag.dt = R::from_f64(dt);
-                self.predict(dt, &mut diag);
+                if self.lost {
+                    // held: nothing to integrate until measurements re-acquire the motion
+                } else if self.loses_motion_over(dt) {
+                    if dt > self.cfg.monitor.hold.to_f64() {
+                        diag.health |= health::TIME_GAP;
+                        self.counters.time_gaps += 1;
+                    }
+                    self.lose_motion(&mut diag);
+                } else {
+                    self.predict(dt, &mut diag);
+                }
             }
         }
         if self.t_prev.is_none() && t.is_finite() {
             self.t_prev = Some(t);
         }
         self.update(meas, &mut diag);
+        self.monitor_after_update(diag.dt.to_f64(), &mut diag);
         self.counters.steps += 1;
+        self.counters.stuck_blocks += diag.blocks_stuck as u64;
         self.counters.skipped_blocks += diag.blocks_skipped as u64;
         self.counters.rejected_blocks += diag.blocks_rejected as u64;
         let rec = health::PRIOR_REPAIRED

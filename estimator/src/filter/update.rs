@@ -79,6 +79,12 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
                     diag.blocks_skipped += 1;
                     BlockStatus::Skipped
                 }
+                Some(true) if self.reading_stuck(&blk, &ym) => {
+                    diag.blocks_skipped += 1;
+                    diag.blocks_stuck += 1;
+                    diag.health |= health::SENSOR_STUCK;
+                    BlockStatus::Stuck
+                }
                 Some(true) => {
                     any = true;
                     BlockStatus::Used
@@ -93,7 +99,14 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     fn iterate(&mut self, meas: &Measurements<'_, R>, diag: &mut StepDiagnostics<R>) -> (usize, R) {
         let mut xi_is_x = true; // the current iterate lives in x (true) or xtrial (false)
         let mut cost_i = R::from_f64(0.0);
-        let max_it = self.cfg.max_iterations.max(1);
+        let max_it = if self.reacquiring() {
+            self.cfg
+                .max_iterations
+                .max(self.cfg.monitor.reacquire_iterations)
+        } else {
+            self.cfg.max_iterations
+        }
+        .max(1);
         let mut it = 0;
         while it < max_it {
             // linearize at the current iterate
@@ -193,6 +206,9 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             let w = blk.weight(&self.cfg, self.b.noise_imu);
             for r in 0..sz {
                 self.b.rb[r] = ym[r] - yp[r];
+            }
+            if first {
+                self.watch_prediction(&blk, &yp, w);
             }
             if first && self.screen_block(&blk, w, cols) {
                 self.b.status[blk.id] = BlockStatus::Rejected;

@@ -492,6 +492,7 @@ fn push_estimates<R: Real, M: DynamicsModel<R>>(
         blocks_used: d.blocks_used,
         blocks_skipped: d.blocks_skipped,
         blocks_rejected: d.blocks_rejected,
+        blocks_stuck: d.blocks_stuck,
         health: d.health,
         dt: d.dt.to_f64(),
     });

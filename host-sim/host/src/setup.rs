@@ -7,7 +7,7 @@
 use crate::config::{InitialPose, InitialVelocity, RunConfig};
 use crate::io::Trial;
 use dynamocap_codegen::{HostModel, LoadedModel};
-use dynamocap_estimator::filter::{InitialStd, ProcessNoise};
+use dynamocap_estimator::filter::{InitialStd, MonitorConfig, ProcessNoise};
 use dynamocap_estimator::{DynamicsModel, FilterConfig, FilterDims, Iekf, Mat3, Real, Vec3};
 use std::fmt::Write as _;
 
@@ -254,6 +254,7 @@ pub fn convert_config<R: Real>(c: &FilterConfig<f64>) -> FilterConfig<R> {
         jerk_step,
         record_transition,
         block_nis,
+        monitor: m,
     } = *c;
     FilterConfig {
         max_iterations,
@@ -300,6 +301,21 @@ pub fn convert_config<R: Real>(c: &FilterConfig<f64>) -> FilterConfig<R> {
         jerk_step,
         record_transition,
         block_nis,
+        monitor: MonitorConfig {
+            hold: f(m.hold),
+            lost_q_std: f(m.lost_q_std),
+            lost_qd_std: f(m.lost_qd_std),
+            lost_tau_std: f(m.lost_tau_std),
+            reacquire_iterations: m.reacquire_iterations,
+            reacquire_steps: m.reacquire_steps,
+            stuck_samples: m.stuck_samples,
+            stuck_sigma: f(m.stuck_sigma),
+            gate_ratio: f(m.gate_ratio),
+            window: m.window,
+            diverged_rejection: f(m.diverged_rejection),
+            max_speed: f(m.max_speed),
+            limit_margin: f(m.limit_margin),
+        },
     }
 }
 
@@ -334,6 +350,7 @@ pub fn render_filter_config(c: &FilterConfig<f32>) -> String {
         jerk_step,
         record_transition,
         block_nis,
+        monitor: m,
     } = *c;
     let mut s = String::from("dynamocap_estimator::FilterConfig {\n");
     let mut field = |name: &str, value: String| {
@@ -387,6 +404,25 @@ pub fn render_filter_config(c: &FilterConfig<f32>) -> String {
     field("jerk_step", jerk_step.to_string());
     field("record_transition", record_transition.to_string());
     field("block_nis", block_nis.to_string());
+    field(
+        "monitor",
+        format!(
+            "dynamocap_estimator::filter::MonitorConfig {{ hold: {}, lost_q_std: {}, lost_qd_std: {}, lost_tau_std: {}, reacquire_iterations: {}, reacquire_steps: {}, stuck_samples: {}, stuck_sigma: {}, gate_ratio: {}, window: {}, diverged_rejection: {}, max_speed: {}, limit_margin: {} }}",
+            l(m.hold),
+            l(m.lost_q_std),
+            l(m.lost_qd_std),
+            l(m.lost_tau_std),
+            m.reacquire_iterations,
+            m.reacquire_steps,
+            m.stuck_samples,
+            l(m.stuck_sigma),
+            l(m.gate_ratio),
+            m.window,
+            l(m.diverged_rejection),
+            l(m.max_speed),
+            l(m.limit_margin)
+        ),
+    );
     s.push('}');
     s
 }

@@ -55,7 +55,8 @@ iterations = {}
 # Stop iterating when the squared information norm of a step is below this.
 convergence = {}
 # Chi-square gate for 3-D blocks (gyro, acc, marker); a block whose innovation exceeds it is
-# rejected for that step. 0 disables gating.
+# rejected for that step (30.66 and 23.93: the 1 - 1e-6 quantiles, so a consistent filter rejects
+# one good block in a million; see also monitor.gate_ratio). 0 disables gating.
 gate_chi2_3 = {}
 # Chi-square gate for 1-D blocks (encoders); 0 disables.
 gate_chi2_1 = {}
@@ -248,6 +249,58 @@ gravity_tilt = {}
         e.torque_rate,
         e.acc_bias,
         e.gravity_tilt,
+    ));
+    let mo = &cfg.monitor;
+    s.push_str(&format!(
+        r#"
+[monitor]
+# The health monitor. The motion (q, qd, tau) is lost after `hold` seconds without a usable
+# IMU, marker or encoder reading, over one sample interval longer than `hold`, or when the
+# filter has diverged: the filter then stops integrating the dynamics, holds q and tau, sets
+# qd to zero with the standard deviations below, and re-acquires the motion from the next
+# measurements (more iterations, no gate). The estimates CSV's health column and the run's
+# summary say when. 0 never loses the motion (every interval is integrated).
+hold = {}
+# Standard deviations of the motion states when the motion is lost: rad, rad/s, N m.
+lost_q_std = {}
+lost_qd_std = {}
+lost_tau_std = {}
+# Gauss-Newton iterations of a re-acquisition step, and the steps after it that still run
+# without the gate and with these iterations.
+reacquire_iterations = {}
+reacquire_steps = {}
+# A sensor whose reading repeats bit for bit for this many samples while its prediction moves
+# by more than stuck_sigma noise standard deviations (or that reads exactly zero) is stuck or
+# dead: skipped until its reading changes. 0 disables.
+stuck_samples = {}
+stuck_sigma = {}
+# The gate (filter.gate_chi2_3/1) rejects a block only when its NIS also exceeds gate_ratio
+# times the block's windowed NIS over its used steps: innovations heavier-tailed than the noise
+# says (model mismatch in fast motion) are kept. 0: the chi-square gate alone.
+gate_ratio = {}
+# Steps of the window of the block statistics (windowed NIS, rejected fraction).
+window = {}
+# The filter counts as diverged (and re-acquires the motion) when the windowed fraction of
+# IMU blocks the gate rejects exceeds diverged_rejection (0 disables), a joint speed exceeds
+# max_speed rad/s (0 disables), or an angle leaves its URDF limits by more than limit_margin
+# rad.
+diverged_rejection = {}
+max_speed = {}
+limit_margin = {}
+"#,
+        f(mo.hold),
+        f(mo.lost_q_std),
+        f(mo.lost_qd_std),
+        f(mo.lost_tau_std),
+        mo.reacquire_iterations,
+        mo.reacquire_steps,
+        mo.stuck_samples,
+        f(mo.stuck_sigma),
+        f(mo.gate_ratio),
+        mo.window,
+        f(mo.diverged_rejection),
+        f(mo.max_speed),
+        f(mo.limit_margin),
     ));
     s
 }
