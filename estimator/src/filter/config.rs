@@ -96,9 +96,10 @@ impl FilterDims {
 
     /// Scalars of the health monitor's storage: per IMU block the last reading, the
     /// prediction when it started to repeat and the repeat count and moved flag (8 x 2 per
-    /// IMU), the windowed NIS of every block, and the joint limits (2 per joint).
+    /// IMU), the windowed NIS of every block, the windowed both-rejected rate per IMU and
+    /// the joint limits (2 per joint).
     pub const fn monitor_len(&self) -> usize {
-        16 * self.imus + self.block_count() + 2 * self.dof
+        17 * self.imus + self.block_count() + 2 * self.dof
     }
 
     /// The value of state `i`'s group out of `values` = `[q, qd, tau, gyro bias,
@@ -283,11 +284,14 @@ pub struct FilterConfig<R> {
     pub monitor: MonitorConfig<R>,
 }
 
-/// The default chi-square gate of a 3-row block: the 1 - 1e-6 quantile of chi-square with 3
-/// degrees of freedom (a consistent filter rejects one good block in a million).
-pub const GATE_CHI2_3: f64 = 30.66;
-/// The default chi-square gate of a 1-row block (the 1 - 1e-6 quantile, 1 degree of freedom).
-pub const GATE_CHI2_1: f64 = 23.93;
+/// The default chi-square gate of a 3-row block: the 0.99 quantile of chi-square with 3
+/// degrees of freedom. A block is rejected only when its NIS also exceeds
+/// [`MonitorConfig::gate_ratio`] times its windowed NIS, so a consistent filter (windowed NIS
+/// near 3) rejects beyond about 150; a filter whose noise is set well above the sensors'
+/// (windowed NIS far below 3) rejects from this value on.
+pub const GATE_CHI2_3: f64 = 11.34;
+/// The default chi-square gate of a 1-row block (the 0.99 quantile, 1 degree of freedom).
+pub const GATE_CHI2_1: f64 = 6.63;
 
 /// Settings of the health monitor ([`FilterConfig::monitor`]).
 ///
@@ -307,8 +311,12 @@ pub struct MonitorConfig<R> {
     /// Longest blind time or sample interval over which the motion is predicted, s; `<= 0`
     /// never loses the motion (every interval is integrated, in at most `max_substeps`).
     pub hold: R,
-    /// Standard deviation of the joint angles when the motion is lost, rad.
+    /// Largest standard deviation of the joint angles when the motion is lost, rad: over a
+    /// blind time `T` an angle's deviation becomes `|qd| T + lost_accel T^2 / 2`, at most
+    /// this (and this after a divergence).
     pub lost_q_std: R,
+    /// The acceleration that bounds how far a joint moves in a blind time, rad/s^2.
+    pub lost_accel: R,
     /// Standard deviation of the joint velocities when the motion is lost, rad/s.
     pub lost_qd_std: R,
     /// Standard deviation of the torques when the motion is lost, N m.
@@ -344,7 +352,8 @@ pub struct MonitorConfig<R> {
 }
 
 impl<R: Real> MonitorConfig<R> {
-    /// The defaults: hold 0.2 s; lost at 1 rad, 3 rad/s, 20 N m; 10 iterations for the
+    /// The defaults: hold 0.2 s; lost at most 1 rad (10 rad/s^2 over the blind time), 3 rad/s,
+    /// 20 N m; 10 iterations for the
     /// re-acquisition and 10 steps after it; stuck after 10 repeats with the prediction 5
     /// standard deviations away; the gate at 50 times the windowed NIS at least; a 25-step
     /// window; diverged at 60 % rejected, 50 rad/s or
@@ -354,6 +363,7 @@ impl<R: Real> MonitorConfig<R> {
         MonitorConfig {
             hold: f(0.2),
             lost_q_std: f(1.0),
+            lost_accel: f(10.0),
             lost_qd_std: f(3.0),
             lost_tau_std: f(20.0),
             reacquire_iterations: 10,

@@ -115,6 +115,7 @@ struct Bufs<'a, R> {
     stuck_count: &'a mut [R],
     stuck_moved: &'a mut [R],
     nis_ema: &'a mut [R],
+    imu_reject_ema: &'a mut [R],
     limits: &'a mut [R],
     status: &'a mut [BlockStatus],
 }
@@ -225,6 +226,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             stuck_count: carve(&mut rest, 2 * dims.imus),
             stuck_moved: carve(&mut rest, 2 * dims.imus),
             nis_ema: carve(&mut rest, nb),
+            imu_reject_ema: carve(&mut rest, dims.imus),
             limits: carve(&mut rest, 2 * n),
             status: &mut blocks[..nb],
         };
@@ -434,7 +436,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                         diag.health |= health::TIME_GAP;
                         self.counters.time_gaps += 1;
                     }
-                    self.lose_motion(&mut diag);
+                    self.lose_motion(false, &mut diag);
                 } else {
                     self.predict(dt, &mut diag);
                 }

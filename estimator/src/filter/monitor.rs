@@ -49,6 +49,7 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         self.b.stuck_count.fill(R::from_f64(0.0));
         self.b.stuck_moved.fill(R::from_f64(0.0));
         self.b.nis_ema.fill(nan);
+        self.b.imu_reject_ema.fill(R::from_f64(0.0));
         self.blind = 0.0;
         self.lost = false;
         self.reacquire_left = 0;
@@ -63,32 +64,37 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         hold > 0.0 && (dt > hold || self.blind + dt > hold)
     }
 
-    /// Loses the motion: holds `q` and `tau`, zeroes `qd`, raises the standard deviations of
-    /// the motion states to at least the `lost_*` values and clears their cross-covariances
-    /// (the registrations and biases keep theirs).
-    pub(super) fn lose_motion(&mut self, diag: &mut StepDiagnostics<R>) {
+    /// Loses the motion: holds `q` and `tau` (not integrated until measurements come back),
+    /// raises the torques' standard deviations to at least `lost_tau_std` and clears the
+    /// motion states' cross-covariances (registrations and biases keep theirs). The angles'
+    /// and velocities' uncertainty is raised when the measurements return
+    /// ([`Iekf::inflate_lost_motion`]), by how far the joints can have moved in the blind time;
+    /// `diverged`: the state itself is wrong, every motion state gets the `lost_*` values.
+    pub(super) fn lose_motion(&mut self, diverged: bool, diag: &mut StepDiagnostics<R>) {
         let d = self.dims;
         let (n, nx) = (d.dof, d.state_len());
         let m = self.cfg.monitor;
         let zero = R::from_f64(0.0);
         let b = &mut self.b;
         for i in 0..3 * n {
-            let s = match i / n {
-                0 => m.lost_q_std,
-                1 => m.lost_qd_std,
-                _ => m.lost_tau_std,
-            };
             let keep = b.p[i * nx + i];
             for c in 0..nx {
                 b.p[i * nx + c] = zero;
                 b.p[c * nx + i] = zero;
             }
+            let s = match i / n {
+                0 if !diverged => zero,
+                0 => m.lost_q_std,
+                1 if !diverged => zero,
+                1 => m.lost_qd_std,
+                _ => m.lost_tau_std,
+            };
             b.p[i * nx + i] = if keep > s * s && keep.is_finite() {
                 keep
             } else {
                 s * s
             };
-            if (n..2 * n).contains(&i) || !b.x[i].is_finite() {
+            if !b.x[i].is_finite() || (diverged && i >= n && i < 2 * n) {
                 b.x[i] = zero;
             }
         }
@@ -104,6 +110,34 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         }
         self.lost = true;
         self.reject_ema = zero;
+        self.b.imu_reject_ema.fill(zero);
+    }
+
+    /// Before the update that re-acquires a lost motion (blind for `blind` s): each angle's
+    /// standard deviation is raised to how far the joint can have moved, `|qd| T +
+    /// lost_accel T^2 / 2` (at most `lost_q_std`), and the velocities are unknown (zero,
+    /// `lost_qd_std`).
+    pub(super) fn inflate_lost_motion(&mut self, blind: f64) {
+        let d = self.dims;
+        let (n, nx) = (d.dof, d.state_len());
+        let m = self.cfg.monitor;
+        let t = R::from_f64(blind);
+        let b = &mut self.b;
+        for j in 0..n {
+            let mut s = b.x[n + j].abs() * t + m.lost_accel * t * t * R::from_f64(0.5);
+            if !(s < m.lost_q_std) {
+                s = m.lost_q_std;
+            }
+            let v = &mut b.p[j * nx + j];
+            if !(*v >= s * s) {
+                *v = s * s;
+            }
+            let vd = &mut b.p[(n + j) * nx + n + j];
+            if !(*vd >= m.lost_qd_std * m.lost_qd_std) {
+                *vd = m.lost_qd_std * m.lost_qd_std;
+            }
+            b.x[n + j] = R::from_f64(0.0);
+        }
     }
 
     /// Whether this update re-acquires the motion (the gate is off and the iterations are
@@ -113,7 +147,7 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     }
 
     /// After an update: the blind time, the end of a loss (a re-acquisition), the windowed
-    /// statistics and the plausibility checks; an implausible state loses the motion.
+    /// statistics and the plausibility checks ([`Iekf::check_plausible`]).
     pub(super) fn monitor_after_update(&mut self, dt: f64, diag: &mut StepDiagnostics<R>) {
         let d = self.dims;
         let one = R::from_f64(1.0);
@@ -163,44 +197,84 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             let f = R::from_f64(imu_rejected as f64 / imu_read as f64);
             self.reject_ema += a * (f - self.reject_ema);
         }
-        if self.implausible() {
+        // per IMU: both its blocks rejected says the state is wrong where it looks (a faulty
+        // sensor shows in one block, or agrees in the other)
+        for k in 0..d.imus {
+            let (g, ac) = (self.b.status[2 * k], self.b.status[2 * k + 1]);
+            let read = |s: BlockStatus| matches!(s, BlockStatus::Used | BlockStatus::Rejected);
+            if read(g) && read(ac) {
+                let both = (g == BlockStatus::Rejected && ac == BlockStatus::Rejected) as u8;
+                let e = &mut self.b.imu_reject_ema[k];
+                *e += a * (R::from_f64(both as f64) - *e);
+            }
+        }
+        self.check_plausible(diag, motion_used);
+    }
+
+    /// The plausibility checks after an update. A non-finite state, a covariance with a
+    /// non-positive or non-finite variance, or a windowed rejection above
+    /// `diverged_rejection` (over all IMU blocks, or of both blocks of one IMU): the filter
+    /// has diverged and loses the motion. A joint speed beyond `max_speed`: that velocity is
+    /// reset to zero with `lost_qd_std`. An angle beyond its limits by more than
+    /// `limit_margin`: a joint whose range is a full turn is wrapped by a turn (the same
+    /// pose), any other is put back on its limit with `lost_q_std`. Each counts as a
+    /// divergence episode (the wrap does not).
+    fn check_plausible(&mut self, diag: &mut StepDiagnostics<R>, motion_used: bool) {
+        let d = self.dims;
+        let (n, nx) = (d.dof, d.state_len());
+        let m = self.cfg.monitor;
+        let zero = R::from_f64(0.0);
+        let mut lost = false;
+        for i in 0..nx {
+            let v = self.b.p[i * nx + i];
+            if !self.b.x[i].is_finite() || !v.is_finite() || v <= zero {
+                lost = true;
+            }
+        }
+        if m.diverged_rejection > zero {
+            lost |= self.reject_ema > m.diverged_rejection;
+            lost |= self
+                .b
+                .imu_reject_ema
+                .iter()
+                .any(|e| *e > m.diverged_rejection);
+        }
+        let mut repaired = false;
+        if !lost {
+            let turn = R::from_f64(2.0 * core::f64::consts::PI);
+            for j in 0..n {
+                let b = &mut self.b;
+                if m.max_speed > zero && b.x[n + j].abs() > m.max_speed {
+                    b.x[n + j] = zero;
+                    clear_row(b.p, nx, n + j, m.lost_qd_std * m.lost_qd_std);
+                    repaired = true;
+                }
+                let (lo, hi) = (b.limits[2 * j], b.limits[2 * j + 1]);
+                let q = b.x[j];
+                if q >= lo - m.limit_margin && q <= hi + m.limit_margin {
+                    continue;
+                }
+                if hi - lo >= turn * R::from_f64(1.0 - 1e-9) {
+                    b.x[j] = if q > hi { q - turn } else { q + turn };
+                } else {
+                    b.x[j] = if q > hi { hi } else { lo };
+                    clear_row(b.p, nx, j, m.lost_q_std * m.lost_q_std);
+                    repaired = true;
+                }
+            }
+        }
+        if lost || repaired {
             diag.health |= health::DIVERGED;
             if !self.diverged {
                 self.counters.divergences += 1;
             }
             self.diverged = true;
-            self.lose_motion(diag);
+            if lost {
+                self.lose_motion(true, diag);
+            }
         } else if motion_used {
             self.diverged = false;
         }
-    }
-
-    /// The plausibility checks: a non-finite state, a covariance with a non-positive or
-    /// non-finite variance, a joint speed beyond `max_speed`, an angle beyond its limits by
-    /// more than `limit_margin`, or a windowed rejected fraction above `diverged_rejection`.
-    fn implausible(&self) -> bool {
-        let d = self.dims;
-        let (n, nx) = (d.dof, d.state_len());
-        let m = self.cfg.monitor;
-        let zero = R::from_f64(0.0);
-        let b = &self.b;
-        for i in 0..nx {
-            let v = b.p[i * nx + i];
-            if !b.x[i].is_finite() || !v.is_finite() || v <= zero {
-                return true;
-            }
-        }
-        for j in 0..n {
-            let (q, qd) = (b.x[j], b.x[n + j]);
-            if m.max_speed > zero && qd.abs() > m.max_speed {
-                return true;
-            }
-            let (lo, hi) = (b.limits[2 * j], b.limits[2 * j + 1]);
-            if q < lo - m.limit_margin || q > hi + m.limit_margin {
-                return true;
-            }
-        }
-        m.diverged_rejection > zero && self.reject_ema > m.diverged_rejection
     }
 
     /// The stuck detector's look at a usable IMU block's reading `ym` in `select_blocks`:
@@ -257,10 +331,32 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         for (a, b) in p0.iter().zip(yp) {
             d2 += (*a - *b) * (*a - *b);
         }
+        // in the block's own innovation scale: a filter whose noise is set far above the
+        // sensor's (windowed NIS << size) sees a stuck sensor as soon as it departs
         let s = self.cfg.monitor.stuck_sigma;
-        if d2 * w > s * s {
+        let ema = self.b.nis_ema[id];
+        let scale = if ema.is_finite() && ema < R::from_f64(3.0) {
+            let f = ema / R::from_f64(3.0);
+            if f > R::from_f64(1e-4) {
+                f
+            } else {
+                R::from_f64(1e-4)
+            }
+        } else {
+            R::from_f64(1.0)
+        };
+        if d2 * w > s * s * scale {
             self.b.stuck_moved[id] = R::from_f64(1.0);
             self.b.stuck_moved[id ^ 1] = R::from_f64(1.0);
         }
     }
+}
+
+/// Clears row and column `i` of the `nx x nx` covariance `p` and sets its variance to `v`.
+fn clear_row<R: Real>(p: &mut [R], nx: usize, i: usize, v: R) {
+    for c in 0..nx {
+        p[i * nx + c] = R::from_f64(0.0);
+        p[c * nx + i] = R::from_f64(0.0);
+    }
+    p[i * nx + i] = v;
 }

@@ -12,6 +12,9 @@ use crate::scalar::Real;
 impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     /// The update of one step with the measurements `meas`.
     pub(super) fn update(&mut self, meas: &Measurements<'_, R>, diag: &mut StepDiagnostics<R>) {
+        if self.lost && self.has_motion_reading(meas) {
+            self.inflate_lost_motion(self.blind + diag.dt.to_f64());
+        }
         self.b.xbar.copy_from_slice(self.b.x);
         self.b.pbar.copy_from_slice(self.b.p);
         if !self.invert_prior(diag) {
@@ -61,6 +64,14 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             }
         }
         false
+    }
+
+    /// Whether any motion block (IMU, marker, encoder) has a usable reading.
+    fn has_motion_reading(&self, meas: &Measurements<'_, R>) -> bool {
+        let mut ym = [R::from_f64(0.0); 3];
+        self.dims
+            .blocks()
+            .any(|blk| blk.is_gated() && blk.reading(&self.cfg, meas, &mut ym) == Some(true))
     }
 
     /// Marks every block absent, skipped (counted) or used; clears its NIS and determinant.

@@ -41,6 +41,9 @@ pub struct MonitorSection {
     pub hold: f64,
     /// Joint-angle standard deviation when the motion is lost, rad.
     pub lost_q_std: f64,
+    /// The acceleration that bounds how far a joint moves while the motion is lost, rad/s^2
+    /// (an angle's deviation becomes |qd| T + lost_accel T^2 / 2, at most lost_q_std).
+    pub lost_accel: f64,
     /// Joint-velocity standard deviation when the motion is lost, rad/s.
     pub lost_qd_std: f64,
     /// Torque standard deviation when the motion is lost, N m.
@@ -76,6 +79,7 @@ impl Default for MonitorSection {
         MonitorSection {
             hold: m.hold,
             lost_q_std: m.lost_q_std,
+            lost_accel: m.lost_accel,
             lost_qd_std: m.lost_qd_std,
             lost_tau_std: m.lost_tau_std,
             reacquire_iterations: m.reacquire_iterations,
@@ -97,6 +101,7 @@ impl MonitorSection {
         MonitorConfig {
             hold: self.hold,
             lost_q_std: self.lost_q_std,
+            lost_accel: self.lost_accel,
             lost_qd_std: self.lost_qd_std,
             lost_tau_std: self.lost_tau_std,
             reacquire_iterations: self.reacquire_iterations,
@@ -535,6 +540,7 @@ impl RunConfig {
             ("filter.gate_chi2_1", self.filter.gate_chi2_1),
             ("filter.adaptive_noise", self.filter.adaptive_noise),
             ("monitor.hold", self.monitor.hold),
+            ("monitor.lost_accel", self.monitor.lost_accel),
             ("monitor.stuck_sigma", self.monitor.stuck_sigma),
             ("monitor.gate_ratio", self.monitor.gate_ratio),
             (

@@ -1,6 +1,6 @@
 //! The error of every host workflow: bad input (files, options, data; the command line's exit
-//! status 2) or an internal failure (a bug; exit status 1), with a message that says what
-//! and where.
+//! status 2), an internal failure (a bug; exit status 1) or a check the command was asked to
+//! make that failed (exit status 3), with a message that says what and where.
 
 /// Why a command failed; decides the exit status.
 #[derive(Debug, Clone, PartialEq)]
@@ -9,6 +9,9 @@ pub enum Error {
     BadInput(String),
     /// A failure that is not the user's: exit status 1.
     Internal(String),
+    /// The work ran and its result fails a check it was asked to make (e.g. a fault of
+    /// `dynamocap faults` over its bound): exit status 3.
+    CheckFailed(String),
 }
 
 impl Error {
@@ -20,10 +23,14 @@ impl Error {
     pub fn internal(msg: impl Into<String>) -> Self {
         Error::Internal(msg.into())
     }
+    /// A failed check with a message.
+    pub fn failed(msg: impl Into<String>) -> Self {
+        Error::CheckFailed(msg.into())
+    }
     /// The message.
     pub fn message(&self) -> &str {
         match self {
-            Error::BadInput(m) | Error::Internal(m) => m,
+            Error::BadInput(m) | Error::Internal(m) | Error::CheckFailed(m) => m,
         }
     }
     /// The documented exit status.
@@ -31,6 +38,7 @@ impl Error {
         match self {
             Error::BadInput(_) => 2,
             Error::Internal(_) => 1,
+            Error::CheckFailed(_) => 3,
         }
     }
 }

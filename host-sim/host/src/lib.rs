@@ -15,6 +15,7 @@ pub mod calibrate;
 pub mod config;
 pub mod error;
 pub mod evaluate;
+pub mod faults;
 pub mod init;
 pub mod inputs;
 pub mod io;

@@ -608,6 +608,7 @@ fn build_filter<'s, R: Real>(
     )
     .map_err(|e| RunError(e.to_string()))?;
     setup.apply_imu_noise(&mut f);
+    setup.apply_joint_limits(&mut f);
     if setup.dims.imu_rotation {
         setup_registration(&mut f, model, trial, cfg, setup.q0())?;
     }

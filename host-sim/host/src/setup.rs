@@ -35,6 +35,9 @@ pub struct FilterSetup {
     pub x0: Vec<f64>,
     /// Per model IMU `[gyro std, acc std]`: the `noise.imu` override or the global noise.
     pub imu_noise: Vec<[f64; 2]>,
+    /// Per joint the URDF position limits (`None`: continuous, or no real limits), for the
+    /// health monitor's plausibility check.
+    pub joint_limits: Vec<Option<(f64, f64)>>,
 }
 
 impl FilterSetup {
@@ -68,6 +71,7 @@ impl FilterSetup {
             config: cfg.filter_config(),
             x0,
             imu_noise: imu_noise(model, cfg)?,
+            joint_limits: model.joint_info.iter().map(|j| j.limits).collect(),
         })
     }
 
@@ -90,6 +94,15 @@ impl FilterSetup {
     pub fn apply_imu_noise<R: Real, M: DynamicsModel<R>>(&self, filter: &mut Iekf<'_, R, M>) {
         for (k, [g, a]) in self.imu_noise.iter().enumerate() {
             filter.set_imu_noise(k, R::from_f64(*g), R::from_f64(*a));
+        }
+    }
+
+    /// Sets the joint limits of `filter` (in scalar `R`).
+    pub fn apply_joint_limits<R: Real, M: DynamicsModel<R>>(&self, filter: &mut Iekf<'_, R, M>) {
+        for (j, lim) in self.joint_limits.iter().enumerate() {
+            if let Some((lo, hi)) = lim {
+                filter.set_joint_limits(j, R::from_f64(*lo), R::from_f64(*hi));
+            }
         }
     }
 }
@@ -304,6 +317,7 @@ pub fn convert_config<R: Real>(c: &FilterConfig<f64>) -> FilterConfig<R> {
         monitor: MonitorConfig {
             hold: f(m.hold),
             lost_q_std: f(m.lost_q_std),
+            lost_accel: f(m.lost_accel),
             lost_qd_std: f(m.lost_qd_std),
             lost_tau_std: f(m.lost_tau_std),
             reacquire_iterations: m.reacquire_iterations,
@@ -407,9 +421,10 @@ pub fn render_filter_config(c: &FilterConfig<f32>) -> String {
     field(
         "monitor",
         format!(
-            "dynamocap_estimator::filter::MonitorConfig {{ hold: {}, lost_q_std: {}, lost_qd_std: {}, lost_tau_std: {}, reacquire_iterations: {}, reacquire_steps: {}, stuck_samples: {}, stuck_sigma: {}, gate_ratio: {}, window: {}, diverged_rejection: {}, max_speed: {}, limit_margin: {} }}",
+            "dynamocap_estimator::filter::MonitorConfig {{ hold: {}, lost_q_std: {}, lost_accel: {}, lost_qd_std: {}, lost_tau_std: {}, reacquire_iterations: {}, reacquire_steps: {}, stuck_samples: {}, stuck_sigma: {}, gate_ratio: {}, window: {}, diverged_rejection: {}, max_speed: {}, limit_margin: {} }}",
             l(m.hold),
             l(m.lost_q_std),
+            l(m.lost_accel),
             l(m.lost_qd_std),
             l(m.lost_tau_std),
             m.reacquire_iterations,

@@ -55,8 +55,9 @@ iterations = {}
 # Stop iterating when the squared information norm of a step is below this.
 convergence = {}
 # Chi-square gate for 3-D blocks (gyro, acc, marker); a block whose innovation exceeds it is
-# rejected for that step (30.66 and 23.93: the 1 - 1e-6 quantiles, so a consistent filter rejects
-# one good block in a million; see also monitor.gate_ratio). 0 disables gating.
+# rejected for that step when its NIS also exceeds monitor.gate_ratio times the block's windowed
+# NIS (11.34 and 6.63: the 0.99 quantiles; the second bound keeps a consistent filter's gate far
+# looser, a filter whose noise is set above the sensors' gets this one). 0 disables gating.
 gate_chi2_3 = {}
 # Chi-square gate for 1-D blocks (encoders); 0 disables.
 gate_chi2_1 = {}
@@ -261,8 +262,10 @@ gravity_tilt = {}
 # measurements (more iterations, no gate). The estimates CSV's health column and the run's
 # summary say when. 0 never loses the motion (every interval is integrated).
 hold = {}
-# Standard deviations of the motion states when the motion is lost: rad, rad/s, N m.
+# Standard deviations of the motion states when the motion is lost: rad (at most; over a blind
+# time T an angle's becomes |qd| T + lost_accel T^2 / 2, lost_accel in rad/s^2), rad/s, N m.
 lost_q_std = {}
+lost_accel = {}
 lost_qd_std = {}
 lost_tau_std = {}
 # Gauss-Newton iterations of a re-acquisition step, and the steps after it that still run
@@ -290,6 +293,7 @@ limit_margin = {}
 "#,
         f(mo.hold),
         f(mo.lost_q_std),
+        f(mo.lost_accel),
         f(mo.lost_qd_std),
         f(mo.lost_tau_std),
         mo.reacquire_iterations,

@@ -21,6 +21,7 @@ pub mod config_cmd;
 pub mod decode;
 pub mod demo;
 pub mod evaluate;
+pub mod faults;
 pub mod model;
 pub mod run;
 pub mod simulate;
@@ -41,12 +42,14 @@ Examples:
   dynamocap model eval --model-dir ../shared/reference/test_arm3 --states states.json
   dynamocap codegen --model-dir models/arm6 --out arm6.rs
   dynamocap decode --input /dev/ttyACM0 --out est.csv --joints j1,j2,j3
+  dynamocap faults --data ../shared/data
 
 Exit status:
   0  success
   2  bad input: unreadable or malformed file (the message gives file:line:column), a model
      that does not match the trial, an invalid option value
-  1  internal error (a bug: please report it)";
+  1  internal error (a bug: please report it)
+  3  a check the command makes failed (`faults`: a fault over its bound)";
 
 /// `dynamocap`: joint angles, velocities and torques of a multibody system from body-worn
 /// IMUs with a tightly coupled iterated EKF.
@@ -92,6 +95,10 @@ pub enum Command {
     /// Decode a hub's link byte stream (file or serial device) into an estimates CSV.
     #[command(after_help = decode::AFTER_HELP)]
     Decode(decode::DecodeArgs),
+    /// Inject faults (blackouts, a time jump, spikes, stuck and dead IMUs) into recorded
+    /// trials and score each run against the clean one.
+    #[command(after_help = faults::AFTER_HELP)]
+    Faults(faults::FaultsArgs),
 }
 
 /// Parses the process arguments, runs the command, prints errors; the process exit status.
@@ -135,6 +142,7 @@ pub fn dispatch(cmd: Command, stderr: &mut Stderr) -> Result {
         Command::Calibrate(a) => calibrate::calibrate(&a, stderr),
         Command::Tune(a) => tune::tune(&a, stderr),
         Command::Decode(a) => decode::decode(&a),
+        Command::Faults(a) => faults::faults(&a, stderr),
     }
 }
 

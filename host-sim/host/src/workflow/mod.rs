@@ -6,6 +6,7 @@
 pub mod calibrate;
 pub mod demo;
 pub mod emit;
+pub mod faults;
 pub mod model_eval;
 pub mod run;
 pub mod simulate;

@@ -1,0 +1,675 @@
+//! Fault injection: the faults a wearable hub meets outside the lab (blackouts, a jump in
+//! time, spikes, a scaled or stuck or dead sensor) put into a recorded trial, each run
+//! through the filter and scored against the clean run over the same samples (what
+//! `dynamocap faults` prints and BENCHMARKS.md reports).
+//!
+//! Scoring, per fault: the mean over the joints of the q RMSD during the fault and from
+//! `settle` seconds after it ends to the end of the trial (rows flagged `ref_edge` left
+//! out), against the clean run's over the same rows. The bound after the fault is
+//! `1.25 x clean + 0.1 deg`; a dead IMU (the fault lasts the whole trial) is bounded by twice
+//! the clean whole-trial RMSD. After a blackout of 1 s or more, or a time jump, the
+//! heading joints (a joint about a vertical axis with no moving joint between it and the
+//! fixed base: nothing but a heading reference would give it back) are left out of the
+//! mean, and their standard deviation at the start of the window must say the heading is
+//! lost (above [`HEADING_LOST_STD`]); with a dead IMU, so are the joints that no other IMU
+//! moves (nothing observes them), with their deviation at the end of the trial.
+
+use std::path::Path;
+
+use crate::config::RunConfig;
+use crate::error::{Error, Result};
+use crate::io::{JointField, Trial};
+use crate::observer::Observer;
+use crate::pipeline::{RunOptions, RunOutput};
+use crate::score::run_with_progress;
+use dynamocap_codegen::{HostModel, LoadedModel};
+use dynamocap_estimator::filter::health;
+use dynamocap_estimator::DynamicsModel;
+
+/// A heading joint's standard deviation (rad) that says its angle is lost.
+pub const HEADING_LOST_STD: f64 = 0.1;
+
+/// What is done to the trial.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FaultKind {
+    /// Every IMU cell NaN over the window (the radio drops every packet).
+    BlackoutNan,
+    /// The rows of the window removed (the hub stops sampling): a gap in time.
+    BlackoutRows,
+    /// Every time stamp from the window's start on moved by `jump` seconds.
+    TimeJump {
+        /// s.
+        jump: f64,
+    },
+    /// One gyroscope sample of IMU `imu` set to `value` rad/s on every axis.
+    GyroSpike {
+        /// IMU name.
+        imu: String,
+        /// rad/s.
+        value: f64,
+    },
+    /// One accelerometer sample of IMU `imu` set to `value` m/s^2 on every axis.
+    AccSpike {
+        /// IMU name.
+        imu: String,
+        /// m/s^2.
+        value: f64,
+    },
+    /// The accelerometer of IMU `imu` scaled by `factor` over the window.
+    AccScale {
+        /// IMU name.
+        imu: String,
+        /// Scale factor.
+        factor: f64,
+    },
+    /// Every reading of IMU `imu` held at its value at the window's start.
+    Stuck {
+        /// IMU name.
+        imu: String,
+    },
+    /// IMU `imu` reads zero over the whole trial.
+    Dead {
+        /// IMU name.
+        imu: String,
+    },
+}
+
+/// A fault: what, and when (s, in the clean trial's time).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fault {
+    /// Short name for the table, e.g. `blackout 1 s (NaN)` or `gyro spike imu_3`.
+    pub name: String,
+    /// What is done.
+    pub kind: FaultKind,
+    /// Start, s.
+    pub start: f64,
+    /// End, s (the start for a single-sample fault).
+    pub end: f64,
+}
+
+/// The faulted trial and, per of its rows, the clean row it came from.
+pub struct FaultedTrial {
+    /// The trial with the fault in it.
+    pub trial: Trial,
+    /// Clean row index of each row.
+    pub rows: Vec<usize>,
+}
+
+/// Puts `fault` into `trial`; the IMU names are those of the model.
+pub fn inject(trial: &Trial, fault: &Fault, imus: &[String]) -> Result<FaultedTrial> {
+    let t = trial.t();
+    let in_window = |k: usize| t[k] >= fault.start && t[k] <= fault.end;
+    let first = t.iter().position(|&v| v >= fault.start).ok_or_else(|| {
+        Error::bad(format!(
+            "fault \"{}\" starts at {} s, after the trial ends",
+            fault.name, fault.start
+        ))
+    })?;
+    let imu_cols = |imu: &str, acc_only: bool| -> Vec<usize> {
+        trial
+            .columns()
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| {
+                let Some(field) = c.strip_prefix(imu).and_then(|r| r.strip_prefix('.')) else {
+                    return false;
+                };
+                if acc_only {
+                    field.starts_with("acc_")
+                } else {
+                    field.starts_with("acc_") || field.starts_with("gyr_")
+                }
+            })
+            .map(|(i, _)| i)
+            .collect()
+    };
+    let mut data: Vec<Vec<f64>> = trial.data().to_vec();
+    let mut time = t.to_vec();
+    let mut rows: Vec<usize> = (0..t.len()).collect();
+    let known = |imu: &str| -> Result<()> {
+        if imus.iter().any(|i| i == imu) {
+            Ok(())
+        } else {
+            Err(Error::bad(format!(
+                "fault names IMU \"{imu}\", which the model does not have"
+            )))
+        }
+    };
+    match &fault.kind {
+        FaultKind::BlackoutNan => {
+            for imu in imus {
+                for c in imu_cols(imu, false) {
+                    for (k, v) in data[c].iter_mut().enumerate() {
+                        if in_window(k) {
+                            *v = f64::NAN;
+                        }
+                    }
+                }
+            }
+        }
+        FaultKind::BlackoutRows => {
+            rows.retain(|&k| !in_window(k));
+            time = rows.iter().map(|&k| t[k]).collect();
+            for col in &mut data {
+                *col = rows.iter().map(|&k| col[k]).collect();
+            }
+        }
+        FaultKind::TimeJump { jump } => {
+            for v in &mut time[first..] {
+                *v += jump;
+            }
+        }
+        FaultKind::GyroSpike { imu, value } | FaultKind::AccSpike { imu, value } => {
+            known(imu)?;
+            let acc = matches!(fault.kind, FaultKind::AccSpike { .. });
+            for c in imu_cols(imu, acc) {
+                let gyro_col = trial.columns()[c].contains(".gyr_");
+                if gyro_col != acc {
+                    data[c][first] = *value;
+                }
+            }
+        }
+        FaultKind::AccScale { imu, factor } => {
+            known(imu)?;
+            for c in imu_cols(imu, true) {
+                for (k, v) in data[c].iter_mut().enumerate() {
+                    if in_window(k) {
+                        *v *= factor;
+                    }
+                }
+            }
+        }
+        FaultKind::Stuck { imu } => {
+            known(imu)?;
+            for c in imu_cols(imu, false) {
+                let held = data[c][first];
+                for (k, v) in data[c].iter_mut().enumerate() {
+                    if in_window(k) {
+                        *v = held;
+                    }
+                }
+            }
+        }
+        FaultKind::Dead { imu } => {
+            known(imu)?;
+            for c in imu_cols(imu, false) {
+                data[c].iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+    }
+    let columns = trial.columns().iter().cloned().zip(data).collect();
+    let trial = Trial::from_columns(time, columns)
+        .map_err(|e| Error::internal(format!("fault \"{}\": {e}", fault.name)))?;
+    Ok(FaultedTrial { trial, rows })
+}
+
+/// The standard faults of `dynamocap faults` on a trial of duration `duration` starting at
+/// `t0`, for the model's IMUs: blackouts of 0.3, 1 and 3 s (NaN cells, and missing rows),
+/// a time jump of 1000 s, and for every IMU a gyroscope sample of 30 rad/s, an
+/// accelerometer sample of 150 m/s^2, the accelerometer x3 for 1 s, the IMU stuck for 1.5 s,
+/// and the IMU dead for the whole trial. Every fault starts at 30 % of the trial.
+pub fn standard_faults(t0: f64, duration: f64, imus: &[String]) -> Vec<Fault> {
+    let s = t0 + 0.3 * duration;
+    let f = |name: String, kind, len: f64| Fault {
+        name,
+        kind,
+        start: s,
+        end: s + len,
+    };
+    let mut v = Vec::new();
+    for len in [0.3, 1.0, 3.0] {
+        v.push(f(
+            format!("blackout {len} s (NaN)"),
+            FaultKind::BlackoutNan,
+            len,
+        ));
+        v.push(f(
+            format!("blackout {len} s (rows)"),
+            FaultKind::BlackoutRows,
+            len,
+        ));
+    }
+    v.push(f(
+        "time jump 1000 s".into(),
+        FaultKind::TimeJump { jump: 1000.0 },
+        0.0,
+    ));
+    for imu in imus {
+        let imu = imu.clone();
+        v.push(f(
+            format!("gyro spike 30 rad/s {imu}"),
+            FaultKind::GyroSpike {
+                imu: imu.clone(),
+                value: 30.0,
+            },
+            0.0,
+        ));
+        v.push(f(
+            format!("acc spike 150 m/s^2 {imu}"),
+            FaultKind::AccSpike {
+                imu: imu.clone(),
+                value: 150.0,
+            },
+            0.0,
+        ));
+        v.push(f(
+            format!("acc x3 1 s {imu}"),
+            FaultKind::AccScale {
+                imu: imu.clone(),
+                factor: 3.0,
+            },
+            1.0,
+        ));
+        v.push(f(
+            format!("stuck 1.5 s {imu}"),
+            FaultKind::Stuck { imu: imu.clone() },
+            1.5,
+        ));
+        v.push(Fault {
+            name: format!("dead {imu}"),
+            kind: FaultKind::Dead { imu },
+            start: t0,
+            end: t0 + duration,
+        });
+    }
+    v
+}
+
+/// What the run's summary reported, counted over the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Events {
+    /// Sample intervals longer than `monitor.hold` (not integrated).
+    pub time_gaps: u64,
+    /// Times the motion was lost.
+    pub motion_lost: u64,
+    /// Re-acquisitions of the motion.
+    pub reacquisitions: u64,
+    /// Divergence episodes.
+    pub divergences: u64,
+    /// Blocks skipped (NaN, saturated, stuck).
+    pub skipped_blocks: u64,
+    /// Blocks rejected by the gate.
+    pub rejected_blocks: u64,
+    /// Stuck or dead episodes.
+    pub stuck_episodes: u64,
+    /// Steps whose time did not increase.
+    pub time_anomalies: u64,
+}
+
+impl Events {
+    /// The events of a run.
+    pub fn of(out: &RunOutput) -> Self {
+        let c = out.counters;
+        Events {
+            time_gaps: c.time_gaps,
+            motion_lost: c.motion_lost,
+            reacquisitions: c.reacquisitions,
+            divergences: c.divergences,
+            skipped_blocks: c.skipped_blocks,
+            rejected_blocks: c.rejected_blocks,
+            stuck_episodes: c.stuck_episodes,
+            time_anomalies: c.time_anomalies,
+        }
+    }
+
+    /// The events in words, e.g. `2 gaps, motion lost 1x, re-acquired 1x`; `none`.
+    pub fn words(&self) -> String {
+        let mut v = Vec::new();
+        let mut add = |n: u64, what: &str| {
+            if n > 0 {
+                v.push(format!("{what} {n}"));
+            }
+        };
+        add(self.time_gaps, "time gaps");
+        add(self.motion_lost, "motion lost");
+        add(self.reacquisitions, "re-acquired");
+        add(self.divergences, "diverged");
+        add(self.stuck_episodes, "stuck/dead episodes");
+        add(self.rejected_blocks, "rejected blocks");
+        add(self.skipped_blocks, "skipped blocks");
+        add(self.time_anomalies, "time anomalies");
+        if v.is_empty() {
+            "none".into()
+        } else {
+            v.join(", ")
+        }
+    }
+
+    /// Whether these events report `kind` (the clean run's counts subtracted): a blackout,
+    /// gap or jump as lost and re-acquired motion (a short NaN blackout may also show only
+    /// as skipped blocks), a spike or scaled sensor as rejected blocks, a stuck or dead
+    /// sensor as a stuck episode.
+    pub fn report(&self, clean: &Events, kind: &FaultKind) -> bool {
+        let more = |a: u64, b: u64| a > b;
+        match kind {
+            FaultKind::BlackoutNan => {
+                more(self.skipped_blocks, clean.skipped_blocks)
+                    && (self.motion_lost == 0 || self.reacquisitions > 0)
+            }
+            FaultKind::BlackoutRows | FaultKind::TimeJump { .. } => {
+                self.time_gaps > clean.time_gaps && self.reacquisitions > clean.reacquisitions
+            }
+            FaultKind::GyroSpike { .. }
+            | FaultKind::AccSpike { .. }
+            | FaultKind::AccScale { .. } => {
+                more(self.rejected_blocks, clean.rejected_blocks)
+                    || more(self.skipped_blocks, clean.skipped_blocks)
+            }
+            FaultKind::Stuck { .. } | FaultKind::Dead { .. } => {
+                more(self.stuck_episodes, clean.stuck_episodes)
+            }
+        }
+    }
+}
+
+/// One fault's result.
+#[derive(Clone, Debug)]
+pub struct FaultResult {
+    /// The fault.
+    pub fault: Fault,
+    /// Every estimate finite.
+    pub finite: bool,
+    /// Mean q RMSD over the fault's rows, deg (`None` for a fault without rows, e.g. a
+    /// spike's single sample scores as that row; missing rows have none).
+    pub during_deg: Option<f64>,
+    /// The clean run's over the same rows, deg.
+    pub clean_during_deg: Option<f64>,
+    /// Mean q RMSD from `settle` after the fault to the end, deg (whole trial for a dead IMU).
+    pub after_deg: f64,
+    /// The clean run's over the same rows, deg.
+    pub clean_after_deg: f64,
+    /// The bound on `after_deg`.
+    pub bound_deg: f64,
+    /// Joints left out of the means (the heading joints after a long blackout or a jump).
+    pub excluded: Vec<String>,
+    /// Smallest standard deviation of an excluded joint at the start of the after window, rad.
+    pub excluded_std: Option<f64>,
+    /// The run's events.
+    pub events: Events,
+    /// The summary reports the fault.
+    pub reported: bool,
+}
+
+impl FaultResult {
+    /// Finite, reported, within the bound, and any excluded joint's deviation says it is lost.
+    pub fn pass(&self) -> bool {
+        self.finite
+            && self.reported
+            && self.after_deg <= self.bound_deg
+            && self.excluded_std.is_none_or(|s| s > HEADING_LOST_STD)
+    }
+}
+
+/// The clean run of a trial and every fault's result.
+#[derive(Clone, Debug)]
+pub struct FaultTable {
+    /// Mean q RMSD of the clean run over the whole trial, deg.
+    pub clean_deg: f64,
+    /// The clean run's events.
+    pub clean_events: Events,
+    /// Seconds after a fault's end from which it is scored.
+    pub settle: f64,
+    /// The results, in the order of the faults.
+    pub results: Vec<FaultResult>,
+}
+
+/// The settle time of a trial: 2 s, or 1.5 s for a trial shorter than 20 s (the pendulum's
+/// 8 s trials leave too little after a 3 s blackout otherwise).
+pub fn settle_time(duration: f64) -> f64 {
+    if duration < 20.0 {
+        1.5
+    } else {
+        2.0
+    }
+}
+
+/// The heading joints of `model`: a joint whose parent is the root (or a link fixed to it)
+/// and whose axis is vertical (parallel to gravity) at `q`. Found from the sensor model: with
+/// only that joint moving, the gyroscope of an IMU it moves is parallel to its accelerometer
+/// at rest.
+pub fn heading_joints(model: &LoadedModel, q: &[f64]) -> Vec<usize> {
+    let n = model.dof();
+    let ni = model.imus.len();
+    let mut hm = HostModel::<f64>::from_loaded(model);
+    let zero = vec![0.0; n];
+    let mut y_rest = vec![0.0; hm.sensor_len()];
+    if hm.sensors(q, &zero, &zero, &mut y_rest).is_err() {
+        return Vec::new();
+    }
+    let root_links: Vec<&str> = std::iter::once(model.root_link.as_str())
+        .chain(model.root_merged_links.iter().map(|s| s.as_str()))
+        .collect();
+    let mut out = Vec::new();
+    for (j, info) in model.joint_info.iter().enumerate() {
+        if !root_links.contains(&info.parent_link.as_str()) {
+            continue;
+        }
+        let mut qd = zero.clone();
+        qd[j] = 1.0;
+        let mut y = vec![0.0; hm.sensor_len()];
+        if hm.sensors(q, &qd, &zero, &mut y).is_err() {
+            continue;
+        }
+        let mut vertical = None;
+        for k in 0..ni {
+            let w = &y[6 * k..6 * k + 3];
+            let a = &y_rest[6 * k + 3..6 * k + 6];
+            let (nw, na) = (norm(w), norm(a));
+            if nw < 0.5 || na < 1e-6 {
+                continue; // not moved by this joint
+            }
+            let c = [
+                w[1] * a[2] - w[2] * a[1],
+                w[2] * a[0] - w[0] * a[2],
+                w[0] * a[1] - w[1] * a[0],
+            ];
+            vertical = Some(vertical.unwrap_or(true) && norm(&c) / (nw * na) < 1e-3);
+        }
+        if vertical == Some(true) {
+            out.push(j);
+        }
+    }
+    out
+}
+
+/// The joints between the fixed base and `link` (a link of the URDF), tip first.
+pub fn joints_above(model: &LoadedModel, link: &str) -> Vec<usize> {
+    let body_of = |l: &str| {
+        model
+            .joint_info
+            .iter()
+            .position(|j| j.child_link == l || j.merged_links.iter().any(|m| m == l))
+    };
+    let mut out = Vec::new();
+    let mut cur = body_of(link);
+    while let Some(j) = cur {
+        if out.contains(&j) {
+            break; // a tree has no loop; guard anyway
+        }
+        out.push(j);
+        cur = body_of(&model.joint_info[j].parent_link);
+    }
+    out
+}
+
+/// The joints that no IMU but `imu` moves (nothing else observes them when it is dead).
+pub fn joints_only_observed_by(model: &LoadedModel, imu: &str) -> Vec<usize> {
+    let mut seen_by_others = vec![false; model.dof()];
+    let mut seen_by_it = vec![false; model.dof()];
+    for s in &model.imu_info {
+        for j in joints_above(model, &s.body_link) {
+            if s.name == imu {
+                seen_by_it[j] = true;
+            } else {
+                seen_by_others[j] = true;
+            }
+        }
+    }
+    (0..model.dof())
+        .filter(|&j| seen_by_it[j] && !seen_by_others[j])
+        .collect()
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Runs the clean trial and every fault in `faults`, scoring each.
+pub fn fault_table(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    faults: &[Fault],
+    settle: f64,
+    observer: &mut dyn Observer,
+) -> Result<FaultTable> {
+    // as `dynamocap run` does: the start pose from the configuration
+    let opts = RunOptions::default();
+    let n = model.dof();
+    let names = model.joint_names();
+    let truth: Vec<&[f64]> = names
+        .iter()
+        .map(|j| trial.joint_column(j, JointField::Q))
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| Error::bad(format!("faults need the ground truth: {e}")))?;
+    let edge = trial.flag("ref_edge").ok().flatten();
+    let scored = |k: usize| edge.as_ref().is_none_or(|e| !e[k]);
+    let clean = run_with_progress(model, trial, cfg, &opts, false, "", observer)?;
+    let clean_events = Events::of(&clean);
+    let t = trial.t();
+    // mean over the joints not in `skip` of the q RMSD (deg) of `est` over the clean rows
+    // `sel` (est row i is clean row rows[i])
+    let rmsd = |est: &RunOutput, rows: &[usize], sel: &dyn Fn(usize) -> bool, skip: &[usize]| {
+        let mut sum = 0.0;
+        let mut joints = 0;
+        for j in (0..n).filter(|j| !skip.contains(j)) {
+            let (mut s2, mut m) = (0.0, 0usize);
+            for (i, &k) in rows.iter().enumerate() {
+                if sel(k) && scored(k) {
+                    let e = est.estimates.q[j][i] - truth[j][k];
+                    s2 += e * e;
+                    m += 1;
+                }
+            }
+            if m > 0 {
+                sum += (s2 / m as f64).sqrt().to_degrees();
+                joints += 1;
+            }
+        }
+        (joints > 0).then(|| sum / joints as f64)
+    };
+    let all: Vec<usize> = (0..t.len()).collect();
+    let clean_deg = rmsd(&clean, &all, &|_| true, &[]).unwrap_or(f64::NAN);
+    let imus = model.imu_names();
+    let mut results = Vec::new();
+    for fault in faults {
+        let ft = inject(trial, fault, &imus)?;
+        let out = run_with_progress(model, &ft.trial, cfg, &opts, false, "", observer)?;
+        let finite = out
+            .estimates
+            .q
+            .iter()
+            .chain(&out.estimates.qd)
+            .chain(&out.estimates.tau)
+            .all(|c| c.iter().all(|v| v.is_finite()));
+        let events = Events::of(&out);
+        let dead = matches!(fault.kind, FaultKind::Dead { .. });
+        let lost_heading = match fault.kind {
+            FaultKind::BlackoutNan | FaultKind::BlackoutRows => fault.end - fault.start >= 1.0,
+            FaultKind::TimeJump { .. } => true,
+            _ => false,
+        };
+        let after_from = fault.end + settle;
+        let excluded: Vec<usize> = match &fault.kind {
+            _ if lost_heading => {
+                let k0 = t.iter().position(|&v| v >= fault.end).unwrap_or(0);
+                let q: Vec<f64> = truth.iter().map(|c| c[k0]).collect();
+                heading_joints(model, &q)
+            }
+            FaultKind::Dead { imu } => joints_only_observed_by(model, imu),
+            _ => Vec::new(),
+        };
+        let in_fault = |k: usize| t[k] >= fault.start && t[k] <= fault.end;
+        let after = |k: usize| dead || t[k] >= after_from;
+        let during_deg = rmsd(&out, &ft.rows, &in_fault, &excluded);
+        let clean_during_deg = rmsd(&clean, &all, &in_fault, &excluded);
+        let after_deg = rmsd(&out, &ft.rows, &after, &excluded).unwrap_or(f64::NAN);
+        let clean_after_deg = rmsd(&clean, &all, &after, &excluded).unwrap_or(f64::NAN);
+        let bound_deg = if dead {
+            2.0 * clean_deg
+        } else {
+            1.25 * clean_after_deg + 0.1
+        };
+        // a dead IMU's joints: their deviation at the end of the trial
+        let std_row = if dead {
+            ft.rows.len().checked_sub(1)
+        } else {
+            ft.rows.iter().position(|&k| t[k] >= after_from)
+        };
+        let excluded_std = std_row.and_then(|i| {
+            excluded
+                .iter()
+                .map(|&j| out.estimates.q_std[j][i])
+                .reduce(f64::min)
+        });
+        let reported = events.report(&clean_events, &fault.kind);
+        results.push(FaultResult {
+            fault: fault.clone(),
+            finite,
+            during_deg,
+            clean_during_deg,
+            after_deg,
+            clean_after_deg,
+            bound_deg,
+            excluded: excluded.iter().map(|&j| names[j].clone()).collect(),
+            excluded_std,
+            events,
+            reported,
+        });
+    }
+    Ok(FaultTable {
+        clean_deg,
+        clean_events,
+        settle,
+        results,
+    })
+}
+
+/// [`fault_table`] with the [`standard_faults`] and [`settle_time`] of the trial.
+pub fn standard_fault_table(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    observer: &mut dyn Observer,
+) -> Result<FaultTable> {
+    let t = trial.t();
+    let (t0, t1) = match (t.first(), t.last()) {
+        (Some(a), Some(b)) if b > a => (*a, *b),
+        _ => return Err(Error::bad("faults need a trial of at least two samples")),
+    };
+    let faults = standard_faults(t0, t1 - t0, &model.imu_names());
+    fault_table(model, trial, cfg, &faults, settle_time(t1 - t0), observer)
+}
+
+/// Whether any step of a run lost the motion or diverged (for a warning).
+pub fn run_reset_or_diverged(out: &RunOutput) -> bool {
+    out.diagnostics
+        .iter()
+        .any(|d| d.health & (health::MOTION_LOST | health::DIVERGED) != 0)
+}
+
+/// Reads the standard fault table of every trial of one model directory.
+pub fn model_dir_fault_tables(
+    dir: &Path,
+    cfg: &RunConfig,
+    observer: &mut dyn Observer,
+) -> Result<Vec<(u32, FaultTable)>> {
+    let model = crate::inputs::load_model(dir, false, observer)?;
+    let mut v = Vec::new();
+    for (n, path) in crate::evaluate::trial_files(dir)? {
+        let trial = crate::inputs::read_trial(&path, false, observer)?;
+        crate::inputs::check_model_matches_trial(&model, &trial, &path, cfg, None)?;
+        v.push((n, standard_fault_table(&model, &trial, cfg, observer)?));
+    }
+    Ok(v)
+}

@@ -1,0 +1,55 @@
+//! `dynamocap faults`: fault injection over recorded trials (the library's
+//! `workflow::faults`); exit status 3 when a fault fails its bound.
+
+use std::path::PathBuf;
+
+use super::terminal::Stderr;
+use super::{to_json_pretty, Format};
+use dynamocap_host::error::{Error, Result};
+use dynamocap_host::workflow::faults::faults_over_data;
+
+/// Shown at the end of `dynamocap faults --help`.
+pub const AFTER_HELP: &str = "\
+Example:
+  dynamocap faults --data ../shared/data
+
+Per trial: the clean run, then blackouts of 0.3, 1 and 3 s (all IMU cells NaN; rows missing),
+a 1000 s time jump, and per IMU a 30 rad/s gyroscope sample, a 150 m/s^2 accelerometer sample,
+the accelerometer x3 for 1 s, the IMU stuck for 1.5 s and the IMU dead (zero) all trial; each
+starts at 30 % of the trial. Scored from 2 s after the fault (1.5 s on trials under 20 s):
+mean q RMSD <= 1.25 x the clean run's over the same rows + 0.1 deg (a dead IMU: <= 2 x the
+clean whole-trial RMSD), estimates finite, the event in the run's summary. After a blackout of
+1 s or more or the jump, a joint about a vertical axis at the fixed base is left out (its
+heading is lost; its std must exceed 0.1 rad). Exit status 3 when any fault fails.";
+
+/// Flags of `dynamocap faults`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct FaultsArgs {
+    /// Data directory: `<model>/model.toml` and `<model>/trial_N.csv` with ground truth.
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// Configurations per model: `<CONFIGS>/<model dir name>.toml` (default: the shipped ones).
+    #[arg(long, value_name = "CONFIGS")]
+    pub config_dir: Option<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: Format,
+}
+
+/// `dynamocap faults`.
+pub fn faults(a: &FaultsArgs, stderr: &mut Stderr) -> Result {
+    let report = faults_over_data(&a.data, a.config_dir.as_deref(), stderr)?;
+    match a.format {
+        Format::Table => print!("{}", report.markdown()),
+        Format::Json => println!("{}", to_json_pretty(&report.json())),
+    }
+    let failed = report.failures();
+    if failed.is_empty() {
+        return Ok(());
+    }
+    Err(Error::failed(format!(
+        "{} faults failed:\n  {}",
+        failed.len(),
+        failed.join("\n  ")
+    )))
+}
