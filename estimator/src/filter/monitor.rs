@@ -48,6 +48,9 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         self.b.stuck_pred.fill(nan);
         self.b.stuck_count.fill(R::from_f64(0.0));
         self.b.stuck_moved.fill(R::from_f64(0.0));
+        self.b.stuck_pred_prev.fill(nan);
+        self.b.stuck_dy2.fill(nan);
+        self.b.stuck_noisy.fill(R::from_f64(0.0));
         self.b.nis_ema.fill(nan);
         self.b.imu_reject_ema.fill(R::from_f64(0.0));
         self.blind = 0.0;
@@ -287,6 +290,12 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         let id = blk.id;
         let last = &mut self.b.stuck_last[3 * id..3 * id + 3];
         let same = last.iter().zip(ym).all(|(a, b)| a == b);
+        let mut dy2 = R::from_f64(0.0);
+        for (a, b) in last.iter().zip(ym) {
+            dy2 += (*a - *b) * (*a - *b);
+        }
+        // kept for watch_prediction's noise test (NaN before the first reading: no test)
+        self.b.stuck_dy2[id] = if same { R::from_f64(0.0) } else { dy2 };
         if same {
             self.b.stuck_count[id] += R::from_f64(1.0);
         } else {
@@ -300,7 +309,7 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         let zero = R::from_f64(0.0);
         let dead = ym.iter().all(|v| *v == zero);
         let stuck = self.b.stuck_count[id] >= R::from_f64(ns as f64)
-            && (dead || self.b.stuck_moved[id] > zero);
+            && (dead || self.b.stuck_moved[id] > zero || self.b.stuck_noisy[id] > zero);
         if stuck && !self.stuck_now(id) {
             self.counters.stuck_episodes += 1;
         }
@@ -322,6 +331,23 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             return;
         }
         let id = blk.id;
+        // a noisy sensor: its reading changed by far more than its prediction did (noise,
+        // not motion); a noisy sensor that repeats bit for bit is stuck even at rest, a
+        // noiseless simulation's still sensor never counts as noisy
+        let prev = &mut self.b.stuck_pred_prev[3 * id..3 * id + 3];
+        let mut dp2 = R::from_f64(0.0);
+        for (a, b) in prev.iter().zip(yp) {
+            dp2 += (*a - *b) * (*a - *b);
+        }
+        let dy2 = self.b.stuck_dy2[id];
+        if dy2.is_finite()
+            && dp2.is_finite()
+            && dy2 > R::from_f64(9.0) * dp2
+            && dy2 > R::from_f64(0.0)
+        {
+            self.b.stuck_noisy[id] = R::from_f64(1.0);
+        }
+        prev.copy_from_slice(yp);
         let p0 = &mut self.b.stuck_pred[3 * id..3 * id + 3];
         if !p0[0].is_finite() {
             p0.copy_from_slice(yp);

@@ -138,6 +138,9 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             let prior_cost = self.prior_cost(XSel::X, true);
             let meas_cost = self.add_measurements(meas, it == 0, diag);
             mirror_upper(self.b.lam, self.dims.state_len());
+            if self.reacquiring() {
+                self.pin_optional_states();
+            }
             cost_i = prior_cost + meas_cost;
             if it == 0 {
                 diag.cost_before = cost_i;
@@ -264,6 +267,24 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         dims.block(id)
     }
 
+    /// Re-acquiring a lost motion, only the motion states move: the biases and registrations
+    /// are not lost by a blackout, and with the angles free they would absorb pose errors
+    /// (and keep them, folded into the registrations). Their rows and columns of `lam` become
+    /// the identity and their gradient zero, so the step solves the motion states' system.
+    fn pin_optional_states(&mut self) {
+        let nx = self.dims.state_len();
+        let m = 3 * self.dims.dof;
+        let zero = R::from_f64(0.0);
+        for i in m..nx {
+            for c in 0..nx {
+                self.b.lam[i * nx + c] = zero;
+                self.b.lam[c * nx + i] = zero;
+            }
+            self.b.lam[i * nx + i] = R::from_f64(1.0);
+            self.b.grad[i] = zero;
+        }
+    }
+
     /// Solves `lam step = grad` (the factor left in `lam_f`); false when `lam` does not
     /// factor.
     fn solve_step(&mut self) -> bool {
@@ -372,6 +393,21 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     fn posterior_covariance(&mut self, diag: &mut StepDiagnostics<R>) {
         let nx = self.dims.state_len();
         inverse_equilibrated(self.b.lam_f, nx, self.b.scale, self.b.p, self.b.colx);
+        if self.reacquiring() {
+            // the pinned states keep their prior covariance, uncorrelated with the motion
+            let m = 3 * self.dims.dof;
+            for i in 0..nx {
+                for j in m..nx {
+                    let v = if i >= m {
+                        self.b.pbar[i * nx + j]
+                    } else {
+                        R::from_f64(0.0)
+                    };
+                    self.b.p[i * nx + j] = v;
+                    self.b.p[j * nx + i] = v;
+                }
+            }
+        }
         let fl = self.cfg.variance_floor;
         let mut finite = true;
         for i in 0..nx {

@@ -12,7 +12,9 @@
 //! fixed base: nothing but a heading reference would give it back) are left out of the
 //! mean, and their standard deviation at the start of the window must say the heading is
 //! lost (above [`HEADING_LOST_STD`]); with a dead IMU, so are the joints that no other IMU
-//! moves (nothing observes them), with their deviation at the end of the trial.
+//! moves, or whose angle the other IMUs' tilts do not determine where all IMUs' do (in a
+//! planar chain only the sum of two angles is seen), with their deviation at the end of the
+//! trial.
 
 use std::path::Path;
 
@@ -384,6 +386,8 @@ pub struct FaultResult {
     pub excluded: Vec<String>,
     /// Smallest standard deviation of an excluded joint at the start of the after window, rad.
     pub excluded_std: Option<f64>,
+    /// Mean q RMSD of the excluded joints over the after window, deg.
+    pub excluded_after_deg: Option<f64>,
     /// The run's events.
     pub events: Events,
     /// The summary reports the fault.
@@ -391,12 +395,17 @@ pub struct FaultResult {
 }
 
 impl FaultResult {
-    /// Finite, reported, within the bound, and any excluded joint's deviation says it is lost.
+    /// Finite, reported, within the bound, and the excluded joints either within the bound
+    /// too or with a deviation that says they are lost.
     pub fn pass(&self) -> bool {
-        self.finite
-            && self.reported
-            && self.after_deg <= self.bound_deg
-            && self.excluded_std.is_none_or(|s| s > HEADING_LOST_STD)
+        self.finite && self.reported && self.after_deg <= self.bound_deg && self.excluded_ok()
+    }
+
+    /// The excluded joints are estimated within the bound, or their deviation says they are
+    /// lost (above [`HEADING_LOST_STD`]).
+    pub fn excluded_ok(&self) -> bool {
+        self.excluded_after_deg.is_none_or(|e| e <= self.bound_deg)
+            || self.excluded_std.is_none_or(|s| s > HEADING_LOST_STD)
     }
 }
 
@@ -490,6 +499,103 @@ pub fn joints_above(model: &LoadedModel, link: &str) -> Vec<usize> {
         cur = body_of(&model.joint_info[j].parent_link);
     }
     out
+}
+
+/// Per joint, whether the tilts of the IMUs in `used` (their accelerometers at rest: the
+/// gravity direction in each sensor frame) determine its angle at `q`: the joint's marginal
+/// variance from the tilts' Jacobian (finite differences, weakly regularized) is small.
+pub fn tilt_observable(model: &LoadedModel, q: &[f64], used: &[bool]) -> Vec<bool> {
+    let n = model.dof();
+    let mut hm = HostModel::<f64>::from_loaded(model);
+    let ny = hm.sensor_len();
+    let zero = vec![0.0; n];
+    let tilts = |hm: &mut HostModel<f64>, q: &[f64]| -> Option<Vec<f64>> {
+        let mut y = vec![0.0; ny];
+        hm.sensors(q, &zero, &zero, &mut y).ok()?;
+        let mut v = Vec::new();
+        for (k, u) in used.iter().enumerate() {
+            if *u {
+                let a = &y[6 * k + 3..6 * k + 6];
+                let na = norm(a).max(1e-9);
+                v.extend(a.iter().map(|x| x / na));
+            }
+        }
+        Some(v)
+    };
+    let Some(y0) = tilts(&mut hm, q) else {
+        return vec![false; n];
+    };
+    let h = 1e-6;
+    let mut jac = vec![vec![0.0; y0.len()]; n];
+    for j in 0..n {
+        let mut qp = q.to_vec();
+        qp[j] += h;
+        let Some(y1) = tilts(&mut hm, &qp) else {
+            return vec![false; n];
+        };
+        for (r, (a, b)) in y1.iter().zip(&y0).enumerate() {
+            jac[j][r] = (a - b) / h;
+        }
+    }
+    // information J^T J + eps I, inverted by Gauss-Jordan (n is small)
+    let eps = 1e-6;
+    let mut a = vec![vec![0.0; 2 * n]; n];
+    for i in 0..n {
+        for k in 0..n {
+            a[i][k] = jac[i].iter().zip(&jac[k]).map(|(x, y)| x * y).sum::<f64>();
+        }
+        a[i][i] += eps;
+        a[i][n + i] = 1.0;
+    }
+    for c in 0..n {
+        let p = (c..n)
+            .max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))
+            .unwrap_or(c);
+        a.swap(c, p);
+        let d = a[c][c];
+        if d.abs() < 1e-300 {
+            return vec![false; n];
+        }
+        for v in a[c].iter_mut() {
+            *v /= d;
+        }
+        for r in 0..n {
+            if r != c {
+                let f = a[r][c];
+                let row_c = a[c].clone();
+                for (x, y) in a[r].iter_mut().zip(&row_c) {
+                    *x -= f * y;
+                }
+            }
+        }
+    }
+    // a null direction has variance ~1/eps; a determined angle ~1 (unit tilt per radian)
+    (0..n).map(|j| a[j][n + j] < 1e2).collect()
+}
+
+/// The joints a dead `imu` leaves undetermined: the tilts of all IMUs determine them, those of
+/// the others do not, at the majority of five poses of `truth` (per joint, the angles over
+/// the trial). A heading that no tilt gives (a vertical first joint) is not among them: the
+/// gyroscopes carry it from the start.
+pub fn joints_lost_with_dead_imu(model: &LoadedModel, imu: &str, truth: &[&[f64]]) -> Vec<usize> {
+    let n = model.dof();
+    let len = truth.first().map_or(0, |c| c.len());
+    let all = vec![true; model.imus.len()];
+    let others: Vec<bool> = model.imu_info.iter().map(|s| s.name != imu).collect();
+    let mut votes = vec![0usize; n];
+    let poses = 5;
+    for p in 0..poses {
+        let k = (len.saturating_sub(1)) * (2 * p + 1) / (2 * poses);
+        let q: Vec<f64> = truth.iter().map(|c| c[k]).collect();
+        let with = tilt_observable(model, &q, &all);
+        let without = tilt_observable(model, &q, &others);
+        for j in 0..n {
+            if with[j] && !without[j] {
+                votes[j] += 1;
+            }
+        }
+    }
+    (0..n).filter(|&j| 2 * votes[j] > poses).collect()
 }
 
 /// The joints that no IMU but `imu` moves (nothing else observes them when it is dead).
@@ -586,7 +692,16 @@ pub fn fault_table(
                 let q: Vec<f64> = truth.iter().map(|c| c[k0]).collect();
                 heading_joints(model, &q)
             }
-            FaultKind::Dead { imu } => joints_only_observed_by(model, imu),
+            FaultKind::Dead { imu } => {
+                let mut v = joints_only_observed_by(model, imu);
+                for j in joints_lost_with_dead_imu(model, imu, &truth) {
+                    if !v.contains(&j) {
+                        v.push(j);
+                    }
+                }
+                v.sort();
+                v
+            }
             _ => Vec::new(),
         };
         let in_fault = |k: usize| t[k] >= fault.start && t[k] <= fault.end;
@@ -613,6 +728,12 @@ pub fn fault_table(
                 .reduce(f64::min)
         });
         let reported = events.report(&clean_events, &fault.kind);
+        let kept: Vec<usize> = (0..n).filter(|j| !excluded.contains(j)).collect();
+        let excluded_after_deg = if excluded.is_empty() {
+            None
+        } else {
+            rmsd(&out, &ft.rows, &after, &kept)
+        };
         results.push(FaultResult {
             fault: fault.clone(),
             finite,
@@ -623,6 +744,7 @@ pub fn fault_table(
             bound_deg,
             excluded: excluded.iter().map(|&j| names[j].clone()).collect(),
             excluded_std,
+            excluded_after_deg,
             events,
             reported,
         });

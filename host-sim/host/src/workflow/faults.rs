@@ -81,11 +81,12 @@ impl FaultReport {
                         r.after_deg, r.bound_deg
                     ));
                 }
-                if let Some(s) = r
-                    .excluded_std
-                    .filter(|s| *s <= crate::faults::HEADING_LOST_STD)
-                {
-                    why.push(format!("heading std {s:.3} rad does not say it is lost"));
+                if !r.excluded_ok() {
+                    why.push(format!(
+                        "left-out joints off by {:.3} deg with std {:.3} rad, which does not say they are lost",
+                        r.excluded_after_deg.unwrap_or(f64::NAN),
+                        r.excluded_std.unwrap_or(f64::NAN)
+                    ));
                 }
                 v.push(format!(
                     "{m} trial {n}: {}: {}",
