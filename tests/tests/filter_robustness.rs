@@ -283,7 +283,7 @@ fn repeated_backwards_and_zero_length_timestamps() {
 }
 
 #[test]
-fn long_gap_is_integrated_and_flagged() {
+fn long_blackout_loses_and_reacquires_the_motion() {
     let m = model();
     let mo = motion(&m, 600, 0.01);
     let r = run_with(&m, &mo, |k, _, g, a| {
@@ -294,11 +294,20 @@ fn long_gap_is_integrated_and_flagged() {
     });
     assert!(r.flags.iter().all(|f| f & health::UPDATE_FAILED == 0));
     assert_eq!(r.counters.skipped_blocks, 30 * 2 * m.imus.len() as u64);
-    // During the blackout the filter dead-reckons on its dynamics with the torque held while
-    // the true torque keeps changing: measured, the light distal joint is off by up to 11 deg
-    // at the end of the 0.3 s. Once the sensors are back the error falls to 0.2 deg within
-    // 0.7 s and stays below 0.17 deg from 1 s after the gap (0.05 deg without the gap); the
-    // angle RMSD over the run is 1.03 deg.
+    // After monitor.hold (0.2 s) without measurements the motion is lost: held, not
+    // integrated open loop (dead-reckoning on the dynamics with the torque held had the light
+    // distal joint off by 11 deg at the end of the 0.3 s), then re-acquired by the first
+    // samples after the blackout.
+    let lost = r.flags.iter().position(|f| f & health::MOTION_LOST != 0);
+    let back = r.flags.iter().position(|f| f & health::REACQUIRED != 0);
+    assert_eq!(
+        lost,
+        Some(220),
+        "lost after 0.2 s blind: {:?}",
+        &r.flags[195..235]
+    );
+    assert_eq!(back, Some(230), "re-acquired at the first sample back");
+    assert_eq!((r.counters.motion_lost, r.counters.reacquisitions), (1, 1));
     let during = r.err_deg[200..230].iter().fold(0.0f64, |a, b| a.max(*b));
     let after = r.err_deg[330..].iter().fold(0.0f64, |a, b| a.max(*b));
     eprintln!(
@@ -474,4 +483,99 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
     )
     .unwrap();
     assert!(g.set_registration_prior(0, &c).is_err());
+}
+
+#[test]
+fn time_jump_is_not_integrated() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    // the hub's clock jumps by 1000 s at sample 300 (the motion goes on as recorded)
+    let r = run_with(&m, &mo, |k, t, _, _| {
+        if k >= 300 {
+            *t += 1000.0;
+        }
+    });
+    assert!(r.flags[300] & health::TIME_GAP != 0, "{:#x}", r.flags[300]);
+    assert!(
+        r.flags[300] & health::REACQUIRED != 0,
+        "re-acquired in the same step"
+    );
+    assert_eq!(r.counters.time_gaps, 1, "{:?}", r.counters);
+    assert_eq!(r.counters.reacquisitions, 1, "{:?}", r.counters);
+    let after = r.err_deg[400..].iter().fold(0.0f64, |a, b| a.max(*b));
+    assert!(after < 0.5, "{after:.3} deg from 1 s after the jump");
+}
+
+#[test]
+fn stuck_imu_is_dropped_until_it_reads_again() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let (mut held_g, mut held_a) = (Vec::new(), Vec::new());
+    let r = run_with(&m, &mo, |k, _, g, a| {
+        if k == 300 {
+            held_g = g.clone();
+            held_a = a.clone();
+        }
+        if (300..400).contains(&k) {
+            g[1] = held_g[1];
+            a[1] = held_a[1];
+        }
+    });
+    assert!(r.counters.stuck_episodes >= 1, "{:?}", r.counters);
+    let flagged: Vec<usize> = (0..600)
+        .filter(|&k| r.flags[k] & health::SENSOR_STUCK != 0)
+        .collect();
+    assert!(
+        flagged.first().is_some_and(|&k| k < 330) && flagged.last().is_some_and(|&k| k < 400),
+        "stuck flagged within 0.3 s and released when it reads again: {flagged:?}"
+    );
+    let after = r.err_deg[450..].iter().fold(0.0f64, |a, b| a.max(*b));
+    assert!(
+        after < 0.3,
+        "{after:.3} deg from 0.5 s after the sensor reads again"
+    );
+}
+
+#[test]
+fn dead_accelerometer_is_dropped() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let clean = run_with(&m, &mo, |_, _, _, _| {});
+    let r = run_with(&m, &mo, |_, _, _, a| a[1] = [0.0; 3]);
+    assert!(r.counters.stuck_episodes >= 1, "{:?}", r.counters);
+    assert!(
+        r.counters.stuck_blocks >= 550,
+        "dead for the whole run: {:?}",
+        r.counters
+    );
+    // measured 0.12 deg (0.02 deg clean, exact readings): the other sensors carry the pose
+    assert!(
+        r.rmsd < 0.25,
+        "{:.3} deg with a dead accelerometer ({:.3} clean)",
+        r.rmsd,
+        clean.rmsd
+    );
+}
+
+#[test]
+fn single_spike_costs_nothing_after_it() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let clean = run_with(&m, &mo, |_, _, _, _| {});
+    let r = run_with(&m, &mo, |k, _, g, _| {
+        if k == 300 {
+            g[2] = [30.0; 3];
+        }
+    });
+    assert_eq!(r.counters.rejected_blocks, 1, "{:?}", r.counters);
+    // rejected: the rest of the run is the clean run's but for the one sample's missing
+    // gyroscope (measured: 1e-3 deg at most)
+    let d = r.err_deg[300..]
+        .iter()
+        .zip(&clean.err_deg[300..])
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(
+        d < 0.01,
+        "{d:.4} deg from the clean run after a rejected spike"
+    );
 }

@@ -304,10 +304,10 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             self.b.stuck_moved[id] = R::from_f64(0.0);
             self.b.stuck_pred[3 * id] = R::from_f64(f64::NAN);
         }
-        // a dead sensor reads zero; a working accelerometer never does, a still gyroscope
-        // in a noiseless simulation may, and dropping a still gyroscope costs nothing
+        // a dead sensor reads zero; a working accelerometer never does (gravity), a still
+        // gyroscope of a noiseless simulation does: only the accelerometer counts as dead
         let zero = R::from_f64(0.0);
-        let dead = ym.iter().all(|v| *v == zero);
+        let dead = blk.kind == super::BlockKind::Acc && ym.iter().all(|v| *v == zero);
         let stuck = self.b.stuck_count[id] >= R::from_f64(ns as f64)
             && (dead || self.b.stuck_moved[id] > zero || self.b.stuck_noisy[id] > zero);
         if stuck && !self.stuck_now(id) {
