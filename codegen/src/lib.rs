@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod emit;
+pub mod files;
 pub mod load;
 pub mod model;
 pub mod runtime;

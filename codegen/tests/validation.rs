@@ -471,7 +471,50 @@ fn non_finite_urdf_numbers_are_rejected() {
     let u = arm().replacen("xyz=\"0.2 0 0\"", "xyz=\"0.2 inf 0\"", 1);
     assert_urdf_rejected(&u, &["joint \"j1\"", "not finite"]);
     let u = arm().replace("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"0 inf 0\"/>");
-    assert_urdf_rejected(&u, &["joint \"j2\""]);
+    assert_urdf_rejected(&u, &["joint \"j2\"", "axis", "not finite"]);
+    // a NaN axis is named as such, not as a zero axis
+    let u = arm().replace("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"NaN 1 0\"/>");
+    let msg = load_err(&toml(""), &u);
+    assert_mentions(&msg, &["joint \"j2\"", "axis", "NaN", "not finite"]);
+    assert!(!msg.contains("zero axis"), "{msg}");
+}
+
+#[test]
+fn a_negative_inertia_that_makes_the_mass_matrix_indefinite_is_named() {
+    // l2 carries the only inertia about j2's axis (y); a negative iyy makes M indefinite
+    let u = arm_with_l2_inertia(0.01, -1.0, 0.025, 0.0).replacen(
+        "<origin xyz=\"0.1 0 0\"/><mass value=\"1\"/>",
+        "<origin xyz=\"0 0 0\"/><mass value=\"1\"/>",
+        1,
+    );
+    let msg = load_err(&toml(""), &u);
+    assert_mentions(
+        &msg,
+        &[
+            "link \"l2\"",
+            "not positive semi-definite",
+            "negative",
+            "not positive definite",
+        ],
+    );
+}
+
+#[test]
+fn a_device_or_directory_as_urdf_or_model_toml_is_refused_without_reading_it() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("validation_devices");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("model.toml"), "urdf = \"/dev/zero\"\n").unwrap();
+    let e = load_model_dir(&dir, LoadOptions::default()).unwrap_err();
+    assert!(matches!(e.kind, LoadErrorKind::Io(_)));
+    assert_mentions(&e.to_string(), &["/dev/zero", "URDF", "character device"]);
+    std::fs::write(dir.join("model.toml"), "urdf = \".\"\n").unwrap();
+    let e = load_model_dir(&dir, LoadOptions::default()).unwrap_err();
+    assert_mentions(&e.to_string(), &["URDF", "directory"]);
+    std::fs::remove_file(dir.join("model.toml")).unwrap();
+    std::fs::create_dir(dir.join("model.toml")).unwrap();
+    let e = load_model_dir(&dir, LoadOptions::default()).unwrap_err();
+    assert_mentions(&e.to_string(), &["model.toml", "directory"]);
 }
 
 #[test]

@@ -148,7 +148,7 @@ pub(super) fn inertia_warnings(link: &urdf_rs::Link) -> Option<String> {
     let tol = 1e-12 * (1.0 + ev.iter().fold(0.0f64, |a, b| a.max(b.abs())));
     if ev.iter().any(|&e| e < -tol) {
         return Some(format!(
-            "link \"{}\": inertia is not positive semi-definite (principal moments {:.3e}, {:.3e}, {:.3e})",
+            "link \"{}\": inertia is not positive semi-definite: a negative principal moment is not physical (principal moments {:.3e}, {:.3e}, {:.3e})",
             link.name, ev[0], ev[1], ev[2]
         ));
     }

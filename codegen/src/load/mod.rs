@@ -20,6 +20,7 @@ pub use crate::model::{JointInfo, LoadedModel, SensorInfo};
 pub use error::{LoadError, LoadErrorKind};
 pub use inertia::symmetric_eigenvalues;
 
+use crate::files::{read_text_capped, MODEL_TOML_LIMIT, URDF_LIMIT};
 use error::{err, vec3, warn};
 use model_toml::ModelToml;
 use std::path::Path;
@@ -31,15 +32,16 @@ pub struct LoadOptions {
     pub strict: bool,
 }
 
-/// Loads `DIR/model.toml` and the URDF it names, validates and merges them.
+/// Loads `DIR/model.toml` and the URDF it names, validates and merges them. Each must be a
+/// regular file (or a pipe) of at most [`MODEL_TOML_LIMIT`] / [`URDF_LIMIT`] bytes.
 pub fn load_model_dir(dir: &Path, opts: LoadOptions) -> Result<LoadedModel, LoadError> {
     let toml_path = dir.join("model.toml");
-    let text = std::fs::read_to_string(&toml_path)
-        .map_err(|e| err(&toml_path, LoadErrorKind::Io(e.to_string())))?;
+    let text = read_text_capped(&toml_path, MODEL_TOML_LIMIT, "model.toml")
+        .map_err(|e| err(&toml_path, LoadErrorKind::Io(e)))?;
     let mt = parse_toml(&toml_path, &text)?;
     let urdf_path = dir.join(&mt.urdf);
-    let urdf_text = std::fs::read_to_string(&urdf_path)
-        .map_err(|e| err(&urdf_path, LoadErrorKind::Io(e.to_string())))?;
+    let urdf_text = read_text_capped(&urdf_path, URDF_LIMIT, "URDF")
+        .map_err(|e| err(&urdf_path, LoadErrorKind::Io(e)))?;
     load_from_strings(dir, &toml_path, mt, &urdf_path, &urdf_text, opts)
 }
 
@@ -107,6 +109,22 @@ fn load_from_strings(
         gravity,
         warnings,
     };
-    degenerate::check_degenerate(&model, urdf_path)?;
+    if let Err(e) = degenerate::check_degenerate(&model, urdf_path) {
+        // a mass matrix that is not positive definite because of a negative inertia: say so
+        let bad_inertia = model
+            .warnings
+            .iter()
+            .find(|w| w.contains("not positive semi-definite"));
+        if let (LoadErrorKind::Degenerate { joint }, Some(w)) = (&e.kind, bad_inertia) {
+            return Err(err(
+                urdf_path,
+                LoadErrorKind::BadValue(format!(
+                    "the mass matrix is not positive definite at joint \"{joint}\" because of \
+                     a non-physical inertia: {w}"
+                )),
+            ));
+        }
+        return Err(e);
+    }
     Ok(model)
 }

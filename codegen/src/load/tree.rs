@@ -236,6 +236,15 @@ pub(super) fn walk_tree<'a>(
             ));
         }
         let axis_raw = j.axis.xyz.0;
+        if axis_raw.iter().any(|x| !x.is_finite()) {
+            return Err(err(
+                up,
+                LoadErrorKind::BadValue(format!(
+                    "joint \"{}\": axis {:?} is not finite (NaN or infinite)",
+                    j.name, axis_raw
+                )),
+            ));
+        }
         let an =
             (axis_raw[0] * axis_raw[0] + axis_raw[1] * axis_raw[1] + axis_raw[2] * axis_raw[2])
                 .sqrt();
