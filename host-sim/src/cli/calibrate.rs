@@ -21,7 +21,8 @@ OUT_DIR/model.toml (IMU rotations re-estimated, everything else as given) and a 
 URDF. With `estimate.gravity_tilt = true` in the configuration it also estimates the gravity
 direction (the base's tilt, two angles, from the same IMU columns) and writes it as
 model.toml's `gravity`; a search that does not converge, or a tilt over 5 deg, keeps the given
-gravity and says so.";
+gravity and says so. All files or none: OUT_DIR is written whole, or its files replaced as one
+set; an OUT_DIR holding any of them is refused unless --force, the model directory always.";
 
 /// Flags of `dynamocap calibrate`.
 #[derive(clap::Args, Debug, Clone)]
@@ -51,6 +52,10 @@ pub struct CalibrateArgs {
     /// Refuse a trial whose time stamps do not strictly increase.
     #[arg(long)]
     pub strict_time: bool,
+    /// Replace model.toml, the URDF copy and filter.toml in an existing OUT_DIR (never in
+    /// the model directory itself, never an input).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `dynamocap calibrate`.
@@ -62,6 +67,7 @@ pub fn calibrate(a: &CalibrateArgs, stderr: &mut Stderr) -> Result {
         q0: a.q0.as_deref(),
         config: a.config.as_deref(),
         strict_time: a.strict_time,
+        force: a.force,
     };
     let calibrated = calibrate_to_dir(&req, stderr)?;
     let cal = &calibrated.calibration;

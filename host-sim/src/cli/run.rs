@@ -239,6 +239,7 @@ pub fn run(a: &RunArgs, stderr: &mut Stderr) -> Result {
             )));
         }
     }
+    let mut staged = inputs.guard_outputs(a.out.as_deref(), a.mot.as_deref(), a.plot.as_deref())?;
     let precision: Precision = a.precision.into();
     let opts = RunOptions {
         precision,
@@ -247,7 +248,6 @@ pub fn run(a: &RunArgs, stderr: &mut Stderr) -> Result {
     };
     let r = dynamocap_host::workflow::run::run(&inputs, &opts, a.smooth, stderr)?;
     let (model, trial, out) = (&inputs.model, &inputs.trial, &r.out);
-    let mut staged = Staged::new();
     let files = [a.out.as_deref(), a.mot.as_deref(), a.plot.as_deref()];
     write_outputs(&mut staged, &r.table, trial, files)?;
     staged.commit()?;

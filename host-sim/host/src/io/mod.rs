@@ -7,6 +7,8 @@
 //!   velocities, torques, their standard deviations, and diagnostics columns).
 //! - [`columns`]: the names of a trial's columns (`<entity>.<field>`), defined once, and the
 //!   borrowed blocks that [`Trial`]'s typed accessors return.
+//! - [`staged`], [`guard`]: outputs written all or none, never over one of the command's inputs
+//!   nor twice.
 //! - [`opensim`]: OpenSim `.mot` (joint angles, degrees) and `.sto` (joint moments) writer and
 //!   reader.
 //!
@@ -27,6 +29,7 @@ pub mod columns;
 mod csv;
 mod error;
 pub mod estimates;
+pub mod guard;
 pub mod opensim;
 pub mod staged;
 pub mod trial;

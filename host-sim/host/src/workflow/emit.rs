@@ -5,6 +5,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::inputs::{dir_name, load_model};
+use crate::io::guard::{check_outputs, InputFiles};
 use crate::io::staged::Staged;
 use crate::observer::Observer;
 use dynamocap_codegen::LoadedModel;
@@ -19,6 +20,9 @@ pub fn emit_to_file(
     observer: &mut dyn Observer,
 ) -> Result<(LoadedModel, String)> {
     let model = load_model(model_dir, false, observer)?;
+    let mut inputs = InputFiles::new();
+    inputs.add_model(&model);
+    check_outputs(&inputs, &[("--out", out)])?;
     let type_name = match type_name {
         Some(t) => {
             let ok = t.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
@@ -31,7 +35,7 @@ pub fn emit_to_file(
         None => dynamocap_codegen::emit::type_name_for(&dir_name(model_dir)),
     };
     let code = dynamocap_codegen::emit::emit_rust(&model, &type_name);
-    let mut staged = Staged::new();
+    let mut staged = Staged::guarded(&inputs);
     staged.write_file(out, |tmp| {
         std::fs::write(tmp, code).map_err(|e| e.to_string())
     })?;

@@ -7,6 +7,7 @@ use std::path::Path;
 use crate::config::RunConfig;
 use crate::error::{Error, Result};
 use crate::inputs::{check_model_matches_trial, config_or_default, load_model, read_trial};
+use crate::io::guard::{check_outputs, InputFiles};
 use crate::io::staged::Staged;
 use crate::io::{EstimatesTable, Trial};
 use crate::observer::Observer;
@@ -22,6 +23,9 @@ pub struct RunInputs {
     pub trial: Trial,
     /// The configuration as given (or the model directory's default).
     pub cfg: RunConfig,
+    /// The files read (the trial, the configuration, the model's files), which no output
+    /// may replace.
+    pub files: InputFiles,
 }
 
 impl RunInputs {
@@ -45,11 +49,39 @@ impl RunInputs {
             cfg.clone()
         };
         check_model_matches_trial(&model, &full, trial, &checked, config)?;
+        let mut files = InputFiles::new();
+        files.add("the trial --trial", trial).add_model(&model);
+        if let Some(c) = config {
+            files.add("the configuration --config", c);
+        }
         Ok(RunInputs {
             model,
             trial: full,
             cfg,
+            files,
         })
+    }
+
+    /// Checks the outputs of `run` before any work: the estimates CSV `out`, the OpenSim
+    /// angles `mot` (and its `.sto` torques) and the `plot` must be neither one of the inputs
+    /// nor each other; the outputs' [`Staged`], which refuses the inputs again.
+    pub fn guard_outputs(
+        &self,
+        out: Option<&Path>,
+        mot: Option<&Path>,
+        plot: Option<&Path>,
+    ) -> Result<Staged> {
+        let sto = mot.map(|m| m.with_extension("sto"));
+        let all = [
+            ("--out", out),
+            ("--mot", mot),
+            ("--mot's torques (.sto)", sto.as_deref()),
+            ("--plot", plot),
+        ];
+        let given: Vec<(&str, &Path)> =
+            all.iter().filter_map(|(f, p)| p.map(|p| (*f, p))).collect();
+        check_outputs(&self.files, &given)?;
+        Ok(Staged::guarded(&self.files))
     }
 }
 
@@ -79,7 +111,9 @@ pub fn run(
             "--hold-out scores the filter's own estimates; it does not go with --smooth",
         ));
     }
-    let RunInputs { model, trial, cfg } = inputs;
+    let RunInputs {
+        model, trial, cfg, ..
+    } = inputs;
     let out = run_with_progress(model, trial, cfg, opts, smooth, "run", observer)?;
     let table = estimates_table(model, trial, cfg, &out);
     let rmsd = RmsdSet::of(model, trial, &out);

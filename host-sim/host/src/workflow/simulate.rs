@@ -5,6 +5,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::inputs::load_model;
+use crate::io::guard::{check_outputs, InputFiles};
 use crate::io::staged::Staged;
 use crate::observer::Observer;
 use crate::simulate::{simulate_full, SimError, SimOptions, SimOutput};
@@ -38,11 +39,23 @@ pub fn simulate_to_files(
     observer: &mut dyn Observer,
 ) -> Result<(LoadedModel, SimOutput)> {
     let model = load_model(model_dir, false, observer)?;
+    let mut inputs = InputFiles::new();
+    inputs.add_model(&model);
+    let outputs = [
+        ("--out", Some(files.out)),
+        ("--meta", files.meta),
+        ("--clean", files.clean),
+    ];
+    let given: Vec<(&str, &Path)> = outputs
+        .iter()
+        .filter_map(|(f, p)| p.map(|p| (*f, p)))
+        .collect();
+    check_outputs(&inputs, &given)?;
     let out = simulate_full(&model, opts).map_err(sim_error)?;
     for w in &out.report.warnings {
         observer.warning(w);
     }
-    let mut staged = Staged::new();
+    let mut staged = Staged::guarded(&inputs);
     staged.write_file(files.out, |tmp| {
         out.trial.write_csv(tmp).map_err(|e| e.message)
     })?;

@@ -8,6 +8,7 @@ use std::sync::Mutex;
 use crate::calibrate::{imu_measurements_only, imu_only};
 use crate::error::{Error, Result};
 use crate::inputs::{check_model_matches_trial, config_or_default, load_model, read_trial};
+use crate::io::guard::{check_outputs, InputFiles};
 use crate::io::staged::Staged;
 use crate::observer::Observer;
 use crate::pipeline::first_sample_pose;
@@ -92,6 +93,17 @@ impl Tuned {
 pub fn tune_grid(req: &TuneRequest, observer: &mut dyn Observer) -> Result<Tuned> {
     let model = load_model(req.model_dir, false, observer)?;
     let base = config_or_default(req.config, req.model_dir)?;
+    let mut inputs = InputFiles::new();
+    inputs.add_model(&model);
+    for p in req.trials {
+        inputs.add("the trial --trial", p);
+    }
+    if let Some(c) = req.config {
+        inputs.add("the configuration --config", c);
+    }
+    if let Some(out) = req.out {
+        check_outputs(&inputs, &[("--out", out)])?;
+    }
     let axes: Vec<GridAxis> = req
         .grid
         .iter()
@@ -186,14 +198,20 @@ pub fn tune_grid(req: &TuneRequest, observer: &mut dyn Observer) -> Result<Tuned
         trials: trials.len(),
     };
     if let Some(out) = req.out {
-        write_tuned(req, &tuned, &model.imu_names(), out)?;
+        write_tuned(req, &tuned, &model.imu_names(), out, &inputs)?;
     }
     Ok(tuned)
 }
 
 /// Writes the base configuration with the best setting to `out`, commented with how it was
 /// chosen.
-fn write_tuned(req: &TuneRequest, tuned: &Tuned, imu_names: &[String], out: &Path) -> Result {
+fn write_tuned(
+    req: &TuneRequest,
+    tuned: &Tuned,
+    imu_names: &[String],
+    out: &Path,
+    inputs: &InputFiles,
+) -> Result {
     let best = tuned.best();
     let header = format!(
         "Filter configuration chosen by `dynamocap tune` for {}:\n{}\n(registration consistency {:.3} deg RMS across the trials {})\nover the grid {} ({}).",
@@ -209,7 +227,7 @@ fn write_tuned(req: &TuneRequest, tuned: &Tuned, imu_names: &[String], out: &Pat
         tuned.searched
     );
     let text = commented_config(&tuned.grid[best.setting].cfg, imu_names, &header);
-    let mut staged = Staged::new();
+    let mut staged = Staged::guarded(inputs);
     staged.write_file(out, |tmp| {
         std::fs::write(tmp, text).map_err(|e| e.to_string())
     })?;
