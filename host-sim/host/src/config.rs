@@ -389,10 +389,19 @@ impl std::fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
+/// The range of `filter.max_substep`, s: 10 us (100 sub-steps of a 1 kHz sample) to 1 s.
+pub const MAX_SUBSTEP_RANGE: (f64, f64) = (1e-5, 1.0);
+/// The most `filter.max_substeps` (sub-steps of one sample interval).
+pub const MAX_SUBSTEPS: usize = 1000;
+
+/// Largest filter configuration file: 16 MiB.
+pub const CONFIG_LIMIT: u64 = 16 << 20;
+
 impl RunConfig {
-    /// Reads a configuration file.
+    /// Reads a configuration file: a regular file (or a pipe) of at most [`CONFIG_LIMIT`]
+    /// bytes.
     pub fn read(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
+        let text = dynamocap_codegen::files::read_text_capped(path, CONFIG_LIMIT, "configuration")
             .map_err(|e| ConfigError(format!("{}: {e}", path.display())))?;
         Self::parse(&text).map_err(|e| ConfigError(format!("{}: {}", path.display(), e.0)))
     }
@@ -404,8 +413,12 @@ impl RunConfig {
         Ok(c)
     }
 
-    /// Checks ranges: positive noise, at least one iteration (the named values, e.g. the
-    /// zero-torque mode, are checked when read).
+    /// Checks every value's range, naming the key: finite numbers only (NaN nowhere),
+    /// positive noise, standard deviations and sensor ranges, non-negative process noise and
+    /// gates, 1..=20 iterations, `max_substep` within [`MAX_SUBSTEP_RANGE`] and
+    /// `max_substeps` at most [`MAX_SUBSTEPS`] (so one sample never costs an absurd number of
+    /// sub-steps), a forgetting factor 0..=1 (the named values, e.g. the zero-torque mode,
+    /// are checked when read).
     pub fn validate(&self) -> Result<(), ConfigError> {
         let pos = [
             ("noise.gyro", self.noise.gyro),
@@ -450,6 +463,52 @@ impl RunConfig {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(ConfigError(format!(
                     "{k} must be a non-negative number, got {v}"
+                )));
+            }
+        }
+        let positive = [
+            ("filter.gyro_range", self.filter.gyro_range),
+            ("filter.acc_range", self.filter.acc_range),
+        ];
+        for (k, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(ConfigError(format!(
+                    "{k} must be a positive number (the sensor's full-scale range; readings at \
+                     or beyond it are skipped), got {v}"
+                )));
+            }
+        }
+        if !(self.filter.convergence >= 0.0 && self.filter.convergence.is_finite()) {
+            return Err(ConfigError(format!(
+                "filter.convergence must be a non-negative number, got {}",
+                self.filter.convergence
+            )));
+        }
+        if self.filter.adaptive_noise > 1.0 {
+            return Err(ConfigError(format!(
+                "filter.adaptive_noise is a forgetting factor per step, 0..=1, got {}",
+                self.filter.adaptive_noise
+            )));
+        }
+        let (lo, hi) = MAX_SUBSTEP_RANGE;
+        if !(lo..=hi).contains(&self.filter.max_substep) {
+            return Err(ConfigError(format!(
+                "filter.max_substep must be {lo}..={hi} s, got {} (a 100 Hz sample would take \
+                 {:.0} sub-steps)",
+                self.filter.max_substep,
+                (0.01 / self.filter.max_substep).ceil()
+            )));
+        }
+        if self.filter.max_substeps == 0 || self.filter.max_substeps > MAX_SUBSTEPS {
+            return Err(ConfigError(format!(
+                "filter.max_substeps must be 1..={MAX_SUBSTEPS}, got {}",
+                self.filter.max_substeps
+            )));
+        }
+        if let InitialPose::Values(v) = &self.initial.pose {
+            if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+                return Err(ConfigError(format!(
+                    "initial.pose: joint values must be finite numbers, got {x}"
                 )));
             }
         }
@@ -567,7 +626,7 @@ impl ZeroTorqueMode {
                 .next()
                 .and_then(|v| v.parse::<f64>().ok())
                 .ok_or_else(bad)?;
-            if it.next().is_some() || b < a || b.is_nan() {
+            if it.next().is_some() || !a.is_finite() || b.is_nan() || b < a {
                 return Err(bad());
             }
             return Ok(ZeroTorqueMode::Window(a, b));
@@ -611,6 +670,33 @@ mod tests {
             ("[initial]\nvelocity = \"fast\"\n", "initial.velocity"),
             ("[initial]\npose = \"upright\"\n", "initial.pose"),
             ("[filter]\niterations = 0\n", "filter.iterations"),
+            ("[filter]\ngyro_range = nan\n", "filter.gyro_range"),
+            ("[filter]\nacc_range = 0.0\n", "filter.acc_range"),
+            ("[filter]\nmax_substep = 1e-9\n", "filter.max_substep"),
+            ("[filter]\nmax_substep = nan\n", "filter.max_substep"),
+            (
+                "[filter]\nmax_substeps = 100000000\n",
+                "filter.max_substeps",
+            ),
+            ("[filter]\nmax_substeps = 0\n", "filter.max_substeps"),
+            ("[filter]\nconvergence = nan\n", "filter.convergence"),
+            ("[filter]\nadaptive_noise = 1.5\n", "filter.adaptive_noise"),
+            ("[filter]\ngate_chi2_3 = nan\n", "filter.gate_chi2_3"),
+            ("[noise]\ngyro = nan\n", "noise.gyro"),
+            ("[noise]\nacc = -1.0\n", "noise.acc"),
+            ("[noise.imu.a]\ngyro = nan\n", "noise.imu.a"),
+            ("[process]\ntau = inf\n", "process.tau"),
+            ("[process]\nqd = nan\n", "process.qd"),
+            ("[initial]\nq_std = nan\n", "initial.q_std"),
+            ("[initial]\npose = [0.0, nan]\n", "initial.pose"),
+            (
+                "[measurements]\nzero_torque = \"window:nan:3\"\n",
+                "measurements.zero_torque",
+            ),
+            (
+                "[measurements]\nzero_torque = \"window:1:nan\"\n",
+                "measurements.zero_torque",
+            ),
         ] {
             let e = RunConfig::parse(text).expect_err(text).to_string();
             assert!(e.contains(key), "{text}: {e}");

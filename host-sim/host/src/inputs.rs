@@ -231,7 +231,12 @@ fn first_column_of(trial: &Trial, prefix: &str) -> Option<usize> {
 /// name), or `path` alone.
 pub fn locate_in_toml(path: &Path, key: &str) -> String {
     let last = key.rsplit('.').next().unwrap_or(key);
-    if let Ok(text) = std::fs::read_to_string(path) {
+    let capped = dynamocap_codegen::files::read_text_capped(
+        path,
+        crate::config::CONFIG_LIMIT,
+        "configuration",
+    );
+    if let Ok(text) = capped {
         for (i, line) in text.lines().enumerate() {
             let l = line.trim_start();
             if l.starts_with('#') {

@@ -198,17 +198,21 @@ pub struct References {
     readme: Vec<ReadmeRow>,
 }
 
+/// Largest data folder README.md read for the paper's numbers: 16 MiB.
+pub const README_LIMIT: u64 = 16 << 20;
+
 impl References {
     /// The numbers for the data folder `data`: its README.md's table of the paper's results,
     /// if it has one, before the built-in numbers. A README whose table does not read is an
     /// error.
     pub fn for_data(data: &std::path::Path) -> Result<Self, String> {
         let path = data.join("README.md");
-        let readme = match std::fs::read_to_string(&path) {
-            Ok(text) => {
-                paper_table_from_readme(&text).map_err(|e| format!("{}: {e}", path.display()))?
-            }
-            Err(_) => Vec::new(),
+        let readme = if path.exists() {
+            let text = dynamocap_codegen::files::read_text_capped(&path, README_LIMIT, "README.md")
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            paper_table_from_readme(&text).map_err(|e| format!("{}: {e}", path.display()))?
+        } else {
+            Vec::new()
         };
         Ok(References { readme })
     }

@@ -1,8 +1,10 @@
 //! The CSV dialect shared by trials and estimates (see [`crate::io`]): reading, writing
 //! and the cell and column-name rules.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;
+
+use dynamocap_codegen::files::{limit_text, open_capped, too_large};
 
 use super::error::{ErrorKind, TrialError};
 
@@ -19,6 +21,52 @@ pub(crate) struct CsvTable {
     pub row_lines: Vec<usize>,
     /// Index of the `t` column.
     pub t_index: usize,
+}
+
+/// Largest CSV file (a trial or estimates): 2 GiB (about 1.6 GiB of values in memory).
+pub const CSV_LIMIT: u64 = 2 << 30;
+/// Longest line of a CSV file: 1 MiB (a row of 10,000 columns of 100 characters).
+pub const CSV_LINE_LIMIT: u64 = 1 << 20;
+
+/// Reads the next line into `buf` (cleared by the caller), at most [`CSV_LINE_LIMIT`]
+/// bytes; the bytes read (0 at the end). A longer line is an error, named as CR-only line
+/// ends when it holds a carriage return.
+fn next_line(
+    reader: &mut impl BufRead,
+    buf: &mut String,
+    path: &Path,
+    line_no: usize,
+) -> Result<usize, TrialError> {
+    let n = reader
+        .take(CSV_LINE_LIMIT + 1)
+        .read_line(buf)
+        .map_err(|e| TrialError::io(path, "cannot read", &e).at_line(line_no + 1))?;
+    if n as u64 > CSV_LINE_LIMIT {
+        if buf.contains('\r') {
+            return Err(cr_line_ends(path, line_no + 1));
+        }
+        return Err(TrialError::new(
+            ErrorKind::TooLarge,
+            path,
+            format!(
+                "line longer than the {} limit of a line (is this a CSV file?)",
+                limit_text(CSV_LINE_LIMIT)
+            ),
+        )
+        .at_line(line_no + 1));
+    }
+    Ok(n)
+}
+
+/// The error of a carriage return inside line `line`.
+fn cr_line_ends(path: &Path, line: usize) -> TrialError {
+    TrialError::new(
+        ErrorKind::CrLineEnds,
+        path,
+        "carriage return (CR) inside a line: the file has CR-only (classic Mac) line ends; \
+         convert them to LF or CRLF",
+    )
+    .at_line(line)
 }
 
 /// Parses one cell: empty or `NaN`/`nan` (any case) is NaN; otherwise `f64::from_str`.
@@ -140,22 +188,36 @@ pub(crate) fn row_width_error(
         None
     }
 }
-/// Reads a CSV table of the shared dialect, streaming the file through a `BufReader`.
+/// Reads a CSV table of the shared dialect, streaming the file through a `BufReader`: a
+/// regular file (or a pipe) of at most [`CSV_LIMIT`] bytes and lines of at most
+/// [`CSV_LINE_LIMIT`] bytes, else a [`ErrorKind::TooLarge`] error saying the limit.
 ///
 /// Requires a `t` column with finite values. `allow_infinite` decides whether `inf` cells in other
 /// columns are accepted (estimates diagnostics) or an [`ErrorKind::InfiniteValue`] error (trials).
 pub(crate) fn read_csv_table(path: &Path, allow_infinite: bool) -> Result<CsvTable, TrialError> {
-    let file = std::fs::File::open(path).map_err(|e| TrialError::io(path, "cannot open", &e))?;
-    let mut reader = BufReader::with_capacity(1 << 16, file);
+    let what = if allow_infinite {
+        "estimates file"
+    } else {
+        "trial file"
+    };
+    let file = open_capped(path, CSV_LIMIT, what).map_err(|e| {
+        let kind = if e.starts_with("the ") {
+            ErrorKind::TooLarge
+        } else {
+            ErrorKind::Io
+        };
+        TrialError::new(kind, path, format!("cannot open: {e}"))
+    })?;
+    let mut reader = BufReader::with_capacity(1 << 16, file.take(CSV_LIMIT + 1));
+    let mut total = 0u64;
     let mut buf = String::with_capacity(4096);
     let mut line_no = 0usize;
 
     // Header: first non-blank line.
     let header_line = loop {
         buf.clear();
-        let n = reader
-            .read_line(&mut buf)
-            .map_err(|e| TrialError::io(path, "cannot read", &e).at_line(line_no + 1))?;
+        let n = next_line(&mut reader, &mut buf, path, line_no)?;
+        total += n as u64;
         if n == 0 {
             return Err(TrialError::new(
                 ErrorKind::EmptyFile,
@@ -165,6 +227,9 @@ pub(crate) fn read_csv_table(path: &Path, allow_infinite: bool) -> Result<CsvTab
         }
         line_no += 1;
         let l = buf.trim_end_matches(['\n', '\r']);
+        if l.contains('\r') {
+            return Err(cr_line_ends(path, line_no));
+        }
         let l = l.strip_prefix('\u{feff}').unwrap_or(l);
         if !l.trim_ascii().is_empty() {
             break l.to_string();
@@ -192,14 +257,16 @@ pub(crate) fn read_csv_table(path: &Path, allow_infinite: bool) -> Result<CsvTab
 
     loop {
         buf.clear();
-        let n = reader
-            .read_line(&mut buf)
-            .map_err(|e| TrialError::io(path, "cannot read", &e).at_line(line_no + 1))?;
+        let n = next_line(&mut reader, &mut buf, path, line_no)?;
+        total += n as u64;
         if n == 0 {
             break;
         }
         line_no += 1;
         let l = buf.trim_end_matches(['\n', '\r']);
+        if l.contains('\r') {
+            return Err(cr_line_ends(path, line_no));
+        }
         if l.trim_ascii().is_empty() {
             continue;
         }
@@ -254,6 +321,13 @@ pub(crate) fn read_csv_table(path: &Path, allow_infinite: bool) -> Result<CsvTab
             return Err(e);
         }
         row_lines.push(line_no);
+    }
+    if total > CSV_LIMIT {
+        return Err(TrialError::new(
+            ErrorKind::TooLarge,
+            path,
+            too_large(what, CSV_LIMIT),
+        ));
     }
     if row_lines.is_empty() {
         return Err(TrialError::new(

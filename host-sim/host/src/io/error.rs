@@ -45,6 +45,11 @@ pub enum ErrorKind {
     BadHeader,
     /// The number of rows or columns does not match the header's `nRows=`/`nColumns=`.
     CountMismatch,
+    /// The file, or one of its lines, is over the reader's limit, or the path is not a
+    /// regular file or a pipe (a directory, a device).
+    TooLarge,
+    /// A carriage return inside a line: CR-only (classic Mac) line ends.
+    CrLineEnds,
 }
 
 /// A located error of the readers and writers in [`crate::io`].

@@ -38,6 +38,7 @@ pub use columns::{
     column_name, BlockField, ImuField, JointField, MarkerField, MissingColumn, FREE_SWING_FLAG,
     TRUE_TIME_COLUMN,
 };
+pub use csv::{CSV_LIMIT, CSV_LINE_LIMIT};
 pub use error::{ErrorKind, TrialError};
 pub use estimates::EstimatesTable;
 pub use opensim::OpenSimTable;

@@ -231,7 +231,8 @@ impl OpenSimTable {
     pub fn read(path: impl AsRef<Path>) -> Result<Self, TrialError> {
         let path = path.as_ref();
         let text =
-            std::fs::read_to_string(path).map_err(|e| TrialError::io(path, "cannot read", &e))?;
+            dynamocap_codegen::files::read_text_capped(path, super::CSV_LIMIT, "OpenSim file")
+                .map_err(|e| TrialError::new(ErrorKind::Io, path, format!("cannot read: {e}")))?;
         let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l));
         let mut out = OpenSimTable::default();
         let mut n_rows: Option<(usize, usize)> = None; // (value, line)

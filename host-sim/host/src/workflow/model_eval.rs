@@ -28,9 +28,12 @@ fn rows(v: &[f64], cols: usize) -> Value {
     Value::Array(v.chunks(cols.max(1)).map(|r| json!(r)).collect())
 }
 
-/// Evaluates the states of the STATES.json file `path`.
+/// Largest STATES.json: 256 MiB.
+pub const STATES_LIMIT: u64 = 256 << 20;
+
+/// Evaluates the states of the STATES.json file `path` (at most [`STATES_LIMIT`] bytes).
 pub fn eval_states_file(m: &LoadedModel, path: &Path) -> Result<Value> {
-    let text = std::fs::read_to_string(path)
+    let text = dynamocap_codegen::files::read_text_capped(path, STATES_LIMIT, "states file")
         .map_err(|e| Error::bad(format!("{}: {e}", path.display())))?;
     eval_states(m, &text, &path.display().to_string())
 }

@@ -1,6 +1,7 @@
 //! The trial reader and writer on small texts and on the shared trials.
 
 use super::*;
+use crate::io::CSV_LINE_LIMIT;
 use crate::testing::{shared_dir, write};
 
 fn read_str(text: &str) -> (tempfile::TempDir, Result<Trial, TrialError>) {
@@ -79,6 +80,51 @@ fn error_missing_file() {
     assert!(e
         .to_string()
         .starts_with("/nonexistent/dir/trial.csv: cannot open"));
+}
+
+#[test]
+fn devices_directories_cr_only_and_long_lines_are_refused_naming_the_problem() {
+    #[cfg(unix)]
+    {
+        let e = Trial::read("/dev/zero").unwrap_err();
+        assert_eq!(e.kind, ErrorKind::TooLarge, "{e}");
+        assert!(e.to_string().contains("character device"), "{e}");
+    }
+    let d = tempfile::tempdir().unwrap();
+    let e = Trial::read(d.path()).unwrap_err();
+    assert!(e.to_string().contains("directory"), "{e}");
+    // CR-only line ends: the whole file is one line with carriage returns in it
+    let e = err_of("t,a\r0,1\r0.01,2\r");
+    assert_eq!(e.kind, ErrorKind::CrLineEnds, "{e}");
+    assert_eq!(e.line, Some(1));
+    assert!(e.to_string().contains("CR-only"), "{e}");
+    // also when the first line is fine and the rest is CR-only
+    let e = err_of("t,a\n0,1\r0.01,2\r");
+    assert_eq!((e.kind, e.line), (ErrorKind::CrLineEnds, Some(2)), "{e}");
+    // CRLF stays fine
+    assert_eq!(read_str("t,a\r\n0,1\r\n").1.unwrap().len(), 1);
+    let long = format!("t,a\n0,{}\n", "1".repeat(CSV_LINE_LIMIT as usize + 10));
+    let e = err_of(&long);
+    assert_eq!((e.kind, e.line), (ErrorKind::TooLarge, Some(2)), "{e}");
+    assert!(e.to_string().contains("1 MiB"), "{e}");
+}
+
+#[cfg(unix)]
+#[test]
+fn a_pipe_is_read_up_to_the_limit() {
+    // a FIFO is not a regular file but is read (e.g. `--trial <(zcat trial.csv.gz)`)
+    let d = tempfile::tempdir().unwrap();
+    let fifo = d.path().join("trial.fifo");
+    let ok = std::process::Command::new("mkfifo").arg(&fifo).status();
+    if !ok.map(|s| s.success()).unwrap_or(false) {
+        println!("SKIPPED: mkfifo not available");
+        return;
+    }
+    let w = fifo.clone();
+    let writer = std::thread::spawn(move || std::fs::write(w, "t,a\n0,1\n0.01,2\n").unwrap());
+    let tr = Trial::read(&fifo).unwrap();
+    writer.join().unwrap();
+    assert_eq!(tr.len(), 2);
 }
 
 #[test]
