@@ -589,6 +589,54 @@ fn calibrate_from_imu_columns_only() {
     assert!(((g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() - 9.81).abs() < 1e-9);
     let tilt = g[0].hypot(g[1]).atan2(-g[2]).to_degrees();
     assert!((1.0..1.5).contains(&tilt), "tilt {tilt} deg: {g:?}");
+    // a second calibration into the same directory replaces its files only with --force
+    let o = calibrate_with(&[&q0_arg]);
+    assert_eq!(o.status.code(), Some(2), "{}", stdout(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("already holds model.toml, model.urdf, filter.toml")
+            && err.contains("--force"),
+        "{err}"
+    );
+    std::fs::write(cal.join("notes.txt"), "mine").unwrap();
+    let before = std::fs::read_to_string(cal.join("model.toml")).unwrap();
+    std::fs::write(cal.join("model.toml"), "# stale\n").unwrap();
+    ok(&calibrate_with(&[&q0_arg, "--force"]));
+    assert_eq!(
+        std::fs::read_to_string(cal.join("model.toml")).unwrap(),
+        before
+    );
+    assert_eq!(
+        std::fs::read_to_string(cal.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    let left: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(left.is_empty(), "staging left behind: {left:?}");
+    // never into the model directory it reads, even with --force
+    let o = run(
+        &[
+            "calibrate",
+            "--model-dir",
+            s(&cal),
+            "--trial",
+            s(&trial),
+            "--out",
+            s(&cal),
+            "--force",
+            &q0_arg,
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stdout(&o));
+    assert!(
+        stderr(&o).contains("is the model directory"),
+        "{}",
+        stderr(&o)
+    );
     // wrong --q0 length
     let o = calibrate_with(&["--q0", "0,-0.1"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -700,7 +748,7 @@ fn decode_link_stream_counts_corrupt_frames() {
     let input = dir.path().join("link.bin");
     std::fs::write(&input, &bytes).unwrap();
     let est = dir.path().join("est.csv");
-    let out = ok(&run(
+    let o = run(
         &[
             "decode",
             "--input",
@@ -711,10 +759,12 @@ fn decode_link_stream_counts_corrupt_frames() {
             "a,b,c",
         ],
         None,
-    ));
+    );
+    ok(&o);
+    let summary = stderr(&o);
     assert!(
-        out.contains("decoded 49 frames") && out.contains("corrupt frames: 1"),
-        "{out}"
+        summary.contains("decoded 49 frames") && summary.contains("dropped frames: 1 (crc 1)"),
+        "{summary}"
     );
     let t = EstimatesTable::read_csv(&est).unwrap();
     assert_eq!(t.joint_names, ["a", "b", "c"]);

@@ -29,6 +29,7 @@ pub mod columns;
 mod csv;
 mod error;
 pub mod estimates;
+pub mod estimates_writer;
 pub mod guard;
 pub mod opensim;
 pub mod staged;
@@ -41,5 +42,6 @@ pub use columns::{
 pub use csv::{CSV_LIMIT, CSV_LINE_LIMIT};
 pub use error::{ErrorKind, TrialError};
 pub use estimates::EstimatesTable;
+pub use estimates_writer::EstimatesWriter;
 pub use opensim::OpenSimTable;
 pub use trial::{ImuColumns, JointTruth, MarkerColumns, TimeProblem, TimeProblemKind, Trial};

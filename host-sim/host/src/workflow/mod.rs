@@ -4,6 +4,7 @@
 //! formats and prints. `evaluate`'s workflow is [`crate::evaluate`].
 
 pub mod calibrate;
+pub mod decode;
 pub mod demo;
 pub mod emit;
 pub mod model_eval;
