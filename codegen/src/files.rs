@@ -16,7 +16,7 @@ pub const URDF_LIMIT: u64 = 256 << 20;
 /// `limit` bytes in words: `2 GiB`, `16 MiB`, `512 KiB`, `100 bytes`.
 pub fn limit_text(limit: u64) -> String {
     for (shift, unit) in [(30, "GiB"), (20, "MiB"), (10, "KiB")] {
-        if limit >= 1 << shift && limit % (1 << shift) == 0 {
+        if limit >= 1 << shift && limit.is_multiple_of(1 << shift) {
             return format!("{} {unit}", limit >> shift);
         }
     }

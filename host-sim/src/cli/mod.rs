@@ -42,10 +42,14 @@ Examples:
   dynamocap codegen --model-dir models/arm6 --out arm6.rs
   dynamocap decode --input /dev/ttyACM0 --out est.csv --joints j1,j2,j3
 
+Safety: no command writes over one of its inputs or twice to one file; outputs appear all or
+none. Inputs must be regular files (or pipes) within limits: trial CSV 2 GiB (lines 1 MiB),
+URDF 256 MiB, model.toml and configurations 16 MiB; README.md lists them all.
+
 Exit status:
   0  success
   2  bad input: unreadable or malformed file (the message gives file:line:column), a model
-     that does not match the trial, an invalid option value
+     that does not match the trial, an invalid option value, an output that is an input
   1  internal error (a bug: please report it)";
 
 /// `dynamocap`: joint angles, velocities and torques of a multibody system from body-worn

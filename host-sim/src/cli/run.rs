@@ -27,7 +27,9 @@ the row, treated as missing measurements), and with filter.block_nis the normali
 squared of each measurement block, `<imu>.gyro.nis`, `<imu>.acc.nis`, .., and the natural log
 of its innovation covariance's determinant, `<imu>.gyro.log_det_s`, .. (NaN where the block was
 not used; a block's log-likelihood is -(nis + log_det_s + size ln 2 pi) / 2). --mot also writes
-the torques next to it as .sto.
+the torques next to it as .sto. Refused before the run (exit 2): an output that is one of the
+inputs (the trial, the configuration, model.toml, the URDF; also through a symlink or hard
+link) or another output (--out est.sto with --mot est.mot).
 
 --format json prints {\"rmsd\": {\"<joint>\": {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..},
 \"steps\", \"seconds\" (wall-clock time in the filter), \"realtime_factor\" (trial duration /
