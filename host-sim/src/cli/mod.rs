@@ -44,10 +44,14 @@ Examples:
   dynamocap decode --input /dev/ttyACM0 --out est.csv --joints j1,j2,j3
   dynamocap faults --data ../shared/data
 
+Safety: no command writes over one of its inputs or twice to one file; outputs appear all or
+none. Inputs must be regular files (or pipes) within limits: trial CSV 2 GiB (lines 1 MiB),
+URDF 256 MiB, model.toml and configurations 16 MiB; README.md lists them all.
+
 Exit status:
   0  success
   2  bad input: unreadable or malformed file (the message gives file:line:column), a model
-     that does not match the trial, an invalid option value
+     that does not match the trial, an invalid option value, an output that is an input
   1  internal error (a bug: please report it)
   3  a check the command makes failed (`faults`: a fault over its bound)";
 

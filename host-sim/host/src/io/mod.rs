@@ -7,6 +7,8 @@
 //!   velocities, torques, their standard deviations, and diagnostics columns).
 //! - [`columns`]: the names of a trial's columns (`<entity>.<field>`), defined once, and the
 //!   borrowed blocks that [`Trial`]'s typed accessors return.
+//! - [`staged`], [`guard`]: outputs written all or none, never over one of the command's inputs
+//!   nor twice.
 //! - [`opensim`]: OpenSim `.mot` (joint angles, degrees) and `.sto` (joint moments) writer and
 //!   reader.
 //!
@@ -27,6 +29,8 @@ pub mod columns;
 mod csv;
 mod error;
 pub mod estimates;
+pub mod estimates_writer;
+pub mod guard;
 pub mod opensim;
 pub mod staged;
 pub mod trial;
@@ -35,7 +39,9 @@ pub use columns::{
     column_name, BlockField, ImuField, JointField, MarkerField, MissingColumn, FREE_SWING_FLAG,
     TRUE_TIME_COLUMN,
 };
+pub use csv::{CSV_LIMIT, CSV_LINE_LIMIT};
 pub use error::{ErrorKind, TrialError};
 pub use estimates::EstimatesTable;
+pub use estimates_writer::EstimatesWriter;
 pub use opensim::OpenSimTable;
 pub use trial::{ImuColumns, JointTruth, MarkerColumns, TimeProblem, TimeProblemKind, Trial};
