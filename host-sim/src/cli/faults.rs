@@ -13,14 +13,11 @@ pub const AFTER_HELP: &str = "\
 Example:
   dynamocap faults --data ../shared/data
 
-Per trial: the clean run, then blackouts of 0.3, 1 and 3 s (all IMU cells NaN; rows missing),
-a 1000 s time jump, and per IMU a 30 rad/s gyroscope sample, a 150 m/s^2 accelerometer sample,
-the accelerometer x3 for 1 s, the IMU stuck for 1.5 s and the IMU dead (zero) all trial; each
-starts at 30 % of the trial. Scored from 2 s after the fault (1.5 s on trials under 20 s):
-mean q RMSD <= 1.25 x the clean run's over the same rows + 0.1 deg (a dead IMU: <= 2 x the
-clean whole-trial RMSD), estimates finite, the event in the run's summary. After a blackout of
-1 s or more or the jump, a joint about a vertical axis at the fixed base is left out (its
-heading is lost; its std must exceed 0.1 rad). Exit status 3 when any fault fails.";
+Per trial: the clean run; blackouts of 0.3, 1, 3 s (IMU cells NaN; rows missing); a 1000 s
+time jump; per IMU a 30 rad/s gyro sample, a 150 m/s^2 accelerometer sample, the accelerometer
+x3 for 1 s, the IMU stuck for 1.5 s, the IMU dead (zero). Bound from 2 s after a fault (1.5 s
+on trials under 20 s): mean q RMSD <= 1.25 x clean + 0.1 deg (dead: 2 x clean), finite, the
+event reported. Exit status 3 when a fault fails (see dynamocap_host::faults).";
 
 /// Flags of `dynamocap faults`.
 #[derive(clap::Args, Debug, Clone)]
