@@ -5,8 +5,8 @@ use crate::model::LoadedModel;
 use dynamocap_estimator::dynamics::kinematics::LinkState;
 use dynamocap_estimator::Scalar;
 use dynamocap_estimator::{
-    Derivatives, Dual, DynamicsError, DynamicsModel, GenericModel, GenericScratch, ImuMount, Joint,
-    MarkerMount, Mat3, Multibody, Real, Vec3,
+    Derivatives, Dual, DynamicsModel, GenericModel, GenericScratch, ImuMount, Joint, MarkerMount,
+    Mat3, Multibody, Real, Vec3,
 };
 
 /// Directions per dual pass on the host.
@@ -127,18 +127,6 @@ impl<R: Real> HostModel<R> {
     }
 }
 
-/// Implements [`DynamicsModel`] methods by forwarding each to the [`GenericModel`] over the
-/// model's description and scratch (`self.generic()`); only the argument lists are written.
-macro_rules! forward_to_generic {
-    ($($method:ident($($arg:ident: $ty:ty),*);)*) => {
-        $(
-            fn $method(&mut self, $($arg: $ty),*) -> Result<(), DynamicsError> {
-                self.generic().$method($($arg),*)
-            }
-        )*
-    };
-}
-
 impl<R: Real> DynamicsModel<R> for HostModel<R> {
     fn dof(&self) -> usize {
         self.joints.len()
@@ -149,14 +137,8 @@ impl<R: Real> DynamicsModel<R> for HostModel<R> {
     fn marker_count(&self) -> usize {
         self.markers.len()
     }
-    forward_to_generic! {
-        mass_matrix(q: &[R], m: &mut [R]);
-        inverse_dynamics(q: &[R], qd: &[R], qdd: &[R], tau: &mut [R]);
-        forward_dynamics(q: &[R], qd: &[R], tau: &[R], qdd: &mut [R]);
-        sensors(q: &[R], qd: &[R], qdd: &[R], y: &mut [R]);
-        derivatives(q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>);
-        forward_dynamics_derivatives(q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>);
-    }
+    // Each computation on the GenericModel over the description and scratch.
+    dynamocap_estimator::forward_dynamics_methods!(all R, |self| self.generic());
 }
 
 /// Owned buffers for [`Derivatives`].

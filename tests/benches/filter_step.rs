@@ -200,49 +200,9 @@ impl<R: Real> DynamicsModel<R> for HostModelClone<R> {
     fn marker_count(&self) -> usize {
         self.0.marker_count()
     }
-    fn mass_matrix(
-        &mut self,
-        q: &[R],
-        m: &mut [R],
-    ) -> Result<(), dynamocap_estimator::DynamicsError> {
-        self.0.mass_matrix(q, m)
-    }
-    fn inverse_dynamics(
-        &mut self,
-        q: &[R],
-        qd: &[R],
-        qdd: &[R],
-        tau: &mut [R],
-    ) -> Result<(), dynamocap_estimator::DynamicsError> {
-        self.0.inverse_dynamics(q, qd, qdd, tau)
-    }
-    fn forward_dynamics(
-        &mut self,
-        q: &[R],
-        qd: &[R],
-        tau: &[R],
-        qdd: &mut [R],
-    ) -> Result<(), dynamocap_estimator::DynamicsError> {
-        self.0.forward_dynamics(q, qd, tau, qdd)
-    }
-    fn sensors(
-        &mut self,
-        q: &[R],
-        qd: &[R],
-        qdd: &[R],
-        y: &mut [R],
-    ) -> Result<(), dynamocap_estimator::DynamicsError> {
-        self.0.sensors(q, qd, qdd, y)
-    }
-    fn derivatives(
-        &mut self,
-        q: &[R],
-        qd: &[R],
-        tau: &[R],
-        out: &mut dynamocap_estimator::Derivatives<'_, R>,
-    ) -> Result<(), dynamocap_estimator::DynamicsError> {
-        self.0.derivatives(q, qd, tau, out)
-    }
+    // `required`: this wrapper leaves forward_dynamics_derivatives to its default (through
+    // `derivatives`), so the measured step stays the one BENCHMARKS.md reports.
+    dynamocap_estimator::forward_dynamics_methods!(required R, |self| self.0);
 }
 
 criterion_group! {

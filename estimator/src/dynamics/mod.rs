@@ -5,6 +5,7 @@
 //! [`DynamicsModel`] is the interface the filter uses; [`GenericModel`] implements it for
 //! any model description, and the code generator emits straight-line implementations.
 
+mod forward;
 pub mod kinematics;
 pub mod rnea;
 pub mod sensors;

@@ -17,7 +17,6 @@ use core::cell::RefCell;
 use cortex_m::interrupt::{self, Mutex};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
-use dynamocap_estimator::dynamics::{Derivatives, DynamicsError};
 use dynamocap_estimator::linalg::{factor_equilibrated, inverse_equilibrated};
 use dynamocap_estimator::DynamicsModel;
 use dynamocap_firmware::replay::{recorded_set, trial};
@@ -47,49 +46,9 @@ impl DynamicsModel<f32> for Windowed {
     fn marker_count(&self) -> usize {
         DynamicsModel::<f32>::marker_count(&self.0)
     }
-    fn mass_matrix(&mut self, q: &[f32], m: &mut [f32]) -> Result<(), DynamicsError> {
-        win("mass_matrix", || self.0.mass_matrix(q, m))
-    }
-    fn inverse_dynamics(
-        &mut self,
-        q: &[f32],
-        qd: &[f32],
-        qdd: &[f32],
-        tau: &mut [f32],
-    ) -> Result<(), DynamicsError> {
-        win("inverse_dynamics", || {
-            self.0.inverse_dynamics(q, qd, qdd, tau)
-        })
-    }
-    fn forward_dynamics(
-        &mut self,
-        q: &[f32],
-        qd: &[f32],
-        tau: &[f32],
-        qdd: &mut [f32],
-    ) -> Result<(), DynamicsError> {
-        win("forward_dynamics", || {
-            self.0.forward_dynamics(q, qd, tau, qdd)
-        })
-    }
-    fn sensors(
-        &mut self,
-        q: &[f32],
-        qd: &[f32],
-        qdd: &[f32],
-        y: &mut [f32],
-    ) -> Result<(), DynamicsError> {
-        win("sensors", || self.0.sensors(q, qd, qdd, y))
-    }
-    fn derivatives(
-        &mut self,
-        q: &[f32],
-        qd: &[f32],
-        tau: &[f32],
-        out: &mut Derivatives<'_, f32>,
-    ) -> Result<(), DynamicsError> {
-        win("derivatives", || self.0.derivatives(q, qd, tau, out))
-    }
+    // One window per call; forward_dynamics_derivatives keeps its default (through
+    // `derivatives`), as the generated model's own implementation does.
+    dynamocap_estimator::forward_dynamics_methods!(required f32, |self| self.0, around win);
 }
 
 #[entry]
