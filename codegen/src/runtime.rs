@@ -6,7 +6,7 @@ use dynamocap_estimator::dynamics::kinematics::LinkState;
 use dynamocap_estimator::Scalar;
 use dynamocap_estimator::{
     Derivatives, Dual, DynamicsModel, GenericModel, GenericScratch, ImuMount, Joint, MarkerMount,
-    Mat3, Multibody, Real, Vec3,
+    Multibody, Real, Vec3,
 };
 
 /// Directions per dual pass on the host.
@@ -29,52 +29,15 @@ pub struct HostModel<R: Real> {
     mat: Vec<R>,
 }
 
-fn cv3<R: Real>(v: &Vec3<f64>) -> Vec3<R> {
-    Vec3([
-        R::from_f64(v.0[0]),
-        R::from_f64(v.0[1]),
-        R::from_f64(v.0[2]),
-    ])
-}
-fn cm3<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
-    Mat3(m.0.map(|row| row.map(R::from_f64)))
-}
-
 impl<R: Real> HostModel<R> {
     /// Converts a loaded (f64) model to scalar `R` and allocates scratch.
     pub fn from_loaded(m: &LoadedModel) -> Self {
-        let joints = m
-            .joints
-            .iter()
-            .map(|j| Joint {
-                parent: j.parent,
-                kind: j.kind,
-                rot_parent_joint: cm3(&j.rot_parent_joint),
-                r_parent_joint: cv3(&j.r_parent_joint),
-                axis: cv3(&j.axis),
-                mass: R::from_f64(j.mass),
-                com: cv3(&j.com),
-                inertia_com: cm3(&j.inertia_com),
-            })
-            .collect();
-        let imus = m
-            .imus
-            .iter()
-            .map(|s| ImuMount {
-                body: s.body,
-                r_link_sensor: cv3(&s.r_link_sensor),
-                rot_link_sensor: cm3(&s.rot_link_sensor),
-            })
-            .collect();
-        let markers = m
-            .markers
-            .iter()
-            .map(|s| MarkerMount {
-                body: s.body,
-                r_link_marker: cv3(&s.r_link_marker),
-            })
-            .collect();
-        Self::new(joints, imus, markers, cv3(&Vec3(m.gravity)))
+        Self::new(
+            m.joints.iter().map(Joint::cast).collect(),
+            m.imus.iter().map(ImuMount::cast).collect(),
+            m.markers.iter().map(MarkerMount::cast).collect(),
+            Vec3(m.gravity).cast(),
+        )
     }
 
     /// Builds from description parts.

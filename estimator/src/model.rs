@@ -72,6 +72,44 @@ pub struct MarkerMount<R> {
     pub r_link_marker: Vec3<R>,
 }
 
+impl Joint<f64> {
+    /// This joint in scalar `R` (every number through [`Real::from_f64`]): the f64
+    /// description a loader produces, for the algorithms in `f32` or `f64`.
+    pub fn cast<R: Real>(&self) -> Joint<R> {
+        Joint {
+            parent: self.parent,
+            kind: self.kind,
+            rot_parent_joint: self.rot_parent_joint.cast(),
+            r_parent_joint: self.r_parent_joint.cast(),
+            axis: self.axis.cast(),
+            mass: R::from_f64(self.mass),
+            com: self.com.cast(),
+            inertia_com: self.inertia_com.cast(),
+        }
+    }
+}
+
+impl ImuMount<f64> {
+    /// This mount in scalar `R`.
+    pub fn cast<R: Real>(&self) -> ImuMount<R> {
+        ImuMount {
+            body: self.body,
+            r_link_sensor: self.r_link_sensor.cast(),
+            rot_link_sensor: self.rot_link_sensor.cast(),
+        }
+    }
+}
+
+impl MarkerMount<f64> {
+    /// This mount in scalar `R`.
+    pub fn cast<R: Real>(&self) -> MarkerMount<R> {
+        MarkerMount {
+            body: self.body,
+            r_link_marker: self.r_link_marker.cast(),
+        }
+    }
+}
+
 /// A complete model: joints in tool order (depth-first from the root, so a joint's parent
 /// body always precedes it), sensors, and gravity in the world (root) frame.
 #[derive(Clone, Copy, Debug)]

@@ -204,6 +204,20 @@ impl<S: Scalar> Mat3<S> {
     }
 }
 
+impl Vec3<f64> {
+    /// This vector in scalar `R` (each component through [`Real::from_f64`]).
+    pub fn cast<R: Real>(&self) -> Vec3<R> {
+        Vec3(self.0.map(R::from_f64))
+    }
+}
+
+impl Mat3<f64> {
+    /// This matrix in scalar `R` (each entry through [`Real::from_f64`]).
+    pub fn cast<R: Real>(&self) -> Mat3<R> {
+        Mat3(self.0.map(|row| row.map(R::from_f64)))
+    }
+}
+
 impl<R: Real> Mat3<R> {
     /// Real matrix times a vector of any scalar type.
     #[inline(always)]

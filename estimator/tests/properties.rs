@@ -31,46 +31,15 @@ struct Owned<R: Real> {
 fn c<R: Real>(x: f64) -> R {
     R::from_f64(x)
 }
-fn cv<R: Real>(v: &Vec3<f64>) -> Vec3<R> {
-    Vec3(v.0.map(c))
-}
-fn cm<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
-    Mat3(m.0.map(|r| r.map(c)))
-}
 
 impl<R: Real> Owned<R> {
     fn new(j: &[Joint<f64>], imus: &[ImuMount<f64>], markers: &[MarkerMount<f64>]) -> Self {
         let n = j.len();
         let ny = 6 * imus.len() + 3 * markers.len();
         Owned {
-            joints: j
-                .iter()
-                .map(|j| Joint {
-                    parent: j.parent,
-                    kind: j.kind,
-                    rot_parent_joint: cm(&j.rot_parent_joint),
-                    r_parent_joint: cv(&j.r_parent_joint),
-                    axis: cv(&j.axis),
-                    mass: c(j.mass),
-                    com: cv(&j.com),
-                    inertia_com: cm(&j.inertia_com),
-                })
-                .collect(),
-            imus: imus
-                .iter()
-                .map(|s| ImuMount {
-                    body: s.body,
-                    r_link_sensor: cv(&s.r_link_sensor),
-                    rot_link_sensor: cm(&s.rot_link_sensor),
-                })
-                .collect(),
-            markers: markers
-                .iter()
-                .map(|s| MarkerMount {
-                    body: s.body,
-                    r_link_marker: cv(&s.r_link_marker),
-                })
-                .collect(),
+            joints: j.iter().map(Joint::cast).collect(),
+            imus: imus.iter().map(ImuMount::cast).collect(),
+            markers: markers.iter().map(MarkerMount::cast).collect(),
             gravity: Vec3([c(0.0), c(0.0), c(-9.81)]),
             links: vec![LinkState::new(); n],
             dual_links: vec![LinkState::new(); n],

@@ -414,27 +414,17 @@ pub fn setup_registration<R: Real, M: DynamicsModel<R>>(
                     let c0: Mat3<f64> = corr.unwrap_or_else(Mat3::identity);
                     let u = c0.tr_mul_vec(&Vec3(tw.axis_sensor)).0;
                     let c = crate::calibrate::with_static_twist(&c0, &pred[k], &meas[k], &u);
-                    filter.set_imu_registration(k, &convert_mat(&c));
+                    filter.set_imu_registration(k, &c.cast());
                     corr = Some(c);
                 }
             }
         }
         let cov = prior_pinning(model, cfg, k, corr.as_ref(), &twists);
         filter
-            .set_registration_prior(k, &convert_mat(&cov))
+            .set_registration_prior(k, &cov.cast())
             .map_err(|e| RunError(format!("registration prior of IMU {k}: {e}")))?;
     }
     Ok(())
-}
-
-fn convert_mat<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
-    let mut r = Mat3::<R>::identity();
-    for i in 0..3 {
-        for j in 0..3 {
-            r.0[i][j] = R::from_f64(m.0[i][j]);
-        }
-    }
-    r
 }
 
 /// The structural twists of IMU `k` that the registration states keep (almost) fixed: all
