@@ -228,79 +228,63 @@ pub fn imu_noise(model: &LoadedModel, cfg: &RunConfig) -> Result<Vec<[f64; 2]>, 
         .collect())
 }
 
+/// Calls `$then!($args; fields)` with every field of [`FilterConfig`] in declaration order and
+/// how it is carried: `plain` (counts and switches, as they are), `real` (a float), or
+/// `{ Type: fields }` (a nested struct of floats). [`convert_config`] and
+/// [`render_filter_config`] both run over this one list; the struct literal
+/// `convert_config` builds fails to compile until a new field is listed here.
+macro_rules! with_filter_config_fields {
+    ($then:ident!($($args:tt)*)) => {
+        $then!($($args)*;
+            max_iterations: plain,
+            convergence: real,
+            gyro_std: real,
+            acc_std: real,
+            marker_std: real,
+            encoder_std: real,
+            zero_torque_std: real,
+            process: { ProcessNoise: q, qd, tau, gyro_bias, imu_rotation, torque_rate, acc_bias,
+                tau_accel, tau_jerk, tau_pose, tau_pose_rate },
+            initial: { InitialStd: q, qd, tau, gyro_bias, imu_rotation, torque_rate, acc_bias },
+            gate_chi2_3: real,
+            gate_chi2_1: real,
+            gyro_range: real,
+            acc_range: real,
+            max_substep: real,
+            max_substeps: plain,
+            variance_floor: real,
+            adaptive_noise: real,
+            jerk_step: plain,
+            record_transition: plain,
+            block_nis: plain
+        )
+    };
+}
+
 /// The f64 configuration in scalar `R`. In f32 the variance floor is 1e-10 (the f64 floor,
 /// 1e-14, is below f32's resolution of the variances it guards).
 pub fn convert_config<R: Real>(c: &FilterConfig<f64>) -> FilterConfig<R> {
-    let f = R::from_f64;
-    // Destructured without `..`: a new field fails to compile here until it is converted.
-    let FilterConfig {
-        max_iterations,
-        convergence,
-        gyro_std,
-        acc_std,
-        marker_std,
-        encoder_std,
-        zero_torque_std,
-        process: p,
-        initial: i,
-        gate_chi2_3,
-        gate_chi2_1,
-        gyro_range,
-        acc_range,
-        max_substep,
-        max_substeps,
-        variance_floor,
-        adaptive_noise,
-        jerk_step,
-        record_transition,
-        block_nis,
-    } = *c;
-    FilterConfig {
-        max_iterations,
-        convergence: f(convergence),
-        gyro_std: f(gyro_std),
-        acc_std: f(acc_std),
-        marker_std: f(marker_std),
-        encoder_std: f(encoder_std),
-        zero_torque_std: f(zero_torque_std),
-        process: ProcessNoise {
-            q: f(p.q),
-            qd: f(p.qd),
-            tau: f(p.tau),
-            gyro_bias: f(p.gyro_bias),
-            imu_rotation: f(p.imu_rotation),
-            torque_rate: f(p.torque_rate),
-            acc_bias: f(p.acc_bias),
-            tau_accel: f(p.tau_accel),
-            tau_jerk: f(p.tau_jerk),
-            tau_pose: f(p.tau_pose),
-            tau_pose_rate: f(p.tau_pose_rate),
-        },
-        initial: InitialStd {
-            q: f(i.q),
-            qd: f(i.qd),
-            tau: f(i.tau),
-            gyro_bias: f(i.gyro_bias),
-            imu_rotation: f(i.imu_rotation),
-            torque_rate: f(i.torque_rate),
-            acc_bias: f(i.acc_bias),
-        },
-        gate_chi2_3: f(gate_chi2_3),
-        gate_chi2_1: f(gate_chi2_1),
-        gyro_range: f(gyro_range),
-        acc_range: f(acc_range),
-        max_substep: f(max_substep),
-        max_substeps,
-        variance_floor: f(if std::mem::size_of::<R>() == 4 {
-            1e-10
-        } else {
-            variance_floor
-        }),
-        adaptive_noise: f(adaptive_noise),
-        jerk_step,
-        record_transition,
-        block_nis,
+    macro_rules! field {
+        (plain, $v:expr) => {
+            $v
+        };
+        (real, $v:expr) => {
+            R::from_f64($v)
+        };
+        ({ $ty:ident: $($sub:ident),* }, $v:expr) => {
+            $ty { $($sub: R::from_f64($v.$sub)),* }
+        };
     }
+    macro_rules! convert {
+        ($c:ident; $($name:ident: $kind:tt),*) => {
+            FilterConfig { $($name: field!($kind, $c.$name)),* }
+        };
+    }
+    let mut out = with_filter_config_fields!(convert!(c));
+    if std::mem::size_of::<R>() == 4 {
+        out.variance_floor = R::from_f64(1e-10);
+    }
+    out
 }
 
 /// `x` as a Rust expression of its exact bits, `f32::from_bits(0x........)`.
@@ -312,81 +296,28 @@ pub fn f32_literal(x: f32) -> String {
 /// the firmware's constant is bit-exact); the types are named by their paths in
 /// `dynamocap_estimator`, so the expression needs no imports.
 pub fn render_filter_config(c: &FilterConfig<f32>) -> String {
-    let l = f32_literal;
-    let FilterConfig {
-        max_iterations,
-        convergence,
-        gyro_std,
-        acc_std,
-        marker_std,
-        encoder_std,
-        zero_torque_std,
-        process: p,
-        initial: i,
-        gate_chi2_3,
-        gate_chi2_1,
-        gyro_range,
-        acc_range,
-        max_substep,
-        max_substeps,
-        variance_floor,
-        adaptive_noise,
-        jerk_step,
-        record_transition,
-        block_nis,
-    } = *c;
+    macro_rules! value {
+        (plain, $v:expr) => {
+            $v.to_string()
+        };
+        (real, $v:expr) => {
+            f32_literal($v)
+        };
+        ({ $ty:ident: $($sub:ident),* }, $v:expr) => {
+            format!(
+                "dynamocap_estimator::filter::{} {{ {} }}",
+                stringify!($ty),
+                [$(format!("{}: {}", stringify!($sub), f32_literal($v.$sub))),*].join(", ")
+            )
+        };
+    }
+    macro_rules! render {
+        ($s:ident, $c:ident; $($name:ident: $kind:tt),*) => {
+            $(let _ = writeln!($s, "    {}: {},", stringify!($name), value!($kind, $c.$name));)*
+        };
+    }
     let mut s = String::from("dynamocap_estimator::FilterConfig {\n");
-    let mut field = |name: &str, value: String| {
-        let _ = writeln!(s, "    {name}: {value},");
-    };
-    field("max_iterations", max_iterations.to_string());
-    field("convergence", l(convergence));
-    field("gyro_std", l(gyro_std));
-    field("acc_std", l(acc_std));
-    field("marker_std", l(marker_std));
-    field("encoder_std", l(encoder_std));
-    field("zero_torque_std", l(zero_torque_std));
-    field(
-        "process",
-        format!(
-            "dynamocap_estimator::filter::ProcessNoise {{ q: {}, qd: {}, tau: {}, gyro_bias: {}, imu_rotation: {}, torque_rate: {}, acc_bias: {}, tau_accel: {}, tau_jerk: {}, tau_pose: {}, tau_pose_rate: {} }}",
-            l(p.q),
-            l(p.qd),
-            l(p.tau),
-            l(p.gyro_bias),
-            l(p.imu_rotation),
-            l(p.torque_rate),
-            l(p.acc_bias),
-            l(p.tau_accel),
-            l(p.tau_jerk),
-            l(p.tau_pose),
-            l(p.tau_pose_rate)
-        ),
-    );
-    field(
-        "initial",
-        format!(
-            "dynamocap_estimator::filter::InitialStd {{ q: {}, qd: {}, tau: {}, gyro_bias: {}, imu_rotation: {}, torque_rate: {}, acc_bias: {} }}",
-            l(i.q),
-            l(i.qd),
-            l(i.tau),
-            l(i.gyro_bias),
-            l(i.imu_rotation),
-            l(i.torque_rate),
-            l(i.acc_bias)
-        ),
-    );
-    field("gate_chi2_3", l(gate_chi2_3));
-    field("gate_chi2_1", l(gate_chi2_1));
-    field("gyro_range", l(gyro_range));
-    field("acc_range", l(acc_range));
-    field("max_substep", l(max_substep));
-    field("max_substeps", max_substeps.to_string());
-    field("variance_floor", l(variance_floor));
-    field("adaptive_noise", l(adaptive_noise));
-    field("jerk_step", jerk_step.to_string());
-    field("record_transition", record_transition.to_string());
-    field("block_nis", block_nis.to_string());
+    with_filter_config_fields!(render!(s, c));
     s.push('}');
     s
 }
