@@ -11,27 +11,15 @@ fn main() {
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
     for name in MODELS {
         let dir = root.join(name);
-        println!(
-            "cargo:rerun-if-changed={}",
-            dir.join("model.urdf").display()
-        );
-        println!(
-            "cargo:rerun-if-changed={}",
-            dir.join("model.toml").display()
-        );
         let file = out.join(format!("{name}.rs"));
-        if let Err(e) = dynamocap_codegen::emit::generate_file(&dir, &file, None) {
-            panic!("generating {}: {e}", dir.display());
-        }
+        dynamocap_codegen::emit::generate_for_build_script(&dir, &file, None);
     }
     if std::env::var_os("CARGO_FEATURE_SHARED_REFERENCE").is_some() {
         let dir = root.join("../../shared/data/kuka_iiwa7");
         println!("cargo:rerun-if-changed={}", dir.display());
         if dir.join("model.toml").is_file() {
             let file = out.join("kuka_iiwa7.rs");
-            if let Err(e) = dynamocap_codegen::emit::generate_file(&dir, &file, Some("KukaIiwa7")) {
-                panic!("generating {}: {e}", dir.display());
-            }
+            dynamocap_codegen::emit::generate_for_build_script(&dir, &file, Some("KukaIiwa7"));
             println!("cargo:rustc-cfg=shared_kuka");
         } else {
             println!(

@@ -27,21 +27,11 @@ fn main() {
             );
             return;
         }
-        println!(
-            "cargo:rerun-if-changed={}",
-            dir.join("model.urdf").display()
-        );
-        println!(
-            "cargo:rerun-if-changed={}",
-            dir.join("model.toml").display()
-        );
         let file = out.join(format!(
             "{}.rs",
             dynamocap_codegen::emit::module_name_for(ty)
         ));
-        if let Err(e) = dynamocap_codegen::emit::generate_file(&dir, &file, Some(ty)) {
-            panic!("generating {}: {e}", dir.display());
-        }
+        dynamocap_codegen::emit::generate_for_build_script(&dir, &file, Some(ty));
         text.push_str(&format!("include!({:?});\n", file.display().to_string()));
     }
     std::fs::write(out.join("shared_models.rs"), text).expect("write shared_models.rs");

@@ -92,6 +92,28 @@ fn config() -> FilterConfig<f64> {
     c
 }
 
+/// The filter on model `m` with [`config`] over caller storage (the constructor's checks of
+/// the storage and the start state are what some tests are about).
+fn filter<'a>(
+    m: &LoadedModel,
+    dims: FilterDims,
+    buf: &'a mut [f64],
+    blocks: &'a mut [BlockStatus],
+    x0: &[f64],
+) -> Result<Iekf<'a, f64, HostModel<f64>>, FilterError> {
+    Iekf::new(HostModel::from_loaded(m), dims, config(), buf, blocks, x0)
+}
+
+/// The state at the motion's first sample: its pose and torque, at rest.
+fn rest_start(mo: &Motion, n: usize) -> Vec<f64> {
+    mo.q[0]
+        .iter()
+        .copied()
+        .chain(vec![0.0; n])
+        .chain(mo.tau[0].iter().copied())
+        .collect()
+}
+
 /// What a run over a motion gave.
 struct Run {
     /// Angle RMSD after the first 50 samples, deg.
@@ -113,27 +135,13 @@ fn run_with(
     let dims = dims_of(m, false, false);
     let mut buf = vec![0.0; dims.buffer_len()];
     let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
-    let x0: Vec<f64> = mo.q[0]
-        .iter()
-        .copied()
-        .chain(vec![0.0; n])
-        .chain(mo.tau[0].iter().copied())
-        .collect();
-    let mut x0 = x0;
+    let mut x0 = rest_start(mo, n);
     // true initial velocity is not zero: start from truth velocity to keep the test short
     let w: Vec<f64> = (0..n)
         .map(|j| 2.0 * std::f64::consts::PI * (0.4 + 0.15 * j as f64) * 0.4 / (1.0 + j as f64))
         .collect();
     x0[n..2 * n].copy_from_slice(&w);
-    let mut f = Iekf::new(
-        HostModel::<f64>::from_loaded(m),
-        dims,
-        config(),
-        &mut buf,
-        &mut blocks,
-        &x0,
-    )
-    .unwrap();
+    let mut f = filter(m, dims, &mut buf, &mut blocks, &x0).unwrap();
     let mut err2 = 0.0;
     let mut cnt = 0;
     let mut flags = Vec::new();
@@ -323,35 +331,13 @@ fn wrong_dimensions_are_errors_not_panics() {
     let mut small = vec![0.0; dims.buffer_len() - 1];
     let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let x0 = vec![0.0; 3 * n];
-    let r = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
-        dims,
-        config(),
-        &mut small,
-        &mut blocks,
-        &x0,
-    );
+    let r = filter(&m, dims, &mut small, &mut blocks, &x0);
     assert!(matches!(r, Err(FilterError::Storage { .. })));
     let mut buf = vec![0.0; dims.buffer_len()];
     let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
-    let r = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
-        dims,
-        config(),
-        &mut buf,
-        &mut blocks,
-        &x0[..n],
-    );
+    let r = filter(&m, dims, &mut buf, &mut blocks, &x0[..n]);
     assert!(matches!(r, Err(FilterError::BadInitialState)));
-    let mut f = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
-        dims,
-        config(),
-        &mut buf,
-        &mut blocks,
-        &x0,
-    )
-    .unwrap();
+    let mut f = filter(&m, dims, &mut buf, &mut blocks, &x0).unwrap();
     let g = vec![[0.0; 3]; m.imus.len() + 1];
     let r = f.step(
         0.0,
@@ -383,23 +369,10 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
     let nx = dims.state_len();
     let ro = dims.rotation_offset();
     let mo = motion(&m, 200, 0.01);
-    let x0: Vec<f64> = mo.q[0]
-        .iter()
-        .copied()
-        .chain(vec![0.0; n])
-        .chain(mo.tau[0].iter().copied())
-        .collect();
+    let x0 = rest_start(&mo, n);
     let mut buf = vec![0.0; dims.buffer_len()];
     let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
-    let mut f = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
-        dims,
-        config(),
-        &mut buf,
-        &mut blocks,
-        &x0,
-    )
-    .unwrap();
+    let mut f = filter(&m, dims, &mut buf, &mut blocks, &x0).unwrap();
     // pin the direction u of IMU 0 to 1% of the prior std
     let u = Vec3([0.6, 0.0, 0.8]);
     let (s, sp) = (0.1f64, 0.001f64);
@@ -461,13 +434,12 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
         }
         .buffer_len()
     ];
-    let mut g = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
+    let mut g = filter(
+        &m,
         FilterDims {
             imu_rotation: false,
             ..dims
         },
-        config(),
         &mut plain,
         &mut plain_blocks,
         &x0,

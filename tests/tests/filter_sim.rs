@@ -215,28 +215,42 @@ fn check_consistency(case: &Case, out: &RunOutput) {
     );
 }
 
-#[test]
-fn kuka_sim_track_within_bounds_and_consistent() {
-    let Some(shared) = shared_dir("kuka_sim_track") else {
+/// The simulated track `trial` of the model in `model_rel`: within the bounds and consistent
+/// in f64, and with `also_f32` within the bounds in f32 too.
+fn sim_track(test: &str, model_rel: &str, trial: &str, vertical_first_joint: bool, also_f32: bool) {
+    let Some(shared) = shared_dir(test) else {
         return;
     };
-    let case = load_case(&shared, "data/kuka_iiwa7", "kuka_iiwa7_track.csv");
+    let case = load_case(&shared, model_rel, trial);
     let out = run(&case, Precision::F64);
-    check_bounds(&case, &out, true);
+    check_bounds(&case, &out, vertical_first_joint);
     check_consistency(&case, &out);
-    let out32 = run(&case, Precision::F32);
-    check_bounds(&case, &out32, true);
+    if also_f32 {
+        let out32 = run(&case, Precision::F32);
+        check_bounds(&case, &out32, vertical_first_joint);
+    }
+}
+
+#[test]
+fn kuka_sim_track_within_bounds_and_consistent() {
+    sim_track(
+        "kuka_sim_track",
+        "data/kuka_iiwa7",
+        "kuka_iiwa7_track.csv",
+        true,
+        true,
+    );
 }
 
 #[test]
 fn test_arm3_sim_track_within_bounds_and_consistent() {
-    let Some(shared) = shared_dir("test_arm3_sim_track") else {
-        return;
-    };
-    let case = load_case(&shared, "reference/test_arm3", "test_arm3_track.csv");
-    let out = run(&case, Precision::F64);
-    check_bounds(&case, &out, false);
-    check_consistency(&case, &out);
+    sim_track(
+        "test_arm3_sim_track",
+        "reference/test_arm3",
+        "test_arm3_track.csv",
+        false,
+        false,
+    );
 }
 
 #[test]

@@ -29,50 +29,43 @@ fn shared_or_skip(test: &str) -> Option<PathBuf> {
     None
 }
 
-#[test]
-fn generated_matches_reference_test_arm3() {
-    let Some(_shared) = shared_or_skip("generated_matches_reference_test_arm3") else {
-        return;
+/// A test of the code generated for the ../shared model `$module::$ty` against its Pinocchio
+/// reference values `$reference` (the module exists only when the build script found
+/// ../shared, hence the `cfg`).
+macro_rules! generated_matches_reference {
+    ($test:ident, $module:ident::$ty:ident, $reference:literal) => {
+        #[test]
+        fn $test() {
+            let Some(_shared) = shared_or_skip(stringify!($test)) else {
+                return;
+            };
+            #[cfg(shared_models)]
+            check_reference(
+                &mut $module::$ty,
+                &$module::JOINT_NAMES,
+                &_shared,
+                $reference,
+                Some(|q, qd, t, o| $module::$ty.forward_dynamics_derivatives(q, qd, t, o)),
+            );
+        }
     };
-    #[cfg(shared_models)]
-    check_reference(
-        &mut test_arm3::TestArm3,
-        &test_arm3::JOINT_NAMES,
-        &_shared,
-        "ref_test_arm3.json",
-        Some(|q, qd, t, o| test_arm3::TestArm3.forward_dynamics_derivatives(q, qd, t, o)),
-    );
 }
 
-#[test]
-fn generated_matches_reference_kuka_iiwa7() {
-    let Some(_shared) = shared_or_skip("generated_matches_reference_kuka_iiwa7") else {
-        return;
-    };
-    #[cfg(shared_models)]
-    check_reference(
-        &mut kuka_iiwa7::KukaIiwa7,
-        &kuka_iiwa7::JOINT_NAMES,
-        &_shared,
-        "ref_kuka_iiwa7.json",
-        Some(|q, qd, t, o| kuka_iiwa7::KukaIiwa7.forward_dynamics_derivatives(q, qd, t, o)),
-    );
-}
-
-#[test]
-fn generated_matches_reference_pendulum3() {
-    let Some(_shared) = shared_or_skip("generated_matches_reference_pendulum3") else {
-        return;
-    };
-    #[cfg(shared_models)]
-    check_reference(
-        &mut pendulum3::Pendulum3,
-        &pendulum3::JOINT_NAMES,
-        &_shared,
-        "ref_pendulum3.json",
-        Some(|q, qd, t, o| pendulum3::Pendulum3.forward_dynamics_derivatives(q, qd, t, o)),
-    );
-}
+generated_matches_reference!(
+    generated_matches_reference_test_arm3,
+    test_arm3::TestArm3,
+    "ref_test_arm3.json"
+);
+generated_matches_reference!(
+    generated_matches_reference_kuka_iiwa7,
+    kuka_iiwa7::KukaIiwa7,
+    "ref_kuka_iiwa7.json"
+);
+generated_matches_reference!(
+    generated_matches_reference_pendulum3,
+    pendulum3::Pendulum3,
+    "ref_pendulum3.json"
+);
 
 /// Deterministic pseudo-random numbers in [-1, 1).
 struct Lcg(u64);

@@ -81,3 +81,14 @@ pub fn generate_file(
     }
     Ok(ty)
 }
+
+/// [`generate_file`] for a build script: first the `cargo:rerun-if-changed` lines of the
+/// model's `model.urdf` and `model.toml`, then the file, and a failure as a panic naming the
+/// directory (a build script reports errors no other way). Returns the type name.
+pub fn generate_for_build_script(model_dir: &Path, out: &Path, type_name: Option<&str>) -> String {
+    for file in ["model.urdf", "model.toml"] {
+        println!("cargo:rerun-if-changed={}", model_dir.join(file).display());
+    }
+    generate_file(model_dir, out, type_name)
+        .unwrap_or_else(|e| panic!("generating {}: {e}", model_dir.display()))
+}
