@@ -67,6 +67,19 @@ pub trait Scalar:
     }
 }
 
+/// `#[inline(always)] fn name(self) -> $t { f(self) }` for each `name => f`: the trait
+/// methods that are one libm function.
+macro_rules! unary_methods {
+    ($t:ty; $($name:ident => $f:path),*) => {
+        $(
+            #[inline(always)]
+            fn $name(self) -> $t {
+                $f(self)
+            }
+        )*
+    };
+}
+
 macro_rules! impl_real {
     ($t:ty, $sin:path, $cos:path, $sqrt:path, $atan2:path, $asin:path, $exp:path, $abs:path) => {
         impl Scalar for $t {
@@ -83,18 +96,7 @@ macro_rules! impl_real {
             fn scale(self, r: $t) -> $t {
                 self * r
             }
-            #[inline(always)]
-            fn sin(self) -> $t {
-                $sin(self)
-            }
-            #[inline(always)]
-            fn cos(self) -> $t {
-                $cos(self)
-            }
-            #[inline(always)]
-            fn sqrt(self) -> $t {
-                $sqrt(self)
-            }
+            unary_methods!($t; sin => $sin, cos => $cos, sqrt => $sqrt);
         }
         impl Real for $t {
             #[inline(always)]
@@ -105,10 +107,7 @@ macro_rules! impl_real {
             fn to_f64(self) -> f64 {
                 self as f64
             }
-            #[inline(always)]
-            fn abs(self) -> $t {
-                $abs(self)
-            }
+            unary_methods!($t; abs => $abs, asin => $asin, exp => $exp);
             #[inline(always)]
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
@@ -116,14 +115,6 @@ macro_rules! impl_real {
             #[inline(always)]
             fn atan2(self, x: $t) -> $t {
                 $atan2(self, x)
-            }
-            #[inline(always)]
-            fn asin(self) -> $t {
-                $asin(self)
-            }
-            #[inline(always)]
-            fn exp(self) -> $t {
-                $exp(self)
             }
             const EPSILON: $t = <$t>::EPSILON;
         }

@@ -161,13 +161,8 @@ impl<S: Scalar> Mat3<S> {
     /// `self^T * v`.
     #[inline(always)]
     pub fn tr_mul_vec(&self, v: &Vec3<S>) -> Vec3<S> {
-        let m = &self.0;
-        let v = &v.0;
-        Vec3([
-            m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
-            m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
-            m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2],
-        ])
+        // The same products summed in the same order as written out: bit-identical.
+        self.transpose().mul_vec(v)
     }
     /// `self * o`.
     #[inline(always)]
@@ -233,13 +228,8 @@ impl<R: Real> Mat3<R> {
     /// Real matrix transposed times a vector of any scalar type.
     #[inline(always)]
     pub fn apply_tr<S: Scalar<Real = R>>(&self, v: &Vec3<S>) -> Vec3<S> {
-        let m = &self.0;
-        let v = &v.0;
-        Vec3([
-            v[0].scale(m[0][0]) + v[1].scale(m[1][0]) + v[2].scale(m[2][0]),
-            v[0].scale(m[0][1]) + v[1].scale(m[1][1]) + v[2].scale(m[2][1]),
-            v[0].scale(m[0][2]) + v[1].scale(m[1][2]) + v[2].scale(m[2][2]),
-        ])
+        // The same products summed in the same order as written out: bit-identical.
+        self.transpose().apply(v)
     }
     /// Real matrix times a matrix of any scalar type: `self * o`.
     #[inline(always)]
