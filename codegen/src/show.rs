@@ -67,6 +67,26 @@ fn attachment(model: &LoadedModel, info: &SensorInfo, body: BodyRef) -> String {
     }
 }
 
+/// The lines of one kind of sensor: `title (count):`, then per sensor its name, where it
+/// hangs and `pose`, its placement in the body frame.
+fn sensor_section<'a>(
+    s: &mut String,
+    model: &LoadedModel,
+    title: &str,
+    count: usize,
+    sensors: impl Iterator<Item = (&'a SensorInfo, BodyRef, String)>,
+) {
+    let _ = writeln!(s, "{title} ({count}):");
+    for (info, body, pose) in sensors {
+        let _ = writeln!(
+            s,
+            "  \"{}\" {}: {pose} (in the body frame)",
+            info.name,
+            attachment(model, info, body)
+        );
+    }
+}
+
 /// The `dynamocap model show` text for a loaded model. Lengths in m, angles in rad,
 /// masses in kg; positions and rotations of sensors are in the frame of the body that
 /// carries them (after merging).
@@ -164,27 +184,31 @@ pub fn describe(model: &LoadedModel) -> String {
             let _ = writeln!(s, "  \"{name}\" = {}", num(*v));
         }
     }
-    let _ = writeln!(s, "IMUs ({}):", model.imus.len());
-    for (info, m) in model.imu_info.iter().zip(&model.imus) {
-        let _ = writeln!(
-            s,
-            "  \"{}\" {}: xyz {} m, rpy {} rad (in the body frame)",
-            info.name,
-            attachment(model, info, m.body),
-            vec3(&m.r_link_sensor.0),
-            vec3(&rpy(&m.rot_link_sensor))
-        );
-    }
-    let _ = writeln!(s, "markers ({}):", model.markers.len());
-    for (info, m) in model.marker_info.iter().zip(&model.markers) {
-        let _ = writeln!(
-            s,
-            "  \"{}\" {}: xyz {} m (in the body frame)",
-            info.name,
-            attachment(model, info, m.body),
-            vec3(&m.r_link_marker.0)
-        );
-    }
+    sensor_section(
+        &mut s,
+        model,
+        "IMUs",
+        model.imus.len(),
+        model.imu_info.iter().zip(&model.imus).map(|(info, m)| {
+            let pose = format!(
+                "xyz {} m, rpy {} rad",
+                vec3(&m.r_link_sensor.0),
+                vec3(&rpy(&m.rot_link_sensor))
+            );
+            (info, m.body, pose)
+        }),
+    );
+    sensor_section(
+        &mut s,
+        model,
+        "markers",
+        model.markers.len(),
+        model
+            .marker_info
+            .iter()
+            .zip(&model.markers)
+            .map(|(info, m)| (info, m.body, format!("xyz {} m", vec3(&m.r_link_marker.0)))),
+    );
     if model.warnings.is_empty() {
         let _ = writeln!(s, "warnings: none");
     } else {

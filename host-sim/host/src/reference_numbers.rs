@@ -276,22 +276,21 @@ mod tests {
         assert!(paper_table_from_readme("no numbers here")
             .unwrap()
             .is_empty());
-        let err = paper_table_from_readme(
-            "The paper's IMU-only results:\n| trial | q | tau |\n|---|---|---|\n| kuka x | 1 | 2 |\n",
-        )
-        .unwrap_err();
-        assert!(
-            err.contains("line 4") && err.contains("trial number"),
-            "{err}"
-        );
-        let err = paper_table_from_readme(
-            "The paper's IMU-only results:\n| trial | q | tau |\n| kuka 1 | 1 two | 2 |\n",
-        )
-        .unwrap_err();
-        assert!(
-            err.contains("line 3") && err.contains("does not read"),
-            "{err}"
-        );
+        for (text, line, what) in [
+            (
+                "The paper's IMU-only results:\n| trial | q | tau |\n|---|---|---|\n| kuka x | 1 | 2 |\n",
+                "line 4",
+                "trial number",
+            ),
+            (
+                "The paper's IMU-only results:\n| trial | q | tau |\n| kuka 1 | 1 two | 2 |\n",
+                "line 3",
+                "does not read",
+            ),
+        ] {
+            let err = paper_table_from_readme(text).unwrap_err();
+            assert!(err.contains(line) && err.contains(what), "{err}");
+        }
     }
 
     #[test]

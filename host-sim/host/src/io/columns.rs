@@ -68,12 +68,6 @@ impl ImuField {
     pub const ACC: [ImuField; 3] = [ImuField::AccX, ImuField::AccY, ImuField::AccZ];
 }
 
-impl BlockField for ImuField {
-    fn name(self) -> &'static str {
-        IMU_FIELDS[self as usize]
-    }
-}
-
 /// One of the three columns of a marker block.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MarkerField {
@@ -90,11 +84,21 @@ impl MarkerField {
     pub const ALL: [MarkerField; 3] = [MarkerField::X, MarkerField::Y, MarkerField::Z];
 }
 
-impl BlockField for MarkerField {
-    fn name(self) -> &'static str {
-        MARKER_FIELDS[self as usize]
-    }
+/// [`BlockField`] for field enums whose discriminants index their names table (declared in
+/// the table's order).
+macro_rules! block_field_by_index {
+    ($($ty:ident => $names:ident),*) => {
+        $(
+            impl BlockField for $ty {
+                fn name(self) -> &'static str {
+                    $names[self as usize]
+                }
+            }
+        )*
+    };
 }
+
+block_field_by_index!(ImuField => IMU_FIELDS, MarkerField => MARKER_FIELDS);
 
 /// One of the ground-truth columns of a joint.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
