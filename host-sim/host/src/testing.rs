@@ -36,6 +36,16 @@ pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     p
 }
 
+/// Asserts that the text of `shown` (an error, a problem) contains each of `parts`, and shows
+/// the text when it does not.
+#[track_caller]
+pub fn assert_mentions(shown: &dyn std::fmt::Display, parts: &[&str]) {
+    let text = shown.to_string();
+    for part in parts {
+        assert!(text.contains(part), "{text:?} does not mention {part:?}");
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

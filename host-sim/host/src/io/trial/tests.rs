@@ -1,7 +1,7 @@
 //! The trial reader and writer on small texts and on the shared trials.
 
 use super::*;
-use crate::testing::{shared_dir, write};
+use crate::testing::{assert_mentions, shared_dir, write};
 
 fn read_str(text: &str) -> (tempfile::TempDir, Result<Trial, TrialError>) {
     let dir = tempfile::tempdir().unwrap();
@@ -12,15 +12,17 @@ fn read_str(text: &str) -> (tempfile::TempDir, Result<Trial, TrialError>) {
 
 /// The error reading `text`, checked to be a `kind` at `line`:`column`.
 fn err_at(text: &str, kind: ErrorKind, line: usize, column: usize) -> TrialError {
-    let e = err_of(text);
-    assert_eq!(e.kind, kind, "{e}");
+    let e = err_of(text, kind);
     assert_eq!((e.line, e.column), (Some(line), Some(column)), "{e}");
     e
 }
 
-fn err_of(text: &str) -> TrialError {
+/// The error reading `text`, checked to be a `kind`.
+fn err_of(text: &str, kind: ErrorKind) -> TrialError {
     let (_d, r) = read_str(text);
-    r.expect_err("expected an error")
+    let e = r.expect_err("expected an error");
+    assert_eq!(e.kind, kind, "{e}");
+    e
 }
 
 const GOOD: &str = "t,imu_1.gyr_x,imu_1.gyr_y,imu_1.gyr_z,imu_1.acc_x,imu_1.acc_y,imu_1.acc_z,j1.q,j1.qd,j1.tau,m.x,m.y,m.z,free_swing,extra\n\
@@ -83,10 +85,9 @@ fn error_missing_file() {
 
 #[test]
 fn error_empty_and_header_only() {
-    assert_eq!(err_of("").kind, ErrorKind::EmptyFile);
-    assert_eq!(err_of("\n\n").kind, ErrorKind::EmptyFile);
-    let e = err_of("t,a\n");
-    assert_eq!(e.kind, ErrorKind::NoRows);
+    err_of("", ErrorKind::EmptyFile);
+    err_of("\n\n", ErrorKind::EmptyFile);
+    let e = err_of("t,a\n", ErrorKind::NoRows);
     assert!(
         e.to_string()
             .ends_with("trial.csv: header only: no data rows"),
@@ -96,8 +97,7 @@ fn error_empty_and_header_only() {
 
 #[test]
 fn error_missing_t() {
-    let e = err_of("time,a\n0,1\n");
-    assert_eq!(e.kind, ErrorKind::MissingTimeColumn);
+    let e = err_of("time,a\n0,1\n", ErrorKind::MissingTimeColumn);
     assert_eq!(e.line, Some(1));
 }
 
@@ -110,8 +110,7 @@ fn error_duplicate_and_empty_names() {
             .ends_with(":1:4: column 4 \"a\": duplicate column name (also column 2)"),
         "{e}"
     );
-    let e = err_of("t,a,\n0,1,2\n");
-    assert_eq!(e.kind, ErrorKind::EmptyColumnName);
+    let e = err_of("t,a,\n0,1,2\n", ErrorKind::EmptyColumnName);
     assert_eq!(e.column, Some(3));
 }
 
@@ -119,12 +118,13 @@ fn error_duplicate_and_empty_names() {
 fn error_truncated_row() {
     let e = err_at("t,a,b\n0,1,2\n0.1,1\n", ErrorKind::TruncatedRow, 3, 3);
     assert_eq!(e.column_name.as_deref(), Some("b"));
-    let s = e.to_string();
-    assert!(
-        s.contains("trial.csv:3:3: truncated row: 2 cells, the header has 3"),
-        "{s}"
+    assert_mentions(
+        &e,
+        &[
+            "trial.csv:3:3: truncated row: 2 cells, the header has 3",
+            "\"b\"",
+        ],
     );
-    assert!(s.contains("\"b\""), "{s}");
 }
 
 #[test]
@@ -142,8 +142,7 @@ fn error_non_numeric() {
         e.to_string().rsplit_once("trial.csv").unwrap().1,
         ":3:3: column 3 \"b\": non-numeric cell \"abc\""
     );
-    let e = err_of("t,a\n0,\"1\"\n");
-    assert_eq!(e.kind, ErrorKind::NonNumeric);
+    let e = err_of("t,a\n0,\"1\"\n", ErrorKind::NonNumeric);
     assert!(e.message.contains("\"\\\"1\\\"\""), "{}", e.message);
 }
 
@@ -181,12 +180,13 @@ fn time_problems_listed_not_fatal() {
     let e = tr.require_monotonic_time().unwrap_err();
     assert_eq!(e.kind, ErrorKind::NonMonotonicTime);
     assert_eq!((e.line, e.column), (Some(5), Some(1)));
-    let s = e.to_string();
-    assert!(
-        s.contains(":5:1: column 1 \"t\": repeated time stamp"),
-        "{s}"
+    assert_mentions(
+        &e,
+        &[
+            ":5:1: column 1 \"t\": repeated time stamp",
+            "on line 3 (2 such time stamps in all)",
+        ],
     );
-    assert!(s.contains("on line 3 (2 such time stamps in all)"), "{s}");
 }
 
 #[test]
