@@ -21,6 +21,11 @@ struct Owned<R: Real> {
     imus: Vec<ImuMount<R>>,
     markers: Vec<MarkerMount<R>>,
     gravity: Vec3<R>,
+    scratch: Scratch<R>,
+}
+
+/// The scratch of a [`GenericModel`] for `n` joints and `ny` sensor outputs.
+struct Scratch<R: Real> {
     links: Vec<LinkState<R>>,
     dual_links: Vec<LinkState<Dual<R, W>>>,
     dual_vec: Vec<Dual<R, W>>,
@@ -32,20 +37,35 @@ fn c<R: Real>(x: f64) -> R {
     R::from_f64(x)
 }
 
-impl<R: Real> Owned<R> {
-    fn new(j: &[Joint<f64>], imus: &[ImuMount<f64>], markers: &[MarkerMount<f64>]) -> Self {
-        let n = j.len();
-        let ny = 6 * imus.len() + 3 * markers.len();
-        Owned {
-            joints: j.iter().map(Joint::cast).collect(),
-            imus: imus.iter().map(ImuMount::cast).collect(),
-            markers: markers.iter().map(MarkerMount::cast).collect(),
-            gravity: Vec3([c(0.0), c(0.0), c(-9.81)]),
+impl<R: Real> Scratch<R> {
+    fn new(n: usize, ny: usize) -> Self {
+        Scratch {
             links: vec![LinkState::new(); n],
             dual_links: vec![LinkState::new(); n],
             dual_vec: vec![<Dual<R, W> as Scalar>::cst(c(0.0)); 4 * n + ny],
             vec: vec![c(0.0); 3 * n],
             mat: vec![c(0.0); n * n],
+        }
+    }
+    fn borrow(&mut self) -> GenericScratch<'_, R, W> {
+        GenericScratch {
+            links: &mut self.links,
+            dual_links: &mut self.dual_links,
+            dual_vec: &mut self.dual_vec,
+            vec: &mut self.vec,
+            mat: &mut self.mat,
+        }
+    }
+}
+
+impl<R: Real> Owned<R> {
+    fn new(j: &[Joint<f64>], imus: &[ImuMount<f64>], markers: &[MarkerMount<f64>]) -> Self {
+        Owned {
+            joints: j.iter().map(Joint::cast).collect(),
+            imus: imus.iter().map(ImuMount::cast).collect(),
+            markers: markers.iter().map(MarkerMount::cast).collect(),
+            gravity: Vec3([c(0.0), c(0.0), c(-9.81)]),
+            scratch: Scratch::new(j.len(), 6 * imus.len() + 3 * markers.len()),
         }
     }
     fn model(&mut self) -> GenericModel<'_, R, W> {
@@ -55,17 +75,7 @@ impl<R: Real> Owned<R> {
             markers: &self.markers,
             gravity: self.gravity,
         };
-        GenericModel::new(
-            mb,
-            GenericScratch {
-                links: &mut self.links,
-                dual_links: &mut self.dual_links,
-                dual_vec: &mut self.dual_vec,
-                vec: &mut self.vec,
-                mat: &mut self.mat,
-            },
-        )
-        .expect("scratch sized for the model")
+        GenericModel::new(mb, self.scratch.borrow()).expect("scratch sized for the model")
     }
 }
 
@@ -435,23 +445,14 @@ fn wrong_sizes_are_errors_not_panics() {
         .sensors(&vec![0.0; n], &vec![0.0; n], &vec![0.0; n], &mut y)
         .is_err());
     // too little scratch
-    let mut small = Owned::<f64>::new(&s.joints[..3], &[], &[]);
+    let mut small = Scratch::<f64>::new(3, 0);
     let mb = Multibody {
         joints: &s.joints,
         imus: &s.imus,
         markers: &s.markers,
         gravity: Vec3([0.0, 0.0, -9.81]),
     };
-    let r = GenericModel::<f64, W>::new(
-        mb,
-        GenericScratch {
-            links: &mut small.links,
-            dual_links: &mut small.dual_links,
-            dual_vec: &mut small.dual_vec,
-            vec: &mut small.vec,
-            mat: &mut small.mat,
-        },
-    );
+    let r = GenericModel::<f64, W>::new(mb, small.borrow());
     assert!(matches!(r.err(), Some(DynamicsError::Scratch)));
     // a non-finite state is an error from the factorization, not a panic
     let mut qdd = vec![0.0; n];

@@ -393,31 +393,48 @@ pub(crate) mod tests {
     #[test]
     fn read_errors() {
         let dir = tempfile::tempdir().unwrap();
-        let p = write(
-            dir.path(),
-            "a.csv",
-            "t,a.q,a.qd,a.tau,a.q_std,a.qd_std\n0,1,2,3,4,5\n",
-        );
-        let e = EstimatesTable::read_csv(&p).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::MissingColumn);
-        assert_eq!(e.column_name.as_deref(), Some("a.tau_std"));
-        let p = write(dir.path(), "b.csv", "t,b.qd,health\n0,1,2\n");
-        let e = EstimatesTable::read_csv(&p).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::MissingColumn);
-        assert_eq!(e.column_name.as_deref(), Some("b.q"));
-        let p = write(dir.path(), "c.csv", "t,health\n0,1\n0.1\n");
-        assert_eq!(
-            EstimatesTable::read_csv(&p).unwrap_err().kind,
-            ErrorKind::TruncatedRow
-        );
-        let p = write(dir.path(), "d.csv", "t,health\n0,ok\n");
-        let e = EstimatesTable::read_csv(&p).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::NonNumeric);
-        assert!(
-            e.to_string()
-                .ends_with("d.csv:2:2: column 2 \"health\": non-numeric cell \"ok\""),
-            "{e}"
-        );
+        // (file, text, error kind, column named, the message's end)
+        let cases = [
+            (
+                "a.csv",
+                "t,a.q,a.qd,a.tau,a.q_std,a.qd_std\n0,1,2,3,4,5\n",
+                ErrorKind::MissingColumn,
+                Some("a.tau_std"),
+                None,
+            ),
+            (
+                "b.csv",
+                "t,b.qd,health\n0,1,2\n",
+                ErrorKind::MissingColumn,
+                Some("b.q"),
+                None,
+            ),
+            (
+                "c.csv",
+                "t,health\n0,1\n0.1\n",
+                ErrorKind::TruncatedRow,
+                None,
+                None,
+            ),
+            (
+                "d.csv",
+                "t,health\n0,ok\n",
+                ErrorKind::NonNumeric,
+                None,
+                Some("d.csv:2:2: column 2 \"health\": non-numeric cell \"ok\""),
+            ),
+        ];
+        for (name, text, kind, column, message_end) in cases {
+            let p = write(dir.path(), name, text);
+            let e = EstimatesTable::read_csv(&p).unwrap_err();
+            assert_eq!(e.kind, kind, "{e}");
+            if column.is_some() {
+                assert_eq!(e.column_name.as_deref(), column, "{e}");
+            }
+            if let Some(end) = message_end {
+                assert!(e.to_string().ends_with(end), "{e}");
+            }
+        }
         let p = write(dir.path(), "e.csv", "t,health\n0,1\n");
         let tab = EstimatesTable::read_csv(&p).unwrap();
         assert!(tab.joint_names.is_empty());
