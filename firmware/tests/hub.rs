@@ -79,23 +79,45 @@ fn fake() -> FakeImu {
     f
 }
 
+/// The tests' hub settings, each test changing what it is about: 1 kHz, retry every third
+/// set, data-ready checked without extra polls.
+const BASE: HubConfig = HubConfig {
+    period_us: 1000,
+    retry_every: 3,
+    check_data_ready: true,
+    drdy_polls: 0,
+};
+
+/// A hub over `sensors` with `calibration`, `cfg` and `clock`, without delays.
+fn hub_of<'a, C: Clock, const N: usize>(
+    sensors: [&'a mut dyn Imu; N],
+    calibration: [Calibration; N],
+    cfg: HubConfig,
+    clock: C,
+) -> Hub<'a, C, NoDelay, N> {
+    Hub::new(sensors, calibration, cfg, clock, NoDelay)
+}
+
+/// [`hub_of`] the fakes, uncalibrated, with a clock that steps `step_us` per reading.
+fn fake_hub<const N: usize>(
+    fakes: [&mut FakeImu; N],
+    cfg: HubConfig,
+    step_us: u64,
+) -> Hub<'_, StepClock, NoDelay, N> {
+    let sensors = fakes.map(|f| f as &mut dyn Imu);
+    hub_of(
+        sensors,
+        [Calibration::IDENTITY; N],
+        cfg,
+        StepClock(0, step_us),
+    )
+}
+
 #[test]
 fn offline_marking_and_retry() {
     let (mut a, mut b) = (fake(), fake());
     let (b_fail, b_absent, b_inits) = (b.fail.clone(), b.absent.clone(), b.inits.clone());
-    let cfg = HubConfig {
-        period_us: 1000,
-        retry_every: 3,
-        check_data_ready: true,
-        drdy_polls: 0,
-    };
-    let mut hub = Hub::new(
-        [&mut a as &mut dyn Imu, &mut b],
-        [Calibration::IDENTITY; 2],
-        cfg,
-        StepClock(0, 1000),
-        NoDelay,
-    );
+    let mut hub = fake_hub([&mut a, &mut b], BASE, 1000);
     assert_eq!(hub.init_all(), 0b11);
 
     b_fail.set(true);
@@ -149,18 +171,11 @@ fn sensor_absent_at_start_is_retried() {
     b.absent.set(true);
     let absent = b.absent.clone();
     let cfg = HubConfig {
-        period_us: 1000,
         retry_every: 2,
         check_data_ready: false,
-        drdy_polls: 0,
+        ..BASE
     };
-    let mut hub = Hub::new(
-        [&mut a as &mut dyn Imu, &mut b],
-        [Calibration::IDENTITY; 2],
-        cfg,
-        StepClock(0, 1),
-        NoDelay,
-    );
+    let mut hub = fake_hub([&mut a, &mut b], cfg, 1);
     assert_eq!(hub.init_all(), 0b01);
     absent.set(false);
     assert_eq!(hub.sample().online_mask(), 0b01);
@@ -172,18 +187,10 @@ fn saturation_and_stale_flags() {
     let mut a = fake();
     let (value, ready) = (a.value.clone(), a.ready.clone());
     let cfg = HubConfig {
-        period_us: 1000,
-        retry_every: 3,
-        check_data_ready: true,
         drdy_polls: 2,
+        ..BASE
     };
-    let mut hub = Hub::new(
-        [&mut a as &mut dyn Imu],
-        [Calibration::IDENTITY],
-        cfg,
-        StepClock(0, 1),
-        NoDelay,
-    );
+    let mut hub = fake_hub([&mut a], cfg, 1);
     hub.init_all();
     value.set(9.99);
     assert_eq!(hub.sample().flags[0], 0);
@@ -212,16 +219,14 @@ fn poll_follows_the_rate_and_counts_missed_slots() {
     let mut a = fake();
     let cfg = HubConfig {
         period_us: 5000,
-        retry_every: 3,
         check_data_ready: false,
-        drdy_polls: 0,
+        ..BASE
     };
-    let mut hub = Hub::new(
+    let mut hub = hub_of(
         [&mut a as &mut dyn Imu],
         [Calibration::IDENTITY],
         cfg,
         ManualClock(now.clone()),
-        NoDelay,
     );
     hub.init_all();
     assert_eq!(hub.poll().map(|s| s.t_us), Some(100));
@@ -256,18 +261,10 @@ fn calibration_math() {
     let mut a = fake();
     a.value.set(3.0);
     let cfg = HubConfig {
-        period_us: 1000,
-        retry_every: 3,
         check_data_ready: false,
-        drdy_polls: 0,
+        ..BASE
     };
-    let mut hub = Hub::new(
-        [&mut a as &mut dyn Imu],
-        [cal],
-        cfg,
-        StepClock(0, 1),
-        NoDelay,
-    );
+    let mut hub = hub_of([&mut a as &mut dyn Imu], [cal], cfg, StepClock(0, 1));
     hub.init_all();
     let s = hub.sample();
     // raw [3, 0, 0] - b = [2, -2, -3]; scaled [4, -1, -3]; rotated [-1, -4, -3]
@@ -330,15 +327,13 @@ fn simulated_bus_through_the_real_driver() {
     let cfg = HubConfig {
         period_us: 5000,
         retry_every: 1,
-        check_data_ready: true,
-        drdy_polls: 0,
+        ..BASE
     };
-    let mut hub = Hub::new(
+    let mut hub = hub_of(
         [&mut p0 as &mut dyn Imu, &mut p1],
         [Calibration::IDENTITY; 2],
         cfg,
         SimClock::new(&bus),
-        NoDelay,
     );
     assert_eq!(hub.init_all(), 0b11);
 
