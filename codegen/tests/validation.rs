@@ -16,6 +16,12 @@ fn arm() -> String {
     ])
 }
 
+/// Asserts that `model_toml` with [`arm`] is rejected with a message that mentions every
+/// one of `parts`.
+fn assert_toml_rejected(model_toml: &str, parts: &[&str]) {
+    assert_mentions(&load_err(model_toml, &arm()), parts);
+}
+
 #[test]
 fn valid_arm_loads_without_warnings() {
     let m = load_ok(&toml(""), &arm());
@@ -53,93 +59,72 @@ fn empty_robot_is_rejected() {
 
 // ---------------------------------------------------------------- tree structure
 
-#[test]
-fn cycle_without_root_is_rejected() {
-    let u = robot_of(&[
-        body("a"),
-        body("b"),
-        rev("ab", "a", "b", [0.0, 0.0, 1.0]),
-        rev("ba", "b", "a", [0.0, 0.0, 1.0]),
-    ]);
-    assert_urdf_rejected(&u, &["tree", "cycle"]);
-}
+/// Malformed trees: what is wrong, the links (each a [`body`]), the revolute joints about z
+/// `(name, parent, child)`, and what the rejection must mention.
+const BAD_TREES: &[(&str, &[&str], &[(&str, &str, &str)], &[&str])] = &[
+    (
+        "a cycle without a root",
+        &["a", "b"],
+        &[("ab", "a", "b"), ("ba", "b", "a")],
+        &["tree", "cycle"],
+    ),
+    (
+        "a cycle beside the root",
+        &["root", "a", "b", "c"],
+        &[("ab", "a", "b"), ("ba", "b", "a")],
+        &["tree"],
+    ),
+    (
+        "a self-loop",
+        &["root", "a"],
+        &[("j", "root", "a"), ("loop", "a", "a")],
+        &["link \"a\"", "more than one joint"],
+    ),
+    (
+        "a closed loop through two parents",
+        &["base", "a", "b"],
+        &[("j1", "base", "a"), ("j2", "base", "b"), ("j3", "a", "b")],
+        &["link \"b\"", "more than one joint"],
+    ),
+    (
+        "two roots",
+        &["base", "l1", "loose"],
+        &[("j1", "base", "l1")],
+        &["more than one root", "base", "loose"],
+    ),
+    (
+        "a duplicate link name",
+        &["base", "l1", "l1"],
+        &[("j1", "base", "l1")],
+        &["duplicate link name \"l1\""],
+    ),
+    (
+        "a duplicate joint name",
+        &["base", "l1", "l2"],
+        &[("j1", "base", "l1"), ("j1", "l1", "l2")],
+        &["duplicate joint name \"j1\""],
+    ),
+    (
+        "a joint to an unknown link",
+        &["base", "l1"],
+        &[("j1", "base", "l_missing")],
+        &["joint \"j1\"", "unknown link \"l_missing\""],
+    ),
+];
 
 #[test]
-fn cycle_beside_the_root_is_rejected() {
-    let u = robot_of(&[
-        body("root"),
-        body("a"),
-        body("b"),
-        body("c"),
-        rev("ab", "a", "b", [0.0, 0.0, 1.0]),
-        rev("ba", "b", "a", [0.0, 0.0, 1.0]),
-    ]);
-    assert_urdf_rejected(&u, &["tree"]);
-    // a self-loop
-    let u = robot_of(&[
-        body("root"),
-        body("a"),
-        rev("j", "root", "a", [0.0, 0.0, 1.0]),
-        rev("loop", "a", "a", [0.0, 0.0, 1.0]),
-    ]);
-    assert_urdf_rejected(&u, &["link \"a\"", "more than one joint"]);
-}
-
-#[test]
-fn closed_loop_through_two_parents_is_rejected() {
-    let u = robot_of(&[
-        body("base"),
-        body("a"),
-        body("b"),
-        rev("j1", "base", "a", [0.0, 0.0, 1.0]),
-        rev("j2", "base", "b", [0.0, 0.0, 1.0]),
-        rev("j3", "a", "b", [0.0, 0.0, 1.0]),
-    ]);
-    assert_urdf_rejected(&u, &["link \"b\"", "more than one joint"]);
-}
-
-#[test]
-fn two_roots_are_rejected() {
-    let u = robot_of(&[
-        body("base"),
-        body("l1"),
-        body("loose"),
-        rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
-    ]);
-    assert_urdf_rejected(&u, &["more than one root", "base", "loose"]);
-}
-
-#[test]
-fn duplicate_link_name_is_rejected() {
-    let u = robot_of(&[
-        body("base"),
-        body("l1"),
-        body("l1"),
-        rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
-    ]);
-    assert_urdf_rejected(&u, &["duplicate link name \"l1\""]);
-}
-
-#[test]
-fn duplicate_joint_name_is_rejected() {
-    let u = robot_of(&[
-        body("base"),
-        body("l1"),
-        body("l2"),
-        rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
-        rev("j1", "l1", "l2", [0.0, 0.0, 1.0]),
-    ]);
-    assert_urdf_rejected(&u, &["duplicate joint name \"j1\""]);
-}
-
-#[test]
-fn joint_to_unknown_link_is_rejected() {
-    let u = robot_of(&[
-        body("base"),
-        body("l1"),
-        rev("j1", "base", "l_missing", [0.0, 0.0, 1.0]),
-    ]);
-    assert_urdf_rejected(&u, &["joint \"j1\"", "unknown link \"l_missing\""]);
+fn malformed_trees_are_rejected() {
+    for (what, links, joints, mentions) in BAD_TREES {
+        let parts: Vec<String> = links
+            .iter()
+            .map(|l| body(l))
+            .chain(joints.iter().map(|(j, p, c)| rev(j, p, c, [0.0, 0.0, 1.0])))
+            .collect();
+        let msg = load_err(&toml(""), &robot_of(&parts));
+        for m in *mentions {
+            assert!(msg.contains(m), "{what}: {msg:?} should mention {m:?}");
+        }
+    }
 }
 
 // ---------------------------------------------------------------- joints
@@ -225,25 +210,22 @@ fn unlocked_mimic_joints_are_rejected_and_named() {
 
 #[test]
 fn unknown_link_of_a_sensor_is_rejected() {
-    let msg = load_err(
+    assert_toml_rejected(
         &toml("[[imu]]\nname = \"imu_a\"\nlink = \"nope\"\nxyz = [0.0, 0.0, 0.0]"),
-        &arm(),
-    );
-    assert_mentions(
-        &msg,
         &["model.toml", "imu \"imu_a\"", "unknown name \"nope\""],
     );
-    let msg = load_err(
+    assert_toml_rejected(
         &toml("[[marker]]\nname = \"m\"\nlink = \"nope2\"\nxyz = [0.0, 0.0, 0.0]"),
-        &arm(),
+        &["marker \"m\"", "unknown name \"nope2\""],
     );
-    assert_mentions(&msg, &["marker \"m\"", "unknown name \"nope2\""]);
 }
 
 #[test]
 fn unknown_locked_joint_is_rejected() {
-    let msg = load_err(&toml("[locked]\nelbow = 0.5"), &arm());
-    assert_mentions(&msg, &["model.toml", "[locked]", "unknown name \"elbow\""]);
+    assert_toml_rejected(
+        &toml("[locked]\nelbow = 0.5"),
+        &["model.toml", "[locked]", "unknown name \"elbow\""],
+    );
 }
 
 #[test]
@@ -270,8 +252,7 @@ fn locking_a_fixed_joint_is_rejected() {
 
 #[test]
 fn non_finite_locked_value_is_rejected() {
-    let msg = load_err(&toml("[locked]\nj2 = nan"), &arm());
-    assert_mentions(&msg, &["[locked] j2", "not finite"]);
+    assert_toml_rejected(&toml("[locked]\nj2 = nan"), &["[locked] j2", "not finite"]);
 }
 
 #[test]
@@ -281,31 +262,26 @@ fn non_orthonormal_rotation_is_rejected() {
             "[[imu]]\nname = \"imu_x\"\nlink = \"l2\"\nxyz = [0.0, 0.0, 0.0]\nrotation = {rot}"
         ))
     };
-    let msg = load_err(
+    assert_toml_rejected(
         &imu("[[1.0, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]"),
-        &arm(),
-    );
-    assert_mentions(
-        &msg,
         &["rotation of \"imu_x\"", "not a rotation matrix", "R^T R"],
     );
-    let msg = load_err(
+    assert_toml_rejected(
         &imu("[[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]"),
-        &arm(),
+        &["rotation of \"imu_x\""],
     );
-    assert_mentions(&msg, &["rotation of \"imu_x\""]);
-    let msg = load_err(
+    assert_toml_rejected(
         &imu("[[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]"),
-        &arm(),
+        &["rotation of \"imu_x\"", "reflection"],
     );
-    assert_mentions(&msg, &["rotation of \"imu_x\"", "reflection"]);
-    let msg = load_err(&imu("[[1.0, 0.0], [0.0, 1.0]]"), &arm());
-    assert_mentions(&msg, &["rotation of \"imu_x\"", "3 rows of 3"]);
-    let msg = load_err(
+    assert_toml_rejected(
+        &imu("[[1.0, 0.0], [0.0, 1.0]]"),
+        &["rotation of \"imu_x\"", "3 rows of 3"],
+    );
+    assert_toml_rejected(
         &imu("[[nan, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]"),
-        &arm(),
+        &["rotation of \"imu_x\""],
     );
-    assert_mentions(&msg, &["rotation of \"imu_x\""]);
     // a proper rotation passes
     load_ok(
         &imu("[[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]"),
@@ -315,14 +291,10 @@ fn non_orthonormal_rotation_is_rejected() {
 
 #[test]
 fn rotation_and_rpy_together_are_rejected() {
-    let msg = load_err(
-        &toml(
+    assert_toml_rejected(&toml(
             "[[imu]]\nname = \"imu_x\"\nlink = \"l2\"\nxyz = [0.0, 0.0, 0.0]\nrpy = [0.0, 0.0, 0.0]\n\
              rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]",
-        ),
-        &arm(),
-    );
-    assert_mentions(&msg, &["imu \"imu_x\"", "not both"]);
+        ), &["imu \"imu_x\"", "not both"]);
 }
 
 #[test]
@@ -334,55 +306,60 @@ fn rotation_uncertainty_is_read_and_validated() {
     let m = load_ok(&toml(base), &arm());
     assert_eq!(m.imu_info[0].rotation_std, None);
     for bad in ["-1.0", "0.0", "nan"] {
-        let msg = load_err(&toml(&format!("{base}rotation_std_deg = {bad}")), &arm());
-        assert_mentions(&msg, &["imu \"imu_x\"", "rotation_std_deg"]);
+        assert_toml_rejected(
+            &toml(&format!("{base}rotation_std_deg = {bad}")),
+            &["imu \"imu_x\"", "rotation_std_deg"],
+        );
     }
 }
 
 #[test]
 fn bad_vectors_are_rejected() {
-    let msg = load_err(
+    assert_toml_rejected(
         &toml("[[imu]]\nname = \"imu_x\"\nlink = \"l2\"\nxyz = [0.0, 0.0]"),
-        &arm(),
+        &["imu \"imu_x\" xyz", "3 finite numbers"],
     );
-    assert_mentions(&msg, &["imu \"imu_x\" xyz", "3 finite numbers"]);
-    let msg = load_err(
+    assert_toml_rejected(
         &toml("[[marker]]\nname = \"mk\"\nlink = \"l2\"\nxyz = [0.0, inf, 0.0]"),
-        &arm(),
+        &["marker \"mk\" xyz"],
     );
-    assert_mentions(&msg, &["marker \"mk\" xyz"]);
-    let msg = load_err("urdf = \"model.urdf\"\ngravity = [0.0, -9.81]\n", &arm());
-    assert_mentions(&msg, &["gravity"]);
-    let msg = load_err(
+    assert_toml_rejected(
+        "urdf = \"model.urdf\"\ngravity = [0.0, -9.81]\n",
+        &["gravity"],
+    );
+    assert_toml_rejected(
         &toml("[[imu]]\nname = \"imu_x\"\nlink = \"l2\"\nxyz = [0.0, 0.0, 0.0]\nrpy = [0.0, 1.0]"),
-        &arm(),
+        &["imu \"imu_x\" rpy"],
     );
-    assert_mentions(&msg, &["imu \"imu_x\" rpy"]);
 }
 
 #[test]
 fn duplicate_sensor_names_are_rejected() {
     let s = "[[imu]]\nname = \"s\"\nlink = \"l2\"\nxyz = [0.0, 0.0, 0.0]\n\
              [[marker]]\nname = \"s\"\nlink = \"l1\"\nxyz = [0.0, 0.0, 0.0]";
-    let msg = load_err(&toml(s), &arm());
-    assert_mentions(&msg, &["duplicate sensor name \"s\""]);
+    assert_toml_rejected(&toml(s), &["duplicate sensor name \"s\""]);
 }
 
 #[test]
 fn invalid_toml_is_rejected() {
-    let msg = load_err("urdf = \"model.urdf\"\ngravity = [0.0, 0.0, -9.81", &arm());
-    assert_mentions(&msg, &["model.toml", "invalid model.toml"]);
-    // unknown keys (typos) are errors, not silently ignored
-    let msg = load_err(&toml("gravty = [0.0, 0.0, -9.81]"), &arm());
-    assert_mentions(&msg, &["invalid model.toml", "gravty"]);
-    let msg = load_err(
-        &toml("[[imu]]\nname = \"s\"\nlink = \"l2\"\nxyz = [0.0, 0.0, 0.0]\nrotaton = 1"),
-        &arm(),
+    assert_toml_rejected(
+        "urdf = \"model.urdf\"\ngravity = [0.0, 0.0, -9.81",
+        &["model.toml", "invalid model.toml"],
     );
-    assert_mentions(&msg, &["rotaton"]);
+    // unknown keys (typos) are errors, not silently ignored
+    assert_toml_rejected(
+        &toml("gravty = [0.0, 0.0, -9.81]"),
+        &["invalid model.toml", "gravty"],
+    );
+    assert_toml_rejected(
+        &toml("[[imu]]\nname = \"s\"\nlink = \"l2\"\nxyz = [0.0, 0.0, 0.0]\nrotaton = 1"),
+        &["rotaton"],
+    );
     // the urdf key is required
-    let msg = load_err("gravity = [0.0, 0.0, -9.81]\n", &arm());
-    assert_mentions(&msg, &["invalid model.toml", "urdf"]);
+    assert_toml_rejected(
+        "gravity = [0.0, 0.0, -9.81]\n",
+        &["invalid model.toml", "urdf"],
+    );
 }
 
 #[test]
