@@ -19,6 +19,7 @@ pub mod model;
 pub mod scalar;
 pub mod smoother;
 pub mod spatial;
+pub mod testing;
 
 pub use dynamics::{Derivatives, DynamicsError, DynamicsModel, GenericModel, GenericScratch};
 pub use filter::{BlockStatus, FilterConfig, FilterDims, Iekf, Measurements, StepDiagnostics};

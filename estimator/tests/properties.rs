@@ -7,6 +7,7 @@
 
 use dynamocap_estimator::dynamics::kinematics::LinkState;
 use dynamocap_estimator::linalg::cholesky_in_place;
+use dynamocap_estimator::testing::assert_close;
 use dynamocap_estimator::{
     BodyRef, Derivatives, Dual, DynamicsError, DynamicsModel, GenericModel, GenericScratch,
     ImuMount, Joint, JointKind, MarkerMount, Mat3, Multibody, Real, Scalar, Vec3,
@@ -177,17 +178,6 @@ fn spec() -> impl Strategy<Value = Spec> {
     })
 }
 
-fn close(what: &str, a: &[f64], b: &[f64], tol: f64) {
-    assert_eq!(a.len(), b.len(), "{what}: length");
-    let scale = b.iter().fold(1.0f64, |s, x| s.max(x.abs()));
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!(
-            (x - y).abs() <= tol * scale,
-            "{what}[{i}]: {x} vs {y} (tol {tol} x {scale})"
-        );
-    }
-}
-
 fn fd(
     m: &mut GenericModel<'_, f64, W>,
     q: &[f64],
@@ -228,10 +218,10 @@ fn check(s: &Spec, q: &[f64], qd: &[f64], tau: &[f64]) {
     let mq: Vec<f64> = (0..n)
         .map(|i| bias[i] + (0..n).map(|j| mm[i * n + j] * qdd_any[j]).sum::<f64>())
         .collect();
-    close("M qdd + bias", &mq, &t, 1e-10);
+    assert_close("M qdd + bias", &mq, &t, 1e-10);
     let (qdd, y) = fd(&mut m, q, qd, tau);
     m.inverse_dynamics(q, qd, &qdd, &mut t).unwrap();
-    close("RNEA(FD)", &t, tau, 1e-9);
+    assert_close("RNEA(FD)", &t, tau, 1e-9);
 
     // dual-number derivatives vs central differences
     let mut bufs: Vec<Vec<f64>> = [n, n * n, n * n, n * n, n * n, ny, ny * n, ny * n, ny * n]
@@ -255,8 +245,8 @@ fn check(s: &Spec, q: &[f64], qd: &[f64], tau: &[f64]) {
         };
         m.derivatives(q, qd, tau, &mut out).unwrap();
     }
-    close("derivatives qdd", &bufs[0], &qdd, 1e-12);
-    close("derivatives y", &bufs[5], &y, 1e-12);
+    assert_close("derivatives qdd", &bufs[0], &qdd, 1e-12);
+    assert_close("derivatives y", &bufs[5], &y, 1e-12);
     let h = 1e-6;
     for which in 0..3 {
         for col in 0..n {
@@ -271,8 +261,8 @@ fn check(s: &Spec, q: &[f64], qd: &[f64], tau: &[f64]) {
             let (mq, my) = (&bufs[2 + which], &bufs[6 + which]);
             let aq: Vec<f64> = (0..n).map(|i| mq[i * n + col]).collect();
             let ay: Vec<f64> = (0..ny).map(|i| my[i * n + col]).collect();
-            close(&format!("dqdd/dx{which}[{col}]"), &aq, &dq, 1e-5);
-            close(&format!("dy/dx{which}[{col}]"), &ay, &dy, 1e-5);
+            assert_close(&format!("dqdd/dx{which}[{col}]"), &aq, &dq, 1e-5);
+            assert_close(&format!("dy/dx{which}[{col}]"), &ay, &dy, 1e-5);
         }
     }
 
@@ -283,15 +273,15 @@ fn check(s: &Spec, q: &[f64], qd: &[f64], tau: &[f64]) {
     let b = |v: &[f32]| v.iter().map(|x| *x as f64).collect::<Vec<f64>>();
     let mut mm32 = vec![0.0f32; n * n];
     m32.mass_matrix(&f(q), &mut mm32).unwrap();
-    close("f32 M", &b(&mm32), &mm, 1e-4);
+    assert_close("f32 M", &b(&mm32), &mm, 1e-4);
     let mut qdd32 = vec![0.0f32; n];
     m32.forward_dynamics(&f(q), &f(qd), &f(tau), &mut qdd32)
         .unwrap();
     let tol = (1e-5 * cond).max(1e-3);
-    close("f32 qdd", &b(&qdd32), &qdd, tol);
+    assert_close("f32 qdd", &b(&qdd32), &qdd, tol);
     let mut y32 = vec![0.0f32; ny];
     m32.sensors(&f(q), &f(qd), &qdd32, &mut y32).unwrap();
-    close("f32 y", &b(&y32), &y, tol);
+    assert_close("f32 y", &b(&y32), &y, tol);
 }
 
 fn state(n: usize, seed: u64, qscale: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {

@@ -6,6 +6,9 @@ use dynamocap_codegen::DerivativeBuffers;
 use dynamocap_estimator::{Derivatives, DynamicsError, DynamicsModel};
 use std::path::PathBuf;
 
+/// The reference comparison the estimator's and codegen's tests use too.
+pub use dynamocap_estimator::testing::assert_close;
+
 /// The read-only `../shared` folder beside the repository, if present.
 ///
 /// When it is missing: under `CI=true` this panics (tests that need it must fail loudly),
@@ -148,18 +151,6 @@ pub fn mat_f64(v: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
-/// Asserts `a` equals `b` within `rel` times the largest magnitude of `b` (at least 1).
-pub fn close_rel(what: &str, a: &[f64], b: &[f64], rel: f64) {
-    assert_eq!(a.len(), b.len(), "{what}: length");
-    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!(
-            (x - y).abs() <= rel * scale,
-            "{what}[{i}]: {x} vs reference {y} (scale {scale})"
-        );
-    }
-}
-
 /// Asserts `a` equals `b` within `tol` absolute.
 pub fn close_abs(what: &str, a: &[f64], b: &[f64], tol: f64) {
     assert_eq!(a.len(), b.len(), "{what}: length");
@@ -176,14 +167,14 @@ pub type FdOnly =
 /// forward-dynamics Jacobians to 1e-7 absolute, with `sensors` also the readings and their
 /// Jacobians; `what` names the check in failures.
 fn check_derivatives(what: &str, b: &DerivativeBuffers<f64>, s: &serde_json::Value, sensors: bool) {
-    close_rel(&format!("{what} qdd"), &b.qdd, &vec_f64(&s["qdd"]), 1e-10);
+    assert_close(&format!("{what} qdd"), &b.qdd, &vec_f64(&s["qdd"]), 1e-10);
     let mut jacobians = vec![
         ("dqdd_dq", &b.dqdd_dq),
         ("dqdd_dqd", &b.dqdd_dqd),
         ("dqdd_dtau", &b.dqdd_dtau),
     ];
     if sensors {
-        close_rel(&format!("{what} y"), &b.y, &vec_f64(&s["sensor_y"]), 1e-10);
+        assert_close(&format!("{what} y"), &b.y, &vec_f64(&s["sensor_y"]), 1e-10);
         jacobians.extend([
             ("dy_dq", &b.dy_dq),
             ("dy_dqd", &b.dy_dqd),
@@ -223,14 +214,14 @@ pub fn check_reference<M: DynamicsModel<f64>>(
         let tau = vec_f64(&s["tau"]);
         let mut m = vec![0.0; n * n];
         dm.mass_matrix(&q, &mut m).unwrap();
-        close_rel(&format!("sample {k} M"), &m, &mat_f64(&s["M"]), 1e-10);
+        assert_close(&format!("sample {k} M"), &m, &mat_f64(&s["M"]), 1e-10);
         let mut b = vec![0.0; n];
         dm.inverse_dynamics(&q, &qd, &vec![0.0; n], &mut b).unwrap();
-        close_rel(&format!("sample {k} bias"), &b, &vec_f64(&s["bias"]), 1e-10);
+        assert_close(&format!("sample {k} bias"), &b, &vec_f64(&s["bias"]), 1e-10);
         let mut t2 = vec![0.0; n];
         dm.inverse_dynamics(&q, &qd, &vec_f64(&s["qdd_given"]), &mut t2)
             .unwrap();
-        close_rel(
+        assert_close(
             &format!("sample {k} rnea"),
             &t2,
             &vec_f64(&s["rnea_tau"]),
@@ -238,10 +229,10 @@ pub fn check_reference<M: DynamicsModel<f64>>(
         );
         let mut qdd = vec![0.0; n];
         dm.forward_dynamics(&q, &qd, &tau, &mut qdd).unwrap();
-        close_rel(&format!("sample {k} qdd"), &qdd, &vec_f64(&s["qdd"]), 1e-10);
+        assert_close(&format!("sample {k} qdd"), &qdd, &vec_f64(&s["qdd"]), 1e-10);
         let mut y = vec![0.0; ny];
         dm.sensors(&q, &qd, &qdd, &mut y).unwrap();
-        close_rel(
+        assert_close(
             &format!("sample {k} y"),
             &y,
             &vec_f64(&s["sensor_y"]),
@@ -263,7 +254,7 @@ pub fn check_reference<M: DynamicsModel<f64>>(
                 llt[i * n + j] = (0..n).map(|c| l[i * n + c] * l[j * n + c]).sum();
             }
         }
-        close_rel(&format!("sample {k} L L^T"), &llt, &mref, 1e-10);
+        assert_close(&format!("sample {k} L L^T"), &llt, &mref, 1e-10);
     }
 }
 

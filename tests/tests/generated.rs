@@ -5,9 +5,9 @@
 
 use dynamocap_codegen::{load_model_dir, DerivativeBuffers, HostModel, LoadOptions};
 use dynamocap_estimator::{DynamicsError, DynamicsModel};
+use dynamocap_tests::assert_close;
 #[allow(unused_imports)]
 use dynamocap_tests::check_reference;
-use dynamocap_tests::close_rel;
 use std::path::PathBuf;
 
 #[cfg(shared_models)]
@@ -151,7 +151,7 @@ fn check_shipped<M: DynamicsModel<f64> + DynamicsModel<f32>>(name: &str, generat
         let a = all_outputs(generated, &q, &qd, &tau);
         let b = all_outputs(&mut generic, &q, &qd, &tau);
         for (w, (x, y)) in what.iter().zip(a.iter().zip(&b)) {
-            close_rel(&format!("{name} sample {k} {w}"), x, y, 1e-10);
+            assert_close(&format!("{name} sample {k} {w}"), x, y, 1e-10);
         }
         // f32 instantiation of the same generated code: close to f64
         let q32: Vec<f32> = q.iter().map(|v| *v as f32).collect();
@@ -160,7 +160,7 @@ fn check_shipped<M: DynamicsModel<f64> + DynamicsModel<f32>>(name: &str, generat
         let mut qdd32 = vec![0f32; n];
         DynamicsModel::<f32>::forward_dynamics(generated, &q32, &qd32, &tau32, &mut qdd32).unwrap();
         let qdd64: Vec<f64> = qdd32.iter().map(|v| *v as f64).collect();
-        close_rel(&format!("{name} sample {k} f32 qdd"), &qdd64, &a[2], 2e-3);
+        assert_close(&format!("{name} sample {k} f32 qdd"), &qdd64, &a[2], 2e-3);
     }
 }
 

@@ -162,17 +162,7 @@ pub fn eval(model: &LoadedModel, q: &[f64], qd: &[f64], tau: &[f64]) -> Eval {
     Eval { m, bias, qdd, y }
 }
 
-/// Asserts `|a - b| <= tol * max(1, max|b|)` elementwise.
-pub fn assert_close(what: &str, a: &[f64], b: &[f64], tol: f64) {
-    assert_eq!(a.len(), b.len(), "{what}: length");
-    let scale = b.iter().fold(1.0f64, |s, x| s.max(x.abs()));
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!(
-            (x - y).abs() <= tol * scale,
-            "{what}[{i}]: {x} vs {y} (tol {tol}, scale {scale})"
-        );
-    }
-}
+pub use dynamocap_estimator::testing::assert_close;
 
 /// A deterministic state of `n` joints from a seed (angles within +-1.5).
 pub fn state(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
