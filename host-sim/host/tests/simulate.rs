@@ -282,13 +282,7 @@ fn layout_and_names() {
 #[test]
 fn white_noise_statistics() {
     let model = arm2();
-    let opts = SimOptions {
-        duration: 300.0,
-        seed: 5,
-        noise: NoiseModel::white(0.01, 0.1, 0.002),
-        ..clean_opts(Motion::Sines, 300.0)
-    };
-    let out = simulate_full(&model, &opts).unwrap();
+    let out = simulate_noisy(Motion::Sines, 300.0, 5, NoiseModel::white(0.01, 0.1, 0.002));
     for name in sensor_columns(&model) {
         let want = if name.contains(".gyr_") {
             0.01
