@@ -5,7 +5,7 @@
 use super::hash::sha256_hex;
 use super::kernels::{kernels, Kernels};
 use super::names::module_name_for;
-use crate::model::LoadedModel;
+use crate::model::{LoadedModel, SensorInfo};
 use dynamocap_estimator::BodyRef;
 use std::fmt::Write as _;
 
@@ -41,6 +41,50 @@ fn input_files(model: &LoadedModel) -> Vec<(String, String)> {
             (format!("{dirname}/{name}"), hash)
         })
         .collect()
+}
+
+/// The header comment line of sensor `k` of `kind`: its name, link and body, and `rows`, its
+/// readings in the sensor vector `y`, `what` they are.
+fn sensor_comment(
+    s: &mut String,
+    kind: &str,
+    k: usize,
+    info: &SensorInfo,
+    rows: std::ops::Range<usize>,
+    what: &str,
+) {
+    let _ = writeln!(
+        s,
+        "//   {kind} {k}: {} on {} (body {}), y[{}..{}]{what}",
+        info.name, info.link, info.body_link, rows.start, rows.end
+    );
+}
+
+/// The indentation of a statement in a generated method body.
+const BODY: &str = "            ";
+
+/// The generated lines that end a factoring method's body: the scratch of the factor of `M`,
+/// the call of `kernel` (on `q`, `qd`, `tau`, writing to `out`) and the check of the factor.
+fn factored_call(kernel: &str, out: &str, n: usize) -> String {
+    [
+        format!("let mut diag = [R::from_f64(0.0); {n}];"),
+        format!("let mut pivots = [R::from_f64(0.0); {n}];"),
+        format!("{kernel}(q, qd, tau, {out}, &mut diag, &mut pivots);"),
+        "check_factor(&diag, &pivots)".to_string(),
+    ]
+    .map(|line| format!("{BODY}{line}"))
+    .join("\n")
+}
+
+/// [`factored_call`] of a derivatives kernel, after its output struct `arrays` with each of
+/// `fields` the slice of that name in `out` as an array.
+fn derivatives_call(arrays: &str, fields: &[&str], kernel: &str, n: usize) -> String {
+    let mut s = format!("{BODY}let mut o = {arrays} {{\n");
+    for f in fields {
+        let _ = writeln!(s, "{BODY}    {f}: arr_mut(\"{f}\", out.{f})?,");
+    }
+    let _ = writeln!(s, "{BODY}}};");
+    s + &factored_call(kernel, "&mut o", n)
 }
 
 /// Emits the Rust source of a `no_std` module `<snake(type_name)>` implementing
@@ -97,27 +141,18 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         );
     }
     for (k, imu) in model.imu_info.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            "//   imu {k}: {} on {} (body {}), y[{}..{}] = gyro, accelerometer",
-            imu.name,
-            imu.link,
-            imu.body_link,
-            6 * k,
-            6 * k + 6
+        sensor_comment(
+            &mut s,
+            "imu",
+            k,
+            imu,
+            6 * k..6 * k + 6,
+            " = gyro, accelerometer",
         );
     }
     let off = 6 * model.imus.len();
     for (k, mk) in model.marker_info.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            "//   marker {k}: {} on {} (body {}), y[{}..{}]",
-            mk.name,
-            mk.link,
-            mk.body_link,
-            off + 3 * k,
-            off + 3 * k + 3
-        );
+        sensor_comment(&mut s, "marker", k, mk, off + 3 * k..off + 3 * k + 3, "");
     }
     let _ = writeln!(
         s,
@@ -392,16 +427,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
             out: &mut Derivatives<'_, R>,
         ) -> Result<(), DynamicsError> {{
             let (q, qd, tau) = (arr("q", q)?, arr("qd", qd)?, arr("tau", tau)?);
-            let mut o = FdDerivativeArrays {{
-                qdd: arr_mut("qdd", out.qdd)?,
-                dqdd_dq: arr_mut("dqdd_dq", out.dqdd_dq)?,
-                dqdd_dqd: arr_mut("dqdd_dqd", out.dqdd_dqd)?,
-                dqdd_dtau: arr_mut("dqdd_dtau", out.dqdd_dtau)?,
-            }};
-            let mut diag = [R::from_f64(0.0); {n}];
-            let mut pivots = [R::from_f64(0.0); {n}];
-            forward_dynamics_derivatives_kernel(q, qd, tau, &mut o, &mut diag, &mut pivots);
-            check_factor(&diag, &pivots)
+{fdd_call}
         }}
     }}
 
@@ -429,10 +455,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         fn forward_dynamics(&mut self, q: &[R], qd: &[R], tau: &[R], qdd: &mut [R]) -> Result<(), DynamicsError> {{
             let (q, qd, tau) = (arr("q", q)?, arr("qd", qd)?, arr("tau", tau)?);
             let qdd = arr_mut("qdd", qdd)?;
-            let mut diag = [R::from_f64(0.0); {n}];
-            let mut pivots = [R::from_f64(0.0); {n}];
-            forward_dynamics_kernel(q, qd, tau, qdd, &mut diag, &mut pivots);
-            check_factor(&diag, &pivots)
+{fd_call}
         }}
         fn sensors(&mut self, q: &[R], qd: &[R], qdd: &[R], y: &mut [R]) -> Result<(), DynamicsError> {{
             let (q, qd, qdd) = (arr("q", q)?, arr("qd", qd)?, arr("qdd", qdd)?);
@@ -442,21 +465,7 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         fn derivatives(&mut self, q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>) -> Result<(), DynamicsError> {{
             let (q, qd, tau) = (arr("q", q)?, arr("qd", qd)?, arr("tau", tau)?);
             out.check(DOF, NY)?;
-            let mut o = DerivativeArrays {{
-                qdd: arr_mut("qdd", out.qdd)?,
-                mass_chol: arr_mut("mass_chol", out.mass_chol)?,
-                dqdd_dq: arr_mut("dqdd_dq", out.dqdd_dq)?,
-                dqdd_dqd: arr_mut("dqdd_dqd", out.dqdd_dqd)?,
-                dqdd_dtau: arr_mut("dqdd_dtau", out.dqdd_dtau)?,
-                y: arr_mut("y", out.y)?,
-                dy_dq: arr_mut("dy_dq", out.dy_dq)?,
-                dy_dqd: arr_mut("dy_dqd", out.dy_dqd)?,
-                dy_dtau: arr_mut("dy_dtau", out.dy_dtau)?,
-            }};
-            let mut diag = [R::from_f64(0.0); {n}];
-            let mut pivots = [R::from_f64(0.0); {n}];
-            derivatives_kernel(q, qd, tau, &mut o, &mut diag, &mut pivots);
-            check_factor(&diag, &pivots)
+{d_call}
         }}
     }}
 }}
@@ -464,6 +473,29 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
         ty = type_name,
         nimu = model.imus.len(),
         nmk = model.markers.len(),
+        fd_call = factored_call("forward_dynamics_kernel", "qdd", n),
+        fdd_call = derivatives_call(
+            "FdDerivativeArrays",
+            &["qdd", "dqdd_dq", "dqdd_dqd", "dqdd_dtau"],
+            "forward_dynamics_derivatives_kernel",
+            n
+        ),
+        d_call = derivatives_call(
+            "DerivativeArrays",
+            &[
+                "qdd",
+                "mass_chol",
+                "dqdd_dq",
+                "dqdd_dqd",
+                "dqdd_dtau",
+                "y",
+                "dy_dq",
+                "dy_dqd",
+                "dy_dtau"
+            ],
+            "derivatives_kernel",
+            n
+        ),
     );
     s
 }
