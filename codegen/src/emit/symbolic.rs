@@ -7,10 +7,18 @@ use dynamocap_estimator::Scalar;
 use std::cell::RefCell;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// A value and its derivatives (`None`: all structurally zero).
+/// Derivatives in every direction (`None`: all structurally zero).
+type Derivs = Option<Box<[Ex]>>;
+
+/// A value and its derivatives.
 struct Entry {
     v: Ex,
-    d: Option<Box<[Ex]>>,
+    d: Derivs,
+}
+
+/// `f` of the two derivative vectors, direction by direction.
+fn zip_with(x: &[Ex], y: &[Ex], mut f: impl FnMut(Ex, Ex) -> Ex) -> Box<[Ex]> {
+    x.iter().zip(y).map(|(p, q)| f(*p, *q)).collect()
 }
 
 /// The active emission context: the graph, the number of derivative directions and the
@@ -62,16 +70,30 @@ impl Ctx {
             None => Ex::Zero,
         }
     }
-    fn lin(&mut self, a: Sym, b: Sym, sign: f64) -> Sym {
+    /// A binary operation on `a` and `b`: its value `value(g, av, bv)`, then its derivatives
+    /// `deriv(g, [v, av, bv], ad, bd)` from the operands' (`None`: all structurally zero).
+    fn binary(
+        &mut self,
+        a: Sym,
+        b: Sym,
+        value: impl FnOnce(&mut Graph, Ex, Ex) -> Ex,
+        deriv: impl FnOnce(&mut Graph, [Ex; 3], Derivs, Derivs) -> Derivs,
+    ) -> Sym {
         let (av, ad) = self.get(a);
         let (bv, bd) = self.get(b);
-        let g = &mut self.g;
-        let v = if sign > 0.0 {
-            g.add(av, bv)
-        } else {
-            g.sub(av, bv)
+        let v = value(&mut self.g, av, bv);
+        let d = deriv(&mut self.g, [v, av, bv], ad, bd);
+        self.push(v, d)
+    }
+    fn lin(&mut self, a: Sym, b: Sym, sign: f64) -> Sym {
+        let op = |g: &mut Graph, p: Ex, q: Ex| {
+            if sign > 0.0 {
+                g.add(p, q)
+            } else {
+                g.sub(p, q)
+            }
         };
-        let d = match (ad, bd) {
+        self.binary(a, b, op, |g, _, ad, bd| match (ad, bd) {
             (None, None) => None,
             (Some(x), None) => Some(x),
             (None, Some(y)) => Some(if sign > 0.0 {
@@ -79,66 +101,45 @@ impl Ctx {
             } else {
                 y.iter().map(|e| g.neg(*e)).collect()
             }),
-            (Some(x), Some(y)) => Some(
-                x.iter()
-                    .zip(y.iter())
-                    .map(|(p, q)| {
-                        if sign > 0.0 {
-                            g.add(*p, *q)
-                        } else {
-                            g.sub(*p, *q)
-                        }
-                    })
-                    .collect(),
-            ),
-        };
-        self.push(v, d)
+            (Some(x), Some(y)) => Some(zip_with(&x, &y, |p, q| op(g, p, q))),
+        })
     }
     fn mul(&mut self, a: Sym, b: Sym) -> Sym {
-        let (av, ad) = self.get(a);
-        let (bv, bd) = self.get(b);
-        let g = &mut self.g;
-        let v = g.mul(av, bv);
-        let d = match (ad, bd) {
-            (None, None) => None,
-            (Some(x), None) => Some(x.iter().map(|e| g.mul(*e, bv)).collect()),
-            (None, Some(y)) => Some(y.iter().map(|e| g.mul(av, *e)).collect()),
-            (Some(x), Some(y)) => Some(
-                x.iter()
-                    .zip(y.iter())
-                    .map(|(p, q)| {
-                        let l = g.mul(*p, bv);
-                        let r = g.mul(av, *q);
-                        g.add(l, r)
-                    })
-                    .collect(),
-            ),
-        };
-        self.push(v, d)
+        self.binary(
+            a,
+            b,
+            |g, av, bv| g.mul(av, bv),
+            |g, [_, av, bv], ad, bd| match (ad, bd) {
+                (None, None) => None,
+                (Some(x), None) => Some(x.iter().map(|e| g.mul(*e, bv)).collect()),
+                (None, Some(y)) => Some(y.iter().map(|e| g.mul(av, *e)).collect()),
+                (Some(x), Some(y)) => Some(zip_with(&x, &y, |p, q| {
+                    let l = g.mul(p, bv);
+                    let r = g.mul(av, q);
+                    g.add(l, r)
+                })),
+            },
+        )
     }
     fn div(&mut self, a: Sym, b: Sym) -> Sym {
-        let (av, ad) = self.get(a);
-        let (bv, bd) = self.get(b);
-        let g = &mut self.g;
-        let v = g.div(av, bv);
         let n = self.ndir;
-        let d = if ad.is_none() && bd.is_none() {
-            None
-        } else {
-            let z = vec![Ex::Zero; n].into_boxed_slice();
-            let (x, y) = (ad.unwrap_or_else(|| z.clone()), bd.unwrap_or(z));
-            Some(
-                x.iter()
-                    .zip(y.iter())
-                    .map(|(p, q)| {
-                        let t = g.mul(v, *q);
-                        let num = g.sub(*p, t);
-                        g.div(num, bv)
-                    })
-                    .collect(),
-            )
-        };
-        self.push(v, d)
+        self.binary(
+            a,
+            b,
+            |g, av, bv| g.div(av, bv),
+            |g, [v, _, bv], ad, bd| {
+                if ad.is_none() && bd.is_none() {
+                    return None;
+                }
+                let z = vec![Ex::Zero; n].into_boxed_slice();
+                let (x, y) = (ad.unwrap_or_else(|| z.clone()), bd.unwrap_or(z));
+                Some(zip_with(&x, &y, |p, q| {
+                    let t = g.mul(v, q);
+                    let num = g.sub(p, t);
+                    g.div(num, bv)
+                }))
+            },
+        )
     }
     /// `f(a)` with derivative factor `df` (an expression) applied to `a`'s derivatives.
     fn chain(&mut self, a: Sym, v: Ex, df: Ex) -> Sym {
@@ -211,31 +212,33 @@ impl Scalar for Sym {
     fn scale(self, r: f64) -> Sym {
         self * cst(r)
     }
+    // Each value and derivative factor in the order the generated code computes them (a
+    // tuple evaluates left to right).
     fn sin(self) -> Sym {
-        with(|c| {
-            let v = c.value(self);
-            let s = c.g.sin(v);
-            let co = c.g.cos(v);
-            c.chain(self, s, co)
-        })
+        unary(self, |g, v| (g.sin(v), g.cos(v)))
     }
     fn cos(self) -> Sym {
-        with(|c| {
-            let v = c.value(self);
-            let s = c.g.sin(v);
-            let co = c.g.cos(v);
-            let ms = c.g.neg(s);
-            c.chain(self, co, ms)
+        unary(self, |g, v| {
+            let s = g.sin(v);
+            (g.cos(v), g.neg(s))
         })
     }
     fn sqrt(self) -> Sym {
-        with(|c| {
-            let v = c.value(self);
-            let r = c.g.sqrt(v);
-            let d = c.g.div(Ex::c(0.5), r);
-            c.chain(self, r, d)
+        unary(self, |g, v| {
+            let r = g.sqrt(v);
+            (r, g.div(Ex::c(0.5), r))
         })
     }
+}
+
+/// A function of `a`: `f(g, value of a)` gives its value and derivative factor, applied by
+/// [`Ctx::chain`].
+fn unary(a: Sym, f: impl FnOnce(&mut Graph, Ex) -> (Ex, Ex)) -> Sym {
+    with(|c| {
+        let v = c.value(a);
+        let (value, df) = f(&mut c.g, v);
+        c.chain(a, value, df)
+    })
 }
 
 /// A symbolic input variable `name` (e.g. `q[3]`), seeded in derivative direction `dir`.
