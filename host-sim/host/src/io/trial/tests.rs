@@ -110,8 +110,7 @@ fn error_duplicate_and_empty_names() {
             .ends_with(":1:4: column 4 \"a\": duplicate column name (also column 2)"),
         "{e}"
     );
-    let e = err_of("t,a,\n0,1,2\n", ErrorKind::EmptyColumnName);
-    assert_eq!(e.column, Some(3));
+    err_at("t,a,\n0,1,2\n", ErrorKind::EmptyColumnName, 1, 3);
 }
 
 #[test]
@@ -287,11 +286,18 @@ fn from_columns_errors() {
     assert_eq!(e.kind, ErrorKind::InfiniteValue);
 }
 
+/// `../shared` and its trial `rel`, read; `None` (a visible skip) without `../shared`.
+fn shared_trial(rel: &str) -> Option<(std::path::PathBuf, Trial)> {
+    let shared = shared_dir()?;
+    let tr = Trial::read(shared.join(rel)).unwrap();
+    Some((shared, tr))
+}
+
 #[test]
 fn real_kuka_trial() {
-    let Some(shared) = shared_dir() else { return };
-    let p = shared.join("data/kuka_iiwa7/trial_1.csv");
-    let tr = Trial::read(&p).unwrap();
+    let Some((_, tr)) = shared_trial("data/kuka_iiwa7/trial_1.csv") else {
+        return;
+    };
     assert_eq!(tr.len(), 5541);
     assert!((tr.t()[5540] - 55.4).abs() < 1e-9);
     let names: Vec<String> = (1..=6).map(|k| format!("imu_{k}")).collect();
@@ -313,9 +319,9 @@ fn real_kuka_trial() {
 
 #[test]
 fn real_pendulum_trial() {
-    let Some(shared) = shared_dir() else { return };
-    let p = shared.join("data/pendulum3/trial_1.csv");
-    let tr = Trial::read(&p).unwrap();
+    let Some((shared, tr)) = shared_trial("data/pendulum3/trial_1.csv") else {
+        return;
+    };
     assert_eq!(tr.len(), 1023);
     assert_eq!(
         tr.imu_names(),
