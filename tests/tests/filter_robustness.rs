@@ -193,6 +193,15 @@ fn faulted_run(edit: impl FnMut(usize, &mut f64, &mut Vec<[f64; 3]>, &mut Vec<[f
     run_with(&m, &mo, edit)
 }
 
+/// [`faulted_run`] with `fault` applied to the first accelerometer's reading in `samples`.
+fn first_acc_fault(samples: std::ops::Range<usize>, fault: impl Fn(&mut [f64; 3])) -> Run {
+    faulted_run(|k, _, _, a| {
+        if samples.contains(&k) {
+            fault(&mut a[0]);
+        }
+    })
+}
+
 #[test]
 fn clean_run_is_accurate() {
     let Run {
@@ -243,26 +252,20 @@ fn imu_dropout_and_return() {
 
 #[test]
 fn saturated_accelerometer_is_skipped() {
+    // pinned at the configured 40 m/s^2 range
     let Run {
         rmsd, counters: c, ..
-    } = faulted_run(|k, _, _, a| {
-        if (300..320).contains(&k) {
-            a[0] = [40.0, -40.0, 40.0]; // pinned at the configured 40 m/s^2 range
-        }
-    });
+    } = first_acc_fault(300..320, |a| *a = [40.0, -40.0, 40.0]);
     assert_eq!(c.skipped_blocks, 20);
     assert!(rmsd < 0.3, "RMSD with saturation {rmsd:.3} deg");
 }
 
 #[test]
 fn impact_spike_is_gated() {
+    // an impact inside the range: gate, not saturation
     let Run {
         rmsd, counters: c, ..
-    } = faulted_run(|k, _, _, a| {
-        if k == 400 {
-            a[0][0] += 15.0; // an impact inside the range: gate, not saturation
-        }
-    });
+    } = first_acc_fault(400..401, |a| a[0] += 15.0);
     assert!(c.rejected_blocks >= 1, "spike rejected by the gate: {c:?}");
     assert!(rmsd < 0.3, "RMSD with a spike {rmsd:.3} deg");
 }
