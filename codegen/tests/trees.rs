@@ -276,51 +276,33 @@ fn urdf_1_2_limits_and_quaternions_are_accepted() {
 // ---------------------------------------------------------------- branched tree
 
 fn arm_segment(side: &str, sign: f64) -> (String, String) {
-    let links = format!(
-        "{}{}{}",
-        link(
-            &format!("{side}_upper"),
-            Some((2.0, [0.0, 0.0, -0.15], [0.02, 0.02, 0.004]))
-        ),
-        link(
-            &format!("{side}_fore"),
-            Some((1.2, [0.0, 0.0, -0.12], [0.01, 0.01, 0.002]))
-        ),
-        link(
-            &format!("{side}_hand"),
-            Some((0.4, [0.0, 0.0, -0.05], [0.001, 0.0012, 0.0008]))
-        ),
-    );
+    // The upper arm, forearm and hand: (link, mass, COM, principal inertia) ...
+    let bodies = [
+        ("upper", 2.0, [0.0, 0.0, -0.15], [0.02, 0.02, 0.004]),
+        ("fore", 1.2, [0.0, 0.0, -0.12], [0.01, 0.01, 0.002]),
+        ("hand", 0.4, [0.0, 0.0, -0.05], [0.001, 0.0012, 0.0008]),
+    ];
+    // ... and the revolute joint into each, from the torso down: (joint, xyz, rpy, axis).
     let joints = [
-        joint(
-            &format!("{side}_shoulder"),
-            "revolute",
-            "torso",
-            &format!("{side}_upper"),
+        (
+            "shoulder",
             [0.0, sign * 0.2, 0.4],
             [sign * 0.1, 0.0, 0.0],
-            Some([1.0, 0.0, 0.0]),
+            [1.0, 0.0, 0.0],
         ),
-        joint(
-            &format!("{side}_elbow"),
-            "revolute",
-            &format!("{side}_upper"),
-            &format!("{side}_fore"),
-            [0.0, 0.0, -0.3],
-            [0.0, 0.2, 0.0],
-            Some([0.0, 1.0, 0.0]),
-        ),
-        joint(
-            &format!("{side}_wrist"),
-            "revolute",
-            &format!("{side}_fore"),
-            &format!("{side}_hand"),
-            [0.0, 0.0, -0.25],
-            [0.0, 0.0, 0.3],
-            Some([0.0, 0.0, 1.0]),
-        ),
+        ("elbow", [0.0, 0.0, -0.3], [0.0, 0.2, 0.0], [0.0, 1.0, 0.0]),
+        ("wrist", [0.0, 0.0, -0.25], [0.0, 0.0, 0.3], [0.0, 0.0, 1.0]),
     ];
-    (links, joints.join(""))
+    let (mut links, mut chain) = (String::new(), String::new());
+    let mut parent = "torso".to_string();
+    for ((body, mass, com, inertia), (name, xyz, rpy, axis)) in bodies.into_iter().zip(joints) {
+        let child = format!("{side}_{body}");
+        links += &link(&child, Some((mass, com, inertia)));
+        let name = format!("{side}_{name}");
+        chain += &joint(&name, "revolute", &parent, &child, xyz, rpy, Some(axis));
+        parent = child;
+    }
+    (links, chain)
 }
 
 /// torso (root) with a neck and two arms; URDF joint order interleaves the arms.
@@ -329,15 +311,7 @@ fn two_arms(with_right: bool) -> String {
     let (rl, rj) = arm_segment("r", -1.0);
     let lj: Vec<&str> = lj.split_inclusive("</joint>\n").collect();
     let rj: Vec<&str> = rj.split_inclusive("</joint>\n").collect();
-    let neck = joint(
-        "neck",
-        "revolute",
-        "torso",
-        "head",
-        [0.0, 0.0, 0.5],
-        [0.0; 3],
-        Some([0.0, 0.0, 1.0]),
-    );
+    let neck = rev_at("neck", "torso", "head", [0.0, 0.0, 0.5], [0.0, 0.0, 1.0]);
     let mut joints = neck;
     for k in 0..3 {
         joints += lj[k];
@@ -444,24 +418,8 @@ fn ball_joint(c: [f64; 3], i: [f64; 3]) -> String {
         link("m1", None),
         link("m2", None),
         link("seg", Some((2.5, c, i))),
-        joint(
-            "rx",
-            "revolute",
-            "base",
-            "m1",
-            [0.0, 0.0, 0.3],
-            [0.0; 3],
-            Some([1.0, 0.0, 0.0])
-        ),
-        joint(
-            "ry",
-            "revolute",
-            "m1",
-            "m2",
-            [0.0; 3],
-            [0.0; 3],
-            Some([0.0, 1.0, 0.0])
-        ),
+        rev_at("rx", "base", "m1", [0.0, 0.0, 0.3], [1.0, 0.0, 0.0]),
+        rev_at("ry", "m1", "m2", [0.0; 3], [0.0, 1.0, 0.0]),
         joint(
             "rz",
             "continuous",
@@ -909,15 +867,7 @@ fn humanoid() -> (String, String) {
                 links += &link(&child, None);
             }
             let xyz = if k == 0 { origin } else { [0.0; 3] };
-            joints += &joint(
-                &format!("{name}_r{ax}"),
-                "revolute",
-                &prev,
-                &child,
-                xyz,
-                [0.0; 3],
-                Some(axis),
-            );
+            joints += &rev_at(&format!("{name}_r{ax}"), &prev, &child, xyz, axis);
             dof += 1;
             prev = child;
         }

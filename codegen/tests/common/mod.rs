@@ -63,15 +63,12 @@ pub fn joint(
 
 /// A revolute joint about `axis` with a small offset along x.
 pub fn rev(name: &str, parent: &str, child: &str, axis: [f64; 3]) -> String {
-    joint(
-        name,
-        "revolute",
-        parent,
-        child,
-        [0.2, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        Some(axis),
-    )
+    rev_at(name, parent, child, [0.2, 0.0, 0.0], axis)
+}
+
+/// A revolute joint about `axis` with its origin at `xyz` in the parent, unrotated.
+pub fn rev_at(name: &str, parent: &str, child: &str, xyz: [f64; 3], axis: [f64; 3]) -> String {
+    joint(name, "revolute", parent, child, xyz, [0.0; 3], Some(axis))
 }
 
 /// A minimal model.toml (gravity given) followed by `rest`.
