@@ -76,7 +76,6 @@ pub fn calibrate(
     cfg: &RunConfig,
     q0: Option<&[f64]>,
 ) -> Result<Calibration, RunError> {
-    let n = model.dof();
     if model.imus.is_empty() {
         return Err(RunError("the model has no IMUs to calibrate".into()));
     }
@@ -97,23 +96,10 @@ pub fn calibrate(
         )));
     }
     let mut c1 = calibration_config(cfg, q0.is_some());
-    let q0v: Vec<f64> = match q0 {
-        Some(q) => {
-            if q.len() != n {
-                return Err(RunError(format!(
-                    "--q0 has {} values, the model has {n} joints",
-                    q.len()
-                )));
-            }
-            q.to_vec()
-        }
-        None => {
-            if c1.initial.pose == InitialPose::FirstSample {
-                c1.initial.pose = InitialPose::Static;
-            }
-            crate::pipeline::initial_pose(model, trial, &c1)?
-        }
-    };
+    if q0.is_none() && c1.initial.pose == InitialPose::FirstSample {
+        c1.initial.pose = InitialPose::Static;
+    }
+    let q0v = crate::setup::start_pose(model, trial, &c1, q0)?;
     let gravity = if cfg.estimate.gravity_tilt {
         Some(estimate_gravity(model, trial, &c1, &q0v)?)
     } else {

@@ -47,17 +47,7 @@ impl FilterSetup {
         cfg: &RunConfig,
         q0: Option<&[f64]>,
     ) -> Result<Self, RunError> {
-        let n = model.dof();
-        let q0 = match q0 {
-            Some(q) if q.len() != n => {
-                return Err(RunError(format!(
-                    "--q0 has {} values, the model has {n} joints",
-                    q.len()
-                )))
-            }
-            Some(q) => q.to_vec(),
-            None => initial_pose(model, trial, cfg)?,
-        };
+        let q0 = start_pose(model, trial, cfg, q0)?;
         let qd0 = initial_velocity(model, trial, cfg, &q0)?;
         let tau0 = initial_torque(model, &q0, &qd0)?;
         let mut x0 = q0;
@@ -150,6 +140,25 @@ pub(crate) fn required_column(e: &crate::io::TrialError) -> String {
         "trial has no column \"{}\" (required by the model)",
         e.column_name.as_deref().unwrap_or_default()
     )
+}
+
+/// The start pose of a run: `q0` (a known pose, checked against the model's joints) or,
+/// `None`, the one the configuration asks for ([`initial_pose`]).
+pub fn start_pose(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    q0: Option<&[f64]>,
+) -> Result<Vec<f64>, RunError> {
+    let n = model.dof();
+    match q0 {
+        Some(q) if q.len() != n => Err(RunError(format!(
+            "--q0 has {} values, the model has {n} joints",
+            q.len()
+        ))),
+        Some(q) => Ok(q.to_vec()),
+        None => initial_pose(model, trial, cfg),
+    }
 }
 
 /// The initial joint angles the configuration asks for.
