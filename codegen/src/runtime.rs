@@ -73,18 +73,30 @@ impl<R: Real> HostModel<R> {
     }
 
     fn generic(&mut self) -> GenericModel<'_, R, HOST_DUAL_WIDTH> {
+        // Destructured: the description is lent shared and the scratch mutably at once.
+        let HostModel {
+            joints,
+            imus,
+            markers,
+            gravity,
+            links,
+            dual_links,
+            dual_vec,
+            vec,
+            mat,
+        } = self;
         let mb = Multibody {
-            joints: &self.joints,
-            imus: &self.imus,
-            markers: &self.markers,
-            gravity: self.gravity,
+            joints,
+            imus,
+            markers,
+            gravity: *gravity,
         };
         let scratch = GenericScratch {
-            links: &mut self.links,
-            dual_links: &mut self.dual_links,
-            dual_vec: &mut self.dual_vec,
-            vec: &mut self.vec,
-            mat: &mut self.mat,
+            links,
+            dual_links,
+            dual_vec,
+            vec,
+            mat,
         };
         GenericModel::new(mb, scratch).expect("HostModel scratch is sized for its description")
     }
@@ -104,59 +116,49 @@ impl<R: Real> DynamicsModel<R> for HostModel<R> {
     dynamocap_estimator::forward_dynamics_methods!(all R, |self| self.generic());
 }
 
-/// Owned buffers for [`Derivatives`].
-#[derive(Clone, Debug)]
-pub struct DerivativeBuffers<R> {
-    /// See [`Derivatives::qdd`].
-    pub qdd: Vec<R>,
-    /// See [`Derivatives::mass_chol`].
-    pub mass_chol: Vec<R>,
-    /// See [`Derivatives::dqdd_dq`].
-    pub dqdd_dq: Vec<R>,
-    /// See [`Derivatives::dqdd_dqd`].
-    pub dqdd_dqd: Vec<R>,
-    /// See [`Derivatives::dqdd_dtau`].
-    pub dqdd_dtau: Vec<R>,
-    /// See [`Derivatives::y`].
-    pub y: Vec<R>,
-    /// See [`Derivatives::dy_dq`].
-    pub dy_dq: Vec<R>,
-    /// See [`Derivatives::dy_dqd`].
-    pub dy_dqd: Vec<R>,
-    /// See [`Derivatives::dy_dtau`].
-    pub dy_dtau: Vec<R>,
+/// Declares [`DerivativeBuffers`] from one list of the fields of [`Derivatives`], each with
+/// its length in the joint count `$n` and the sensor-vector length `$ny`: the struct (a `Vec`
+/// per field), `new` (zeroed at those lengths) and `view` (the borrowed [`Derivatives`]).
+macro_rules! derivative_buffers {
+    (|$n:ident, $ny:ident| $($field:ident: $len:expr),* $(,)?) => {
+        /// Owned buffers for [`Derivatives`].
+        #[derive(Clone, Debug)]
+        pub struct DerivativeBuffers<R> {
+            $(
+                #[doc = concat!("See [`Derivatives::", stringify!($field), "`].")]
+                pub $field: Vec<R>,
+            )*
+        }
+
+        impl<R: Real> DerivativeBuffers<R> {
+            /// Zeroed buffers for `n` joints and `ny` sensor outputs.
+            pub fn new($n: usize, $ny: usize) -> Self {
+                let z = R::from_f64(0.0);
+                DerivativeBuffers {
+                    $($field: vec![z; $len],)*
+                }
+            }
+            /// The borrowed view the algorithms write into.
+            pub fn view(&mut self) -> Derivatives<'_, R> {
+                Derivatives {
+                    $($field: &mut self.$field,)*
+                }
+            }
+        }
+    };
 }
 
-impl<R: Real> DerivativeBuffers<R> {
-    /// Zeroed buffers for `n` joints and `ny` sensor outputs.
-    pub fn new(n: usize, ny: usize) -> Self {
-        let z = R::from_f64(0.0);
-        DerivativeBuffers {
-            qdd: vec![z; n],
-            mass_chol: vec![z; n * n],
-            dqdd_dq: vec![z; n * n],
-            dqdd_dqd: vec![z; n * n],
-            dqdd_dtau: vec![z; n * n],
-            y: vec![z; ny],
-            dy_dq: vec![z; ny * n],
-            dy_dqd: vec![z; ny * n],
-            dy_dtau: vec![z; ny * n],
-        }
-    }
-    /// The borrowed view the algorithms write into.
-    pub fn view(&mut self) -> Derivatives<'_, R> {
-        Derivatives {
-            qdd: &mut self.qdd,
-            mass_chol: &mut self.mass_chol,
-            dqdd_dq: &mut self.dqdd_dq,
-            dqdd_dqd: &mut self.dqdd_dqd,
-            dqdd_dtau: &mut self.dqdd_dtau,
-            y: &mut self.y,
-            dy_dq: &mut self.dy_dq,
-            dy_dqd: &mut self.dy_dqd,
-            dy_dtau: &mut self.dy_dtau,
-        }
-    }
+derivative_buffers! {
+    |n, ny|
+    qdd: n,
+    mass_chol: n * n,
+    dqdd_dq: n * n,
+    dqdd_dqd: n * n,
+    dqdd_dtau: n * n,
+    y: ny,
+    dy_dq: ny * n,
+    dy_dqd: ny * n,
+    dy_dtau: ny * n,
 }
 
 /// Joint velocities that best explain one sample of gyroscope readings at the pose `q0`: a
