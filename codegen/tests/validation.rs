@@ -59,9 +59,20 @@ fn empty_robot_is_rejected() {
 
 // ---------------------------------------------------------------- tree structure
 
-/// Malformed trees: what is wrong, the links (each a [`body`]), the revolute joints about z
-/// `(name, parent, child)`, and what the rejection must mention.
-const BAD_TREES: &[(&str, &[&str], &[(&str, &str, &str)], &[&str])] = &[
+/// A revolute joint about z: `(name, parent, child)`.
+type ZJoint = (&'static str, &'static str, &'static str);
+
+/// A malformed tree: what is wrong, the links (each a [`body`]), the joints, and what the
+/// rejection must mention.
+type BadTree = (
+    &'static str,
+    &'static [&'static str],
+    &'static [ZJoint],
+    &'static [&'static str],
+);
+
+/// The malformed trees the loader must reject.
+const BAD_TREES: &[BadTree] = &[
     (
         "a cycle without a root",
         &["a", "b"],
