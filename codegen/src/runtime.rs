@@ -5,8 +5,8 @@ use crate::model::LoadedModel;
 use dynamocap_estimator::dynamics::kinematics::LinkState;
 use dynamocap_estimator::Scalar;
 use dynamocap_estimator::{
-    Derivatives, Dual, DynamicsError, DynamicsModel, GenericModel, GenericScratch, ImuMount, Joint,
-    MarkerMount, Mat3, Multibody, Real, Vec3,
+    Derivatives, Dual, DynamicsModel, GenericModel, GenericScratch, ImuMount, Joint, MarkerMount,
+    Multibody, Real, Vec3,
 };
 
 /// Directions per dual pass on the host.
@@ -29,52 +29,15 @@ pub struct HostModel<R: Real> {
     mat: Vec<R>,
 }
 
-fn cv3<R: Real>(v: &Vec3<f64>) -> Vec3<R> {
-    Vec3([
-        R::from_f64(v.0[0]),
-        R::from_f64(v.0[1]),
-        R::from_f64(v.0[2]),
-    ])
-}
-fn cm3<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
-    Mat3(m.0.map(|row| row.map(R::from_f64)))
-}
-
 impl<R: Real> HostModel<R> {
     /// Converts a loaded (f64) model to scalar `R` and allocates scratch.
     pub fn from_loaded(m: &LoadedModel) -> Self {
-        let joints = m
-            .joints
-            .iter()
-            .map(|j| Joint {
-                parent: j.parent,
-                kind: j.kind,
-                rot_parent_joint: cm3(&j.rot_parent_joint),
-                r_parent_joint: cv3(&j.r_parent_joint),
-                axis: cv3(&j.axis),
-                mass: R::from_f64(j.mass),
-                com: cv3(&j.com),
-                inertia_com: cm3(&j.inertia_com),
-            })
-            .collect();
-        let imus = m
-            .imus
-            .iter()
-            .map(|s| ImuMount {
-                body: s.body,
-                r_link_sensor: cv3(&s.r_link_sensor),
-                rot_link_sensor: cm3(&s.rot_link_sensor),
-            })
-            .collect();
-        let markers = m
-            .markers
-            .iter()
-            .map(|s| MarkerMount {
-                body: s.body,
-                r_link_marker: cv3(&s.r_link_marker),
-            })
-            .collect();
-        Self::new(joints, imus, markers, cv3(&Vec3(m.gravity)))
+        Self::new(
+            m.joints.iter().map(Joint::cast).collect(),
+            m.imus.iter().map(ImuMount::cast).collect(),
+            m.markers.iter().map(MarkerMount::cast).collect(),
+            Vec3(m.gravity).cast(),
+        )
     }
 
     /// Builds from description parts.
@@ -110,33 +73,33 @@ impl<R: Real> HostModel<R> {
     }
 
     fn generic(&mut self) -> GenericModel<'_, R, HOST_DUAL_WIDTH> {
+        // Destructured: the description is lent shared and the scratch mutably at once.
+        let HostModel {
+            joints,
+            imus,
+            markers,
+            gravity,
+            links,
+            dual_links,
+            dual_vec,
+            vec,
+            mat,
+        } = self;
         let mb = Multibody {
-            joints: &self.joints,
-            imus: &self.imus,
-            markers: &self.markers,
-            gravity: self.gravity,
+            joints,
+            imus,
+            markers,
+            gravity: *gravity,
         };
         let scratch = GenericScratch {
-            links: &mut self.links,
-            dual_links: &mut self.dual_links,
-            dual_vec: &mut self.dual_vec,
-            vec: &mut self.vec,
-            mat: &mut self.mat,
+            links,
+            dual_links,
+            dual_vec,
+            vec,
+            mat,
         };
         GenericModel::new(mb, scratch).expect("HostModel scratch is sized for its description")
     }
-}
-
-/// Implements [`DynamicsModel`] methods by forwarding each to the [`GenericModel`] over the
-/// model's description and scratch (`self.generic()`); only the argument lists are written.
-macro_rules! forward_to_generic {
-    ($($method:ident($($arg:ident: $ty:ty),*);)*) => {
-        $(
-            fn $method(&mut self, $($arg: $ty),*) -> Result<(), DynamicsError> {
-                self.generic().$method($($arg),*)
-            }
-        )*
-    };
 }
 
 impl<R: Real> DynamicsModel<R> for HostModel<R> {
@@ -149,69 +112,53 @@ impl<R: Real> DynamicsModel<R> for HostModel<R> {
     fn marker_count(&self) -> usize {
         self.markers.len()
     }
-    forward_to_generic! {
-        mass_matrix(q: &[R], m: &mut [R]);
-        inverse_dynamics(q: &[R], qd: &[R], qdd: &[R], tau: &mut [R]);
-        forward_dynamics(q: &[R], qd: &[R], tau: &[R], qdd: &mut [R]);
-        sensors(q: &[R], qd: &[R], qdd: &[R], y: &mut [R]);
-        derivatives(q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>);
-        forward_dynamics_derivatives(q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>);
-    }
+    // Each computation on the GenericModel over the description and scratch.
+    dynamocap_estimator::forward_dynamics_methods!(all R, |self| self.generic());
 }
 
-/// Owned buffers for [`Derivatives`].
-#[derive(Clone, Debug)]
-pub struct DerivativeBuffers<R> {
-    /// See [`Derivatives::qdd`].
-    pub qdd: Vec<R>,
-    /// See [`Derivatives::mass_chol`].
-    pub mass_chol: Vec<R>,
-    /// See [`Derivatives::dqdd_dq`].
-    pub dqdd_dq: Vec<R>,
-    /// See [`Derivatives::dqdd_dqd`].
-    pub dqdd_dqd: Vec<R>,
-    /// See [`Derivatives::dqdd_dtau`].
-    pub dqdd_dtau: Vec<R>,
-    /// See [`Derivatives::y`].
-    pub y: Vec<R>,
-    /// See [`Derivatives::dy_dq`].
-    pub dy_dq: Vec<R>,
-    /// See [`Derivatives::dy_dqd`].
-    pub dy_dqd: Vec<R>,
-    /// See [`Derivatives::dy_dtau`].
-    pub dy_dtau: Vec<R>,
+/// Declares [`DerivativeBuffers`] from one list of the fields of [`Derivatives`], each with
+/// its length in the joint count `$n` and the sensor-vector length `$ny`: the struct (a `Vec`
+/// per field), `new` (zeroed at those lengths) and `view` (the borrowed [`Derivatives`]).
+macro_rules! derivative_buffers {
+    (|$n:ident, $ny:ident| $($field:ident: $len:expr),* $(,)?) => {
+        /// Owned buffers for [`Derivatives`].
+        #[derive(Clone, Debug)]
+        pub struct DerivativeBuffers<R> {
+            $(
+                #[doc = concat!("See [`Derivatives::", stringify!($field), "`].")]
+                pub $field: Vec<R>,
+            )*
+        }
+
+        impl<R: Real> DerivativeBuffers<R> {
+            /// Zeroed buffers for `n` joints and `ny` sensor outputs.
+            pub fn new($n: usize, $ny: usize) -> Self {
+                let z = R::from_f64(0.0);
+                DerivativeBuffers {
+                    $($field: vec![z; $len],)*
+                }
+            }
+            /// The borrowed view the algorithms write into.
+            pub fn view(&mut self) -> Derivatives<'_, R> {
+                Derivatives {
+                    $($field: &mut self.$field,)*
+                }
+            }
+        }
+    };
 }
 
-impl<R: Real> DerivativeBuffers<R> {
-    /// Zeroed buffers for `n` joints and `ny` sensor outputs.
-    pub fn new(n: usize, ny: usize) -> Self {
-        let z = R::from_f64(0.0);
-        DerivativeBuffers {
-            qdd: vec![z; n],
-            mass_chol: vec![z; n * n],
-            dqdd_dq: vec![z; n * n],
-            dqdd_dqd: vec![z; n * n],
-            dqdd_dtau: vec![z; n * n],
-            y: vec![z; ny],
-            dy_dq: vec![z; ny * n],
-            dy_dqd: vec![z; ny * n],
-            dy_dtau: vec![z; ny * n],
-        }
-    }
-    /// The borrowed view the algorithms write into.
-    pub fn view(&mut self) -> Derivatives<'_, R> {
-        Derivatives {
-            qdd: &mut self.qdd,
-            mass_chol: &mut self.mass_chol,
-            dqdd_dq: &mut self.dqdd_dq,
-            dqdd_dqd: &mut self.dqdd_dqd,
-            dqdd_dtau: &mut self.dqdd_dtau,
-            y: &mut self.y,
-            dy_dq: &mut self.dy_dq,
-            dy_dqd: &mut self.dy_dqd,
-            dy_dtau: &mut self.dy_dtau,
-        }
-    }
+derivative_buffers! {
+    |n, ny|
+    qdd: n,
+    mass_chol: n * n,
+    dqdd_dq: n * n,
+    dqdd_dqd: n * n,
+    dqdd_dtau: n * n,
+    y: ny,
+    dy_dq: ny * n,
+    dy_dqd: ny * n,
+    dy_dtau: ny * n,
 }
 
 /// Joint velocities that best explain one sample of gyroscope readings at the pose `q0`: a

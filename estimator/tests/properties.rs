@@ -7,6 +7,7 @@
 
 use dynamocap_estimator::dynamics::kinematics::LinkState;
 use dynamocap_estimator::linalg::cholesky_in_place;
+use dynamocap_estimator::testing::assert_close;
 use dynamocap_estimator::{
     BodyRef, Derivatives, Dual, DynamicsError, DynamicsModel, GenericModel, GenericScratch,
     ImuMount, Joint, JointKind, MarkerMount, Mat3, Multibody, Real, Scalar, Vec3,
@@ -21,6 +22,11 @@ struct Owned<R: Real> {
     imus: Vec<ImuMount<R>>,
     markers: Vec<MarkerMount<R>>,
     gravity: Vec3<R>,
+    scratch: Scratch<R>,
+}
+
+/// The scratch of a [`GenericModel`] for `n` joints and `ny` sensor outputs.
+struct Scratch<R: Real> {
     links: Vec<LinkState<R>>,
     dual_links: Vec<LinkState<Dual<R, W>>>,
     dual_vec: Vec<Dual<R, W>>,
@@ -31,52 +37,36 @@ struct Owned<R: Real> {
 fn c<R: Real>(x: f64) -> R {
     R::from_f64(x)
 }
-fn cv<R: Real>(v: &Vec3<f64>) -> Vec3<R> {
-    Vec3(v.0.map(c))
-}
-fn cm<R: Real>(m: &Mat3<f64>) -> Mat3<R> {
-    Mat3(m.0.map(|r| r.map(c)))
-}
 
-impl<R: Real> Owned<R> {
-    fn new(j: &[Joint<f64>], imus: &[ImuMount<f64>], markers: &[MarkerMount<f64>]) -> Self {
-        let n = j.len();
-        let ny = 6 * imus.len() + 3 * markers.len();
-        Owned {
-            joints: j
-                .iter()
-                .map(|j| Joint {
-                    parent: j.parent,
-                    kind: j.kind,
-                    rot_parent_joint: cm(&j.rot_parent_joint),
-                    r_parent_joint: cv(&j.r_parent_joint),
-                    axis: cv(&j.axis),
-                    mass: c(j.mass),
-                    com: cv(&j.com),
-                    inertia_com: cm(&j.inertia_com),
-                })
-                .collect(),
-            imus: imus
-                .iter()
-                .map(|s| ImuMount {
-                    body: s.body,
-                    r_link_sensor: cv(&s.r_link_sensor),
-                    rot_link_sensor: cm(&s.rot_link_sensor),
-                })
-                .collect(),
-            markers: markers
-                .iter()
-                .map(|s| MarkerMount {
-                    body: s.body,
-                    r_link_marker: cv(&s.r_link_marker),
-                })
-                .collect(),
-            gravity: Vec3([c(0.0), c(0.0), c(-9.81)]),
+impl<R: Real> Scratch<R> {
+    fn new(n: usize, ny: usize) -> Self {
+        Scratch {
             links: vec![LinkState::new(); n],
             dual_links: vec![LinkState::new(); n],
             dual_vec: vec![<Dual<R, W> as Scalar>::cst(c(0.0)); 4 * n + ny],
             vec: vec![c(0.0); 3 * n],
             mat: vec![c(0.0); n * n],
+        }
+    }
+    fn borrow(&mut self) -> GenericScratch<'_, R, W> {
+        GenericScratch {
+            links: &mut self.links,
+            dual_links: &mut self.dual_links,
+            dual_vec: &mut self.dual_vec,
+            vec: &mut self.vec,
+            mat: &mut self.mat,
+        }
+    }
+}
+
+impl<R: Real> Owned<R> {
+    fn new(j: &[Joint<f64>], imus: &[ImuMount<f64>], markers: &[MarkerMount<f64>]) -> Self {
+        Owned {
+            joints: j.iter().map(Joint::cast).collect(),
+            imus: imus.iter().map(ImuMount::cast).collect(),
+            markers: markers.iter().map(MarkerMount::cast).collect(),
+            gravity: Vec3([c(0.0), c(0.0), c(-9.81)]),
+            scratch: Scratch::new(j.len(), 6 * imus.len() + 3 * markers.len()),
         }
     }
     fn model(&mut self) -> GenericModel<'_, R, W> {
@@ -86,17 +76,7 @@ impl<R: Real> Owned<R> {
             markers: &self.markers,
             gravity: self.gravity,
         };
-        GenericModel::new(
-            mb,
-            GenericScratch {
-                links: &mut self.links,
-                dual_links: &mut self.dual_links,
-                dual_vec: &mut self.dual_vec,
-                vec: &mut self.vec,
-                mat: &mut self.mat,
-            },
-        )
-        .expect("scratch sized for the model")
+        GenericModel::new(mb, self.scratch.borrow()).expect("scratch sized for the model")
     }
 }
 
@@ -198,17 +178,6 @@ fn spec() -> impl Strategy<Value = Spec> {
     })
 }
 
-fn close(what: &str, a: &[f64], b: &[f64], tol: f64) {
-    assert_eq!(a.len(), b.len(), "{what}: length");
-    let scale = b.iter().fold(1.0f64, |s, x| s.max(x.abs()));
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!(
-            (x - y).abs() <= tol * scale,
-            "{what}[{i}]: {x} vs {y} (tol {tol} x {scale})"
-        );
-    }
-}
-
 fn fd(
     m: &mut GenericModel<'_, f64, W>,
     q: &[f64],
@@ -249,10 +218,10 @@ fn check(s: &Spec, q: &[f64], qd: &[f64], tau: &[f64]) {
     let mq: Vec<f64> = (0..n)
         .map(|i| bias[i] + (0..n).map(|j| mm[i * n + j] * qdd_any[j]).sum::<f64>())
         .collect();
-    close("M qdd + bias", &mq, &t, 1e-10);
+    assert_close("M qdd + bias", &mq, &t, 1e-10);
     let (qdd, y) = fd(&mut m, q, qd, tau);
     m.inverse_dynamics(q, qd, &qdd, &mut t).unwrap();
-    close("RNEA(FD)", &t, tau, 1e-9);
+    assert_close("RNEA(FD)", &t, tau, 1e-9);
 
     // dual-number derivatives vs central differences
     let mut bufs: Vec<Vec<f64>> = [n, n * n, n * n, n * n, n * n, ny, ny * n, ny * n, ny * n]
@@ -276,8 +245,8 @@ fn check(s: &Spec, q: &[f64], qd: &[f64], tau: &[f64]) {
         };
         m.derivatives(q, qd, tau, &mut out).unwrap();
     }
-    close("derivatives qdd", &bufs[0], &qdd, 1e-12);
-    close("derivatives y", &bufs[5], &y, 1e-12);
+    assert_close("derivatives qdd", &bufs[0], &qdd, 1e-12);
+    assert_close("derivatives y", &bufs[5], &y, 1e-12);
     let h = 1e-6;
     for which in 0..3 {
         for col in 0..n {
@@ -292,8 +261,8 @@ fn check(s: &Spec, q: &[f64], qd: &[f64], tau: &[f64]) {
             let (mq, my) = (&bufs[2 + which], &bufs[6 + which]);
             let aq: Vec<f64> = (0..n).map(|i| mq[i * n + col]).collect();
             let ay: Vec<f64> = (0..ny).map(|i| my[i * n + col]).collect();
-            close(&format!("dqdd/dx{which}[{col}]"), &aq, &dq, 1e-5);
-            close(&format!("dy/dx{which}[{col}]"), &ay, &dy, 1e-5);
+            assert_close(&format!("dqdd/dx{which}[{col}]"), &aq, &dq, 1e-5);
+            assert_close(&format!("dy/dx{which}[{col}]"), &ay, &dy, 1e-5);
         }
     }
 
@@ -304,15 +273,15 @@ fn check(s: &Spec, q: &[f64], qd: &[f64], tau: &[f64]) {
     let b = |v: &[f32]| v.iter().map(|x| *x as f64).collect::<Vec<f64>>();
     let mut mm32 = vec![0.0f32; n * n];
     m32.mass_matrix(&f(q), &mut mm32).unwrap();
-    close("f32 M", &b(&mm32), &mm, 1e-4);
+    assert_close("f32 M", &b(&mm32), &mm, 1e-4);
     let mut qdd32 = vec![0.0f32; n];
     m32.forward_dynamics(&f(q), &f(qd), &f(tau), &mut qdd32)
         .unwrap();
     let tol = (1e-5 * cond).max(1e-3);
-    close("f32 qdd", &b(&qdd32), &qdd, tol);
+    assert_close("f32 qdd", &b(&qdd32), &qdd, tol);
     let mut y32 = vec![0.0f32; ny];
     m32.sensors(&f(q), &f(qd), &qdd32, &mut y32).unwrap();
-    close("f32 y", &b(&y32), &y, tol);
+    assert_close("f32 y", &b(&y32), &y, tol);
 }
 
 fn state(n: usize, seed: u64, qscale: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -466,23 +435,14 @@ fn wrong_sizes_are_errors_not_panics() {
         .sensors(&vec![0.0; n], &vec![0.0; n], &vec![0.0; n], &mut y)
         .is_err());
     // too little scratch
-    let mut small = Owned::<f64>::new(&s.joints[..3], &[], &[]);
+    let mut small = Scratch::<f64>::new(3, 0);
     let mb = Multibody {
         joints: &s.joints,
         imus: &s.imus,
         markers: &s.markers,
         gravity: Vec3([0.0, 0.0, -9.81]),
     };
-    let r = GenericModel::<f64, W>::new(
-        mb,
-        GenericScratch {
-            links: &mut small.links,
-            dual_links: &mut small.dual_links,
-            dual_vec: &mut small.dual_vec,
-            vec: &mut small.vec,
-            mat: &mut small.mat,
-        },
-    );
+    let r = GenericModel::<f64, W>::new(mb, small.borrow());
     assert!(matches!(r.err(), Some(DynamicsError::Scratch)));
     // a non-finite state is an error from the factorization, not a panic
     let mut qdd = vec![0.0; n];

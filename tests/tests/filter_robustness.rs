@@ -92,6 +92,28 @@ fn config() -> FilterConfig<f64> {
     c
 }
 
+/// The filter on model `m` with [`config`] over caller storage (the constructor's checks of
+/// the storage and the start state are what some tests are about).
+fn filter<'a>(
+    m: &LoadedModel,
+    dims: FilterDims,
+    buf: &'a mut [f64],
+    blocks: &'a mut [BlockStatus],
+    x0: &[f64],
+) -> Result<Iekf<'a, f64, HostModel<f64>>, FilterError> {
+    Iekf::new(HostModel::from_loaded(m), dims, config(), buf, blocks, x0)
+}
+
+/// The state at the motion's first sample: its pose and torque, at rest.
+fn rest_start(mo: &Motion, n: usize) -> Vec<f64> {
+    mo.q[0]
+        .iter()
+        .copied()
+        .chain(vec![0.0; n])
+        .chain(mo.tau[0].iter().copied())
+        .collect()
+}
+
 /// What a run over a motion gave.
 struct Run {
     /// Angle RMSD after the first 50 samples, deg.
@@ -113,27 +135,13 @@ fn run_with(
     let dims = dims_of(m, false, false);
     let mut buf = vec![0.0; dims.buffer_len()];
     let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
-    let x0: Vec<f64> = mo.q[0]
-        .iter()
-        .copied()
-        .chain(vec![0.0; n])
-        .chain(mo.tau[0].iter().copied())
-        .collect();
-    let mut x0 = x0;
+    let mut x0 = rest_start(mo, n);
     // true initial velocity is not zero: start from truth velocity to keep the test short
     let w: Vec<f64> = (0..n)
         .map(|j| 2.0 * std::f64::consts::PI * (0.4 + 0.15 * j as f64) * 0.4 / (1.0 + j as f64))
         .collect();
     x0[n..2 * n].copy_from_slice(&w);
-    let mut f = Iekf::new(
-        HostModel::<f64>::from_loaded(m),
-        dims,
-        config(),
-        &mut buf,
-        &mut blocks,
-        &x0,
-    )
-    .unwrap();
+    let mut f = filter(m, dims, &mut buf, &mut blocks, &x0).unwrap();
     let mut err2 = 0.0;
     let mut cnt = 0;
     let mut flags = Vec::new();
@@ -183,6 +191,15 @@ fn faulted_run(edit: impl FnMut(usize, &mut f64, &mut Vec<[f64; 3]>, &mut Vec<[f
     let m = model();
     let mo = motion(&m, 600, 0.01);
     run_with(&m, &mo, edit)
+}
+
+/// [`faulted_run`] with `fault` applied to the first accelerometer's reading in `samples`.
+fn first_acc_fault(samples: std::ops::Range<usize>, fault: impl Fn(&mut [f64; 3])) -> Run {
+    faulted_run(|k, _, _, a| {
+        if samples.contains(&k) {
+            fault(&mut a[0]);
+        }
+    })
 }
 
 #[test]
@@ -235,26 +252,20 @@ fn imu_dropout_and_return() {
 
 #[test]
 fn saturated_accelerometer_is_skipped() {
+    // pinned at the configured 40 m/s^2 range
     let Run {
         rmsd, counters: c, ..
-    } = faulted_run(|k, _, _, a| {
-        if (300..320).contains(&k) {
-            a[0] = [40.0, -40.0, 40.0]; // pinned at the configured 40 m/s^2 range
-        }
-    });
+    } = first_acc_fault(300..320, |a| *a = [40.0, -40.0, 40.0]);
     assert_eq!(c.skipped_blocks, 20);
     assert!(rmsd < 0.3, "RMSD with saturation {rmsd:.3} deg");
 }
 
 #[test]
 fn impact_spike_is_gated() {
+    // an impact inside the range: gate, not saturation
     let Run {
         rmsd, counters: c, ..
-    } = faulted_run(|k, _, _, a| {
-        if k == 400 {
-            a[0][0] += 15.0; // an impact inside the range: gate, not saturation
-        }
-    });
+    } = first_acc_fault(400..401, |a| a[0] += 15.0);
     assert!(c.rejected_blocks >= 1, "spike rejected by the gate: {c:?}");
     assert!(rmsd < 0.3, "RMSD with a spike {rmsd:.3} deg");
 }
@@ -332,35 +343,13 @@ fn wrong_dimensions_are_errors_not_panics() {
     let mut small = vec![0.0; dims.buffer_len() - 1];
     let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let x0 = vec![0.0; 3 * n];
-    let r = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
-        dims,
-        config(),
-        &mut small,
-        &mut blocks,
-        &x0,
-    );
+    let r = filter(&m, dims, &mut small, &mut blocks, &x0);
     assert!(matches!(r, Err(FilterError::Storage { .. })));
     let mut buf = vec![0.0; dims.buffer_len()];
     let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
-    let r = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
-        dims,
-        config(),
-        &mut buf,
-        &mut blocks,
-        &x0[..n],
-    );
+    let r = filter(&m, dims, &mut buf, &mut blocks, &x0[..n]);
     assert!(matches!(r, Err(FilterError::BadInitialState)));
-    let mut f = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
-        dims,
-        config(),
-        &mut buf,
-        &mut blocks,
-        &x0,
-    )
-    .unwrap();
+    let mut f = filter(&m, dims, &mut buf, &mut blocks, &x0).unwrap();
     let g = vec![[0.0; 3]; m.imus.len() + 1];
     let r = f.step(
         0.0,
@@ -392,23 +381,10 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
     let nx = dims.state_len();
     let ro = dims.rotation_offset();
     let mo = motion(&m, 200, 0.01);
-    let x0: Vec<f64> = mo.q[0]
-        .iter()
-        .copied()
-        .chain(vec![0.0; n])
-        .chain(mo.tau[0].iter().copied())
-        .collect();
+    let x0 = rest_start(&mo, n);
     let mut buf = vec![0.0; dims.buffer_len()];
     let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
-    let mut f = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
-        dims,
-        config(),
-        &mut buf,
-        &mut blocks,
-        &x0,
-    )
-    .unwrap();
+    let mut f = filter(&m, dims, &mut buf, &mut blocks, &x0).unwrap();
     // pin the direction u of IMU 0 to 1% of the prior std
     let u = Vec3([0.6, 0.0, 0.8]);
     let (s, sp) = (0.1f64, 0.001f64);
@@ -470,13 +446,12 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
         }
         .buffer_len()
     ];
-    let mut g = Iekf::new(
-        HostModel::<f64>::from_loaded(&m),
+    let mut g = filter(
+        &m,
         FilterDims {
             imu_rotation: false,
             ..dims
         },
-        config(),
         &mut plain,
         &mut plain_blocks,
         &x0,

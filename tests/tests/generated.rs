@@ -5,9 +5,9 @@
 
 use dynamocap_codegen::{load_model_dir, DerivativeBuffers, HostModel, LoadOptions};
 use dynamocap_estimator::{DynamicsError, DynamicsModel};
+use dynamocap_tests::assert_close;
 #[allow(unused_imports)]
 use dynamocap_tests::check_reference;
-use dynamocap_tests::close_rel;
 use std::path::PathBuf;
 
 #[cfg(shared_models)]
@@ -29,50 +29,43 @@ fn shared_or_skip(test: &str) -> Option<PathBuf> {
     None
 }
 
-#[test]
-fn generated_matches_reference_test_arm3() {
-    let Some(_shared) = shared_or_skip("generated_matches_reference_test_arm3") else {
-        return;
+/// A test of the code generated for the ../shared model `$module::$ty` against its Pinocchio
+/// reference values `$reference` (the module exists only when the build script found
+/// ../shared, hence the `cfg`).
+macro_rules! generated_matches_reference {
+    ($test:ident, $module:ident::$ty:ident, $reference:literal) => {
+        #[test]
+        fn $test() {
+            let Some(_shared) = shared_or_skip(stringify!($test)) else {
+                return;
+            };
+            #[cfg(shared_models)]
+            check_reference(
+                &mut $module::$ty,
+                &$module::JOINT_NAMES,
+                &_shared,
+                $reference,
+                Some(|q, qd, t, o| $module::$ty.forward_dynamics_derivatives(q, qd, t, o)),
+            );
+        }
     };
-    #[cfg(shared_models)]
-    check_reference(
-        &mut test_arm3::TestArm3,
-        &test_arm3::JOINT_NAMES,
-        &_shared,
-        "ref_test_arm3.json",
-        Some(|q, qd, t, o| test_arm3::TestArm3.forward_dynamics_derivatives(q, qd, t, o)),
-    );
 }
 
-#[test]
-fn generated_matches_reference_kuka_iiwa7() {
-    let Some(_shared) = shared_or_skip("generated_matches_reference_kuka_iiwa7") else {
-        return;
-    };
-    #[cfg(shared_models)]
-    check_reference(
-        &mut kuka_iiwa7::KukaIiwa7,
-        &kuka_iiwa7::JOINT_NAMES,
-        &_shared,
-        "ref_kuka_iiwa7.json",
-        Some(|q, qd, t, o| kuka_iiwa7::KukaIiwa7.forward_dynamics_derivatives(q, qd, t, o)),
-    );
-}
-
-#[test]
-fn generated_matches_reference_pendulum3() {
-    let Some(_shared) = shared_or_skip("generated_matches_reference_pendulum3") else {
-        return;
-    };
-    #[cfg(shared_models)]
-    check_reference(
-        &mut pendulum3::Pendulum3,
-        &pendulum3::JOINT_NAMES,
-        &_shared,
-        "ref_pendulum3.json",
-        Some(|q, qd, t, o| pendulum3::Pendulum3.forward_dynamics_derivatives(q, qd, t, o)),
-    );
-}
+generated_matches_reference!(
+    generated_matches_reference_test_arm3,
+    test_arm3::TestArm3,
+    "ref_test_arm3.json"
+);
+generated_matches_reference!(
+    generated_matches_reference_kuka_iiwa7,
+    kuka_iiwa7::KukaIiwa7,
+    "ref_kuka_iiwa7.json"
+);
+generated_matches_reference!(
+    generated_matches_reference_pendulum3,
+    pendulum3::Pendulum3,
+    "ref_pendulum3.json"
+);
 
 /// Deterministic pseudo-random numbers in [-1, 1).
 struct Lcg(u64);
@@ -158,7 +151,7 @@ fn check_shipped<M: DynamicsModel<f64> + DynamicsModel<f32>>(name: &str, generat
         let a = all_outputs(generated, &q, &qd, &tau);
         let b = all_outputs(&mut generic, &q, &qd, &tau);
         for (w, (x, y)) in what.iter().zip(a.iter().zip(&b)) {
-            close_rel(&format!("{name} sample {k} {w}"), x, y, 1e-10);
+            assert_close(&format!("{name} sample {k} {w}"), x, y, 1e-10);
         }
         // f32 instantiation of the same generated code: close to f64
         let q32: Vec<f32> = q.iter().map(|v| *v as f32).collect();
@@ -167,7 +160,7 @@ fn check_shipped<M: DynamicsModel<f64> + DynamicsModel<f32>>(name: &str, generat
         let mut qdd32 = vec![0f32; n];
         DynamicsModel::<f32>::forward_dynamics(generated, &q32, &qd32, &tau32, &mut qdd32).unwrap();
         let qdd64: Vec<f64> = qdd32.iter().map(|v| *v as f64).collect();
-        close_rel(&format!("{name} sample {k} f32 qdd"), &qdd64, &a[2], 2e-3);
+        assert_close(&format!("{name} sample {k} f32 qdd"), &qdd64, &a[2], 2e-3);
     }
 }
 

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::io::CSV_LINE_LIMIT;
-use crate::testing::{shared_dir, write};
+use crate::testing::{assert_mentions, shared_dir, write};
 
 fn read_str(text: &str) -> (tempfile::TempDir, Result<Trial, TrialError>) {
     let dir = tempfile::tempdir().unwrap();
@@ -13,15 +13,17 @@ fn read_str(text: &str) -> (tempfile::TempDir, Result<Trial, TrialError>) {
 
 /// The error reading `text`, checked to be a `kind` at `line`:`column`.
 fn err_at(text: &str, kind: ErrorKind, line: usize, column: usize) -> TrialError {
-    let e = err_of(text);
-    assert_eq!(e.kind, kind, "{e}");
+    let e = err_of(text, kind);
     assert_eq!((e.line, e.column), (Some(line), Some(column)), "{e}");
     e
 }
 
-fn err_of(text: &str) -> TrialError {
+/// The error reading `text`, checked to be a `kind`.
+fn err_of(text: &str, kind: ErrorKind) -> TrialError {
     let (_d, r) = read_str(text);
-    r.expect_err("expected an error")
+    let e = r.expect_err("expected an error");
+    assert_eq!(e.kind, kind, "{e}");
+    e
 }
 
 const GOOD: &str = "t,imu_1.gyr_x,imu_1.gyr_y,imu_1.gyr_z,imu_1.acc_x,imu_1.acc_y,imu_1.acc_z,j1.q,j1.qd,j1.tau,m.x,m.y,m.z,free_swing,extra\n\
@@ -94,18 +96,17 @@ fn devices_directories_cr_only_and_long_lines_are_refused_naming_the_problem() {
     let e = Trial::read(d.path()).unwrap_err();
     assert!(e.to_string().contains("directory"), "{e}");
     // CR-only line ends: the whole file is one line with carriage returns in it
-    let e = err_of("t,a\r0,1\r0.01,2\r");
-    assert_eq!(e.kind, ErrorKind::CrLineEnds, "{e}");
+    let e = err_of("t,a\r0,1\r0.01,2\r", ErrorKind::CrLineEnds);
     assert_eq!(e.line, Some(1));
     assert!(e.to_string().contains("CR-only"), "{e}");
     // also when the first line is fine and the rest is CR-only
-    let e = err_of("t,a\n0,1\r0.01,2\r");
-    assert_eq!((e.kind, e.line), (ErrorKind::CrLineEnds, Some(2)), "{e}");
+    let e = err_of("t,a\n0,1\r0.01,2\r", ErrorKind::CrLineEnds);
+    assert_eq!(e.line, Some(2), "{e}");
     // CRLF stays fine
     assert_eq!(read_str("t,a\r\n0,1\r\n").1.unwrap().len(), 1);
     let long = format!("t,a\n0,{}\n", "1".repeat(CSV_LINE_LIMIT as usize + 10));
-    let e = err_of(&long);
-    assert_eq!((e.kind, e.line), (ErrorKind::TooLarge, Some(2)), "{e}");
+    let e = err_of(&long, ErrorKind::TooLarge);
+    assert_eq!(e.line, Some(2), "{e}");
     assert!(e.to_string().contains("1 MiB"), "{e}");
 }
 
@@ -129,10 +130,9 @@ fn a_pipe_is_read_up_to_the_limit() {
 
 #[test]
 fn error_empty_and_header_only() {
-    assert_eq!(err_of("").kind, ErrorKind::EmptyFile);
-    assert_eq!(err_of("\n\n").kind, ErrorKind::EmptyFile);
-    let e = err_of("t,a\n");
-    assert_eq!(e.kind, ErrorKind::NoRows);
+    err_of("", ErrorKind::EmptyFile);
+    err_of("\n\n", ErrorKind::EmptyFile);
+    let e = err_of("t,a\n", ErrorKind::NoRows);
     assert!(
         e.to_string()
             .ends_with("trial.csv: header only: no data rows"),
@@ -142,8 +142,7 @@ fn error_empty_and_header_only() {
 
 #[test]
 fn error_missing_t() {
-    let e = err_of("time,a\n0,1\n");
-    assert_eq!(e.kind, ErrorKind::MissingTimeColumn);
+    let e = err_of("time,a\n0,1\n", ErrorKind::MissingTimeColumn);
     assert_eq!(e.line, Some(1));
 }
 
@@ -156,21 +155,20 @@ fn error_duplicate_and_empty_names() {
             .ends_with(":1:4: column 4 \"a\": duplicate column name (also column 2)"),
         "{e}"
     );
-    let e = err_of("t,a,\n0,1,2\n");
-    assert_eq!(e.kind, ErrorKind::EmptyColumnName);
-    assert_eq!(e.column, Some(3));
+    err_at("t,a,\n0,1,2\n", ErrorKind::EmptyColumnName, 1, 3);
 }
 
 #[test]
 fn error_truncated_row() {
     let e = err_at("t,a,b\n0,1,2\n0.1,1\n", ErrorKind::TruncatedRow, 3, 3);
     assert_eq!(e.column_name.as_deref(), Some("b"));
-    let s = e.to_string();
-    assert!(
-        s.contains("trial.csv:3:3: truncated row: 2 cells, the header has 3"),
-        "{s}"
+    assert_mentions(
+        &e,
+        &[
+            "trial.csv:3:3: truncated row: 2 cells, the header has 3",
+            "\"b\"",
+        ],
     );
-    assert!(s.contains("\"b\""), "{s}");
 }
 
 #[test]
@@ -188,8 +186,7 @@ fn error_non_numeric() {
         e.to_string().rsplit_once("trial.csv").unwrap().1,
         ":3:3: column 3 \"b\": non-numeric cell \"abc\""
     );
-    let e = err_of("t,a\n0,\"1\"\n");
-    assert_eq!(e.kind, ErrorKind::NonNumeric);
+    let e = err_of("t,a\n0,\"1\"\n", ErrorKind::NonNumeric);
     assert!(e.message.contains("\"\\\"1\\\"\""), "{}", e.message);
 }
 
@@ -227,12 +224,13 @@ fn time_problems_listed_not_fatal() {
     let e = tr.require_monotonic_time().unwrap_err();
     assert_eq!(e.kind, ErrorKind::NonMonotonicTime);
     assert_eq!((e.line, e.column), (Some(5), Some(1)));
-    let s = e.to_string();
-    assert!(
-        s.contains(":5:1: column 1 \"t\": repeated time stamp"),
-        "{s}"
+    assert_mentions(
+        &e,
+        &[
+            ":5:1: column 1 \"t\": repeated time stamp",
+            "on line 3 (2 such time stamps in all)",
+        ],
     );
-    assert!(s.contains("on line 3 (2 such time stamps in all)"), "{s}");
 }
 
 #[test]
@@ -333,11 +331,18 @@ fn from_columns_errors() {
     assert_eq!(e.kind, ErrorKind::InfiniteValue);
 }
 
+/// `../shared` and its trial `rel`, read; `None` (a visible skip) without `../shared`.
+fn shared_trial(rel: &str) -> Option<(std::path::PathBuf, Trial)> {
+    let shared = shared_dir()?;
+    let tr = Trial::read(shared.join(rel)).unwrap();
+    Some((shared, tr))
+}
+
 #[test]
 fn real_kuka_trial() {
-    let Some(shared) = shared_dir() else { return };
-    let p = shared.join("data/kuka_iiwa7/trial_1.csv");
-    let tr = Trial::read(&p).unwrap();
+    let Some((_, tr)) = shared_trial("data/kuka_iiwa7/trial_1.csv") else {
+        return;
+    };
     assert_eq!(tr.len(), 5541);
     assert!((tr.t()[5540] - 55.4).abs() < 1e-9);
     let names: Vec<String> = (1..=6).map(|k| format!("imu_{k}")).collect();
@@ -359,9 +364,9 @@ fn real_kuka_trial() {
 
 #[test]
 fn real_pendulum_trial() {
-    let Some(shared) = shared_dir() else { return };
-    let p = shared.join("data/pendulum3/trial_1.csv");
-    let tr = Trial::read(&p).unwrap();
+    let Some((shared, tr)) = shared_trial("data/pendulum3/trial_1.csv") else {
+        return;
+    };
     assert_eq!(tr.len(), 1023);
     assert_eq!(
         tr.imu_names(),
