@@ -609,3 +609,43 @@ fn errors_are_values_never_panics_on_garbage() {
         let _ = load(&toml(""), &base.replace(from, to));
     }
 }
+
+// ---------------------------------------------------------------- magnitudes
+
+/// Found by the model-loader fuzz target: a finite but absurd number (here gravity 1e300
+/// m/s^2) loaded, and the f32 forward dynamics at rest was NaN. Every number of a model is
+/// bounded ([`dynamocap_codegen::load::MAX_GRAVITY`] and the rest), with a message naming
+/// the element.
+#[test]
+fn absurd_magnitudes_are_rejected_naming_the_element() {
+    assert_toml_rejected(
+        "urdf = \"model.urdf\"\ngravity = [1e300, -9.81, 0.0]\n",
+        &["model.toml", "gravity", "1e300", "f32"],
+    );
+    assert_toml_rejected(
+        &toml("[[imu]]\nname = \"imu_x\"\nlink = \"l2\"\nxyz = [0.0, 1e9, 0.0]\nrpy = [0, 0, 0]"),
+        &["model.toml", "sensor \"imu_x\" on link \"l2\"", "position"],
+    );
+    let heavy = robot_of(&[
+        body("base"),
+        link("l1", Some((1e300, [0.1, 0.0, 0.0], [0.01, 0.02, 0.025]))),
+        rev("j1", "base", "l1", [0.0, 0.0, 1.0]),
+    ]);
+    assert_mentions(
+        &load_err(&toml(""), &heavy),
+        &["model.urdf", "joint \"j1\" (link \"l1\"): mass", "1e300"],
+    );
+    let far = robot_of(&[
+        body("base"),
+        body("l1"),
+        rev_at("j1", "base", "l1", [5e3, 0.0, 0.0], [0.0, 0.0, 1.0]),
+    ]);
+    assert_mentions(&load_err(&toml(""), &far), &["joint \"j1\"", "origin"]);
+    // the bounds leave room for any real mechanism: a 100 t body 50 m out loads
+    let big = robot_of(&[
+        body("base"),
+        link("l1", Some((1e5, [50.0, 0.0, 0.0], [1e6, 1e6, 1e6]))),
+        rev_at("j1", "base", "l1", [100.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+    ]);
+    load(&toml(""), &big).unwrap();
+}

@@ -6,12 +6,14 @@
 //! that carries it.
 //!
 //! The steps, each in its own module: `tree` (names, root, `[locked]`, the walk and the
-//! inertia lumping, with `inertia`), `sensors` (placing the IMUs and markers) and
-//! `degenerate` (the regularity of the mass matrix); `error` holds [`LoadError`].
+//! inertia lumping, with `inertia`), `sensors` (placing the IMUs and markers),
+//! `magnitude` (every number within what the f32 estimator carries) and `degenerate` (the
+//! regularity of the mass matrix); `error` holds [`LoadError`].
 
 mod degenerate;
 mod error;
 mod inertia;
+mod magnitude;
 mod model_toml;
 mod sensors;
 mod tree;
@@ -19,6 +21,7 @@ mod tree;
 pub use crate::model::{JointInfo, LoadedModel, SensorInfo};
 pub use error::{LoadError, LoadErrorKind};
 pub use inertia::symmetric_eigenvalues;
+pub use magnitude::{MAX_GRAVITY, MAX_INERTIA, MAX_LENGTH, MAX_MASS};
 
 use crate::files::{read_text_capped, MODEL_TOML_LIMIT, URDF_LIMIT};
 use error::{err, vec3, warn};
@@ -109,6 +112,7 @@ fn load_from_strings(
         gravity,
         warnings,
     };
+    magnitude::check_magnitudes(&model, toml_path, urdf_path)?;
     if let Err(e) = degenerate::check_degenerate(&model, urdf_path) {
         // a mass matrix that is not positive definite because of a negative inertia: say so
         let bad_inertia = model
