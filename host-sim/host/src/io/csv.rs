@@ -93,6 +93,9 @@ pub(crate) fn check_header_names(
     what: &str,
     empty_where: &str,
 ) -> Result<(), TrialError> {
+    // first column of each name: a linear pass (a 1 MiB header holds 100,000 names, which a
+    // search of the earlier names for each took 20 s over)
+    let mut first = std::collections::HashMap::with_capacity(names.len());
     for (i, name) in names.iter().enumerate() {
         if name.is_empty() {
             return Err(TrialError::at_cell(
@@ -103,7 +106,7 @@ pub(crate) fn check_header_names(
                 format!("column {}: empty {what}{empty_where}", i + 1),
             ));
         }
-        if let Some(first) = names[..i].iter().position(|c| c == name) {
+        if let Some(&first) = first.get(name.as_str()) {
             return Err(TrialError::at_cell(
                 ErrorKind::DuplicateColumn,
                 path,
@@ -116,6 +119,7 @@ pub(crate) fn check_header_names(
                 ),
             ));
         }
+        first.insert(name.as_str(), i);
     }
     Ok(())
 }
@@ -251,7 +255,10 @@ pub(crate) fn read_csv_table(path: &Path, allow_infinite: bool) -> Result<CsvTab
         .at_line(header_no));
     };
 
-    let mut data: Vec<Vec<f64>> = (0..ncols).map(|_| Vec::with_capacity(4096)).collect();
+    // room for 4096 rows, or 1 Mi values in all on a wide table (100,000 columns reserved
+    // 3 GiB before)
+    let rows = ((1usize << 20) / ncols).clamp(1, 4096);
+    let mut data: Vec<Vec<f64>> = (0..ncols).map(|_| Vec::with_capacity(rows)).collect();
     let mut nan_counts = vec![0usize; ncols];
     let mut row_lines: Vec<usize> = Vec::with_capacity(4096);
 
@@ -445,6 +452,30 @@ mod tests {
         push_exact(&mut s, f64::NAN);
         assert_eq!(s, "NaN");
         assert!(parse_cell(&s).unwrap().is_nan());
+    }
+
+    /// Found by reasoning over the CSV fuzz target's inputs (its cases are too short to
+    /// show it): a header of 100,000 names, which the line limit allows, took 20 s in the
+    /// duplicate check (each name compared with every earlier one). Now a linear pass.
+    #[test]
+    fn a_wide_header_is_checked_in_linear_time() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("wide.csv");
+        let n = 100_000;
+        let mut names: Vec<String> = (0..n).map(|i| format!("c{i:06}")).collect();
+        names[0] = "t".into();
+        let row = vec!["0"; n].join(",");
+        std::fs::write(&p, format!("{}\n{row}\n", names.join(","))).unwrap();
+        let start = std::time::Instant::now();
+        let table = read_csv_table(&p, false).unwrap();
+        assert_eq!(table.columns.len(), n);
+        names[n - 1] = "c000007".into();
+        std::fs::write(&p, format!("{}\n{row}\n", names.join(","))).unwrap();
+        let e = read_csv_table(&p, false).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::DuplicateColumn);
+        assert!(e.message.contains("also column 8"), "{}", e.message);
+        let s = start.elapsed().as_secs_f64();
+        assert!(s < 5.0, "two reads of a 100,000-column file took {s:.1} s");
     }
 
     #[test]
