@@ -117,7 +117,8 @@ fn fuzz_trial_csv() {
                 prop_assert!(col.iter().all(|v| !v.is_infinite()));
                 let nans = col.iter().filter(|v| v.is_nan()).count();
                 prop_assert_eq!(trial.nan_count(name), Some(nans));
-                prop_assert_eq!(trial.column(name), Some(&col[..]));
+                // the column by name is this one (compared by address: NaN != NaN)
+                prop_assert_eq!(trial.column(name).map(|c| c.as_ptr()), Some(col.as_ptr()));
             }
             for p in trial.check_time() {
                 prop_assert!(p.line > p.prev_line);
