@@ -66,7 +66,7 @@ pub fn fuzz<S: Strategy>(
             ..Config::default()
         };
         let rng = TestRng::from_seed(RngAlgorithm::ChaCha, &key);
-        let r = TestRunner::new_with_rng(config, rng).run(&strategy, &timed);
+        let r = TestRunner::new_with_rng(config, rng).run(&strategy, timed);
         seed += 1;
         if r.is_err() || start.elapsed().as_secs_f64() >= seconds {
             break r;

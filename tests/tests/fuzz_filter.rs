@@ -232,7 +232,7 @@ fn run<R: Real>(
         .map_err(|e| TestCaseError::fail(e.to_string()))?;
     if o.limits {
         for j in 0..n {
-            f.set_joint_limits(j, R::from_f64(-3.14159), R::from_f64(3.14159));
+            f.set_joint_limits(j, R::from_f64(-3.0), R::from_f64(3.0));
         }
     }
     let (ni, nm) = (m.imus.len(), m.markers.len());

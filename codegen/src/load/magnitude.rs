@@ -28,6 +28,11 @@ fn max_abs<'a>(v: impl IntoIterator<Item = &'a f64>) -> f64 {
     })
 }
 
+/// Over `max`, or NaN.
+fn beyond(v: f64, max: f64) -> bool {
+    v.is_nan() || v > max
+}
+
 fn norm(v: &Vec3<f64>) -> f64 {
     max_abs(&v.0)
 }
@@ -53,7 +58,7 @@ pub(super) fn check_magnitudes(
         ))
     };
     let g = norm(&Vec3(model.gravity));
-    if !(g <= MAX_GRAVITY) {
+    if beyond(g, MAX_GRAVITY) {
         return bad(toml, "gravity".into(), g, MAX_GRAVITY, "m/s^2");
     }
     for (j, info) in model.joints.iter().zip(&model.joint_info) {
@@ -65,7 +70,7 @@ pub(super) fn check_magnitudes(
             ("inertia", max_entry(&j.inertia_com), MAX_INERTIA, "kg m^2"),
         ];
         for (what, v, max, unit) in checks {
-            if !(v <= max) {
+            if beyond(v, max) {
                 return bad(urdf, format!("{body}: {what}"), v, max, unit);
             }
         }
@@ -79,7 +84,7 @@ pub(super) fn check_magnitudes(
         .iter()
         .zip(model.markers.iter().map(|m| &m.r_link_marker));
     for (info, r) in imus.chain(markers) {
-        if !(norm(r) <= MAX_LENGTH) {
+        if beyond(norm(r), MAX_LENGTH) {
             let what = format!(
                 "sensor \"{}\" on link \"{}\": position",
                 info.name, info.link
