@@ -20,6 +20,7 @@ pub mod init;
 pub mod inputs;
 pub mod io;
 pub mod jobs;
+pub mod limits;
 pub mod observer;
 pub mod pipeline;
 pub mod reference_numbers;

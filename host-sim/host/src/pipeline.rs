@@ -634,7 +634,11 @@ fn run_generic<R: Real>(
     }
     let cols = TrialColumns::resolve(model, trial, cfg)?;
     let hold = held_out_blocks(model, &opts.hold_out)?;
+    // what the filter cannot estimate is refused before the run (crate::limits)
+    crate::limits::check_state_len(&crate::setup::filter_dims(model, cfg))?;
     let mut setup = FilterSetup::new(model, trial, cfg, opts.q0.as_deref())?;
+    let eps = R::EPSILON.to_f64();
+    crate::limits::check_mass_matrix(model, setup.q0(), eps, core::any::type_name::<R>())?;
     setup.config.record_transition = record.is_some();
     let dims = setup.dims;
     let mut storage = vec![R::from_f64(0.0); dims.buffer_len()];
