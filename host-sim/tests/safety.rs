@@ -392,3 +392,40 @@ fn decode_loses_only_the_bad_frames_and_says_what_it_dropped() {
         &["no valid frame"],
     );
 }
+
+/// A model the filter cannot estimate in the asked arithmetic is refused before the run,
+/// naming the limit: a 48-joint chain in f32 (its mass matrix too ill-conditioned), while the
+/// same model and trial run in f64.
+#[test]
+fn run_refuses_a_model_beyond_what_the_precision_resolves() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("chain48");
+    dynamocap_host::testing::write_chain_model(&model, 48);
+    let trial = dir.path().join("trial.csv");
+    ok(&run(&[
+        "simulate",
+        "--model-dir",
+        s(&model),
+        "--motion",
+        "walk",
+        "--release-pose",
+        &vec!["0"; 48].join(","),
+        "--torque-walk-accel",
+        "0.1",
+        "--duration",
+        "0.1",
+        "--out",
+        s(&trial),
+    ]));
+    let mut args = run_args(&model, &trial, &["--precision", "f32"]);
+    refused(
+        &run(&args),
+        &[
+            "too ill-conditioned for f32",
+            "joint \"j48\"",
+            "--precision f64",
+        ],
+    );
+    args.truncate(args.len() - 2);
+    ok(&run(&args));
+}

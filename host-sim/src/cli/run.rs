@@ -27,9 +27,9 @@ the row, treated as missing measurements), and with filter.block_nis the normali
 squared of each measurement block, `<imu>.gyro.nis`, `<imu>.acc.nis`, .., and the natural log
 of its innovation covariance's determinant, `<imu>.gyro.log_det_s`, .. (NaN where the block was
 not used; a block's log-likelihood is -(nis + log_det_s + size ln 2 pi) / 2). --mot also writes
-the torques next to it as .sto. Refused before the run (exit 2): an output that is one of the
-inputs (the trial, the configuration, model.toml, the URDF; also through a symlink or hard
-link) or another output (--out est.sto with --mot est.mot).
+the torques next to it as .sto. Refused before the run (exit 2): an output that is an input (trial,
+configuration, model.toml, URDF; also via a symlink or hard link) or another output (--out est.sto
+with --mot est.mot); a state over 512 values or a mass matrix too ill-conditioned for --precision.
 
 --format json prints {\"rmsd\": {\"<joint>\": {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..},
 \"steps\", \"seconds\" (wall-clock time in the filter), \"realtime_factor\" (trial duration /
@@ -82,7 +82,7 @@ pub struct RunArgs {
     /// Plot estimates (and ground truth) to a .png or .svg.
     #[arg(long, value_name = "FILE.png|.svg")]
     pub plot: Option<PathBuf>,
-    /// Arithmetic.
+    /// Arithmetic (f32 refuses a model whose mass matrix it cannot factor, e.g. a chain of 48 links).
     #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
     pub precision: PrecisionArg,
     /// Output format of the summary on stdout.
