@@ -75,7 +75,10 @@ impl FaultReport {
                 if !r.reported {
                     why.push("not reported in the summary".to_string());
                 }
-                if !(r.after_deg <= r.bound_deg) {
+                if r.after_deg
+                    .partial_cmp(&r.bound_deg)
+                    .is_none_or(|o| o.is_gt())
+                {
                     why.push(format!(
                         "after {:.3} deg > bound {:.3} deg",
                         r.after_deg, r.bound_deg
