@@ -4,7 +4,7 @@
 //! prescribed (exact) motion, so it needs nothing from ../shared.
 
 use dynamocap_codegen::{load_from_text, HostModel, LoadedModel};
-use dynamocap_estimator::filter::{health, FilterCounters, FilterError};
+use dynamocap_estimator::filter::{health, FilterCounters, FilterError, MonitorConfig};
 use dynamocap_estimator::{
     BlockStatus, DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements,
 };
@@ -553,4 +553,40 @@ fn single_spike_costs_nothing_after_it() {
         d < 0.01,
         "{d:.4} deg from the clean run after a rejected spike"
     );
+}
+
+#[test]
+fn configuration_out_of_range_is_refused_naming_the_field() {
+    let m = model();
+    let n = m.dof();
+    let dims = dims_of(&m, false, false);
+    let x0 = vec![0.0; 3 * n];
+    let bad = |edit: &dyn Fn(&mut FilterConfig<f64>)| {
+        let mut c = config();
+        edit(&mut c);
+        let mut buf = vec![0.0; dims.buffer_len()];
+        let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
+        let r = Iekf::new(
+            HostModel::<f64>::from_loaded(&m),
+            dims,
+            c,
+            &mut buf,
+            &mut blocks,
+            &x0,
+        );
+        match r {
+            Err(FilterError::BadConfig(field)) => field,
+            Err(e) => panic!("{e}"),
+            Ok(_) => "accepted",
+        }
+    };
+    assert_eq!(bad(&|c| c.gyro_range = f64::NAN), "gyro_range");
+    assert_eq!(bad(&|c| c.gyro_std = 0.0), "gyro_std");
+    assert_eq!(bad(&|c| c.max_substep = f64::NAN), "max_substep");
+    assert_eq!(bad(&|c| c.max_substeps = 1_000_000), "max_substeps");
+    assert_eq!(bad(&|c| c.monitor.hold = -1.0), "monitor.hold");
+    assert_eq!(bad(&|c| c.process.tau = f64::INFINITY), "process.tau");
+    // a full scale of +inf means none; a margin of +inf never counts a limit
+    assert_eq!(bad(&|c| c.acc_range = f64::INFINITY), "accepted");
+    assert_eq!(bad(&|c| c.monitor = MonitorConfig::off()), "accepted");
 }

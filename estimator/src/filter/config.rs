@@ -394,6 +394,81 @@ impl<R: Real> MonitorConfig<R> {
 }
 
 impl<R: Real> FilterConfig<R> {
+    /// Checks every value's range (NaN is refused everywhere); the name of the first field
+    /// out of range. [`super::Iekf::new`] refuses such a configuration.
+    pub fn validate(&self) -> Result<(), &'static str> {
+        let zero = R::from_f64(0.0);
+        let pos = |v: R| v.is_finite() && v > zero;
+        let nonneg = |v: R| v.is_finite() && v >= zero;
+        // a "full scale" or margin of +inf means "none"; NaN is never allowed
+        let nonneg_or_inf = |v: R| v == v && v >= zero;
+        let p = &self.process;
+        let i = &self.initial;
+        let m = &self.monitor;
+        let checks: [(bool, &'static str); 44] = [
+            ((1..=50).contains(&self.max_iterations), "max_iterations"),
+            (nonneg(self.convergence), "convergence"),
+            (pos(self.gyro_std), "gyro_std"),
+            (pos(self.acc_std), "acc_std"),
+            (pos(self.marker_std), "marker_std"),
+            (pos(self.encoder_std), "encoder_std"),
+            (pos(self.zero_torque_std), "zero_torque_std"),
+            (nonneg(p.q), "process.q"),
+            (nonneg(p.qd), "process.qd"),
+            (nonneg(p.tau), "process.tau"),
+            (nonneg(p.gyro_bias), "process.gyro_bias"),
+            (nonneg(p.imu_rotation), "process.imu_rotation"),
+            (nonneg(p.torque_rate), "process.torque_rate"),
+            (nonneg(p.acc_bias), "process.acc_bias"),
+            (nonneg(p.tau_accel), "process.tau_accel"),
+            (nonneg(p.tau_jerk), "process.tau_jerk"),
+            (nonneg(p.tau_pose), "process.tau_pose"),
+            (nonneg(p.tau_pose_rate), "process.tau_pose_rate"),
+            (pos(i.q), "initial.q"),
+            (pos(i.qd), "initial.qd"),
+            (pos(i.tau), "initial.tau"),
+            (pos(i.gyro_bias), "initial.gyro_bias"),
+            (pos(i.imu_rotation), "initial.imu_rotation"),
+            (pos(i.torque_rate), "initial.torque_rate"),
+            (pos(i.acc_bias), "initial.acc_bias"),
+            (nonneg(self.gate_chi2_3), "gate_chi2_3"),
+            (nonneg(self.gate_chi2_1), "gate_chi2_1"),
+            (nonneg_or_inf(self.gyro_range), "gyro_range"),
+            (nonneg_or_inf(self.acc_range), "acc_range"),
+            (pos(self.max_substep), "max_substep"),
+            ((1..=1000).contains(&self.max_substeps), "max_substeps"),
+            (pos(self.variance_floor), "variance_floor"),
+            (
+                nonneg(self.adaptive_noise) && self.adaptive_noise <= R::from_f64(1.0),
+                "adaptive_noise",
+            ),
+            (nonneg(m.hold), "monitor.hold"),
+            (pos(m.lost_q_std), "monitor.lost_q_std"),
+            (nonneg(m.lost_accel), "monitor.lost_accel"),
+            (pos(m.lost_qd_std), "monitor.lost_qd_std"),
+            (pos(m.lost_tau_std), "monitor.lost_tau_std"),
+            (
+                (1..=50).contains(&m.reacquire_iterations),
+                "monitor.reacquire_iterations",
+            ),
+            (
+                nonneg(m.stuck_sigma) && nonneg(m.gate_ratio),
+                "monitor.stuck_sigma/gate_ratio",
+            ),
+            (m.window >= 1, "monitor.window"),
+            (
+                nonneg(m.diverged_rejection) && m.diverged_rejection <= R::from_f64(1.0),
+                "monitor.diverged_rejection",
+            ),
+            (nonneg(m.max_speed), "monitor.max_speed"),
+            (nonneg_or_inf(m.limit_margin), "monitor.limit_margin"),
+        ];
+        match checks.iter().find(|(ok, _)| !ok) {
+            Some((_, name)) => Err(name),
+            None => Ok(()),
+        }
+    }
+
     /// A reasonable starting point for an IMU-only system at 100 Hz.
     pub fn default_imu() -> Self {
         let f = R::from_f64;

@@ -135,6 +135,9 @@ pub enum FilterError {
     },
     /// An initial state that is not finite or has the wrong length.
     BadInitialState,
+    /// A configuration value out of range or NaN (the field, see
+    /// [`crate::filter::FilterConfig::validate`]).
+    BadConfig(&'static str),
 }
 
 impl core::fmt::Display for FilterError {
@@ -159,6 +162,9 @@ impl core::fmt::Display for FilterError {
             }
             FilterError::BadInitialState => {
                 write!(f, "initial state has the wrong length or is not finite")
+            }
+            FilterError::BadConfig(field) => {
+                write!(f, "filter configuration: {field} is out of range or NaN")
             }
         }
     }

@@ -164,6 +164,7 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         blocks: &'a mut [BlockStatus],
         x0: &[R],
     ) -> Result<Self, FilterError> {
+        cfg.validate().map_err(FilterError::BadConfig)?;
         if model.dof() != dims.dof
             || model.imu_count() != dims.imus
             || model.marker_count() != dims.markers
@@ -333,9 +334,12 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         &self.cfg
     }
 
-    /// Changes the configuration (takes effect at the next step).
-    pub fn set_config(&mut self, cfg: FilterConfig<R>) {
+    /// Changes the configuration (takes effect at the next step); a configuration out of
+    /// range ([`FilterConfig::validate`]) is refused and the old one kept.
+    pub fn set_config(&mut self, cfg: FilterConfig<R>) -> Result<(), FilterError> {
+        cfg.validate().map_err(FilterError::BadConfig)?;
         self.cfg = cfg;
+        Ok(())
     }
 
     /// Totals so far.

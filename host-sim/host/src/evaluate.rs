@@ -11,6 +11,7 @@ use crate::inputs::{check_model_matches_trial, load_model, read_trial};
 use crate::io::Trial;
 use crate::observer::{Observer, Quiet};
 use crate::pipeline::{first_sample_pose, Precision, RunOptions};
+use crate::report::Events;
 use crate::score::{run_with_progress, RmsdSet};
 use dynamocap_codegen::LoadedModel;
 
@@ -54,6 +55,8 @@ pub struct Entry {
     /// Why this run failed (a trial that does not read or match the model, a calibration
     /// that stops): the other runs go on, and `evaluate` exits with status 2 at the end.
     pub error: Option<String>,
+    /// What the filter reported about the run (gaps, lost motion, rejected blocks, ...).
+    pub events: Option<crate::report::Events>,
 }
 
 impl Entry {
@@ -87,7 +90,14 @@ impl Entry {
             rmsd,
             gravity_tilt_deg,
             error,
+            events: None,
         }
+    }
+
+    /// The entry with the events of the run it scores.
+    pub fn with_events(mut self, events: Option<crate::report::Events>) -> Self {
+        self.events = events;
+        self
     }
 }
 
@@ -259,11 +269,15 @@ fn evaluate_trial(
     let mut entries = Vec::new();
     for set in measurement_sets(model, trial) {
         let cfg = config_for(base, set);
-        let given = run_with_progress(model, trial, &cfg, &opts, false, "", observer)
-            .map(|out| (RmsdSet::of(model, trial, &out), None));
-        entries.push(Entry::new(name, n, set, false, given, observer));
+        let mut events = None;
+        let given = run_with_progress(model, trial, &cfg, &opts, false, "", observer).map(|out| {
+            events = Some(Events::of(&out));
+            (RmsdSet::of(model, trial, &out), None)
+        });
+        entries.push(Entry::new(name, n, set, false, given, observer).with_events(events));
         if set == MeasurementSet::Imu {
             // the registration from this trial's IMU data, started at its first-sample pose
+            let mut cal_events = None;
             let mut calibrated = || {
                 let q0 = first_sample_pose(model, trial, &cfg);
                 let cal = crate::calibrate::calibrate(model, trial, &cfg, q0.as_deref())
@@ -278,10 +292,12 @@ fn evaluate_trial(
                     &mut *observer,
                 )?;
                 let tilt = cal.accepted_gravity().map(|g| g.tilt_deg);
+                cal_events = Some(Events::of(&out));
                 Ok((RmsdSet::of(model, trial, &out), tilt))
             };
             let calibrated = calibrated();
-            entries.push(Entry::new(name, n, set, true, calibrated, observer));
+            entries
+                .push(Entry::new(name, n, set, true, calibrated, observer).with_events(cal_events));
         }
     }
     entries

@@ -23,6 +23,7 @@ use crate::error::{Error, Result};
 use crate::io::{JointField, Trial};
 use crate::observer::Observer;
 use crate::pipeline::{RunOptions, RunOutput};
+pub use crate::report::Events;
 use crate::score::run_with_progress;
 use dynamocap_codegen::{HostModel, LoadedModel};
 use dynamocap_estimator::filter::health;
@@ -277,88 +278,29 @@ pub fn standard_faults(t0: f64, duration: f64, imus: &[String]) -> Vec<Fault> {
     v
 }
 
-/// What the run's summary reported, counted over the run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Events {
-    /// Sample intervals longer than `monitor.hold` (not integrated).
-    pub time_gaps: u64,
-    /// Times the motion was lost.
-    pub motion_lost: u64,
-    /// Re-acquisitions of the motion.
-    pub reacquisitions: u64,
-    /// Divergence episodes.
-    pub divergences: u64,
-    /// Blocks skipped (NaN, saturated, stuck).
-    pub skipped_blocks: u64,
-    /// Blocks rejected by the gate.
-    pub rejected_blocks: u64,
-    /// Stuck or dead episodes.
-    pub stuck_episodes: u64,
-    /// Steps whose time did not increase.
-    pub time_anomalies: u64,
-}
-
-impl Events {
-    /// The events of a run.
-    pub fn of(out: &RunOutput) -> Self {
-        let c = out.counters;
-        Events {
-            time_gaps: c.time_gaps,
-            motion_lost: c.motion_lost,
-            reacquisitions: c.reacquisitions,
-            divergences: c.divergences,
-            skipped_blocks: c.skipped_blocks,
-            rejected_blocks: c.rejected_blocks,
-            stuck_episodes: c.stuck_episodes,
-            time_anomalies: c.time_anomalies,
-        }
-    }
-
-    /// The events in words, e.g. `2 gaps, motion lost 1x, re-acquired 1x`; `none`.
-    pub fn words(&self) -> String {
-        let mut v = Vec::new();
-        let mut add = |n: u64, what: &str| {
-            if n > 0 {
-                v.push(format!("{what} {n}"));
-            }
-        };
-        add(self.time_gaps, "time gaps");
-        add(self.motion_lost, "motion lost");
-        add(self.reacquisitions, "re-acquired");
-        add(self.divergences, "diverged");
-        add(self.stuck_episodes, "stuck/dead episodes");
-        add(self.rejected_blocks, "rejected blocks");
-        add(self.skipped_blocks, "skipped blocks");
-        add(self.time_anomalies, "time anomalies");
-        if v.is_empty() {
-            "none".into()
-        } else {
-            v.join(", ")
-        }
-    }
-
-    /// Whether these events report `kind` (the clean run's counts subtracted): a blackout,
+impl FaultKind {
+    /// Whether `events` report this fault (the clean run's `clean` subtracted): a blackout,
     /// gap or jump as lost and re-acquired motion (a short NaN blackout may also show only
     /// as skipped blocks), a spike or scaled sensor as rejected blocks, a stuck or dead
     /// sensor as a stuck episode.
-    pub fn report(&self, clean: &Events, kind: &FaultKind) -> bool {
+    pub fn reported_by(&self, events: &Events, clean: &Events) -> bool {
         let more = |a: u64, b: u64| a > b;
-        match kind {
+        match self {
             FaultKind::BlackoutNan => {
-                more(self.skipped_blocks, clean.skipped_blocks)
-                    && (self.motion_lost == 0 || self.reacquisitions > 0)
+                more(events.skipped_blocks, clean.skipped_blocks)
+                    && (events.motion_lost == 0 || events.reacquisitions > 0)
             }
             FaultKind::BlackoutRows | FaultKind::TimeJump { .. } => {
-                self.time_gaps > clean.time_gaps && self.reacquisitions > clean.reacquisitions
+                events.time_gaps > clean.time_gaps && events.reacquisitions > clean.reacquisitions
             }
             FaultKind::GyroSpike { .. }
             | FaultKind::AccSpike { .. }
             | FaultKind::AccScale { .. } => {
-                more(self.rejected_blocks, clean.rejected_blocks)
-                    || more(self.skipped_blocks, clean.skipped_blocks)
+                more(events.rejected_blocks, clean.rejected_blocks)
+                    || more(events.skipped_blocks, clean.skipped_blocks)
             }
             FaultKind::Stuck { .. } | FaultKind::Dead { .. } => {
-                more(self.stuck_episodes, clean.stuck_episodes)
+                more(events.stuck_episodes, clean.stuck_episodes)
             }
         }
     }
@@ -727,7 +669,7 @@ pub fn fault_table(
                 .map(|&j| out.estimates.q_std[j][i])
                 .reduce(f64::min)
         });
-        let reported = events.report(&clean_events, &fault.kind);
+        let reported = fault.kind.reported_by(&events, &clean_events);
         let kept: Vec<usize> = (0..n).filter(|j| !excluded.contains(j)).collect();
         let excluded_after_deg = if excluded.is_empty() {
             None

@@ -24,6 +24,7 @@ pub mod observer;
 pub mod pipeline;
 pub mod reference_numbers;
 pub mod registration;
+pub mod report;
 pub mod score;
 pub mod setup;
 pub mod shipped;

@@ -62,6 +62,23 @@ pub struct RunOutput {
     pub step_log_det_s: Vec<Vec<f64>>,
     /// The blocks of [`RunOptions::hold_out`], in its order, with their residuals.
     pub held_out: Vec<HeldOutBlock>,
+    /// Per measurement block (filter block order, names as `block_nis`): the steps it was
+    /// skipped, rejected and stuck.
+    pub block_events: Vec<BlockEvents>,
+}
+
+/// How often one measurement block was skipped, rejected by the gate, or stuck.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct BlockEvents {
+    /// `<imu>.gyro`, `<imu>.acc`, `<marker>.marker`, `<joint>.encoder` or
+    /// `<joint>.zero_torque`.
+    pub name: String,
+    /// Steps skipped (NaN, saturated; stuck ones too).
+    pub skipped: u64,
+    /// Steps rejected by the gate.
+    pub rejected: u64,
+    /// Steps skipped as stuck or dead.
+    pub stuck: u64,
 }
 
 /// An IMU block held out of the filter's update and predicted from its state.
@@ -384,6 +401,8 @@ impl<R: Real> SampleInputs<R> {
 struct NisTotals {
     sum: Vec<f64>,
     count: Vec<usize>,
+    /// Per block: skipped, rejected, stuck steps.
+    events: Vec<[u64; 3]>,
 }
 
 impl NisTotals {
@@ -402,6 +421,15 @@ impl NisTotals {
         let mut log_det = row.clone();
         for b in 0..nb {
             let (st, nis) = f.block_status(b);
+            match st {
+                BlockStatus::Skipped => self.events[b][0] += 1,
+                BlockStatus::Rejected => self.events[b][1] += 1,
+                BlockStatus::Stuck => {
+                    self.events[b][0] += 1;
+                    self.events[b][2] += 1;
+                }
+                BlockStatus::Used | BlockStatus::Absent => {}
+            }
             if st == BlockStatus::Used {
                 if rows {
                     row[b] = nis.to_f64();
@@ -521,6 +549,13 @@ fn finish<R: Real, M: DynamicsModel<R>>(
         } else {
             f64::NAN
         };
+        let [skipped, rejected, stuck] = nis.events[b];
+        out.block_events.push(BlockEvents {
+            name: name.clone(),
+            skipped,
+            rejected,
+            stuck,
+        });
         out.block_nis.push((name, nis.count[b], mean));
     }
     out.counters = f.counters();
@@ -584,6 +619,7 @@ fn empty_output(
                 residual: Vec::with_capacity(steps),
             })
             .collect(),
+        block_events: Vec::new(),
     }
 }
 
@@ -648,6 +684,7 @@ fn run_generic<R: Real>(
     let mut nis = NisTotals {
         sum: vec![0.0; nb],
         count: vec![0; nb],
+        events: vec![[0; 3]; nb],
     };
     let start = std::time::Instant::now();
     for k in 0..steps {

@@ -4,15 +4,12 @@
 
 use std::path::PathBuf;
 
-use serde_json::{json, Value};
-
-use super::run::rmsd_json;
 use super::terminal::Stderr;
-use dynamocap_host::bounds::entry_checks;
 use dynamocap_host::error::{Error, Result};
 use dynamocap_host::evaluate::{evaluate_all_reporting, Entry, MeasurementSet};
 use dynamocap_host::pipeline::JointRmsd;
 use dynamocap_host::reference_numbers::{Numbers, References};
+use dynamocap_host::report::{entries_events_text, entries_json};
 
 /// Shown at the end of `dynamocap evaluate --help`.
 pub const AFTER_HELP: &str = "\
@@ -70,37 +67,6 @@ pub struct EvaluateArgs {
     /// With --format json: each run's checks against the accuracy bounds (see below).
     #[arg(long)]
     pub bounds: bool,
-}
-
-/// The JSON document; with `bounds`, each run's checks against them.
-pub fn entries_json(entries: &[Entry], bounds: Option<&References>) -> Value {
-    let trials: Vec<Value> = entries
-        .iter()
-        .map(|e| {
-            let mut v = json!({
-                "model": e.model,
-                "trial": e.trial,
-                "measurements": e.measurements.name(),
-                "registration": if e.calibrated { "calibrated" } else { "given" },
-                "rmsd": rmsd_json(&e.rmsd.whole),
-                "rmsd_after_1s": rmsd_json(&e.rmsd.after_1s),
-                "gravity_tilt_deg": e.gravity_tilt_deg,
-                "error": e.error,
-            });
-            if let Some(refs) = bounds {
-                let checks: Vec<Value> = entry_checks(e, refs)
-                    .into_iter()
-                    .map(|(window, c)| {
-                        json!({"window": window, "name": c.name, "value": c.value,
-                               "bound": c.bound, "met": c.met, "text": c.text})
-                    })
-                    .collect();
-                v["checks"] = Value::Array(checks);
-            }
-            v
-        })
-        .collect();
-    json!({ "trials": trials })
 }
 
 fn cell(v: Option<f64>, decimals: usize) -> String {
@@ -235,7 +201,13 @@ pub fn evaluate(a: &EvaluateArgs, stderr: &mut Stderr) -> Result {
             let v = entries_json(&entries, a.bounds.then_some(&refs));
             println!("{}", super::to_json_pretty(&v))
         }
-        EvalFormat::Markdown => print!("{}", entries_markdown(&entries, &refs)),
+        EvalFormat::Markdown => print!(
+            "{}\nFilter events (beyond skipped blocks):\n{}",
+            entries_markdown(&entries, &refs),
+            Some(entries_events_text(&entries))
+                .filter(|t| !t.is_empty())
+                .unwrap_or("- none\n".into())
+        ),
     }
     let failed: Vec<&Entry> = entries.iter().filter(|e| e.error.is_some()).collect();
     if let Some(first) = failed.first() {

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use serde_json::{json, Map, Value};
+use serde_json::json;
 
 use super::terminal::Stderr;
 use super::Format;
@@ -11,6 +11,7 @@ use dynamocap_host::error::{Error, Result};
 use dynamocap_host::io::staged::Staged;
 use dynamocap_host::io::{EstimatesTable, Trial};
 use dynamocap_host::pipeline::{JointRmsd, Precision, RunOptions, RunOutput};
+use dynamocap_host::report::{block_events_words, held_out_json, rmsd_json, Events};
 use dynamocap_host::score::{duration, RmsdSet};
 use dynamocap_host::workflow::run::{write_estimates, RunInputs};
 
@@ -100,33 +101,6 @@ pub struct RunArgs {
     /// ground truth (the summary gives the residual's RMS, --out its columns).
     #[arg(long, value_name = "BLOCK")]
     pub hold_out: Vec<String>,
-}
-
-/// `{"<joint>": {"q_deg", "qd_rad_s", "tau_nm"}}` (empty without truth; NaN is null).
-pub fn rmsd_json(r: &Option<Vec<JointRmsd>>) -> Value {
-    let mut m = Map::new();
-    for j in r.iter().flatten() {
-        m.insert(
-            j.joint.clone(),
-            json!({"q_deg": j.q_deg, "qd_rad_s": j.qd_rad_s, "tau_nm": j.tau_nm}),
-        );
-    }
-    Value::Object(m)
-}
-
-/// `{"<block>": {"rms", "rms_after_1s"}}` of the held-out blocks (the residual norm's RMS,
-/// rad/s or m/s^2; null where no sample had a residual).
-pub fn held_out_json(out: &RunOutput) -> Value {
-    let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
-    let mut m = Map::new();
-    for h in &out.held_out {
-        let (whole, after_1s) = h.rms_whole_and_after_1s(&out.estimates.t);
-        m.insert(
-            h.name.clone(),
-            json!({"rms": num(whole), "rms_after_1s": num(after_1s)}),
-        );
-    }
-    Value::Object(m)
 }
 
 /// The RMSD table as text (one row per joint; column groups per scoring window).
@@ -265,6 +239,7 @@ pub fn run(a: &RunArgs, stderr: &mut Stderr) -> Result {
                 "realtime_factor": if secs > 0.0 { duration(out) / secs } else { 0.0 },
                 "skipped_blocks": out.counters.skipped_blocks,
                 "rejected_blocks": out.counters.rejected_blocks,
+                "events": Events::of(out).json(Some(out)),
                 "held_out": held_out_json(out),
             });
             println!("{}", super::to_json_pretty(&v));
@@ -286,10 +261,15 @@ pub fn run(a: &RunArgs, stderr: &mut Stderr) -> Result {
             );
             print!("{}", rmsd_table_text(set));
             println!("{}", speed_text(out, precision));
-            let c = &out.counters;
+            let per_block = block_events_words(out);
             println!(
-                "blocks skipped {}, rejected {}; time anomalies {}; recoveries {}; NaN measurement cells {nan_cells} (treated as missing)",
-                c.skipped_blocks, c.rejected_blocks, c.time_anomalies, c.recoveries
+                "health: {}; NaN measurement cells {nan_cells} (treated as missing){}{per_block}",
+                Events::of(out).words(),
+                if per_block.is_empty() {
+                    ""
+                } else {
+                    "; per block: "
+                }
             );
             // the consistency diagnostic (filter.block_nis): expectation = block size
             let nis: Vec<String> = out

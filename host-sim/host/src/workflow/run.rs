@@ -115,6 +115,9 @@ pub fn run(
         model, trial, cfg, ..
     } = inputs;
     let out = run_with_progress(model, trial, cfg, opts, smooth, "run", observer)?;
+    if let Some(w) = crate::report::run_warning(&out) {
+        observer.warning(&w);
+    }
     let table = estimates_table(model, trial, cfg, &out);
     let rmsd = RmsdSet::of(model, trial, &out);
     let nan_cells = table

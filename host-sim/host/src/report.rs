@@ -1,0 +1,229 @@
+//! What a run says about itself, for the summaries of `run` and `evaluate`: the health
+//! events counted over the run (gaps, lost and re-acquired motion, divergences, skipped,
+//! rejected and stuck blocks per sensor) in words and JSON, the warning a run that lost its
+//! motion or diverged gives, and the JSON of the RMSD and held-out blocks.
+
+use serde_json::{json, Map, Value};
+
+use crate::bounds::entry_checks;
+use crate::evaluate::Entry;
+use crate::pipeline::{JointRmsd, RunOutput};
+use crate::reference_numbers::References;
+
+/// What the run's summary reported, counted over the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Events {
+    /// Sample intervals longer than `monitor.hold` (not integrated).
+    pub time_gaps: u64,
+    /// Times the motion was lost.
+    pub motion_lost: u64,
+    /// Re-acquisitions of the motion.
+    pub reacquisitions: u64,
+    /// Divergence episodes.
+    pub divergences: u64,
+    /// Blocks skipped (NaN, saturated, stuck).
+    pub skipped_blocks: u64,
+    /// Blocks rejected by the gate.
+    pub rejected_blocks: u64,
+    /// Stuck or dead episodes.
+    pub stuck_episodes: u64,
+    /// Steps whose time did not increase.
+    pub time_anomalies: u64,
+    /// Steps with a numerical repair (a boosted prior, a failed update or dynamics, a
+    /// restored state).
+    pub recoveries: u64,
+}
+
+impl Events {
+    /// The events of a run.
+    pub fn of(out: &RunOutput) -> Self {
+        let c = out.counters;
+        Events {
+            time_gaps: c.time_gaps,
+            motion_lost: c.motion_lost,
+            reacquisitions: c.reacquisitions,
+            divergences: c.divergences,
+            skipped_blocks: c.skipped_blocks,
+            rejected_blocks: c.rejected_blocks,
+            stuck_episodes: c.stuck_episodes,
+            time_anomalies: c.time_anomalies,
+            recoveries: c.recoveries,
+        }
+    }
+
+    /// The events in words, e.g. `2 gaps, motion lost 1x, re-acquired 1x`; `none`.
+    pub fn words(&self) -> String {
+        let mut v = Vec::new();
+        let mut add = |n: u64, what: &str| {
+            if n > 0 {
+                v.push(format!("{what} {n}"));
+            }
+        };
+        add(self.time_gaps, "time gaps");
+        add(self.motion_lost, "motion lost");
+        add(self.reacquisitions, "re-acquired");
+        add(self.divergences, "diverged");
+        add(self.stuck_episodes, "stuck/dead episodes");
+        add(self.rejected_blocks, "rejected blocks");
+        add(self.skipped_blocks, "skipped blocks");
+        add(self.time_anomalies, "time anomalies");
+        add(self.recoveries, "numerical repairs");
+        if v.is_empty() {
+            "none".into()
+        } else {
+            v.join(", ")
+        }
+    }
+}
+
+impl Events {
+    /// The events as JSON, with the per-block counts of `out` (blocks with any).
+    pub fn json(&self, out: Option<&RunOutput>) -> Value {
+        let mut per_block = Map::new();
+        for b in out.map(|o| o.block_events.as_slice()).unwrap_or(&[]) {
+            if b.skipped + b.rejected + b.stuck > 0 {
+                per_block.insert(
+                    b.name.clone(),
+                    json!({"skipped": b.skipped, "rejected": b.rejected, "stuck": b.stuck}),
+                );
+            }
+        }
+        json!({
+            "time_gaps": self.time_gaps, "motion_lost": self.motion_lost,
+            "reacquisitions": self.reacquisitions, "divergences": self.divergences,
+            "skipped_blocks": self.skipped_blocks, "rejected_blocks": self.rejected_blocks,
+            "stuck_episodes": self.stuck_episodes, "time_anomalies": self.time_anomalies,
+            "recoveries": self.recoveries, "per_block": per_block,
+        })
+    }
+}
+
+/// The per-block counts of `out` in words, e.g. `imu_3.acc rejected 100; imu_5.gyro stuck
+/// 12`; empty when no block was skipped, rejected or stuck.
+pub fn block_events_words(out: &RunOutput) -> String {
+    let mut v = Vec::new();
+    for b in &out.block_events {
+        let mut parts = Vec::new();
+        for (n, what) in [
+            (b.skipped, "skipped"),
+            (b.rejected, "rejected"),
+            (b.stuck, "stuck"),
+        ] {
+            if n > 0 {
+                parts.push(format!("{what} {n}"));
+            }
+        }
+        if !parts.is_empty() {
+            v.push(format!("{} {}", b.name, parts.join(", ")));
+        }
+    }
+    v.join("; ")
+}
+
+/// The warning of a run that lost its motion or diverged (`None` otherwise): how often and
+/// the first time, so nobody takes its table for a clean run's.
+pub fn run_warning(out: &RunOutput) -> Option<String> {
+    use dynamocap_estimator::filter::health;
+    let e = Events::of(out);
+    if e.motion_lost == 0 && e.divergences == 0 {
+        return None;
+    }
+    let first = out
+        .diagnostics
+        .iter()
+        .position(|d| d.health & (health::MOTION_LOST | health::DIVERGED) != 0)
+        .and_then(|k| out.estimates.t.get(k).copied())
+        .unwrap_or(f64::NAN);
+    Some(format!(
+        "the filter lost the motion {}x (blackout, time gap or divergence; first at t = {first:.3} s), \
+         re-acquired it {}x, diverged {}x: the estimates around those times are re-acquired from the \
+         measurements (health column of --out; events: {})",
+        e.motion_lost,
+        e.reacquisitions,
+        e.divergences,
+        e.words()
+    ))
+}
+
+/// `{"<joint>": {"q_deg", "qd_rad_s", "tau_nm"}}` (empty without truth; NaN is null).
+pub fn rmsd_json(r: &Option<Vec<JointRmsd>>) -> Value {
+    let mut m = Map::new();
+    for j in r.iter().flatten() {
+        m.insert(
+            j.joint.clone(),
+            json!({"q_deg": j.q_deg, "qd_rad_s": j.qd_rad_s, "tau_nm": j.tau_nm}),
+        );
+    }
+    Value::Object(m)
+}
+
+/// `{"<block>": {"rms", "rms_after_1s"}}` of the held-out blocks (the residual norm's RMS,
+/// rad/s or m/s^2; null where no sample had a residual).
+pub fn held_out_json(out: &RunOutput) -> Value {
+    let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
+    let mut m = Map::new();
+    for h in &out.held_out {
+        let (whole, after_1s) = h.rms_whole_and_after_1s(&out.estimates.t);
+        m.insert(
+            h.name.clone(),
+            json!({"rms": num(whole), "rms_after_1s": num(after_1s)}),
+        );
+    }
+    Value::Object(m)
+}
+
+/// `dynamocap evaluate`'s JSON document; with `bounds`, each run's checks against them.
+pub fn entries_json(entries: &[Entry], bounds: Option<&References>) -> Value {
+    let trials: Vec<Value> = entries
+        .iter()
+        .map(|e| {
+            let mut v = json!({
+                "model": e.model,
+                "trial": e.trial,
+                "measurements": e.measurements.name(),
+                "registration": if e.calibrated { "calibrated" } else { "given" },
+                "rmsd": rmsd_json(&e.rmsd.whole),
+                "rmsd_after_1s": rmsd_json(&e.rmsd.after_1s),
+                "gravity_tilt_deg": e.gravity_tilt_deg,
+                "events": e.events.map(|ev| ev.json(None)),
+                "error": e.error,
+            });
+            if let Some(refs) = bounds {
+                let checks: Vec<Value> = entry_checks(e, refs)
+                    .into_iter()
+                    .map(|(window, c)| {
+                        json!({"window": window, "name": c.name, "value": c.value,
+                               "bound": c.bound, "met": c.met, "text": c.text})
+                    })
+                    .collect();
+                v["checks"] = Value::Array(checks);
+            }
+            v
+        })
+        .collect();
+    json!({ "trials": trials })
+}
+
+/// One line per evaluated run whose filter reported events beyond skipped blocks (what
+/// `evaluate`'s Markdown adds under its table); empty when there are none.
+pub fn entries_events_text(entries: &[Entry]) -> String {
+    let mut s = String::new();
+    for e in entries {
+        let Some(ev) = e.events else { continue };
+        let quiet = Events {
+            skipped_blocks: 0,
+            ..ev
+        } == Events::default();
+        if !quiet {
+            s.push_str(&format!(
+                "- {} trial {} {} ({}): {}\n",
+                e.model,
+                e.trial,
+                e.measurements.name(),
+                if e.calibrated { "calibrated" } else { "given" },
+                ev.words()
+            ));
+        }
+    }
+    s
+}
