@@ -93,6 +93,7 @@ fn check_run_json(text: &str, joints: &[&str]) -> Value {
     assert_eq!(
         keys,
         [
+            "events",
             "held_out",
             "realtime_factor",
             "rejected_blocks",
@@ -113,6 +114,16 @@ fn check_run_json(text: &str, joints: &[&str]) -> Value {
     for k in ["skipped_blocks", "rejected_blocks"] {
         assert!(v[k].as_u64().is_some(), "{k}");
     }
+    for k in [
+        "time_gaps",
+        "motion_lost",
+        "reacquisitions",
+        "divergences",
+        "stuck_episodes",
+    ] {
+        assert!(v["events"][k].as_u64().is_some(), "events.{k}");
+    }
+    assert!(v["events"]["per_block"].is_object());
     v
 }
 

@@ -81,6 +81,8 @@ fn quiet_config() -> FilterConfig<f64> {
     c.process.tau = 0.0;
     c.variance_floor = 0.0;
     c.max_substep = 1.0;
+    // the prediction alone: never lose the motion over a long step
+    c.monitor = dynamocap_estimator::filter::MonitorConfig::off();
     c
 }
 

@@ -437,7 +437,7 @@ impl<R: Real> FilterConfig<R> {
             (nonneg_or_inf(self.acc_range), "acc_range"),
             (pos(self.max_substep), "max_substep"),
             ((1..=1000).contains(&self.max_substeps), "max_substeps"),
-            (pos(self.variance_floor), "variance_floor"),
+            (nonneg(self.variance_floor), "variance_floor"),
             (
                 nonneg(self.adaptive_noise) && self.adaptive_noise <= R::from_f64(1.0),
                 "adaptive_noise",

@@ -9,7 +9,7 @@ use dynamocap_host::error::{Error, Result};
 use dynamocap_host::evaluate::{evaluate_all_reporting, Entry, MeasurementSet};
 use dynamocap_host::pipeline::JointRmsd;
 use dynamocap_host::reference_numbers::{Numbers, References};
-use dynamocap_host::report::{entries_events_text, entries_json};
+use dynamocap_host::report::evaluation::{entries_events_text, entries_json};
 
 /// Shown at the end of `dynamocap evaluate --help`.
 pub const AFTER_HELP: &str = "\
