@@ -451,6 +451,15 @@ fn write_config(
         .iter()
         .map(|[g, a]| format!("[{}, {}]", f32_literal(*g as f32), f32_literal(*a as f32)))
         .collect();
+    // per joint (lo, hi); a joint without limits gets (-inf, inf), i.e. none
+    let limits: Vec<String> = setup
+        .joint_limits
+        .iter()
+        .map(|l| {
+            let (lo, hi) = l.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+            format!("({}, {})", f32_literal(lo as f32), f32_literal(hi as f32))
+        })
+        .collect();
     let zero_torque = match &cfg.measurements.zero_torque {
         ZeroTorqueMode::None | ZeroTorqueMode::Flag(_) => "ZeroTorque::Never".to_string(),
         ZeroTorqueMode::Always => "ZeroTorque::Always".to_string(),
@@ -482,6 +491,7 @@ fn write_config(
     let _ = writeln!(w, "/// Storage the filter needs, f32 elements.\npub const BUFFER_LEN: usize = DIMS.buffer_len();");
     let _ = writeln!(w, "/// Initial state `[q0, qd0 (initial.velocity), tau0 = torque holding q0, qd0 without acceleration]`.\npub static X0: [f32; 3 * DOF] = [{}];", x0.join(", "));
     let _ = writeln!(w, "/// Per-IMU `[gyro std, acc std]` (defaults or `noise.imu` overrides).\npub static IMU_NOISE: [[f32; 2]; {}] = [{}];", model.imus.len(), noise.join(", "));
+    let _ = writeln!(w, "/// Per-joint URDF position limits `(lo, hi)` for the health monitor (infinite: none).\npub static JOINT_LIMITS: [(f32, f32); DOF] = [{}];", limits.join(", "));
     let _ = writeln!(
         w,
         "/// Use the gyroscopes.\npub const USE_GYRO: bool = {};",

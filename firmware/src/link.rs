@@ -17,12 +17,12 @@ use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
 /// Version byte at the start of every frame; bump on any change of [`EstimateFrame`].
-pub const PROTOCOL_VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 2;
 /// Capacity of the per-joint vectors.
 pub const MAX_DOF: usize = 16;
 /// Longest unframed payload: version, worst-case postcard size of [`EstimateFrame`]
-/// (varint u32 up to 5 bytes, 3 vectors of 1 length byte + 16 f32), CRC.
-pub const MAX_PAYLOAD_LEN: usize = 1 + (5 + 5 + 4 + 1 + 3 * (1 + 4 * MAX_DOF)) + 4;
+/// (varint u32 up to 5 bytes, u16 up to 3, 3 vectors of 1 length byte + 16 f32), CRC.
+pub const MAX_PAYLOAD_LEN: usize = 1 + (5 + 5 + 4 + 1 + 3 + 3 * (1 + 4 * MAX_DOF)) + 4;
 /// Longest frame on the wire, including the 0x00 delimiter.
 pub const MAX_FRAME_LEN: usize = cobs::max_encoding_length(MAX_PAYLOAD_LEN) + 1;
 
@@ -40,6 +40,9 @@ pub struct EstimateFrame {
     pub t: f32,
     /// Health bits (application-defined; the firmware puts the mask of online IMUs here).
     pub health: u8,
+    /// The filter's health flags of this step (`dynamocap_estimator::filter::health`: a
+    /// rejected or stuck block, lost or re-acquired motion, a divergence, a time gap).
+    pub filter_health: u16,
     /// Joint positions (rad or m).
     pub q: Vec<f32, MAX_DOF>,
     /// Joint velocities.

@@ -1,5 +1,5 @@
 //! The build-time filter configuration and initial state (`OUT_DIR/replay_config.rs`,
-//! written by `build.rs` from the host library's filter setup): `DIMS`, `X0`, `IMU_NOISE`,
+//! written by `build.rs` from the host library's filter setup): `DIMS`, `X0`, `IMU_NOISE`, `JOINT_LIMITS`,
 //! the measurement switches and `filter_config()`. The generated code names the estimator's
 //! types by their paths and [`ZeroTorque`] from here, so it needs nothing from the modules
 //! that use it.

@@ -107,7 +107,8 @@ pub struct StepOutput {
 }
 
 impl StepOutput {
-    /// The link frame for this step (`health` = the mask of online IMUs).
+    /// The link frame for this step (`health` = the mask of online IMUs, `filter_health` =
+    /// the step's health flags).
     pub fn to_frame(&self) -> EstimateFrame {
         let v = |a: &[f32; DOF]| {
             let mut out = heapless::Vec::new();
@@ -121,6 +122,7 @@ impl StepOutput {
             seq: self.seq,
             t: self.t as f32,
             health: self.online,
+            filter_health: self.diag.health,
             q: v(&self.q),
             qd: v(&self.qd),
             tau: v(&self.tau),
@@ -161,6 +163,12 @@ impl<'a, M: DynamicsModel<f32>> Stepper<'a, M> {
         )?;
         for (k, [g, a]) in config::IMU_NOISE.iter().enumerate() {
             filter.set_imu_noise(k, *g, *a);
+        }
+        // as the host's setup: the monitor's plausibility check against the URDF limits
+        for (j, (lo, hi)) in config::JOINT_LIMITS.iter().enumerate() {
+            if lo.is_finite() && hi.is_finite() {
+                filter.set_joint_limits(j, *lo, *hi);
+            }
         }
         Ok(Stepper {
             filter,

@@ -16,6 +16,7 @@ fn frame(seq: u32, n: usize) -> EstimateFrame {
         seq,
         t: seq as f32 * 0.005,
         health: 0x07,
+        filter_health: 0,
         q: v(0.1),
         qd: v(-2.0),
         tau: v(30.0),

@@ -738,6 +738,7 @@ fn decode_link_stream_counts_corrupt_frames() {
             seq: k,
             t: k as f32 * 0.01,
             health: 1,
+            filter_health: 0,
             q: Default::default(),
             qd: Default::default(),
             tau: Default::default(),

@@ -301,6 +301,7 @@ fn link_frame(seq: u32, t: f32, joints: usize) -> EstimateFrame {
         seq,
         t,
         health: 1,
+        filter_health: 0,
         q: Default::default(),
         qd: Default::default(),
         tau: Default::default(),

@@ -30,7 +30,7 @@ goes to stderr, and with --format json as JSON to stdout: {\"bytes\", \"frames\"
 {\"<kind>\": n}, \"frames_with_nan\", \"gaps\", \"missing_frames\", \"first_gaps\",
 \"non_increasing_time\", \"segments\": [{\"file\", \"joints\", \"model_hash\", \"frames\", \"seq\", \"t\"}],
 \"stopped\"}. The CSV has the estimates columns with NaN standard deviations (the link does
-not carry them) and the diagnostics seq, health, model_hash, nan_fields.";
+not carry them) and the diagnostics seq, health (online IMUs), filter_health, model_hash, nan_fields.";
 
 /// Flags of `dynamocap decode`.
 #[derive(clap::Args, Debug, Clone)]
@@ -85,6 +85,7 @@ pub fn decode(a: &DecodeArgs) -> Result {
                     seq: fr.seq,
                     t: fr.t,
                     health: fr.health,
+                    filter_health: fr.filter_health,
                     q: &fr.q,
                     qd: &fr.qd,
                     tau: &fr.tau,

@@ -28,8 +28,10 @@ pub struct LinkFrame<'a> {
     pub seq: u32,
     /// Time, s.
     pub t: f32,
-    /// Health bits.
+    /// Health bits (the hub's mask of online IMUs).
     pub health: u8,
+    /// The filter's health flags of the step (`dynamocap_estimator::filter::health`).
+    pub filter_health: u16,
     /// Joint positions.
     pub q: &'a [f32],
     /// Joint velocities.
@@ -232,7 +234,7 @@ impl DecodeSummary {
 }
 
 /// The diagnostics columns of a decoded CSV.
-const DIAGNOSTICS: [&str; 4] = ["seq", "health", "model_hash", "nan_fields"];
+const DIAGNOSTICS: [&str; 5] = ["seq", "health", "filter_health", "model_hash", "nan_fields"];
 
 /// Link frames to estimates CSVs, one segment per joint count and model hash.
 pub struct LinkDecoder {
@@ -347,6 +349,7 @@ impl LinkDecoder {
         let diag = [
             f.seq as f64,
             f.health as f64,
+            f.filter_health as f64,
             f.model_hash as f64,
             bad as f64,
         ];

@@ -10,6 +10,7 @@ fn frame<'a>(seq: u32, t: f32, v: &'a [f32]) -> LinkFrame<'a> {
         seq,
         t,
         health: 1,
+        filter_health: 0,
         q: v,
         qd: v,
         tau: v,
