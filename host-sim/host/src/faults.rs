@@ -82,6 +82,8 @@ pub enum FaultKind {
 pub struct Fault {
     /// Short name for the table, e.g. `blackout 1 s (NaN)` or `gyro spike imu_3`.
     pub name: String,
+    /// The name without the IMU (the table's row for the same fault on every IMU).
+    pub group: String,
     /// What is done.
     pub kind: FaultKind,
     /// Start, s.
@@ -214,6 +216,7 @@ pub fn inject(trial: &Trial, fault: &Fault, imus: &[String]) -> Result<FaultedTr
 pub fn standard_faults(t0: f64, duration: f64, imus: &[String]) -> Vec<Fault> {
     let s = t0 + 0.3 * duration;
     let f = |name: String, kind, len: f64| Fault {
+        group: name.clone(),
         name,
         kind,
         start: s,
@@ -237,39 +240,56 @@ pub fn standard_faults(t0: f64, duration: f64, imus: &[String]) -> Vec<Fault> {
         FaultKind::TimeJump { jump: 1000.0 },
         0.0,
     ));
+    let per_imu = |mut fault: Fault, imu: &str| {
+        fault.name = format!("{} {imu}", fault.group);
+        fault
+    };
     for imu in imus {
         let imu = imu.clone();
-        v.push(f(
-            format!("gyro spike 30 rad/s {imu}"),
-            FaultKind::GyroSpike {
-                imu: imu.clone(),
-                value: 30.0,
-            },
-            0.0,
+        v.push(per_imu(
+            f(
+                "gyro spike 30 rad/s".into(),
+                FaultKind::GyroSpike {
+                    imu: imu.clone(),
+                    value: 30.0,
+                },
+                0.0,
+            ),
+            &imu,
         ));
-        v.push(f(
-            format!("acc spike 150 m/s^2 {imu}"),
-            FaultKind::AccSpike {
-                imu: imu.clone(),
-                value: 150.0,
-            },
-            0.0,
+        v.push(per_imu(
+            f(
+                "acc spike 150 m/s^2".into(),
+                FaultKind::AccSpike {
+                    imu: imu.clone(),
+                    value: 150.0,
+                },
+                0.0,
+            ),
+            &imu,
         ));
-        v.push(f(
-            format!("acc x3 1 s {imu}"),
-            FaultKind::AccScale {
-                imu: imu.clone(),
-                factor: 3.0,
-            },
-            1.0,
+        v.push(per_imu(
+            f(
+                "acc x3 1 s".into(),
+                FaultKind::AccScale {
+                    imu: imu.clone(),
+                    factor: 3.0,
+                },
+                1.0,
+            ),
+            &imu,
         ));
-        v.push(f(
-            format!("stuck 1.5 s {imu}"),
-            FaultKind::Stuck { imu: imu.clone() },
-            1.5,
+        v.push(per_imu(
+            f(
+                "stuck 1.5 s".into(),
+                FaultKind::Stuck { imu: imu.clone() },
+                1.5,
+            ),
+            &imu,
         ));
         v.push(Fault {
             name: format!("dead {imu}"),
+            group: "dead".into(),
             kind: FaultKind::Dead { imu },
             start: t0,
             end: t0 + duration,

@@ -9,7 +9,7 @@ use serde_json::{json, Value};
 
 use crate::error::{Error, Result};
 use crate::evaluate::model_config;
-use crate::faults::{model_dir_fault_tables, FaultTable};
+use crate::faults::{model_dir_fault_tables, FaultResult, FaultTable};
 use crate::observer::Observer;
 
 /// Every trial's fault table.
@@ -98,7 +98,10 @@ impl FaultReport {
         v
     }
 
-    /// The report as Markdown: per trial, the clean run and one row per fault.
+    /// The report as Markdown: per trial, the clean run and one row per fault, the same
+    /// fault on every IMU in one row (its runs, how many passed, the mean RMSD during it, the
+    /// worst run after it with that run's bound and events, the joints left out); the JSON
+    /// has every run.
     pub fn markdown(&self) -> String {
         let mut s = String::new();
         for (m, n, t) in &self.tables {
@@ -109,35 +112,71 @@ impl FaultReport {
             );
             let _ = writeln!(
                 s,
-                "| fault | during (clean) deg | after (clean) deg | bound deg | events reported | left out | pass |\n|---|---|---|---|---|---|---|"
+                "| fault | runs | passed | during deg (clean) | after deg, worst run (clean) | bound deg | events reported (worst run) | left out |\n|---|---|---|---|---|---|---|---|"
             );
+            let mut groups: Vec<(&str, Vec<&FaultResult>)> = Vec::new();
             for r in &t.results {
-                let left = if r.excluded.is_empty() {
-                    "-".to_string()
-                } else {
-                    format!(
-                        "{} (std {})",
-                        r.excluded.join(" "),
-                        opt(r.excluded_std.map(f64::to_degrees))
-                    )
+                match groups.iter_mut().find(|(g, _)| *g == r.fault.group) {
+                    Some((_, v)) => v.push(r),
+                    None => groups.push((&r.fault.group, vec![r])),
+                }
+            }
+            for (g, rs) in groups {
+                let mean = |f: &dyn Fn(&FaultResult) -> Option<f64>| {
+                    let v: Vec<f64> = rs.iter().filter_map(|r| f(r)).collect();
+                    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
                 };
+                let during = mean(&|r| r.during_deg);
+                let clean = mean(&|r| r.clean_during_deg);
+                let Some(w) = rs.iter().max_by(|a, b| {
+                    (a.after_deg - a.bound_deg).total_cmp(&(b.after_deg - b.bound_deg))
+                }) else {
+                    continue;
+                };
+                let mut left: Vec<&str> = rs
+                    .iter()
+                    .flat_map(|r| r.excluded.iter())
+                    .map(|s| s.as_str())
+                    .collect();
+                left.sort();
+                left.dedup();
+                let passed = rs.iter().filter(|r| r.pass()).count();
                 let _ = writeln!(
                     s,
-                    "| {} | {} ({}) | {:.3} ({:.3}) | {:.3} | {} | {} | {} |",
-                    r.fault.name,
-                    opt(r.during_deg),
-                    opt(r.clean_during_deg),
-                    r.after_deg,
-                    r.clean_after_deg,
-                    r.bound_deg,
-                    r.events.words(),
-                    left,
-                    if r.pass() { "yes" } else { "**no**" }
+                    "| {g} | {} | {}{} | {} | {:.3} ({:.3}) | {:.3} | {} | {} |",
+                    rs.len(),
+                    passed,
+                    if passed < rs.len() { " **!**" } else { "" },
+                    during.map_or("-".into(), |d| format!("{d:.2} ({})", opt(clean))),
+                    w.after_deg,
+                    w.clean_after_deg,
+                    w.bound_deg,
+                    w.events.words(),
+                    if left.is_empty() {
+                        "-".to_string()
+                    } else {
+                        left.join(" ")
+                    }
                 );
             }
             s.push('\n');
         }
+        let f = self.failures();
+        let _ = writeln!(
+            s,
+            "{} of {} faults within their bounds",
+            self.count() - f.len(),
+            self.count()
+        );
+        for line in f {
+            let _ = writeln!(s, "- {line}");
+        }
         s
+    }
+
+    /// Faults run, over every trial.
+    pub fn count(&self) -> usize {
+        self.tables.iter().map(|(_, _, t)| t.results.len()).sum()
     }
 
     /// The report as JSON: `{"trials": [{"model", "trial", "clean_deg", "settle_s",
