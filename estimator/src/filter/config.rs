@@ -401,7 +401,7 @@ impl<R: Real> FilterConfig<R> {
         let pos = |v: R| v.is_finite() && v > zero;
         let nonneg = |v: R| v.is_finite() && v >= zero;
         // a "full scale" or margin of +inf means "none"; NaN is never allowed
-        let nonneg_or_inf = |v: R| v == v && v >= zero;
+        let nonneg_or_inf = |v: R| v >= zero;
         let p = &self.process;
         let i = &self.initial;
         let m = &self.monitor;

@@ -13,7 +13,8 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     /// limits. Returns false (and changes nothing) for a joint the model does not have or
     /// limits that are NaN or reversed.
     pub fn set_joint_limits(&mut self, joint: usize, lo: R, hi: R) -> bool {
-        if joint >= self.dims.dof || lo != lo || hi != hi || lo > hi {
+        // NaN fails the comparison
+        if joint >= self.dims.dof || !(lo <= hi) {
             return false;
         }
         self.b.limits[2 * joint] = lo;
