@@ -104,20 +104,23 @@ fn frame_strategy() -> impl Strategy<Value = EstimateFrame> {
         any::<u32>(),
         any::<u32>(),
         f32_any(),
-        any::<u8>(),
+        (any::<u8>(), any::<u16>()),
         v(),
         v(),
         v(),
     )
-        .prop_map(|(model_hash, seq, t, health, q, qd, tau)| EstimateFrame {
-            model_hash,
-            seq,
-            t,
-            health,
-            q,
-            qd,
-            tau,
-        })
+        .prop_map(
+            |(model_hash, seq, t, (health, filter_health), q, qd, tau)| EstimateFrame {
+                model_hash,
+                seq,
+                t,
+                health,
+                filter_health,
+                q,
+                qd,
+                tau,
+            },
+        )
 }
 
 /// Bytes with many delimiters and COBS code bytes, and runs longer than a frame.
