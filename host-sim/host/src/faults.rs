@@ -26,7 +26,7 @@ use crate::pipeline::{RunOptions, RunOutput};
 pub use crate::report::Events;
 use crate::score::run_with_progress;
 use dynamocap_codegen::{HostModel, LoadedModel};
-use dynamocap_estimator::filter::health;
+use dynamocap_estimator::linalg::{cholesky_in_place, cholesky_inverse};
 use dynamocap_estimator::DynamicsModel;
 
 /// A heading joint's standard deviation (rad) that says its angle is lost.
@@ -499,40 +499,23 @@ pub fn tilt_observable(model: &LoadedModel, q: &[f64], used: &[bool]) -> Vec<boo
             jac[j][r] = (a - b) / h;
         }
     }
-    // information J^T J + eps I, inverted by Gauss-Jordan (n is small)
+    // information J^T J + eps I (symmetric positive definite), inverted by the estimator's
+    // Cholesky factorization
     let eps = 1e-6;
-    let mut a = vec![vec![0.0; 2 * n]; n];
+    let mut info = vec![0.0; n * n];
     for i in 0..n {
         for k in 0..n {
-            a[i][k] = jac[i].iter().zip(&jac[k]).map(|(x, y)| x * y).sum::<f64>();
+            info[i * n + k] = jac[i].iter().zip(&jac[k]).map(|(x, y)| x * y).sum::<f64>();
         }
-        a[i][i] += eps;
-        a[i][n + i] = 1.0;
+        info[i * n + i] += eps;
     }
-    for c in 0..n {
-        let p = (c..n)
-            .max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))
-            .unwrap_or(c);
-        a.swap(c, p);
-        let d = a[c][c];
-        if d.abs() < 1e-300 {
-            return vec![false; n];
-        }
-        for v in a[c].iter_mut() {
-            *v /= d;
-        }
-        for r in 0..n {
-            if r != c {
-                let f = a[r][c];
-                let row_c = a[c].clone();
-                for (x, y) in a[r].iter_mut().zip(&row_c) {
-                    *x -= f * y;
-                }
-            }
-        }
+    if cholesky_in_place(&mut info, n).is_err() {
+        return vec![false; n];
     }
+    let (mut cov, mut col) = (vec![0.0; n * n], vec![0.0; n]);
+    cholesky_inverse(&info, n, &mut cov, &mut col);
     // a null direction has variance ~1/eps; a determined angle ~1 (unit tilt per radian)
-    (0..n).map(|j| a[j][n + j] < 1e2).collect()
+    (0..n).map(|j| cov[j * n + j] < 1e2).collect()
 }
 
 /// The joints a dead `imu` leaves undetermined: the tilts of all IMUs determine them, those of
@@ -733,13 +716,6 @@ pub fn standard_fault_table(
     };
     let faults = standard_faults(t0, t1 - t0, &model.imu_names());
     fault_table(model, trial, cfg, &faults, settle_time(t1 - t0), observer)
-}
-
-/// Whether any step of a run lost the motion or diverged (for a warning).
-pub fn run_reset_or_diverged(out: &RunOutput) -> bool {
-    out.diagnostics
-        .iter()
-        .any(|d| d.health & (health::MOTION_LOST | health::DIVERGED) != 0)
 }
 
 /// Reads the standard fault table of every trial of one model directory.
