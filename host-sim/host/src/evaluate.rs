@@ -179,6 +179,25 @@ pub fn evaluate_all(
     evaluate_all_reporting(data, config_dir, precision, &mut Quiet)
 }
 
+/// The model directories of a data directory (those holding a `model.toml`), sorted; an
+/// error when there is none.
+pub fn model_dirs(data: &Path) -> Result<Vec<PathBuf>> {
+    let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
+    let mut dirs: Vec<PathBuf> = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("model.toml").is_file())
+        .collect();
+    dirs.sort();
+    if dirs.is_empty() {
+        return Err(Error::bad(format!(
+            "{}: no model directory (<model>/model.toml) found",
+            data.display()
+        )));
+    }
+    Ok(dirs)
+}
+
 /// [`evaluate_all`] with its warnings (a run that failed, a missing configuration or trial)
 /// and its progress (one step per trial, as the task `evaluate`) going to `observer`.
 pub fn evaluate_all_reporting(
@@ -187,19 +206,7 @@ pub fn evaluate_all_reporting(
     precision: Precision,
     observer: &mut dyn Observer,
 ) -> Result<Vec<Entry>> {
-    let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
-    let mut models: Vec<PathBuf> = rd
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.join("model.toml").is_file())
-        .collect();
-    models.sort();
-    if models.is_empty() {
-        return Err(Error::bad(format!(
-            "{}: no model directory (<model>/model.toml) found",
-            data.display()
-        )));
-    }
+    let models = model_dirs(data)?;
     let mut jobs = Vec::new();
     for dir in &models {
         let name = dir

@@ -3,12 +3,12 @@
 //! JSON.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde_json::{json, Value};
 
-use crate::error::{Error, Result};
-use crate::evaluate::model_config;
+use crate::error::Result;
+use crate::evaluate::{model_config, model_dirs};
 use crate::faults::{model_dir_fault_tables, FaultResult, FaultTable};
 use crate::observer::Observer;
 
@@ -27,19 +27,7 @@ pub fn faults_over_data(
     config_dir: Option<&Path>,
     observer: &mut dyn Observer,
 ) -> Result<FaultReport> {
-    let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
-    let mut dirs: Vec<PathBuf> = rd
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.join("model.toml").is_file())
-        .collect();
-    dirs.sort();
-    if dirs.is_empty() {
-        return Err(Error::bad(format!(
-            "{}: no model directory (<model>/model.toml) found",
-            data.display()
-        )));
-    }
+    let dirs = model_dirs(data)?;
     let mut tables = Vec::new();
     for dir in dirs {
         let name = crate::inputs::dir_name(&dir);
