@@ -2,7 +2,7 @@
 //! reference fixtures.
 #![warn(missing_docs)]
 
-use dynamocap_codegen::DerivativeBuffers;
+use dynamocap_codegen::{DerivativeBuffers, HostModel, LoadedModel};
 use dynamocap_estimator::{Derivatives, DynamicsError, DynamicsModel};
 use std::path::PathBuf;
 
@@ -285,4 +285,51 @@ pub fn model_torque_floor(
     torque_errors(&loaded, trial, t_from, DEFAULT_WINDOW)
         .expect("ground-truth columns")
         .rms()
+}
+
+/// One sample of [`sine_motion`]: time, joint state, the torque that drives it and the
+/// model's exact sensor vector (6 per IMU, then 3 per marker).
+pub struct ExactSample {
+    /// Time, s.
+    pub t: f64,
+    /// Joint angles.
+    pub q: Vec<f64>,
+    /// Joint velocities.
+    pub qd: Vec<f64>,
+    /// Inverse-dynamics torques.
+    pub tau: Vec<f64>,
+    /// Exact sensor readings.
+    pub y: Vec<f64>,
+}
+
+/// `steps` samples, `dt` apart, of the smooth motion `q_j = a_j sin(w_j t)` with `w_j = 2 pi
+/// (f0 + df j)` and `a_j = amp / (1 + j)`, its torques by inverse dynamics and the model's
+/// exact readings (the filter tests' prescribed motion).
+pub fn sine_motion(
+    m: &LoadedModel,
+    steps: usize,
+    dt: f64,
+    (f0, df, amp): (f64, f64, f64),
+) -> Vec<ExactSample> {
+    let n = m.dof();
+    let mut hm = HostModel::<f64>::from_loaded(m);
+    let ny = 6 * m.imus.len() + 3 * m.markers.len();
+    (0..steps)
+        .map(|k| {
+            let t = k as f64 * dt;
+            let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            for j in 0..n {
+                let w = 2.0 * std::f64::consts::PI * (f0 + df * j as f64);
+                let a = amp / (1.0 + j as f64);
+                q[j] = a * (w * t).sin();
+                qd[j] = a * w * (w * t).cos();
+                qdd[j] = -a * w * w * (w * t).sin();
+            }
+            let mut tau = vec![0.0; n];
+            hm.inverse_dynamics(&q, &qd, &qdd, &mut tau).unwrap();
+            let mut y = vec![0.0; ny];
+            hm.sensors(&q, &qd, &qdd, &mut y).unwrap();
+            ExactSample { t, q, qd, tau, y }
+        })
+        .collect()
 }

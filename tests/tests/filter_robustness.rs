@@ -5,9 +5,7 @@
 
 use dynamocap_codegen::{load_from_text, HostModel, LoadedModel};
 use dynamocap_estimator::filter::{health, FilterCounters, FilterError, MonitorConfig};
-use dynamocap_estimator::{
-    BlockStatus, DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements,
-};
+use dynamocap_estimator::{BlockStatus, FilterConfig, FilterDims, Iekf, Measurements};
 use std::path::Path;
 
 fn model() -> LoadedModel {
@@ -27,45 +25,20 @@ struct Motion {
 }
 
 fn motion(m: &LoadedModel, steps: usize, dt: f64) -> Motion {
-    let n = m.dof();
-    let mut hm = HostModel::<f64>::from_loaded(m);
-    let ny = 6 * m.imus.len() + 3 * m.markers.len();
-    let mut out = Motion {
-        t: vec![],
-        q: vec![],
-        tau: vec![],
-        gyro: vec![],
-        acc: vec![],
+    let samples = dynamocap_tests::sine_motion(m, steps, dt, (0.4, 0.15, 0.4));
+    let k = m.imus.len();
+    let triple = |y: &[f64], o: usize| {
+        (0..k)
+            .map(|i| [y[6 * i + o], y[6 * i + o + 1], y[6 * i + o + 2]])
+            .collect()
     };
-    for k in 0..steps {
-        let t = k as f64 * dt;
-        let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        for j in 0..n {
-            let w = 2.0 * std::f64::consts::PI * (0.4 + 0.15 * j as f64);
-            let a = 0.4 / (1.0 + j as f64);
-            q[j] = a * (w * t).sin();
-            qd[j] = a * w * (w * t).cos();
-            qdd[j] = -a * w * w * (w * t).sin();
-        }
-        let mut tau = vec![0.0; n];
-        hm.inverse_dynamics(&q, &qd, &qdd, &mut tau).unwrap();
-        let mut y = vec![0.0; ny];
-        hm.sensors(&q, &qd, &qdd, &mut y).unwrap();
-        out.t.push(t);
-        out.q.push(q);
-        out.tau.push(tau);
-        out.gyro.push(
-            (0..m.imus.len())
-                .map(|i| [y[6 * i], y[6 * i + 1], y[6 * i + 2]])
-                .collect(),
-        );
-        out.acc.push(
-            (0..m.imus.len())
-                .map(|i| [y[6 * i + 3], y[6 * i + 4], y[6 * i + 5]])
-                .collect(),
-        );
+    Motion {
+        t: samples.iter().map(|s| s.t).collect(),
+        q: samples.iter().map(|s| s.q.clone()).collect(),
+        tau: samples.iter().map(|s| s.tau.clone()).collect(),
+        gyro: samples.iter().map(|s| triple(&s.y, 0)).collect(),
+        acc: samples.iter().map(|s| triple(&s.y, 3)).collect(),
     }
-    out
 }
 
 /// The filter dimensions of model `m` with the optional states chosen.

@@ -13,9 +13,7 @@ mod runner;
 
 use dynamocap_codegen::{load_model_dir, HostModel, LoadedModel};
 use dynamocap_estimator::filter::MonitorConfig;
-use dynamocap_estimator::{
-    BlockStatus, DynamicsModel, FilterConfig, FilterDims, Iekf, Measurements, Real,
-};
+use dynamocap_estimator::{BlockStatus, FilterConfig, FilterDims, Iekf, Measurements, Real};
 use proptest::prelude::*;
 use runner::fuzz;
 use std::path::Path;
@@ -36,28 +34,14 @@ struct Motion {
 }
 
 fn motion(m: &LoadedModel) -> Motion {
-    let n = m.dof();
-    let mut hm = HostModel::<f64>::from_loaded(m);
-    let ny = hm.sensor_len();
-    let (mut xs, mut ys) = (Vec::new(), Vec::new());
-    for k in 0..SAMPLES {
-        let t = k as f64 * DT;
-        let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        for j in 0..n {
-            let w = 2.0 * std::f64::consts::PI * (0.5 + 0.2 * j as f64);
-            let a = 0.5 / (1.0 + j as f64);
-            q[j] = a * (w * t).sin();
-            qd[j] = a * w * (w * t).cos();
-            qdd[j] = -a * w * w * (w * t).sin();
-        }
-        let mut tau = vec![0.0; n];
-        hm.inverse_dynamics(&q, &qd, &qdd, &mut tau).unwrap();
-        let mut y = vec![0.0; ny];
-        hm.sensors(&q, &qd, &qdd, &mut y).unwrap();
-        xs.push([q, qd, tau].concat());
-        ys.push(y);
+    let samples = dynamocap_tests::sine_motion(m, SAMPLES, DT, (0.5, 0.2, 0.5));
+    Motion {
+        x: samples
+            .iter()
+            .map(|s| [&s.q[..], &s.qd, &s.tau].concat())
+            .collect(),
+        y: samples.into_iter().map(|s| s.y).collect(),
     }
-    Motion { x: xs, y: ys }
 }
 
 /// How one value of a reading is changed.
