@@ -665,6 +665,41 @@ fn demo_runs_in_a_fresh_directory() {
     }
 }
 
+/// The joint rows of an RMSD table (the lines between the header and `mean`, and `mean`).
+fn rmsd_rows(text: &str) -> Vec<&str> {
+    let start = text.find("RMSD against ground truth").expect("an RMSD table");
+    text[start..]
+        .lines()
+        .skip(3)
+        .take_while(|l| l.contains('|'))
+        .collect()
+}
+
+/// One behaviour: the `run` command `demo` prints, run from the repository root on the
+/// demo's trial, gives the demo's numbers (the demo's configuration is the model
+/// directory's filter.toml, which `run` takes too; nothing is set in code).
+#[test]
+fn demo_and_the_run_it_prints_agree() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("demo");
+    let demo = ok(&run(
+        &["demo", "--duration", "8", "--out-dir", s(&out_dir)],
+        None,
+    ));
+    let line = demo
+        .lines()
+        .find_map(|l| l.strip_prefix("same run:"))
+        .unwrap_or_else(|| panic!("no `same run:` line in {demo}"));
+    let cmd = line.split("  (").next().unwrap().trim();
+    let args: Vec<&str> = cmd.split_whitespace().collect();
+    assert_eq!(args[0], "dynamocap", "{cmd}");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let again = ok(&run(&args[1..], Some(&root)));
+    let (a, b) = (rmsd_rows(&demo), rmsd_rows(&again));
+    assert_eq!(a.len(), 7, "{demo}");
+    assert_eq!(a, b, "demo:\n{demo}\nrun:\n{again}");
+}
+
 /// `dynamocap run` of `trial` on `model` with the flags `extra`.
 fn run_on(model: &Path, trial: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["run", "--model-dir", s(model), "--trial", s(trial)];

@@ -16,7 +16,9 @@ Example:
   dynamocap demo --model pendulum3 --out-dir /tmp/demo --seed 3
 
 Writes OUT_DIR/trial.csv (simulated IMU readings and ground truth), OUT_DIR/estimates.csv and
-OUT_DIR/estimates.png (estimates, +-2 sigma, and the truth), and prints the RMSD table.";
+OUT_DIR/estimates.png (estimates, +-2 sigma, and the truth), and prints the RMSD table. The
+filter configuration is the model's models/<model>/filter.toml (embedded), which `dynamocap run
+--model-dir models/<model>` also takes: the `run` command the demo prints gives its numbers.";
 
 /// The built-in models ([`BuiltinModel`]).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -81,6 +83,11 @@ pub fn demo(a: &DemoArgs, stderr: &mut Stderr) -> Result {
     println!("trial:     {}", show(&run.trial_path));
     println!("estimates: {}", show(&run.estimates_path));
     println!("plot:      {}", show(&plot_p));
+    println!(
+        "config:    models/{name}/filter.toml (built in)\nsame run:  dynamocap run --model-dir models/{name} --trial {}  (from the repository root)",
+        a.out_dir.join("trial.csv").display(),
+        name = builtin.name()
+    );
     println!(
         "next: dynamocap run --model-dir <your model dir> --trial <your trial.csv> --plot est.png  (see dynamocap --help)"
     );

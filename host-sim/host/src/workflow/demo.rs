@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use super::run::write_estimates;
 use super::simulate::sim_error;
+use crate::config::RunConfig;
 use crate::error::{Error, Result};
 use crate::io::staged::Staged;
 use crate::io::{EstimatesTable, Trial};
@@ -44,6 +45,22 @@ impl BuiltinModel {
                 include_str!("../../../../models/pendulum3/model.urdf"),
             ),
         }
+    }
+
+    /// The model's filter configuration, `models/<name>/filter.toml` (embedded): what the
+    /// demo runs and what `dynamocap run --model-dir models/<name>` takes without `--config`.
+    pub fn filter_toml(self) -> &'static str {
+        match self {
+            BuiltinModel::Arm6 => include_str!("../../../../models/arm6/filter.toml"),
+            BuiltinModel::Pendulum3 => include_str!("../../../../models/pendulum3/filter.toml"),
+        }
+    }
+
+    /// The parsed [`Self::filter_toml`] (a failure is a bug: it is tested).
+    pub fn config(self) -> Result<RunConfig> {
+        RunConfig::parse(self.filter_toml()).map_err(|e| {
+            Error::internal(format!("models/{}/filter.toml (built in): {e}", self.name()))
+        })
     }
 
     /// The loaded model.
@@ -114,9 +131,7 @@ impl Demo {
         let trial = simulate_full(model, &self.sim).map_err(sim_error)?.trial;
         std::fs::create_dir_all(out_dir)
             .map_err(|e| Error::bad(format!("{}: {e}", out_dir.display())))?;
-        let mut cfg = crate::shipped::parse_shipped(self.builtin.name())?;
-        // the simulated IMUs are consumer MEMS parts with gyroscope biases: estimate them
-        cfg.estimate.gyro_bias = true;
+        let cfg = self.builtin.config()?;
         let opts = RunOptions::default();
         let out = run_with_progress(model, &trial, &cfg, &opts, false, "demo", observer)?;
         let table = estimates_table(model, &trial, &cfg, &out);
@@ -137,5 +152,25 @@ impl Demo {
             trial_path,
             estimates_path,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The built-in configurations parse and differ from the shipped file they start from
+    /// only where their header says (the gyroscope-bias states of the simulated MEMS IMUs).
+    #[test]
+    fn builtin_configs_are_the_shipped_ones_with_gyro_bias() {
+        for b in [BuiltinModel::Arm6, BuiltinModel::Pendulum3] {
+            let cfg = b.config().unwrap();
+            assert!(cfg.estimate.gyro_bias, "{}", b.name());
+            let mut shipped = crate::shipped::parse_shipped(b.name()).unwrap();
+            shipped.estimate.gyro_bias = true;
+            let mut c = cfg.clone();
+            c.noise.imu.clear();
+            assert_eq!(c, shipped, "{}", b.name());
+        }
     }
 }
