@@ -667,7 +667,9 @@ fn demo_runs_in_a_fresh_directory() {
 
 /// The joint rows of an RMSD table (the lines between the header and `mean`, and `mean`).
 fn rmsd_rows(text: &str) -> Vec<&str> {
-    let start = text.find("RMSD against ground truth").expect("an RMSD table");
+    let start = text
+        .find("RMSD against ground truth")
+        .expect("an RMSD table");
     text[start..]
         .lines()
         .skip(3)

@@ -180,8 +180,12 @@ pub fn evaluate_all(
 }
 
 /// The model directories of a data directory (those holding a `model.toml`), sorted; an
-/// error when there is none.
+/// error when there is none. A `data` that is itself a model directory is its only one (one
+/// system evaluated on its own, e.g. `--data ../shared/data/pendulum3`).
 pub fn model_dirs(data: &Path) -> Result<Vec<PathBuf>> {
+    if data.join("model.toml").is_file() {
+        return Ok(vec![data.to_path_buf()]);
+    }
     let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
     let mut dirs: Vec<PathBuf> = rd
         .flatten()

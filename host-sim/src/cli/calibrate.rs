@@ -9,9 +9,9 @@ use dynamocap_host::workflow::calibrate::{calibrate_to_dir, CalibrateRequest};
 /// Shown at the end of `dynamocap calibrate --help`.
 pub const AFTER_HELP: &str = "\
 Example:
-  dynamocap calibrate --model-dir ../shared/data/kuka_iiwa7 --trial trial_1.csv --out calibrated/ \\
-      --q0 0,0.1,0,-0.5,0,0.3
-  dynamocap run --model-dir calibrated/ --trial trial_1.csv
+  dynamocap calibrate --model-dir ../shared/data/kuka_iiwa7 --trial ../shared/data/kuka_iiwa7/trial_1.csv \\
+      --out /tmp/calibrated/ --q0 0.018,0.075,0.034,0.031,0.115,0.063
+  dynamocap run --model-dir /tmp/calibrated/ --trial ../shared/data/kuka_iiwa7/trial_1.csv
 
 Reads only `t` and the model's IMU columns (never ground truth, encoders or markers). Without
 --q0 the start pose comes from the configuration's initial.pose (\"first_sample\" is replaced by

@@ -9,7 +9,7 @@ use dynamocap_host::workflow::emit::emit_to_file;
 /// Shown at the end of `dynamocap codegen --help`.
 pub const AFTER_HELP: &str = "\
 Example:
-  dynamocap codegen --model-dir models/arm6 --out arm6.rs --type-name Arm6
+  dynamocap codegen --model-dir models/arm6 --out /tmp/arm6.rs --type-name Arm6
 
 The file is a `no_std` module implementing dynamocap_estimator::DynamicsModel for
 `pub struct <NAME>;`, with the model's constants folded in; `include!` it in a crate that

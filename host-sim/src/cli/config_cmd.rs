@@ -10,8 +10,8 @@ use dynamocap_host::workflow::starting_config::starting_config;
 /// Shown at the end of `dynamocap config --help`.
 pub const AFTER_HELP: &str = "\
 Example:
-  dynamocap config --model-dir ../shared/data/kuka_iiwa7 > kuka.toml
-  dynamocap run --model-dir ../shared/data/kuka_iiwa7 --trial trial_1.csv --config kuka.toml
+  dynamocap config --model-dir ../shared/data/kuka_iiwa7 > /tmp/kuka.toml
+  dynamocap run --model-dir ../shared/data/kuka_iiwa7 --trial ../shared/data/kuka_iiwa7/trial_1.csv --config /tmp/kuka.toml
 
 To choose the noise values for your own recordings without ground truth, see `dynamocap tune`.";
 

@@ -17,8 +17,8 @@ use dynamocap_host::workflow::decode::{DropKind, LinkDecoder, LinkFrame};
 /// Shown at the end of `dynamocap decode --help`.
 pub const AFTER_HELP: &str = "\
 Example:
-  dynamocap decode --input capture.bin --out est.csv --joints j1,j2,j3
-  stty -F /dev/ttyACM0 raw 921600 && dynamocap decode --input /dev/ttyACM0 --out est.csv --frames 6000
+  dynamocap decode --input host-sim/tests/data/link_capture.bin --out /tmp/est.csv --joints j1,j2,j3
+  stty -F /dev/ttyACM0 raw 921600 && dynamocap decode --input /dev/ttyACM0 --out /tmp/est.csv --frames 6000
 
 Reads until end of file (or --frames good frames), streaming (any length in bounded memory).
 A bad frame costs that frame only; dropped frames are counted by kind: cobs, crc, length (too

@@ -14,10 +14,10 @@ use dynamocap_host::report::evaluation::{entries_events_text, entries_json};
 /// Shown at the end of `dynamocap evaluate --help`.
 pub const AFTER_HELP: &str = "\
 Example:
-  dynamocap evaluate --data ../shared/data --format markdown
-  dynamocap evaluate --data ../shared/data --config-dir my-configs/ --format json
+  dynamocap evaluate --data ../shared/data/pendulum3 --format markdown
+  dynamocap evaluate --data ../shared/data/pendulum3 --config-dir host-sim/configs --format json
 
-DIR holds one directory per model (model.toml + URDF + trial_N.csv). Per trial it runs: IMU
+DIR holds one directory per model (model.toml + URDF + trial_N.csv), or is one. Per trial it runs: IMU
 only with the registration of model.toml as given; IMU only with the registration calibrated
 from that trial's IMU data (start pose = the trial's first-sample pose); where the model has
 markers and the trial their columns, IMU + markers, and IMU + markers + zero torque where the
@@ -52,7 +52,7 @@ pub enum EvalFormat {
 /// Flags of `dynamocap evaluate`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvaluateArgs {
-    /// Data directory: `<model>/model.toml` and `<model>/trial_N.csv` (the layout of ../shared/data).
+    /// Data directory: `<model>/model.toml` and `<model>/trial_N.csv` (the layout of ../shared/data), or one model directory.
     #[arg(long, value_name = "DIR")]
     pub data: PathBuf,
     /// Directory of `<model dir name>.toml` configurations [default: the shipped ones].

@@ -11,7 +11,9 @@ use dynamocap_host::workflow::faults::faults_over_data;
 /// Shown at the end of `dynamocap faults --help`.
 pub const AFTER_HELP: &str = "\
 Example:
-  dynamocap faults --data ../shared/data
+  dynamocap faults --data ../shared/data/pendulum3
+
+--data ../shared/data injects the faults into every system's trials (the KUKA's take a minute).
 
 Per trial: the clean run; blackouts of 0.3, 1, 3 s (IMU cells NaN; rows missing); a 1000 s
 time jump; per IMU a 30 rad/s gyro sample, a 150 m/s^2 accelerometer sample, the accelerometer
@@ -22,7 +24,7 @@ event reported. Exit status 3 when a fault fails (see dynamocap_host::faults).";
 /// Flags of `dynamocap faults`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct FaultsArgs {
-    /// Data directory: `<model>/model.toml` and `<model>/trial_N.csv` with ground truth.
+    /// Data directory: `<model>/model.toml` and `<model>/trial_N.csv` with ground truth, or one model directory.
     #[arg(long, value_name = "DIR")]
     pub data: PathBuf,
     /// Configurations per model: `<CONFIGS>/<model dir name>.toml` (default: the shipped ones).

@@ -30,19 +30,20 @@ pub mod tune;
 
 /// Shown at the end of `dynamocap --help`.
 const TOP_AFTER_HELP: &str = "\
-Examples:
+Examples (from the repository root; ../shared is the project's shared data):
   dynamocap demo
-  dynamocap run --model-dir ../shared/data/kuka_iiwa7 --trial ../shared/data/kuka_iiwa7/trial_1.csv --out est.csv --plot est.png
-  dynamocap evaluate --data ../shared/data --format markdown
-  dynamocap simulate --model-dir models/arm6 --motion track --duration 20 --rate 100 --seed 1 --out sim.csv
-  dynamocap calibrate --model-dir ../shared/data/kuka_iiwa7 --trial trial_1.csv --out calibrated/
-  dynamocap tune --model-dir ../shared/data/pendulum3 --trial trial_1.csv --trial trial_3.csv --grid process.tau=0.3,1,2
-  dynamocap config --model-dir ../shared/data/kuka_iiwa7 > kuka.toml
+  dynamocap run --model-dir ../shared/data/kuka_iiwa7 --trial ../shared/data/kuka_iiwa7/trial_1.csv --out /tmp/est.csv --plot /tmp/est.png
+  dynamocap evaluate --data ../shared/data/pendulum3 --format markdown
+  dynamocap simulate --model-dir models/arm6 --motion track --duration 20 --rate 100 --seed 1 --out /tmp/sim.csv
+  dynamocap run --model-dir models/arm6 --trial /tmp/sim.csv
+  dynamocap calibrate --model-dir ../shared/data/pendulum3 --trial ../shared/data/pendulum3/trial_1.csv --out /tmp/calibrated/
+  dynamocap tune --model-dir ../shared/data/pendulum3 --trial ../shared/data/pendulum3/trial_1.csv --trial ../shared/data/pendulum3/trial_3.csv --grid process.tau=0.3,1,2
+  dynamocap config --model-dir ../shared/data/kuka_iiwa7 > /tmp/kuka.toml
   dynamocap model show --model-dir ../shared/data/pendulum3
-  dynamocap model eval --model-dir ../shared/reference/test_arm3 --states states.json
-  dynamocap codegen --model-dir models/arm6 --out arm6.rs
-  dynamocap decode --input /dev/ttyACM0 --out est.csv --joints j1,j2,j3
-  dynamocap faults --data ../shared/data
+  dynamocap model eval --model-dir models/pendulum3 --states models/pendulum3/states.json
+  dynamocap codegen --model-dir models/arm6 --out /tmp/arm6.rs
+  dynamocap decode --input host-sim/tests/data/link_capture.bin --out /tmp/est.csv --joints j1,j2,j3
+  dynamocap faults --data ../shared/data/pendulum3
 
 Safety: no command writes over one of its inputs or twice to one file; outputs appear all or
 none. Inputs must be regular files (or pipes) within limits: trial CSV 2 GiB (lines 1 MiB),

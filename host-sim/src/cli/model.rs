@@ -13,11 +13,11 @@ use dynamocap_host::workflow::model_eval::eval_states_file;
 
 const SHOW_HELP: &str = "\
 Example:
-  dynamocap model show --model-dir ../shared/data/pendulum3 --strict";
+  dynamocap model show --model-dir models/arm6 --strict";
 
 const EVAL_HELP: &str = "\
 Example:
-  dynamocap model eval --model-dir ../shared/reference/test_arm3 --states states.json > out.json
+  dynamocap model eval --model-dir models/pendulum3 --states models/pendulum3/states.json > /tmp/eval.json
 
 STATES.json: {\"states\": [{\"q\": [..], \"qd\": [..], \"tau\": [..]}, ..]} in tool joint order
 (`dynamocap model show` lists it). Output, f64: {\"joint_names\": [..], \"samples\": [{\"M\", \"bias\",

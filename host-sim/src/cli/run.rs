@@ -19,7 +19,7 @@ use dynamocap_host::workflow::run::{write_estimates, RunInputs};
 pub const AFTER_HELP: &str = "\
 Example:
   dynamocap run --model-dir ../shared/data/kuka_iiwa7 --trial ../shared/data/kuka_iiwa7/trial_1.csv \\
-      --out est.csv --mot est.mot --plot est.png
+      --out /tmp/est.csv --mot /tmp/est.mot --plot /tmp/est.png
 
 The estimates CSV has `t`, per joint `<joint>.q`, `.qd`, `.tau` and `.q_std`, `.qd_std`,
 `.tau_std` (rad, rad/s, N m), and per-step diagnostics: iterations, cost_before, cost_after,

@@ -17,14 +17,14 @@ use dynamocap_host::workflow::simulate::{simulate_to_files, SimFiles};
 pub const AFTER_HELP: &str = "\
 Example:
   dynamocap simulate --model-dir models/arm6 --motion track --duration 20 --rate 100 --seed 1 \\
-      --out sim.csv --meta sim.meta.json
-  dynamocap run --model-dir models/arm6 --trial sim.csv
+      --out /tmp/sim.csv --meta /tmp/sim.meta.json
+  dynamocap run --model-dir models/arm6 --trial /tmp/sim.csv
 
 The filter's own process model (for checking consistency: white noise only, the filter told
 process.tau_accel = 0.5, process.qd = 0, filter.jerk_step = true):
   dynamocap simulate --model-dir models/pendulum3 --motion walk --torque-walk-accel 0.5 --seed 1 \
       --gyro-bias 0 --acc-bias 0 --gyro-bias-walk 0 --acc-bias-walk 0 --scale-error 0 \
-      --misalignment 0 --gyro-lsb 0 --acc-lsb 0 --gyro-range 0 --acc-range 0 --out walk.csv
+      --misalignment 0 --gyro-lsb 0 --acc-lsb 0 --gyro-range 0 --acc-range 0 --out /tmp/walk.csv
 A chain under a torque walk can pick up energy and spin; the report's qd_absmax tells.";
 
 /// Flags of `dynamocap simulate`.

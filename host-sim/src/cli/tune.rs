@@ -17,7 +17,7 @@ Example:
   dynamocap tune --model-dir ../shared/data/pendulum3 \\
       --trial ../shared/data/pendulum3/trial_1.csv --trial ../shared/data/pendulum3/trial_3.csv \\
       --trial ../shared/data/pendulum3/trial_5.csv \\
-      --grid process.tau=0.3,0.5,1,2 --grid process.tau_accel=1,2,3,5,10 --out tuned.toml
+      --grid process.tau=0.3,0.5,1,2 --grid process.tau_accel=1,2,3,5,10 --out /tmp/tuned.toml
 
 For every combination of the grid's values it runs `calibrate` on every trial (IMU columns
 only) and scores the setting by how well the trials agree on what is constant across them:

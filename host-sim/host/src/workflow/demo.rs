@@ -59,7 +59,10 @@ impl BuiltinModel {
     /// The parsed [`Self::filter_toml`] (a failure is a bug: it is tested).
     pub fn config(self) -> Result<RunConfig> {
         RunConfig::parse(self.filter_toml()).map_err(|e| {
-            Error::internal(format!("models/{}/filter.toml (built in): {e}", self.name()))
+            Error::internal(format!(
+                "models/{}/filter.toml (built in): {e}",
+                self.name()
+            ))
         })
     }
 
