@@ -14,6 +14,7 @@ use crate::pipeline::{first_sample_pose, Precision, RunOptions};
 use crate::report::Events;
 use crate::score::{run_with_progress, RmsdSet};
 use dynamocap_codegen::LoadedModel;
+use crate::workflow::derive_config::{derived_for_trial, derives_for};
 
 /// The measurement sets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -235,15 +236,27 @@ pub fn evaluate_all_reporting(
     for (dir, name, trials) in jobs {
         let model = load_model(&dir, false, observer)?;
         let base = model_config(config_dir, &name, observer)?;
+        // no configuration for this model anywhere: each trial's derived from its IMU data
+        let derive = !config_dir.is_some_and(|d| d.join(format!("{name}.toml")).is_file())
+            && derives_for(&dir);
         for (n, path) in trials {
             progress(observer, done);
             match read_trial(&path, false, observer).and_then(|trial| {
                 check_model_matches_trial(&model, &trial, &path, &base, None)?;
                 Ok(trial)
             }) {
-                Ok(trial) => entries.extend(evaluate_trial(
-                    &model, &name, n, &path, &trial, &base, precision, observer,
-                )),
+                Ok(trial) => {
+                    let derived;
+                    let base = if derive {
+                        derived = derived_for_trial(&model, &trial, &path, observer)?;
+                        &derived
+                    } else {
+                        &base
+                    };
+                    entries.extend(evaluate_trial(
+                        &model, &name, n, &path, &trial, base, precision, observer,
+                    ))
+                }
                 Err(e) => entries.push(Entry::new(
                     &name,
                     n,

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
+pub mod derive;
 mod monitor;
 pub use monitor::MonitorSection;
 

@@ -6,6 +6,7 @@
 pub mod calibrate;
 pub mod decode;
 pub mod demo;
+pub mod derive_config;
 pub mod emit;
 pub mod faults;
 pub mod model_eval;

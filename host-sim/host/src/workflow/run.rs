@@ -11,6 +11,7 @@ use crate::io::guard::{check_outputs, InputFiles};
 use crate::io::staged::Staged;
 use crate::io::{EstimatesTable, Trial};
 use crate::observer::Observer;
+use crate::workflow::derive_config::{derived_for_trial, derives_for};
 use crate::pipeline::{RunOptions, RunOutput};
 use crate::score::{estimates_table, run_with_progress, RmsdSet};
 use dynamocap_codegen::LoadedModel;
@@ -49,6 +50,11 @@ impl RunInputs {
             cfg.clone()
         };
         check_model_matches_trial(&model, &full, trial, &checked, config)?;
+        let cfg = if config.is_none() && derives_for(model_dir) {
+            derived_for_trial(&model, &full, trial, observer)?
+        } else {
+            cfg
+        };
         let mut files = InputFiles::new();
         files.add("the trial --trial", trial).add_model(&model);
         if let Some(c) = config {
