@@ -5,59 +5,28 @@ use dynamocap_codegen::{load_model_dir, LoadedModel};
 use dynamocap_host::config::RunConfig;
 use dynamocap_host::io::Trial;
 use dynamocap_host::pipeline::{rmsd, run_trial, Precision, RunOptions, RunOutput};
+use dynamocap_host::workflow::derive_config::derive_config;
 use dynamocap_tests::{chi2_mean_interval_at, effective_samples, read_json, shared_dir};
 use std::path::Path;
 
-/// Configuration for a simulated trial: sensor noise as recorded in its meta file (the
-/// documented procedure: noise from the sensor specification or a static interval).
-fn sim_config(meta: &serde_json::Value) -> RunConfig {
-    let mut cfg = RunConfig::default();
+/// Configuration for a simulated trial: derived from its IMU columns alone by the library's
+/// documented procedure (`dynamocap_host::config::derive`, what `dynamocap config --trial`
+/// prints): sensor noise from the readings, bias states when they show a bias, process noise
+/// from the motion's spectrum (an integrated torque random walk: torque-rate states whose
+/// rate follows an inertia-shaped jerk walk, the acceleration's change within a sample on the
+/// torque, the jerk in the prediction step, no velocity noise). The derived noise must match
+/// the simulation's (its meta file) within 5 %: step 1 of the procedure checked.
+fn sim_config(model: &LoadedModel, trial: &Trial, meta: &serde_json::Value) -> RunConfig {
+    let d = derive_config(model, &[("sim".into(), trial)]).expect("derived configuration");
     let noise = &meta["noise"];
-    let get = |k: &str, d: f64| {
-        noise[k]
-            .as_f64()
-            .or_else(|| noise[k]["std"].as_f64())
-            .unwrap_or(d)
-    };
-    cfg.noise.gyro = get("gyro_std", get("gyro", 0.005));
-    cfg.noise.acc = get("acc_std", get("acc", 0.05));
-    cfg.noise.marker = get("marker_std", get("marker", 0.001)).max(1e-4);
-    // Process noise from the expected motion (the documented procedure). The torque is an
-    // integrated random walk (torque-rate states): its rate follows an inertia-shaped jerk
-    // random walk of intensity j_typ * sqrt(2 pi f_max), with j_typ = A (2 pi f_max)^3 the
-    // typical jerk of motions of amplitude A up to f_max; the torque itself gets the
-    // acceleration change within a sample interval, A w^3 sqrt(h), inertia-shaped, and no
-    // isotropic walk. A plain random walk wide enough to follow the torque made the distal
-    // accelerometers' NIS 0.5-0.7 against 3. (Before the filter discretized the torque
-    // noise's effect within the interval exactly, this needed sqrt(2 h) to keep the KUKA
-    // torque NEES at 1.)
-    let amp = meta["torque"]["amp"]
-        .as_array()
-        .map(|a| a.iter().filter_map(|v| v.as_f64()).fold(0.0, f64::max))
-        .unwrap_or(0.5);
-    let f_max = meta["torque"]["freqs_hz"]
-        .as_array()
-        .map(|rows| {
-            rows.iter()
-                .flat_map(|r| r.as_array().cloned().unwrap_or_default())
-                .filter_map(|v| v.as_f64())
-                .fold(0.0, f64::max)
-        })
-        .unwrap_or(0.8);
-    let w = 2.0 * std::f64::consts::PI * f_max;
-    let h = 1.0 / meta["out_rate_hz"].as_f64().unwrap_or(100.0);
-    cfg.estimate.torque_rate = true;
-    cfg.process.tau_jerk = amp * w.powi(3) * w.sqrt();
-    cfg.process.tau_accel = amp * w.powi(3) * h.sqrt();
-    cfg.process.tau = 0.0;
-    // The change of the acceleration within a sample interval is in the step (the jerk
-    // step, from the dynamics' derivatives and the torque rate), and its uncertainty comes
-    // with the torque noise (discretized exactly, the filter adds its effect on the velocity
-    // within the interval): no separate velocity noise. (Before the jerk step the
-    // constant-acceleration step needed qd = A w^3 h^1.5 / 2 for the velocity it misses.)
-    cfg.filter.jerk_step = true;
-    cfg.process.qd = 0.0;
-    cfg
+    for (got, key) in [(d.cfg.noise.gyro, "gyro_std"), (d.cfg.noise.acc, "acc_std")] {
+        let want = noise[key].as_f64().expect(key);
+        assert!(
+            (got / want - 1.0).abs() < 0.05,
+            "derived {key} {got} against the simulation's {want}"
+        );
+    }
+    d.cfg
 }
 
 struct Case {
@@ -71,11 +40,8 @@ fn load_case(shared: &Path, model_rel: &str, trial: &str) -> Case {
     let trial_path = shared.join("sim").join(trial);
     let meta = read_json(&trial_path.with_extension("meta.json"));
     let trial = Trial::read(&trial_path).expect("trial");
-    Case {
-        model,
-        trial,
-        cfg: sim_config(&meta),
-    }
+    let cfg = sim_config(&model, &trial, &meta);
+    Case { model, trial, cfg }
 }
 
 fn torque_rms(trial: &Trial, joint: &str, t_from: f64) -> f64 {
@@ -296,37 +262,99 @@ fn f32_matches_f64_on_real_kuka_trial() {
 }
 
 /// Gyroscope-bias estimation: on the simulated KUKA trial with constant gyro biases (up to
-/// 0.025 rad/s), the shipped KUKA configuration (its bias states are on) keeps the estimator
-/// issue's bounds. Sensor and process noise are set by the same procedure as for the other
-/// simulated trials (the simulation's sensor noise, the motion's acceleration level): the
-/// shipped values describe the recorded robot, not this simulation.
+/// 0.025 rad/s), the derived configuration turns the bias states on (the probe run's biases
+/// show them; on the trial without biases it leaves them off) and keeps the estimator issue's
+/// bounds.
 #[test]
-fn kuka_sim_with_gyro_biases_within_bounds_with_shipped_config() {
+fn kuka_sim_with_gyro_biases_within_bounds_with_derived_config() {
     let Some(shared) = shared_dir("kuka_sim_track_bias") else {
         return;
     };
-    let mut case = load_case(&shared, "data/kuka_iiwa7", "kuka_iiwa7_track_bias.csv");
-    let shipped = RunConfig::read(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/configs/kuka_iiwa7.toml"),
-    )
-    .expect("shipped KUKA configuration");
-    let derived = case.cfg.clone();
-    case.cfg = RunConfig {
-        noise: derived.noise,
-        process: RunConfig { ..shipped.clone() }.process,
-        ..shipped
-    };
-    case.cfg.process.qd = derived.process.qd;
-    case.cfg.process.tau = derived.process.tau;
-    case.cfg.process.tau_accel = derived.process.tau_accel;
-    // the procedure's torque model (torque-rate states) goes with its noise
-    case.cfg.estimate.torque_rate = derived.estimate.torque_rate;
-    case.cfg.process.tau_jerk = derived.process.tau_jerk;
-    case.cfg.filter.jerk_step = derived.filter.jerk_step;
+    let case = load_case(&shared, "data/kuka_iiwa7", "kuka_iiwa7_track_bias.csv");
     assert!(
         case.cfg.estimate.gyro_bias,
-        "the shipped KUKA configuration estimates gyro biases"
+        "the derivation turns the gyro-bias states on for the biased trial"
+    );
+    let clean = load_case(&shared, "data/kuka_iiwa7", "kuka_iiwa7_track.csv");
+    assert!(
+        !clean.cfg.estimate.gyro_bias,
+        "and leaves them off without biases"
     );
     let out = run(&case, Precision::F64);
     check_bounds(&case, &out, true);
+}
+
+/// The rows of `trial` kept with gaps of 1 to 4 samples (a fixed pattern): irregular time
+/// stamps that are exact (the readings are those at the stamped times).
+fn irregular_rows(trial: &Trial) -> Trial {
+    let mut keep = Vec::new();
+    let (mut k, mut g) = (0, 0usize);
+    while k < trial.len() {
+        keep.push(k);
+        g = (g * 7 + 3) % 11;
+        k += 1 + g % 4;
+    }
+    let t: Vec<f64> = keep.iter().map(|&k| trial.t()[k]).collect();
+    let cols = trial
+        .columns()
+        .iter()
+        .zip(trial.data())
+        .filter(|(n, _)| n.as_str() != "t")
+        .map(|(n, d)| (n.clone(), keep.iter().map(|&k| d[k]).collect()))
+        .collect();
+    Trial::from_columns(t, cols).expect("subsampled trial")
+}
+
+/// The derivation at 50, 100, 200 and 1000 Hz and with irregular time stamps (a 400 Hz trial
+/// with rows dropped in gaps of 1 to 4 samples, about 160 Hz): `models/arm6` simulated by the
+/// library (computed-torque tracking, 8 s, white noise 0.005 rad/s and 0.05 m/s^2 with
+/// quantization, a constant gyroscope bias per axis of sigma 0.01 rad/s). The derived noise is
+/// the simulated one within 10 %, the bias states are on, and the run with the derived
+/// configuration keeps the estimator issue's bounds (its first joint, a vertical yaw, 1.5
+/// deg).
+#[test]
+fn derived_config_at_50_to_1000_hz_and_irregular_time_stamps() {
+    use dynamocap_host::simulate::{simulate_full, Motion, NoiseModel, SimOptions};
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/arm6");
+    let model = load_model_dir(&dir, Default::default()).expect("arm6");
+    for (rate, irregular) in [
+        (50.0, false),
+        (100.0, false),
+        (200.0, false),
+        (1000.0, false),
+        (400.0, true),
+    ] {
+        let noise = NoiseModel {
+            gyro_bias: 0.01,
+            gyro_lsb: 1e-4,
+            acc_lsb: 1e-3,
+            ..NoiseModel::white(0.005, 0.05, 0.0)
+        };
+        let sim = SimOptions {
+            motion: Motion::Track,
+            duration: 8.0,
+            rate,
+            seed: 4,
+            noise,
+            ..SimOptions::default()
+        };
+        let mut trial = simulate_full(&model, &sim).expect("simulate").trial;
+        if irregular {
+            trial = irregular_rows(&trial);
+        }
+        let what = format!("{rate} Hz{}", if irregular { " irregular" } else { "" });
+        let d = derive_config(&model, &[(what.clone(), &trial)]).expect("derive");
+        eprintln!("{what}: {}", d.steps.join("; "));
+        let (g, a) = (d.cfg.noise.gyro, d.cfg.noise.acc);
+        assert!((g / 0.005 - 1.0).abs() < 0.1, "{what}: gyro noise {g}");
+        assert!((a / 0.05 - 1.0).abs() < 0.1, "{what}: acc noise {a}");
+        assert!(d.cfg.estimate.gyro_bias, "{what}: bias states off");
+        let case = Case {
+            model: model.clone(),
+            trial,
+            cfg: d.cfg,
+        };
+        let out = run(&case, Precision::F64);
+        check_bounds(&case, &out, true);
+    }
 }

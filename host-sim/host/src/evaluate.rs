@@ -13,8 +13,8 @@ use crate::observer::{Observer, Quiet};
 use crate::pipeline::{first_sample_pose, Precision, RunOptions};
 use crate::report::Events;
 use crate::score::{run_with_progress, RmsdSet};
-use dynamocap_codegen::LoadedModel;
 use crate::workflow::derive_config::{derived_for_trial, derives_for};
+use dynamocap_codegen::LoadedModel;
 
 /// The measurement sets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -172,8 +172,10 @@ pub fn imu_noise(t: &[f64], imus: &[ImuChannels]) -> Vec<ImuNoise> {
             let static_mean = |o: usize| -> Option<[f64; 3]> {
                 use_static.then(|| {
                     std::array::from_fn(|a| {
-                        let all: Vec<f64> =
-                            windows.iter().flat_map(|r| ch[o + a][r.clone()].to_vec()).collect();
+                        let all: Vec<f64> = windows
+                            .iter()
+                            .flat_map(|r| ch[o + a][r.clone()].to_vec())
+                            .collect();
                         mean(&all)
                     })
                 })
@@ -428,7 +430,9 @@ mod tests {
     fn normals(n: usize, seed: u64) -> Vec<f64> {
         let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
         let mut u = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
         };
         (0..n)
@@ -499,7 +503,10 @@ mod tests {
     fn annotate_marks_keys_in_their_section() {
         let mut notes = Provenance::new();
         notes.insert("noise.gyro".into(), "static intervals".into());
-        let out = annotate("[filter]\ngyro = 1\n[noise]\n# gyro = 0\ngyro = 2\n", &notes);
+        let out = annotate(
+            "[filter]\ngyro = 1\n[noise]\n# gyro = 0\ngyro = 2\n",
+            &notes,
+        );
         assert_eq!(
             out,
             "[filter]\ngyro = 1\n[noise]\n# gyro = 0\n# derived: static intervals\ngyro = 2\n"

@@ -36,7 +36,10 @@ impl DerivedConfig {
         for s in &self.steps {
             h.push_str(&format!("\n- {s}"));
         }
-        annotate(&commented_config(&self.cfg, &model.imu_names(), &h), &self.notes)
+        annotate(
+            &commented_config(&self.cfg, &model.imu_names(), &h),
+            &self.notes,
+        )
     }
 }
 
@@ -92,13 +95,21 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
     cfg.noise.gyro = round3(g.gyro);
     notes.insert(
         "noise.gyro".into(),
-        format!("largest IMU's gyroscope noise ({} in {gt}), from {}", g.imu, source(g)),
+        format!(
+            "largest IMU's gyroscope noise ({} in {gt}), from {}",
+            g.imu,
+            source(g)
+        ),
     );
     let (at, a) = pick(|n| n.acc);
     cfg.noise.acc = round3(a.acc);
     notes.insert(
         "noise.acc".into(),
-        format!("largest IMU's accelerometer noise ({} in {at}), from {}", a.imu, source(a)),
+        format!(
+            "largest IMU's accelerometer noise ({} in {at}), from {}",
+            a.imu,
+            source(a)
+        ),
     );
     steps.push(format!(
         "sensor noise: gyro {:.3e} rad/s, acc {:.3e} m/s^2 (largest of {} IMU readings; smallest gyro {:.3e}, acc {:.3e})",
@@ -141,8 +152,16 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
         let s = motion_spectrum(&out.estimates.t, &out.estimates.q);
         steps.push(format!(
             "motion of {name} (probe run): per joint typical jerk {} rad/s^3, band edge {} Hz",
-            s.joints.iter().map(|j| format!("{:.3}", j.0)).collect::<Vec<_>>().join(" "),
-            s.joints.iter().map(|j| format!("{:.2}", j.2)).collect::<Vec<_>>().join(" ")
+            s.joints
+                .iter()
+                .map(|j| format!("{:.3}", j.0))
+                .collect::<Vec<_>>()
+                .join(" "),
+            s.joints
+                .iter()
+                .map(|j| format!("{:.2}", j.2))
+                .collect::<Vec<_>>()
+                .join(" ")
         ));
         jerk = jerk.max(s.jerk);
         omega = omega.max(s.omega);
@@ -174,7 +193,8 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
     cfg.estimate.gyro_bias = gyro_bias;
     notes.insert("estimate.gyro_bias".into(), why.clone());
     steps.push(format!("gyroscope bias: {why}: {}", on_off(gyro_bias)));
-    let gn = (model.gravity[0].powi(2) + model.gravity[1].powi(2) + model.gravity[2].powi(2)).sqrt();
+    let gn =
+        (model.gravity[0].powi(2) + model.gravity[1].powi(2) + model.gravity[2].powi(2)).sqrt();
     let acc_why = match static_acc_bias(&stat, gn) {
         Some((z, d, imu)) => {
             cfg.estimate.acc_bias = z > BIAS_SIGMAS && d > BIAS_NOISE_FRACTION * cfg.noise.acc;
@@ -185,7 +205,10 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
         None => "no static interval shows it (off)".into(),
     };
     notes.insert("estimate.acc_bias".into(), acc_why.clone());
-    steps.push(format!("accelerometer bias: {acc_why}: {}", on_off(cfg.estimate.acc_bias)));
+    steps.push(format!(
+        "accelerometer bias: {acc_why}: {}",
+        on_off(cfg.estimate.acc_bias)
+    ));
     // 3. process noise from the motion's spectrum
     if !(jerk > 0.0 && omega > 0.0 && h > 0.0) {
         return Err(Error::bad(
@@ -206,18 +229,40 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
         "process.tau_accel".into(),
         format!("typical jerk {jerk:.3} rad/s^3 x sqrt(sample interval {h:.4} s): the acceleration's change within a sample"),
     );
-    notes.insert("process.tau".into(), "0: the torque is an integrated random walk (torque_rate states)".into());
-    notes.insert("process.qd".into(), "0: the jerk is in the prediction step (filter.jerk_step)".into());
-    notes.insert("filter.jerk_step".into(), "on: the step carries the change of the acceleration".into());
-    notes.insert("estimate.torque_rate".into(), "on: the torque-rate states carry the jerk walk".into());
+    notes.insert(
+        "process.tau".into(),
+        "0: the torque is an integrated random walk (torque_rate states)".into(),
+    );
+    notes.insert(
+        "process.qd".into(),
+        "0: the jerk is in the prediction step (filter.jerk_step)".into(),
+    );
+    notes.insert(
+        "filter.jerk_step".into(),
+        "on: the step carries the change of the acceleration".into(),
+    );
+    notes.insert(
+        "estimate.torque_rate".into(),
+        "on: the torque-rate states carry the jerk walk".into(),
+    );
     steps.push(format!(
         "process noise: typical jerk {jerk:.3} rad/s^3, band frequency {omega:.3} rad/s, interval {h:.4} s: tau_jerk {}, tau_accel {}",
         cfg.process.tau_jerk, cfg.process.tau_accel
     ));
-    notes.insert("filter.gate_chi2_3".into(), "the chi-square 0.99 quantile for 3 degrees of freedom (not from the data)".into());
-    notes.insert("filter.gate_chi2_1".into(), "the chi-square 0.99 quantile for 1 degree of freedom (not from the data)".into());
-    notes.insert("filter.iterations".into(), "the default: two Gauss-Newton iterations (not from the data)".into());
-    cfg.validate().map_err(|e| Error::internal(format!("derived configuration: {e}")))?;
+    notes.insert(
+        "filter.gate_chi2_3".into(),
+        "the chi-square 0.99 quantile for 3 degrees of freedom (not from the data)".into(),
+    );
+    notes.insert(
+        "filter.gate_chi2_1".into(),
+        "the chi-square 0.99 quantile for 1 degree of freedom (not from the data)".into(),
+    );
+    notes.insert(
+        "filter.iterations".into(),
+        "the default: two Gauss-Newton iterations (not from the data)".into(),
+    );
+    cfg.validate()
+        .map_err(|e| Error::internal(format!("derived configuration: {e}")))?;
     Ok(DerivedConfig { cfg, notes, steps })
 }
 

@@ -11,9 +11,9 @@ use crate::io::guard::{check_outputs, InputFiles};
 use crate::io::staged::Staged;
 use crate::io::{EstimatesTable, Trial};
 use crate::observer::Observer;
-use crate::workflow::derive_config::{derived_for_trial, derives_for};
 use crate::pipeline::{RunOptions, RunOutput};
 use crate::score::{estimates_table, run_with_progress, RmsdSet};
+use crate::workflow::derive_config::{derived_for_trial, derives_for};
 use dynamocap_codegen::LoadedModel;
 
 /// A model, a trial and the configuration to run it with, checked to fit together.

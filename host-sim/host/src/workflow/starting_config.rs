@@ -23,7 +23,8 @@ pub fn starting_config(
         model_dir.display()
     );
     if !trials.is_empty() {
-        let imu_only = crate::calibrate::imu_measurements_only(&crate::config::RunConfig::default());
+        let imu_only =
+            crate::calibrate::imu_measurements_only(&crate::config::RunConfig::default());
         let mut read = Vec::new();
         for p in trials {
             let t = read_trial(p, false, observer)?;
