@@ -88,7 +88,8 @@ pub const MODEL_DIR_CONFIG: &str = "filter.toml";
 /// The configuration a command uses without `--config`: `<model dir>/filter.toml` when the
 /// directory has one (calibrate writes the configuration it used beside its model.toml, so a
 /// calibrated directory keeps its system's settings whatever it is called), else the shipped
-/// one for the directory's name.
+/// one for the directory's name. (`run` and `calibrate` derive one from the trial instead when
+/// the name has no shipped file: `workflow::derive_config::derives_for`.)
 pub fn default_config(model_dir: &Path) -> Result<RunConfig> {
     let p = model_dir.join(MODEL_DIR_CONFIG);
     if p.is_file() {

@@ -45,7 +45,8 @@ pub struct CalibrateArgs {
     )]
     pub q0: Option<Vec<f64>>,
     /// Filter configuration (TOML) [default: the model directory's filter.toml if it has one,
-    /// else the shipped one for the directory's name]. Written to OUT_DIR/filter.toml, which
+    /// else the shipped one for the directory's name, else derived from the trial's IMU
+    /// columns as `dynamocap config --trial` prints it]. Written to OUT_DIR/filter.toml, which
     /// `run` and `calibrate` then use for OUT_DIR by default.
     #[arg(long, value_name = "F")]
     pub config: Option<PathBuf>,

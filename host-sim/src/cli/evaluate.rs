@@ -22,7 +22,8 @@ only with the registration of model.toml as given; IMU only with the registratio
 from that trial's IMU data (start pose = the trial's first-sample pose); where the model has
 markers and the trial their columns, IMU + markers, and IMU + markers + zero torque where the
 trial's free_swing flag is 1. Configuration per model: CONFIGS/<model dir name>.toml, default
-the files shipped in host-sim/configs/. The paper's numbers in the table come from DIR/README.md
+the files shipped in host-sim/configs/; for a model with neither a file there nor a shipped one
+(and no filter.toml), each trial's derived from its IMU columns (`dynamocap config --trial`). The paper's numbers in the table come from DIR/README.md
 where its table of the paper's IMU-only results lists the trial (rows \"| <system> <N> .. | q
 per joint | tau per joint |\", <system> the start of the model directory's name), else from the
 numbers built in for the public trials.

@@ -71,7 +71,8 @@ pub struct RunArgs {
     pub trial: PathBuf,
     /// Filter configuration (TOML) [default: the model directory's filter.toml if it has one
     /// (calibrate writes it), else the shipped one for the directory's name, printed by
-    /// `dynamocap config`].
+    /// `dynamocap config`; a directory with neither: derived from the trial's IMU columns, as
+    /// `dynamocap config --trial` prints it, said in one line on stderr].
     #[arg(long, value_name = "FILTER.toml")]
     pub config: Option<PathBuf>,
     /// Write the estimates CSV here.
