@@ -12,23 +12,12 @@ use dynamocap_host::config::RunConfig;
 use dynamocap_host::io::{EstimatesTable, OpenSimTable};
 use serde_json::Value;
 
+#[path = "support/mod.rs"]
+mod support;
+use support::shared;
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dynamocap"))
-}
-
-fn shared() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared");
-    if dir.is_dir() {
-        return Some(dir.canonicalize().unwrap());
-    }
-    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-        panic!(
-            "../shared not found at {} (required when CI=true)",
-            dir.display()
-        );
-    }
-    println!("SKIPPED: ../shared not found");
-    None
 }
 
 fn models_dir() -> PathBuf {
@@ -767,30 +756,13 @@ fn simulate_then_run_builtin_model() {
 
 #[test]
 fn decode_link_stream_counts_corrupt_frames() {
-    use dynamocap_firmware::link::{encode_frame, EstimateFrame, MAX_FRAME_LEN};
+    // the shipped capture's frames, one corrupted
     let mut bytes = Vec::new();
-    for k in 0..50u32 {
-        let mut f = EstimateFrame {
-            model_hash: 7,
-            seq: k,
-            t: k as f32 * 0.01,
-            health: 1,
-            filter_health: 0,
-            q: Default::default(),
-            qd: Default::default(),
-            tau: Default::default(),
-        };
-        for j in 0..3 {
-            f.q.push(0.1 * j as f32 + k as f32 * 1e-3).unwrap();
-            f.qd.push(0.2).unwrap();
-            f.tau.push(-1.5 * j as f32).unwrap();
-        }
-        let mut buf = [0u8; MAX_FRAME_LEN];
-        let n = encode_frame(&f, &mut buf).unwrap();
+    for (k, f) in support::link_capture_frames().iter().enumerate() {
         let start = bytes.len();
-        bytes.extend_from_slice(&buf[..n]);
+        bytes.extend_from_slice(f);
         if k == 10 {
-            bytes[start + 3] ^= 0x55; // corrupt one frame
+            bytes[start + 3] ^= 0x55;
         }
     }
     let dir = tempfile::tempdir().unwrap();

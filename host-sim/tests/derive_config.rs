@@ -6,27 +6,15 @@
 //! a shipped configuration derives the same configuration, says so in one line, and gives the
 //! same numbers. Needs ../shared (SKIPPED without it; fails under `CI=true`).
 
-use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+#[path = "support/mod.rs"]
+mod support;
+use support::shared;
 
 use dynamocap_host::config::RunConfig;
 use dynamocap_host::io::Trial;
 use serde_json::Value;
-
-fn shared() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared");
-    if dir.is_dir() {
-        return Some(dir.canonicalize().unwrap());
-    }
-    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-        panic!(
-            "../shared not found at {} (required when CI=true)",
-            dir.display()
-        );
-    }
-    println!("SKIPPED: ../shared not found");
-    None
-}
 
 fn dynamocap(args: &[&str]) -> Output {
     let o = Command::new(env!("CARGO_BIN_EXE_dynamocap"))

@@ -17,6 +17,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "support/mod.rs"]
+mod support;
+
 /// The flags whose value is a file or directory a command writes.
 const OUTPUT_FLAGS: [&str; 6] = ["--out", "--out-dir", "--mot", "--plot", "--meta", "--clean"];
 
@@ -25,16 +28,6 @@ fn root() -> PathBuf {
         .join("..")
         .canonicalize()
         .unwrap()
-}
-
-fn shared_present() -> bool {
-    if root().join("../shared").is_dir() {
-        return true;
-    }
-    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-        panic!("../shared not found (required when CI=true)");
-    }
-    false
 }
 
 fn help(path: &[String]) -> String {
@@ -157,7 +150,7 @@ fn root_entries() -> Vec<String> {
 
 #[test]
 fn every_help_example_runs_from_the_repository_root() {
-    let shared = shared_present();
+    let shared = support::shared().is_some();
     let before = root_entries();
     let mut ran = 0;
     for (path, text) in all_helps() {
@@ -188,39 +181,11 @@ fn every_help_example_runs_from_the_repository_root() {
     );
 }
 
-/// The link capture the `decode` examples read: 50 frames of three joints (j1, j2, j3),
-/// as `dynamocap_firmware::link` encodes them. `DYNAMOCAP_BLESS=1` rewrites the file.
-fn link_capture() -> Vec<u8> {
-    use dynamocap_firmware::link::{encode_frame, EstimateFrame, MAX_FRAME_LEN};
-    let mut bytes = Vec::new();
-    for k in 0..50u32 {
-        let mut f = EstimateFrame {
-            model_hash: 0x5eed,
-            seq: k,
-            t: k as f32 * 0.01,
-            health: 1,
-            filter_health: 0,
-            q: Default::default(),
-            qd: Default::default(),
-            tau: Default::default(),
-        };
-        for j in 0..3 {
-            let w = 1.0 + j as f32;
-            f.q.push(0.5 * (w * f.t).sin()).unwrap();
-            f.qd.push(0.5 * w * (w * f.t).cos()).unwrap();
-            f.tau.push(-1.5 * j as f32).unwrap();
-        }
-        let mut buf = [0u8; MAX_FRAME_LEN];
-        let n = encode_frame(&f, &mut buf).unwrap();
-        bytes.extend_from_slice(&buf[..n]);
-    }
-    bytes
-}
-
+/// The shipped capture is what the link encodes today (a protocol change must rewrite it).
 #[test]
 fn shipped_link_capture_is_current() {
     let p = root().join("host-sim/tests/data/link_capture.bin");
-    let want = link_capture();
+    let want = support::link_capture_frames().concat();
     if std::env::var("DYNAMOCAP_BLESS").is_ok_and(|v| v == "1") {
         std::fs::create_dir_all(p.parent().unwrap()).unwrap();
         std::fs::write(&p, &want).unwrap();

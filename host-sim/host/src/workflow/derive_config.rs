@@ -92,25 +92,22 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
         }
     };
     let (gt, g) = pick(|n| n.gyro);
-    cfg.noise.gyro = round3(g.gyro);
-    notes.insert(
-        "noise.gyro".into(),
-        format!(
-            "largest IMU's gyroscope noise ({} in {gt}), from {}",
-            g.imu,
-            source(g)
-        ),
-    );
     let (at, a) = pick(|n| n.acc);
+    cfg.noise.gyro = round3(g.gyro);
     cfg.noise.acc = round3(a.acc);
-    notes.insert(
-        "noise.acc".into(),
-        format!(
-            "largest IMU's accelerometer noise ({} in {at}), from {}",
-            a.imu,
-            source(a)
-        ),
-    );
+    for (key, what, t, n) in [
+        ("gyro", "gyroscope", gt, g),
+        ("acc", "accelerometer", at, a),
+    ] {
+        notes.insert(
+            format!("noise.{key}"),
+            format!(
+                "largest IMU's {what} noise ({} in {t}), from {}",
+                n.imu,
+                source(n)
+            ),
+        );
+    }
     steps.push(format!(
         "sensor noise: gyro {:.3e} rad/s, acc {:.3e} m/s^2 (largest of {} IMU readings; smallest gyro {:.3e}, acc {:.3e})",
         g.gyro,

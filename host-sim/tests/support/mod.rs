@@ -1,0 +1,53 @@
+//! What the `dynamocap` binary's test files share (included by `#[path]`: each test file is
+//! its own crate).
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+/// `../shared` beside the workspace, canonical; `None` (printing `SKIPPED`) when it is missing,
+/// a panic when it is missing under `CI=true`.
+pub fn shared() -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared");
+    if dir.is_dir() {
+        return Some(dir.canonicalize().unwrap());
+    }
+    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
+        panic!(
+            "../shared not found at {} (required when CI=true)",
+            dir.display()
+        );
+    }
+    println!("SKIPPED: ../shared not found");
+    None
+}
+
+/// The frames of the link capture `host-sim/tests/data/link_capture.bin` (the `decode`
+/// examples read it), each as `dynamocap_firmware::link` encodes it: 50 frames of three
+/// joints (j1, j2, j3), 10 ms apart, torques -1.5 j N m.
+pub fn link_capture_frames() -> Vec<Vec<u8>> {
+    use dynamocap_firmware::link::{encode_frame, EstimateFrame, MAX_FRAME_LEN};
+    (0..50u32)
+        .map(|k| {
+            let mut f = EstimateFrame {
+                model_hash: 0x5eed,
+                seq: k,
+                t: k as f32 * 0.01,
+                health: 1,
+                filter_health: 0,
+                q: Default::default(),
+                qd: Default::default(),
+                tau: Default::default(),
+            };
+            for j in 0..3 {
+                let w = 1.0 + j as f32;
+                f.q.push(0.5 * (w * f.t).sin()).unwrap();
+                f.qd.push(0.5 * w * (w * f.t).cos()).unwrap();
+                f.tau.push(-1.5 * j as f32).unwrap();
+            }
+            let mut buf = [0u8; MAX_FRAME_LEN];
+            let n = encode_frame(&f, &mut buf).unwrap();
+            buf[..n].to_vec()
+        })
+        .collect()
+}
