@@ -358,3 +358,39 @@ fn derived_config_at_50_to_1000_hz_and_irregular_time_stamps() {
         check_bounds(&case, &out, true);
     }
 }
+
+/// A model the project has not tuned for: a hanging chain of seven joints
+/// (`dynamocap_host::testing::chain_model`: 0.1 m, 0.2 kg rods, axes alternating x and y, an
+/// IMU on every link), computed-torque tracking at 200 Hz for 10 s with the simulator's
+/// consumer-MEMS gyroscope biases (sigma 0.01 rad/s per axis), white noise and quantization:
+/// the derived configuration turns the bias states on and keeps the estimator issue's bounds.
+#[test]
+fn derived_config_on_a_seven_joint_chain_at_200_hz_with_gyro_biases() {
+    use dynamocap_host::simulate::{simulate_full, Motion, NoiseModel, SimOptions};
+    let model = dynamocap_host::testing::chain_model(7);
+    let sim = SimOptions {
+        motion: Motion::Track,
+        duration: 10.0,
+        rate: 200.0,
+        seed: 9,
+        amplitude: 0.5,
+        noise: NoiseModel {
+            gyro_bias: 0.01,
+            gyro_lsb: 1e-4,
+            acc_lsb: 1e-3,
+            ..NoiseModel::white(0.005, 0.05, 0.0)
+        },
+        ..SimOptions::default()
+    };
+    let trial = simulate_full(&model, &sim).expect("simulate").trial;
+    let d = derive_config(&model, &[("chain7".into(), &trial)]).expect("derive");
+    eprintln!("chain7: {}", d.steps.join("; "));
+    assert!(d.cfg.estimate.gyro_bias, "bias states off");
+    let case = Case {
+        model,
+        trial,
+        cfg: d.cfg,
+    };
+    let out = run(&case, Precision::F64);
+    check_bounds(&case, &out, false);
+}
