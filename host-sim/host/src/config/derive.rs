@@ -243,36 +243,50 @@ pub fn static_acc_bias(noise: &[ImuNoise], g: f64) -> Option<(f64, f64, String)>
     best
 }
 
-/// What the motion's spectrum gives (step 3), per joint and the values used.
+/// One joint's motion from its angle spectrum (step 3).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct JointMotion {
+    /// Typical jerk `sqrt(2) RMS(q''')`, rad/s^3.
+    pub jerk: f64,
+    /// Jerk-weighted frequency `RMS(q'''') / RMS(q''')`, rad/s.
+    pub omega: f64,
+    /// Typical acceleration `sqrt(2) RMS(q'')`, rad/s^2.
+    pub accel: f64,
+    /// Acceleration-weighted frequency `RMS(q''') / RMS(q'')`, rad/s.
+    pub omega_accel: f64,
+    /// The band's edge, Hz.
+    pub edge_hz: f64,
+}
+
+/// What the motion's spectrum gives (step 3), per joint and the largest values.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MotionSpectrum {
-    /// Per joint: `(typical jerk sqrt(2) RMS(q'''), rad/s^3; jerk-weighted frequency, rad/s;
-    /// band edge, Hz)`.
-    pub joints: Vec<(f64, f64, f64)>,
-    /// The largest typical jerk, rad/s^3.
-    pub jerk: f64,
-    /// The largest jerk-weighted frequency, rad/s.
-    pub omega: f64,
+    /// Per joint.
+    pub joints: Vec<JointMotion>,
+    /// The largest of each field over the joints.
+    pub max: JointMotion,
 }
 
 /// The spectrum of the joint angles `q[joint][sample]` at times `t` (step 3).
 pub fn motion_spectrum(t: &[f64], q: &[Vec<f64>]) -> MotionSpectrum {
     let h = median_interval(t).unwrap_or(0.01);
-    let joints: Vec<(f64, f64, f64)> = q.iter().map(|qj| joint_spectrum(t, qj, h)).collect();
-    let jerk = joints.iter().map(|j| j.0).fold(0.0, f64::max);
-    let omega = joints.iter().map(|j| j.1).fold(0.0, f64::max);
-    MotionSpectrum {
-        joints,
-        jerk,
-        omega,
-    }
+    let joints: Vec<JointMotion> = q.iter().map(|qj| joint_spectrum(t, qj, h)).collect();
+    let max = |f: fn(&JointMotion) -> f64| joints.iter().map(f).fold(0.0, f64::max);
+    let max = JointMotion {
+        jerk: max(|j| j.jerk),
+        omega: max(|j| j.omega),
+        accel: max(|j| j.accel),
+        omega_accel: max(|j| j.omega_accel),
+        edge_hz: max(|j| j.edge_hz),
+    };
+    MotionSpectrum { joints, max }
 }
 
-fn joint_spectrum(t: &[f64], q: &[f64], h: f64) -> (f64, f64, f64) {
+fn joint_spectrum(t: &[f64], q: &[f64], h: f64) -> JointMotion {
     let x = resample_detrended(t, q, h);
     let n = x.len();
     if n < 16 {
-        return (0.0, 0.0, 0.0);
+        return JointMotion::default();
     }
     let rms = (x.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
     let win = |k: usize| {
@@ -309,19 +323,26 @@ fn joint_spectrum(t: &[f64], q: &[f64], h: f64) -> (f64, f64, f64) {
         }
     }
     let total: f64 = p.iter().sum();
-    let (mut s6, mut s8) = (0.0, 0.0);
+    let (mut s4, mut s6, mut s8) = (0.0, 0.0, 0.0);
     for (k, &v) in p.iter().enumerate().take(edge + 1).skip(1) {
         if v > thr {
             let w = 2.0 * PI * k as f64 * df;
+            s4 += w.powi(4) * v;
             s6 += w.powi(6) * v;
             s8 += w.powi(8) * v;
         }
     }
     if total <= 0.0 || s6 <= 0.0 {
-        return (0.0, 0.0, 0.0);
+        return JointMotion::default();
     }
-    let jerk = 2f64.sqrt() * rms * (s6 / total).sqrt();
-    (jerk, (s8 / s6).sqrt(), edge as f64 * df)
+    let typical = |sn: f64| 2f64.sqrt() * rms * (sn / total).sqrt();
+    JointMotion {
+        jerk: typical(s6),
+        omega: (s8 / s6).sqrt(),
+        accel: typical(s4),
+        omega_accel: (s6 / s4).sqrt(),
+        edge_hz: edge as f64 * df,
+    }
 }
 
 /// `q(t)` linearly interpolated at `t0 + k h`, its least-squares line removed (NaN samples
@@ -470,8 +491,8 @@ mod tests {
             .collect();
         let s = motion_spectrum(&t, &[q]);
         let w = 2.0 * PI * 0.825;
-        assert!((s.jerk / (a * w.powi(3)) - 1.0).abs() < 0.1, "{s:?}");
-        assert!((s.omega / w - 1.0).abs() < 0.05, "{s:?}");
+        assert!((s.max.jerk / (a * w.powi(3)) - 1.0).abs() < 0.1, "{s:?}");
+        assert!((s.max.omega / w - 1.0).abs() < 0.05, "{s:?}");
     }
 
     #[test]

@@ -6,7 +6,7 @@
 
 use crate::config::derive::{
     annotate, imu_noise, median_interval, motion_spectrum, static_acc_bias, static_gyro_bias,
-    ImuChannels, ImuNoise, Provenance, BIAS_NOISE_FRACTION, BIAS_SIGMAS,
+    ImuChannels, ImuNoise, JointMotion, Provenance, BIAS_NOISE_FRACTION, BIAS_SIGMAS,
 };
 use crate::config::{InitialPose, RunConfig};
 use crate::error::{Error, Result};
@@ -142,26 +142,33 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
         .iter()
         .filter_map(|(_, t)| median_interval(t.t()))
         .fold(0.0, f64::max);
-    let (mut jerk, mut omega, mut probe_bias) = (0.0f64, 0.0f64, (0.0f64, String::new()));
+    let mut motion = JointMotion::default();
+    let mut probe_bias = (0.0f64, String::new());
     for (name, trial) in trials {
         let out = run_trial(model, trial, &probe, &RunOptions::default())
             .map_err(|e| Error::bad(format!("{name}: the probe run of the derivation: {}", e.0)))?;
         let s = motion_spectrum(&out.estimates.t, &out.estimates.q);
-        steps.push(format!(
-            "motion of {name} (probe run): per joint typical jerk {} rad/s^3, band edge {} Hz",
+        let list = |f: fn(&JointMotion) -> f64, p: usize| {
             s.joints
                 .iter()
-                .map(|j| format!("{:.3}", j.0))
-                .collect::<Vec<_>>()
-                .join(" "),
-            s.joints
-                .iter()
-                .map(|j| format!("{:.2}", j.2))
+                .map(|j| format!("{:.*}", p, f(j)))
                 .collect::<Vec<_>>()
                 .join(" ")
+        };
+        steps.push(format!(
+            "motion of {name} (probe run): per joint typical jerk {} rad/s^3, typical acceleration {} rad/s^2, band edge {} Hz",
+            list(|j| j.jerk, 3),
+            list(|j| j.accel, 3),
+            list(|j| j.edge_hz, 2)
         ));
-        jerk = jerk.max(s.jerk);
-        omega = omega.max(s.omega);
+        let m = &s.max;
+        motion = JointMotion {
+            jerk: motion.jerk.max(m.jerk),
+            omega: motion.omega.max(m.omega),
+            accel: motion.accel.max(m.accel),
+            omega_accel: motion.omega_accel.max(m.omega_accel),
+            edge_hz: motion.edge_hz.max(m.edge_hz),
+        };
         for (imu, b) in model.imu_info.iter().zip(&out.gyro_bias) {
             let m = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
             if m > probe_bias.0 {
@@ -207,6 +214,7 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
         on_off(cfg.estimate.acc_bias)
     ));
     // 3. process noise from the motion's spectrum
+    let (jerk, omega) = (motion.jerk, motion.omega);
     if !(jerk > 0.0 && omega > 0.0 && h > 0.0) {
         return Err(Error::bad(
             "the trials show no motion to derive the process noise from (a joint-angle spectrum without a band)",
