@@ -126,3 +126,59 @@ fn derived_config_meets_the_bounds_on_the_simulated_kuka_with_gyro_biases() {
 fn derived_config_meets_the_bounds_on_test_arm3_and_run_derives_it_alone() {
     derived_run("reference/test_arm3", "test_arm3_track.csv", false, false);
 }
+
+/// `--config` and a directory's filter.toml come before the derivation (no line about it); a
+/// trial too short to derive from is bad input for `config --trial` (exit 2, naming the
+/// length) and makes `run` say it uses the shipped default.
+#[test]
+fn config_and_filter_toml_win_and_a_short_trial_is_named() {
+    let Some(sh) = shared() else { return };
+    let model = sh.join("reference/test_arm3");
+    let trial = sh.join("sim/test_arm3_track.csv");
+    let dir = tempfile::tempdir().unwrap();
+    let (m, t) = (model.to_str().unwrap(), trial.to_str().unwrap());
+    let stderr = |o: &Output| String::from_utf8_lossy(&o.stderr).to_string();
+    // --config
+    let c = dir.path().join("c.toml");
+    std::fs::write(&c, "[noise]\ngyro = 0.01\n").unwrap();
+    let o = dynamocap(&[
+        "run",
+        "--model-dir",
+        m,
+        "--trial",
+        t,
+        "--config",
+        c.to_str().unwrap(),
+    ]);
+    assert!(!stderr(&o).contains("derived"), "{}", stderr(&o));
+    // a model directory with its own filter.toml
+    let own = dir.path().join("test_arm3");
+    std::fs::create_dir(&own).unwrap();
+    for f in ["model.toml", "model.urdf"] {
+        std::fs::copy(model.join(f), own.join(f)).unwrap();
+    }
+    std::fs::write(own.join("filter.toml"), "[noise]\ngyro = 0.01\n").unwrap();
+    let o = dynamocap(&["run", "--model-dir", own.to_str().unwrap(), "--trial", t]);
+    assert!(!stderr(&o).contains("derived"), "{}", stderr(&o));
+    // a 0.3 s cut
+    let text = std::fs::read_to_string(&trial).unwrap();
+    let short = dir.path().join("short.csv");
+    std::fs::write(
+        &short,
+        text.lines().take(31).collect::<Vec<_>>().join("\n") + "\n",
+    )
+    .unwrap();
+    let s = short.to_str().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_dynamocap"))
+        .args(["config", "--model-dir", m, "--trial", s])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("needs at least 4 s"), "{}", stderr(&o));
+    let o = dynamocap(&["run", "--model-dir", m, "--trial", s]);
+    assert!(
+        stderr(&o).contains("none can be derived") && stderr(&o).contains("default.toml"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -39,6 +39,11 @@ pub const BIAS_SIGMAS: f64 = 5.0;
 /// is smaller than what one sample's noise already hides; 0.1 of 0.004 rad/s is 4e-4 rad/s,
 /// five times the earth's rotation).
 pub const BIAS_NOISE_FRACTION: f64 = 0.1;
+/// Shortest trial the derivation reads, s: the motion's spectrum needs a few periods of the
+/// band (a 4 s trial resolves 0.25 Hz, the slowest motion of the shared trials is 0.1-0.15 Hz
+/// but its jerk and acceleration come from the faster components), and the probe run's bias
+/// states need time to settle.
+pub const MIN_DURATION: f64 = 4.0;
 /// Shortest static window, s.
 pub const STATIC_WINDOW: f64 = 0.5;
 /// Static time a trial needs for the noise to come from its static intervals, s.

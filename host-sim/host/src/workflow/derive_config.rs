@@ -6,7 +6,7 @@
 
 use crate::config::derive::{
     annotate, imu_noise, median_interval, motion_spectrum, static_acc_bias, static_gyro_bias,
-    ImuChannels, ImuNoise, JointMotion, Provenance, BIAS_NOISE_FRACTION, BIAS_SIGMAS,
+    ImuChannels, ImuNoise, JointMotion, Provenance, BIAS_NOISE_FRACTION, BIAS_SIGMAS, MIN_DURATION,
 };
 use crate::config::{InitialPose, RunConfig};
 use crate::error::{Error, Result};
@@ -56,6 +56,13 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
     let mut all: Vec<(String, ImuNoise)> = Vec::new();
     let mut per_trial = Vec::new();
     for (name, trial) in trials {
+        let t = trial.t();
+        let span = t.last().zip(t.first()).map_or(0.0, |(b, a)| b - a);
+        if !(span >= MIN_DURATION) {
+            return Err(Error::bad(format!(
+                "{name}: {span:.2} s of data; deriving a configuration needs at least {MIN_DURATION} s"
+            )));
+        }
         let mut chans: Vec<ImuChannels> = Vec::new();
         for imu in &model.imu_info {
             let b = trial
