@@ -58,7 +58,8 @@ pub fn derive_config(model: &LoadedModel, trials: &[(String, &Trial)]) -> Result
     for (name, trial) in trials {
         let t = trial.t();
         let span = t.last().zip(t.first()).map_or(0.0, |(b, a)| b - a);
-        if !(span >= MIN_DURATION) {
+        // a NaN span (non-finite time) is too short too
+        if span.is_nan() || span < MIN_DURATION {
             return Err(Error::bad(format!(
                 "{name}: {span:.2} s of data; deriving a configuration needs at least {MIN_DURATION} s"
             )));
