@@ -400,7 +400,9 @@ impl<R: Real> FilterConfig<R> {
         let zero = R::from_f64(0.0);
         let pos = |v: R| v.is_finite() && v > zero;
         let nonneg = |v: R| v.is_finite() && v >= zero;
-        // a "full scale" or margin of +inf means "none"; NaN is never allowed
+        // a "full scale" or margin of +inf means "none"; NaN is never allowed (`v == v`:
+        // `Real` has no `is_nan`)
+        #[allow(clippy::eq_op)]
         let nonneg_or_inf = |v: R| v == v && v >= zero;
         let p = &self.process;
         let i = &self.initial;

@@ -12,6 +12,7 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     /// than `monitor.limit_margin` the filter counts as diverged. Joints start without
     /// limits. Returns false (and changes nothing) for a joint the model does not have or
     /// limits that are NaN or reversed.
+    #[allow(clippy::eq_op)] // `lo != lo`: the NaN test (`Real` has no `is_nan`)
     pub fn set_joint_limits(&mut self, joint: usize, lo: R, hi: R) -> bool {
         if joint >= self.dims.dof || lo != lo || hi != hi || lo > hi {
             return false;

@@ -101,6 +101,25 @@ impl Entry {
     }
 }
 
+/// The model directories under a data directory (the subdirectories holding a
+/// `model.toml`), sorted; none is bad input.
+pub fn model_dirs(data: &Path) -> Result<Vec<PathBuf>> {
+    let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
+    let mut dirs: Vec<PathBuf> = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("model.toml").is_file())
+        .collect();
+    dirs.sort();
+    if dirs.is_empty() {
+        return Err(Error::bad(format!(
+            "{}: no model directory (<model>/model.toml) found",
+            data.display()
+        )));
+    }
+    Ok(dirs)
+}
+
 /// Trial files `trial_N.csv` of a directory, sorted by N.
 pub fn trial_files(dir: &Path) -> Result<Vec<(u32, PathBuf)>> {
     let rd = std::fs::read_dir(dir).map_err(|e| Error::bad(format!("{}: {e}", dir.display())))?;
@@ -187,19 +206,7 @@ pub fn evaluate_all_reporting(
     precision: Precision,
     observer: &mut dyn Observer,
 ) -> Result<Vec<Entry>> {
-    let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
-    let mut models: Vec<PathBuf> = rd
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.join("model.toml").is_file())
-        .collect();
-    models.sort();
-    if models.is_empty() {
-        return Err(Error::bad(format!(
-            "{}: no model directory (<model>/model.toml) found",
-            data.display()
-        )));
-    }
+    let models = model_dirs(data)?;
     let mut jobs = Vec::new();
     for dir in &models {
         let name = dir

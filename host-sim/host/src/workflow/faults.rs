@@ -3,12 +3,12 @@
 //! JSON.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde_json::{json, Value};
 
-use crate::error::{Error, Result};
-use crate::evaluate::model_config;
+use crate::error::Result;
+use crate::evaluate::{model_config, model_dirs};
 use crate::faults::{model_dir_fault_tables, FaultTable};
 use crate::observer::Observer;
 
@@ -27,21 +27,8 @@ pub fn faults_over_data(
     config_dir: Option<&Path>,
     observer: &mut dyn Observer,
 ) -> Result<FaultReport> {
-    let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
-    let mut dirs: Vec<PathBuf> = rd
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.join("model.toml").is_file())
-        .collect();
-    dirs.sort();
-    if dirs.is_empty() {
-        return Err(Error::bad(format!(
-            "{}: no model directory (<model>/model.toml) found",
-            data.display()
-        )));
-    }
     let mut tables = Vec::new();
-    for dir in dirs {
+    for dir in model_dirs(data)? {
         let name = crate::inputs::dir_name(&dir);
         let cfg = model_config(config_dir, &name, observer)?;
         for (n, t) in model_dir_fault_tables(&dir, &cfg, observer)? {
@@ -75,7 +62,12 @@ impl FaultReport {
                 if !r.reported {
                     why.push("not reported in the summary".to_string());
                 }
-                if !(r.after_deg <= r.bound_deg) {
+                // NaN counts as over the bound
+                if !r
+                    .after_deg
+                    .partial_cmp(&r.bound_deg)
+                    .is_some_and(|o| o.is_le())
+                {
                     why.push(format!(
                         "after {:.3} deg > bound {:.3} deg",
                         r.after_deg, r.bound_deg
