@@ -68,10 +68,20 @@ fn model_and_trial(dir: &Path) -> (PathBuf, PathBuf) {
     (model, trial)
 }
 
-fn run_args<'a>(model: &'a Path, trial: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut a = vec!["run", "--model-dir", s(model), "--trial", s(trial)];
+/// `<command> --model-dir <model> --trial <trial>` and `extra`.
+fn command_args<'a>(
+    command: &'a str,
+    model: &'a Path,
+    trial: &'a Path,
+    extra: &[&'a str],
+) -> Vec<&'a str> {
+    let mut a = vec![command, "--model-dir", s(model), "--trial", s(trial)];
     a.extend_from_slice(extra);
     a
+}
+
+fn run_args<'a>(model: &'a Path, trial: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    command_args("run", model, trial, extra)
 }
 
 #[test]
@@ -149,19 +159,19 @@ fn no_command_writes_over_its_inputs_or_twice_to_one_file() {
         &run(&["codegen", "--model-dir", s(&model), "--out", s(&toml)]),
         &["model.toml"],
     );
-    let tune = [
+    let tune = command_args(
         "tune",
-        "--model-dir",
-        s(&model),
-        "--trial",
-        s(&trial),
-        "--trial",
-        s(&trial),
-        "--grid",
-        "noise.gyro=0.01,0.02",
-        "--out",
-        s(&trial),
-    ];
+        &model,
+        &trial,
+        &[
+            "--trial",
+            s(&trial),
+            "--grid",
+            "noise.gyro=0.01,0.02",
+            "--out",
+            s(&trial),
+        ],
+    );
     refused(&run(&tune), &["--out", "--trial"]);
     assert_eq!(
         std::fs::read(&trial).unwrap(),
@@ -169,19 +179,13 @@ fn no_command_writes_over_its_inputs_or_twice_to_one_file() {
         "the trial is untouched"
     );
     // calibrate: never into the model directory, not even with --force
+    let calibrate = |extra: &[&str]| {
+        let mut a = command_args("calibrate", &model, &trial, &["--q0", "0,0,0"]);
+        a.extend_from_slice(extra);
+        run(&a)
+    };
     refused(
-        &run(&[
-            "calibrate",
-            "--model-dir",
-            s(&model),
-            "--trial",
-            s(&trial),
-            "--out",
-            s(&model),
-            "--force",
-            "--q0",
-            "0,0,0",
-        ]),
+        &calibrate(&["--out", s(&model), "--force"]),
         &["model directory", "--force"],
     );
     // nor over files of another directory without --force
@@ -189,17 +193,7 @@ fn no_command_writes_over_its_inputs_or_twice_to_one_file() {
     std::fs::create_dir(&other).unwrap();
     std::fs::write(other.join("filter.toml"), "# mine\n").unwrap();
     refused(
-        &run(&[
-            "calibrate",
-            "--model-dir",
-            s(&model),
-            "--trial",
-            s(&trial),
-            "--out",
-            s(&other),
-            "--q0",
-            "0,0,0",
-        ]),
+        &calibrate(&["--out", s(&other)]),
         &["already holds", "filter.toml", "--force"],
     );
     assert_eq!(

@@ -101,7 +101,27 @@ fn filter<'a>(
     blocks: &'a mut [BlockStatus],
     x0: &[f64],
 ) -> Result<Iekf<'a, f64, HostModel<f64>>, FilterError> {
-    Iekf::new(HostModel::from_loaded(m), dims, config(), buf, blocks, x0)
+    filter_with(m, dims, config(), buf, blocks, x0)
+}
+
+/// [`filter`] with the configuration `cfg`.
+fn filter_with<'a>(
+    m: &LoadedModel,
+    dims: FilterDims,
+    cfg: FilterConfig<f64>,
+    buf: &'a mut [f64],
+    blocks: &'a mut [BlockStatus],
+    x0: &[f64],
+) -> Result<Iekf<'a, f64, HostModel<f64>>, FilterError> {
+    Iekf::new(HostModel::from_loaded(m), dims, cfg, buf, blocks, x0)
+}
+
+/// The filter's storage for `dims`: its buffer and its block statuses.
+fn storage(dims: &FilterDims) -> (Vec<f64>, Vec<BlockStatus>) {
+    (
+        vec![0.0; dims.buffer_len()],
+        vec![BlockStatus::Absent; dims.block_count()],
+    )
 }
 
 /// The state at the motion's first sample: its pose and torque, at rest.
@@ -133,8 +153,7 @@ fn run_with(
 ) -> Run {
     let n = m.dof();
     let dims = dims_of(m, false, false);
-    let mut buf = vec![0.0; dims.buffer_len()];
-    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
+    let (mut buf, mut blocks) = storage(&dims);
     let mut x0 = rest_start(mo, n);
     // true initial velocity is not zero: start from truth velocity to keep the test short
     let w: Vec<f64> = (0..n)
@@ -345,8 +364,7 @@ fn wrong_dimensions_are_errors_not_panics() {
     let x0 = vec![0.0; 3 * n];
     let r = filter(&m, dims, &mut small, &mut blocks, &x0);
     assert!(matches!(r, Err(FilterError::Storage { .. })));
-    let mut buf = vec![0.0; dims.buffer_len()];
-    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
+    let (mut buf, mut blocks) = storage(&dims);
     let r = filter(&m, dims, &mut buf, &mut blocks, &x0[..n]);
     assert!(matches!(r, Err(FilterError::BadInitialState)));
     let mut f = filter(&m, dims, &mut buf, &mut blocks, &x0).unwrap();
@@ -382,8 +400,7 @@ fn registration_prior_is_validated_and_kept_through_steps_and_resets() {
     let ro = dims.rotation_offset();
     let mo = motion(&m, 200, 0.01);
     let x0 = rest_start(&mo, n);
-    let mut buf = vec![0.0; dims.buffer_len()];
-    let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
+    let (mut buf, mut blocks) = storage(&dims);
     let mut f = filter(&m, dims, &mut buf, &mut blocks, &x0).unwrap();
     // pin the direction u of IMU 0 to 1% of the prior std
     let u = Vec3([0.6, 0.0, 0.8]);
@@ -564,17 +581,8 @@ fn configuration_out_of_range_is_refused_naming_the_field() {
     let bad = |edit: &dyn Fn(&mut FilterConfig<f64>)| {
         let mut c = config();
         edit(&mut c);
-        let mut buf = vec![0.0; dims.buffer_len()];
-        let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
-        let r = Iekf::new(
-            HostModel::<f64>::from_loaded(&m),
-            dims,
-            c,
-            &mut buf,
-            &mut blocks,
-            &x0,
-        );
-        match r {
+        let (mut buf, mut blocks) = storage(&dims);
+        match filter_with(&m, dims, c, &mut buf, &mut blocks, &x0) {
             Err(FilterError::BadConfig(field)) => field,
             Err(e) => panic!("{e}"),
             Ok(_) => "accepted",

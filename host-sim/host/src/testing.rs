@@ -46,6 +46,17 @@ pub fn assert_mentions(shown: &dyn std::fmt::Display, parts: &[&str]) {
     }
 }
 
+/// The names of a directory's entries, sorted (a test's check that a write left no
+/// temporaries behind).
+pub fn file_names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    v.sort();
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

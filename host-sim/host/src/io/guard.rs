@@ -104,12 +104,28 @@ fn identity(p: &Path) -> Option<Identity> {
         }
     }
     let name = p.file_name()?;
-    let dir = match p.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
+    let dir = parent_dir(p);
     let dir = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
     Some(Identity::Path(dir.join(name)))
+}
+
+/// The directory a path puts its file in (`.` for a bare file name).
+pub fn parent_dir(p: &Path) -> &Path {
+    match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+/// A small trial `x.csv` written in `dir` and the inputs holding it as `what` (for the
+/// tests of the output checks).
+#[cfg(test)]
+pub(crate) fn trial_input(dir: &Path, what: &str) -> (PathBuf, InputFiles) {
+    let trial = dir.join("x.csv");
+    std::fs::write(&trial, "t\n0\n").unwrap();
+    let mut inputs = InputFiles::new();
+    inputs.add(what, &trial);
+    (trial, inputs)
 }
 
 #[cfg(test)]
@@ -139,10 +155,7 @@ mod tests {
     #[test]
     fn outputs_that_are_inputs_or_each_other_are_refused_naming_both() {
         let d = tempfile::tempdir().unwrap();
-        let trial = d.path().join("x.csv");
-        std::fs::write(&trial, "t\n0\n").unwrap();
-        let mut inputs = InputFiles::new();
-        inputs.add("--trial", &trial);
+        let (trial, inputs) = trial_input(d.path(), "--trial");
         let e = check_outputs(&inputs, &[("--out", &trial)]).unwrap_err();
         assert_eq!(e.exit_code(), 2);
         let m = e.message();

@@ -6,8 +6,22 @@
 
 use std::path::{Path, PathBuf};
 
-use super::guard::{same_file, InputFiles};
+use super::guard::{parent_dir, same_file, InputFiles};
 use crate::error::{Error, Result};
+
+/// The directory `dest` goes into (`.` for a bare file name); one that does not exist is
+/// bad input `<dest>: the directory <dir> does not exist`.
+pub fn existing_parent(dest: &Path) -> Result<&Path> {
+    let dir = parent_dir(dest);
+    if !dir.is_dir() {
+        return Err(Error::bad(format!(
+            "{}: the directory {} does not exist",
+            dest.display(),
+            dir.display()
+        )));
+    }
+    Ok(dir)
+}
 
 /// Output files written to temporaries in their destination directories and renamed into
 /// place by [`Staged::commit`]; dropped without commit, the temporaries are removed.
@@ -56,17 +70,7 @@ impl Staged {
     /// it); checks that the destination directory exists and that `dest` is neither an
     /// input nor an output staged already.
     pub fn stage(&mut self, dest: &Path) -> Result<PathBuf> {
-        let dir = match dest.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        if !dir.is_dir() {
-            return Err(Error::bad(format!(
-                "{}: the directory {} does not exist",
-                dest.display(),
-                dir.display()
-            )));
-        }
+        let dir = existing_parent(dest)?;
         if dest.is_dir() {
             return Err(Error::bad(format!(
                 "{}: is a directory; give a file name",
@@ -188,15 +192,8 @@ impl Drop for Staged {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn names(dir: &Path) -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .collect();
-        v.sort();
-        v
-    }
+    use crate::io::guard::trial_input;
+    use crate::testing::file_names;
 
     #[test]
     fn a_failed_commit_puts_back_every_replaced_file() {
@@ -216,7 +213,7 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a");
         assert_eq!(std::fs::read_to_string(&b).unwrap(), "old b");
         assert!(!c.exists());
-        assert_eq!(names(d.path()), ["a", "b"]);
+        assert_eq!(file_names(d.path()), ["a", "b"]);
     }
 
     #[test]
@@ -232,16 +229,13 @@ mod tests {
         s.commit().unwrap();
         assert_eq!(std::fs::read_to_string(&a).unwrap(), "new");
         assert_eq!(std::fs::read_to_string(&b).unwrap(), "new");
-        assert_eq!(names(d.path()), ["a.csv", "b.csv"]);
+        assert_eq!(file_names(d.path()), ["a.csv", "b.csv"]);
     }
 
     #[test]
     fn inputs_and_repeated_outputs_are_refused() {
         let d = tempfile::tempdir().unwrap();
-        let trial = d.path().join("x.csv");
-        std::fs::write(&trial, "t\n0\n").unwrap();
-        let mut inputs = InputFiles::new();
-        inputs.add("the trial", &trial);
+        let (trial, inputs) = trial_input(d.path(), "the trial");
         let mut s = Staged::guarded(&inputs);
         let e = s.stage(&trial).unwrap_err();
         assert!(e.message().contains("the trial"), "{e}");

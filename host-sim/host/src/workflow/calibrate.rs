@@ -8,7 +8,7 @@ use super::run::RunInputs;
 use crate::calibrate::{calibrate, imu_only, write_calibrated_model, Calibration};
 use crate::error::{Error, Result};
 use crate::io::guard::{same_file, InputFiles};
-use crate::io::staged::Staged;
+use crate::io::staged::{existing_parent, Staged};
 use crate::observer::Observer;
 use crate::shipped::commented_config;
 
@@ -178,17 +178,8 @@ impl StagingDir {
             .file_name()
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_else(|| "calibrated".into());
-        let parent = match dest.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p,
-            _ => Path::new("."),
-        };
-        if !parent.is_dir() {
-            return Err(Error::bad(format!(
-                "--out {}: the directory {} does not exist",
-                dest.display(),
-                parent.display()
-            )));
-        }
+        let parent =
+            existing_parent(dest).map_err(|e| Error::bad(format!("--out {}", e.message())))?;
         let dir = parent.join(format!(".{name}.calibrate.{}.tmp", std::process::id()));
         std::fs::create_dir_all(&dir).map_err(|e| Error::bad(format!("{}: {e}", dir.display())))?;
         Ok(StagingDir(dir))

@@ -4,9 +4,7 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::inputs::{dir_name, load_model};
-use crate::io::guard::{check_outputs, InputFiles};
-use crate::io::staged::Staged;
+use crate::inputs::dir_name;
 use crate::observer::Observer;
 use dynamocap_codegen::LoadedModel;
 
@@ -19,10 +17,7 @@ pub fn emit_to_file(
     out: &Path,
     observer: &mut dyn Observer,
 ) -> Result<(LoadedModel, String)> {
-    let model = load_model(model_dir, false, observer)?;
-    let mut inputs = InputFiles::new();
-    inputs.add_model(&model);
-    check_outputs(&inputs, &[("--out", out)])?;
+    let (model, mut staged) = super::model_with_outputs(model_dir, &[("--out", out)], observer)?;
     let type_name = match type_name {
         Some(t) => {
             let ok = t.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
@@ -35,7 +30,6 @@ pub fn emit_to_file(
         None => dynamocap_codegen::emit::type_name_for(&dir_name(model_dir)),
     };
     let code = dynamocap_codegen::emit::emit_rust(&model, &type_name);
-    let mut staged = Staged::guarded(&inputs);
     staged.write_file(out, |tmp| {
         std::fs::write(tmp, code).map_err(|e| e.to_string())
     })?;

@@ -4,9 +4,6 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::inputs::load_model;
-use crate::io::guard::{check_outputs, InputFiles};
-use crate::io::staged::Staged;
 use crate::observer::Observer;
 use crate::simulate::{simulate_full, SimError, SimOptions, SimOutput};
 use dynamocap_codegen::LoadedModel;
@@ -38,9 +35,6 @@ pub fn simulate_to_files(
     files: &SimFiles,
     observer: &mut dyn Observer,
 ) -> Result<(LoadedModel, SimOutput)> {
-    let model = load_model(model_dir, false, observer)?;
-    let mut inputs = InputFiles::new();
-    inputs.add_model(&model);
     let outputs = [
         ("--out", Some(files.out)),
         ("--meta", files.meta),
@@ -50,12 +44,11 @@ pub fn simulate_to_files(
         .iter()
         .filter_map(|(f, p)| p.map(|p| (*f, p)))
         .collect();
-    check_outputs(&inputs, &given)?;
+    let (model, mut staged) = super::model_with_outputs(model_dir, &given, observer)?;
     let out = simulate_full(&model, opts).map_err(sim_error)?;
     for w in &out.report.warnings {
         observer.warning(w);
     }
-    let mut staged = Staged::guarded(&inputs);
     staged.write_file(files.out, |tmp| {
         out.trial.write_csv(tmp).map_err(|e| e.message)
     })?;

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::io::EstimatesTable;
+use crate::testing::file_names;
 
 fn frame<'a>(seq: u32, t: f32, v: &'a [f32]) -> LinkFrame<'a> {
     LinkFrame {
@@ -15,15 +16,6 @@ fn frame<'a>(seq: u32, t: f32, v: &'a [f32]) -> LinkFrame<'a> {
         qd: v,
         tau: v,
     }
-}
-
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]
@@ -100,7 +92,10 @@ fn a_change_of_joint_count_or_model_hash_starts_a_segment_and_gaps_are_reported(
         (s.first_gaps[0].after_seq, s.first_gaps[0].next_seq),
         (49, 53)
     );
-    assert_eq!(names(d.path()), ["est.csv", "est.seg2.csv", "est.seg3.csv"]);
+    assert_eq!(
+        file_names(d.path()),
+        ["est.csv", "est.seg2.csv", "est.seg3.csv"]
+    );
     let t = EstimatesTable::read_csv(d.path().join("est.seg2.csv")).unwrap();
     assert_eq!((t.joint_names.len(), t.len()), (2, 96));
     assert!(s.text().contains("after seq 49"), "{}", s.text());
@@ -114,7 +109,7 @@ fn no_good_frame_writes_nothing_and_too_many_segments_stop_with_a_reason() {
     dec.dropped(DropKind::Cobs);
     let e = dec.finish(10).unwrap_err();
     assert!(e.message().contains("no valid frame"), "{e}");
-    assert!(names(d.path()).is_empty());
+    assert!(file_names(d.path()).is_empty());
     let mut dec = LinkDecoder::new(&out, None, &InputFiles::new()).unwrap();
     let v = [0.0f32];
     for k in 0..(MAX_SEGMENTS as u32 + 5) {
