@@ -14,7 +14,8 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
     /// limits that are NaN or reversed.
     #[allow(clippy::eq_op)] // `lo != lo`: the NaN test (`Real` has no `is_nan`)
     pub fn set_joint_limits(&mut self, joint: usize, lo: R, hi: R) -> bool {
-        if joint >= self.dims.dof || lo != lo || hi != hi || lo > hi {
+        // NaN fails the comparison
+        if joint >= self.dims.dof || !(lo <= hi) {
             return false;
         }
         self.b.limits[2 * joint] = lo;
