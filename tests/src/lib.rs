@@ -333,3 +333,27 @@ pub fn sine_motion(
         })
         .collect()
 }
+
+/// Simulates `opts` on `model` and checks that no joint's speed reached `peak_limit` rad/s (a
+/// torque walk that spun the model up makes a test of nothing); `label` names the case in
+/// the message.
+pub fn simulate_within_speed(
+    model: &LoadedModel,
+    opts: &dynamocap_host::simulate::SimOptions,
+    peak_limit: f64,
+    label: &str,
+) -> dynamocap_host::io::Trial {
+    let trial = dynamocap_host::simulate::simulate(model, opts).expect("simulate the walk");
+    for info in &model.joint_info {
+        let qd = trial
+            .joint_column(&info.name, dynamocap_host::io::JointField::Qd)
+            .unwrap();
+        let peak = qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(
+            peak < peak_limit,
+            "{label}: {} reaches {peak:.1} rad/s: the walk spun the model up",
+            info.name
+        );
+    }
+    trial
+}

@@ -44,17 +44,8 @@ fn walk_options(joints: usize) -> SimOptions {
 }
 
 fn walk_trial(model: &LoadedModel) -> Trial {
-    let trial = simulate(model, &walk_options(model.dof())).expect("simulate the walk");
-    for info in &model.joint_info {
-        let qd = trial.column(&format!("{}.qd", info.name)).unwrap();
-        let peak = qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        assert!(
-            peak < 2.0,
-            "{}: {peak:.1} rad/s: the walk spun up",
-            info.name
-        );
-    }
-    trial
+    let label = format!("{} joints", model.dof());
+    dynamocap_tests::simulate_within_speed(model, &walk_options(model.dof()), 2.0, &label)
 }
 
 fn run(model: &LoadedModel, trial: &Trial, cfg: &RunConfig, precision: Precision) -> RunOutput {

@@ -13,7 +13,7 @@ use dynamocap_codegen::{load_model_dir, LoadedModel};
 use dynamocap_host::config::RunConfig;
 use dynamocap_host::io::Trial;
 use dynamocap_host::pipeline::{run_trial, RunOptions, RunOutput};
-use dynamocap_host::simulate::{simulate, SimOptions};
+use dynamocap_host::simulate::SimOptions;
 use dynamocap_tests::{chi2_mean_interval_at, effective_samples, effective_samples_of_series};
 use std::path::Path;
 
@@ -36,17 +36,8 @@ fn pendulum() -> LoadedModel {
 
 fn walk_trial(model: &LoadedModel, seed: u64) -> Trial {
     let opts = SimOptions::own_model_walk(30.0, seed, GYRO_STD, ACC_STD, TORQUE_WALK_ACCEL);
-    let trial = simulate(model, &opts).expect("simulate walk");
-    for info in &model.joint_info {
-        let qd = trial.column(&format!("{}.qd", info.name)).unwrap();
-        let peak = qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        assert!(
-            peak < 5.0,
-            "seed {seed}: {} reaches {peak:.1} rad/s: the walk spun the chain up, pick another seed",
-            info.name
-        );
-    }
-    trial
+    // a walk that spins the chain up needs another seed
+    dynamocap_tests::simulate_within_speed(model, &opts, 5.0, &format!("seed {seed}"))
 }
 
 /// The filter told the truth (`SimOptions::own_model_config`), with the torque walk given and

@@ -106,6 +106,20 @@ pub fn body_motion<S: Scalar>(
     }
 }
 
+/// The whole state of every link at `(q, qd, qdd)` with gravity: [`positions`], then
+/// [`motion`] (what inverse dynamics and the sensor readings both start from).
+#[inline(always)]
+pub fn state<S: Scalar>(
+    model: &Multibody<'_, S::Real>,
+    q: &[S],
+    qd: &[S],
+    qdd: &[S],
+    links: &mut [LinkState<S>],
+) {
+    positions(model, q, links);
+    motion(model, Some(qd), qdd, true, links);
+}
+
 /// Positions: `rot_parent`, `r_parent`, `rot_world`, `p_world` of every link.
 ///
 /// `links.len()` must be at least `model.dof()` and `q.len() == model.dof()` (callers check).

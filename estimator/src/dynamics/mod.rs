@@ -262,8 +262,7 @@ impl<'a, R: Real, const W: usize> GenericModel<'a, R, W> {
                     _ => dqdd[i].eps[k] = R::from_f64(1.0),
                 }
             }
-            kinematics::positions(&self.model, dq, links);
-            kinematics::motion(&self.model, Some(dqd), dqdd, true, links);
+            kinematics::state(&self.model, dq, dqd, dqdd, links);
             rnea::backward(&self.model, links, dtau);
             if with_sensors {
                 sensors::readings(&self.model, links, dy);
@@ -333,6 +332,19 @@ impl<'a, R: Real, const W: usize> GenericModel<'a, R, W> {
             }
         }
         Ok(())
+    }
+
+    /// The model and its links in the state `(q, qd, qdd)` (positions and motion, with
+    /// gravity), for inverse dynamics and the sensor readings.
+    fn links_in_state(
+        &mut self,
+        q: &[R],
+        qd: &[R],
+        qdd: &[R],
+    ) -> (&Multibody<'a, R>, &mut [LinkState<R>]) {
+        let links = &mut self.scratch.links[..self.model.dof()];
+        kinematics::state(&self.model, q, qd, qdd, links);
+        (&self.model, links)
     }
 
     fn mass_matrix_unchecked(&mut self, q: &[R], m: &mut [R]) {
@@ -411,10 +423,8 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
     ) -> Result<(), DynamicsError> {
         let n = self.model.dof();
         check_joint_vectors(n, &[("q", q), ("qd", qd), ("qdd", qdd), ("tau", &*tau)])?;
-        let links = &mut self.scratch.links[..n];
-        kinematics::positions(&self.model, q, links);
-        kinematics::motion(&self.model, Some(qd), qdd, true, links);
-        rnea::backward(&self.model, links, tau);
+        let (model, links) = self.links_in_state(q, qd, qdd);
+        rnea::backward(model, links, tau);
         Ok(())
     }
 
@@ -437,10 +447,8 @@ impl<R: Real, const W: usize> DynamicsModel<R> for GenericModel<'_, R, W> {
         let n = self.model.dof();
         check_joint_vectors(n, &[("q", q), ("qd", qd), ("qdd", qdd)])?;
         check_len("y", y, self.model.sensor_len())?;
-        let links = &mut self.scratch.links[..n];
-        kinematics::positions(&self.model, q, links);
-        kinematics::motion(&self.model, Some(qd), qdd, true, links);
-        sensors::readings(&self.model, links, y);
+        let (model, links) = self.links_in_state(q, qd, qdd);
+        sensors::readings(model, links, y);
         Ok(())
     }
 

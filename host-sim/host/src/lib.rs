@@ -10,6 +10,23 @@
 // Index loops mirror the per-axis / per-joint algebra they implement.
 #![allow(clippy::needless_range_loop)]
 
+/// A message error type: `$name(pub String)`, shown as the message, a `std::error::Error`.
+macro_rules! message_error {
+    ($(#[$meta:meta])* $name:ident) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct $name(pub String);
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(&self.0)
+            }
+        }
+
+        impl std::error::Error for $name {}
+    };
+}
+
 pub mod bounds;
 pub mod calibrate;
 pub mod config;

@@ -11,17 +11,10 @@ use dynamocap_estimator::filter::{InitialStd, MonitorConfig, ProcessNoise};
 use dynamocap_estimator::{DynamicsModel, FilterConfig, FilterDims, Iekf, Mat3, Real, Vec3};
 use std::fmt::Write as _;
 
-/// A problem that stops a run (bad inputs; data problems inside a trial are not errors).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunError(pub String);
-
-impl std::fmt::Display for RunError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for RunError {}
+message_error!(
+    /// A problem that stops a run (bad inputs; data problems inside a trial are not errors).
+    RunError
+);
 
 /// Everything a filter starts from, in f64: what [`Iekf::new`] and
 /// [`Iekf::set_imu_noise`] take.

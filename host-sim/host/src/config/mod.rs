@@ -382,17 +382,10 @@ pub struct EstimateSection {
     pub gravity_tilt: bool,
 }
 
-/// A configuration problem.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError(pub String);
-
-impl std::fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for ConfigError {}
+message_error!(
+    /// A configuration problem.
+    ConfigError
+);
 
 /// The range of `filter.max_substep`, s: 10 us (100 sub-steps of a 1 kHz sample) to 1 s.
 pub const MAX_SUBSTEP_RANGE: (f64, f64) = (1e-5, 1.0);
