@@ -104,7 +104,7 @@ fn faults_on_recorded_trials() {
             match (r.pass(), known) {
                 (false, false) => unexpected.push(format!(
                     "{model} {trial} {}: after {:.3} deg, bound {:.3} deg, left out {:?}",
-                    r.fault.name, r.after_deg, r.bound_deg, r.excluded
+                    r.fault.name, r.after.faulted, r.bound_deg, r.left_out.joints
                 )),
                 (true, true) => fixed.push(format!("{model} {trial} {}", r.fault.name)),
                 _ => {}

@@ -211,11 +211,12 @@ fn smoother_with_the_jerk_step_improves_on_the_filter() {
     let model = pendulum();
     let trial = walk_trial(&model, 1);
     let cfg = matched_config(TORQUE_WALK_ACCEL);
-    let opts = RunOptions::default();
+    let opts = RunOptions {
+        smooth: true,
+        ..RunOptions::default()
+    };
     let filtered = run(&model, &trial, &cfg);
-    let smoothed =
-        dynamocap_host::pipeline::run_trial_smoothed(&model, &trial, &cfg, &opts, &mut |_, _| {})
-            .expect("smoother");
+    let smoothed = run_trial(&model, &trial, &cfg, &opts).expect("smoother");
     let f = dynamocap_host::pipeline::rmsd(&model, &trial, &filtered, T_FROM, None).unwrap();
     let s = dynamocap_host::pipeline::rmsd(&model, &trial, &smoothed, T_FROM, None).unwrap();
     for (a, b) in f.iter().zip(&s) {

@@ -5,7 +5,7 @@
 //! `ACCEL_DATA_X1..GYRO_DATA_Z0`). Register bank 0 only; FIFO and APEX features unused.
 
 use super::Odr;
-use crate::imu::{BusErrorKind, ImuError, ImuSample};
+use crate::imu::BusErrorKind;
 use embedded_hal::delay::DelayNs;
 use embedded_hal::spi::{Operation, SpiDevice};
 
@@ -37,6 +37,8 @@ pub mod reg {
 
 /// The WHO_AM_I value of the ICM-42688-P.
 pub const WHO_AM_I_VALUE: u8 = 0x47;
+/// How many times `init` polls for RESET_DONE (1 ms apart).
+pub const RESET_POLLS: usize = 3;
 /// INT_STATUS bit: new data available.
 pub const INT_STATUS_DATA_RDY: u8 = 1 << 3;
 /// INT_STATUS bit: soft reset complete.
@@ -220,70 +222,21 @@ impl Config {
     }
 }
 
-/// Driver error, generic over the SPI error.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Error<E> {
-    /// The SPI transaction failed.
-    Bus(E),
-    /// WHO_AM_I read this value instead of 0x47.
-    WrongIdentity(u8),
-    /// RESET_DONE did not appear after a soft reset.
-    ResetTimeout,
-}
-
-impl<E: embedded_hal::spi::Error> From<Error<E>> for ImuError {
-    fn from(e: Error<E>) -> Self {
-        match e {
-            Error::Bus(b) => ImuError::Bus(BusErrorKind::Spi(b.kind())),
-            Error::WrongIdentity(found) => ImuError::WrongIdentity {
-                expected: WHO_AM_I_VALUE,
-                found,
-            },
-            Error::ResetTimeout => ImuError::ResetTimeout,
-        }
-    }
-}
+/// Driver error, generic over the SPI error (`ResetTimeout`: RESET_DONE did not appear
+/// after a soft reset; `WrongIdentity`: WHO_AM_I was not 0x47).
+pub use super::DriverError as Error;
 
 /// Raw register counts of one sample (shared by the drivers).
 pub use crate::imu::RawSample;
 
-/// How many times `init` polls for RESET_DONE (1 ms apart).
-pub const RESET_POLLS: usize = 3;
-
-/// The ICM-42688-P driver.
-pub struct Icm42688<SPI> {
-    spi: SPI,
-    config: Config,
-    initialized: bool,
-}
+bus_driver!(
+    /// The ICM-42688-P driver.
+    Icm42688,
+    SPI: SpiDevice,
+    spi
+);
 
 impl<SPI: SpiDevice> Icm42688<SPI> {
-    /// Wraps the SPI device; nothing is sent until [`Icm42688::init`].
-    pub fn new(spi: SPI, config: Config) -> Self {
-        Icm42688 {
-            spi,
-            config,
-            initialized: false,
-        }
-    }
-
-    /// Gives the SPI device back.
-    pub fn release(self) -> SPI {
-        self.spi
-    }
-
-    /// The configuration.
-    pub fn config(&self) -> &Config {
-        &self.config
-    }
-
-    /// Reads one register.
-    pub fn read_reg(&mut self, reg: u8) -> Result<u8, Error<SPI::Error>> {
-        let mut b = [0u8; 1];
-        self.read_regs(reg, &mut b)?;
-        Ok(b[0])
-    }
-
     /// Burst-reads consecutive registers starting at `reg`.
     pub fn read_regs(&mut self, reg: u8, buf: &mut [u8]) -> Result<(), Error<SPI::Error>> {
         self.spi
@@ -298,12 +251,7 @@ impl<SPI: SpiDevice> Icm42688<SPI> {
 
     /// Reads WHO_AM_I and checks it.
     pub fn check_identity(&mut self) -> Result<(), Error<SPI::Error>> {
-        let id = self.read_reg(reg::WHO_AM_I)?;
-        if id == WHO_AM_I_VALUE {
-            Ok(())
-        } else {
-            Err(Error::WrongIdentity(id))
-        }
+        Error::check_identity(self.read_reg(reg::WHO_AM_I)?, WHO_AM_I_VALUE)
     }
 
     /// Identity check, soft reset (waiting for RESET_DONE), configuration, sensors on.
@@ -354,11 +302,8 @@ impl<SPI: SpiDevice> Icm42688<SPI> {
             gyro: [w(3), w(4), w(5)],
         })
     }
-
-    /// Converts raw counts to SI units at the configured ranges.
-    pub fn convert(&self, raw: &RawSample) -> ImuSample {
-        raw.to_si(self.config.gyro_scale(), self.config.accel_scale())
-    }
 }
 
-impl_imu_for_driver!(Icm42688, SPI: SpiDevice);
+impl_imu_for_driver!(Icm42688, SPI: SpiDevice, |b| BusErrorKind::Spi(
+    embedded_hal::spi::Error::kind(&b)
+));

@@ -6,7 +6,7 @@
 //! The sensitivities are the data-sheet values (e.g. 70 mdps/LSB at ±2000 °/s), not FS/32768.
 
 use super::Odr;
-use crate::imu::{BusErrorKind, ImuError, ImuSample, STANDARD_GRAVITY};
+use crate::imu::{BusErrorKind, STANDARD_GRAVITY};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::I2c;
 
@@ -34,6 +34,8 @@ pub mod reg {
 
 /// The WHO_AM_I value of the LSM6DSOX.
 pub const WHO_AM_I_VALUE: u8 = 0x6C;
+/// How many times `init` polls SW_RESET (100 µs apart).
+pub const RESET_POLLS: usize = 5;
 /// Default 7-bit address (SA0 low).
 pub const ADDRESS_SA0_LOW: u8 = 0x6A;
 /// Address with SA0 high.
@@ -204,70 +206,21 @@ impl Config {
     }
 }
 
-/// Driver error, generic over the I2C error.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Error<E> {
-    /// The I2C transfer failed.
-    Bus(E),
-    /// WHO_AM_I read this value instead of 0x6C.
-    WrongIdentity(u8),
-    /// SW_RESET did not self-clear.
-    ResetTimeout,
-}
-
-impl<E: embedded_hal::i2c::Error> From<Error<E>> for ImuError {
-    fn from(e: Error<E>) -> Self {
-        match e {
-            Error::Bus(b) => ImuError::Bus(BusErrorKind::I2c(b.kind())),
-            Error::WrongIdentity(found) => ImuError::WrongIdentity {
-                expected: WHO_AM_I_VALUE,
-                found,
-            },
-            Error::ResetTimeout => ImuError::ResetTimeout,
-        }
-    }
-}
+/// Driver error, generic over the I2C error (`ResetTimeout`: SW_RESET did not self-clear;
+/// `WrongIdentity`: WHO_AM_I was not 0x6C).
+pub use super::DriverError as Error;
 
 /// Raw register counts of one sample (shared by the drivers).
 pub use crate::imu::RawSample;
 
-/// How many times `init` polls SW_RESET (100 µs apart).
-pub const RESET_POLLS: usize = 5;
-
-/// The LSM6DSOX driver.
-pub struct Lsm6dsox<I2C> {
-    i2c: I2C,
-    config: Config,
-    initialized: bool,
-}
+bus_driver!(
+    /// The LSM6DSOX driver.
+    Lsm6dsox,
+    I2C: I2c,
+    i2c
+);
 
 impl<I2C: I2c> Lsm6dsox<I2C> {
-    /// Wraps the bus; nothing is sent until [`Lsm6dsox::init_part`].
-    pub fn new(i2c: I2C, config: Config) -> Self {
-        Lsm6dsox {
-            i2c,
-            config,
-            initialized: false,
-        }
-    }
-
-    /// Gives the bus back.
-    pub fn release(self) -> I2C {
-        self.i2c
-    }
-
-    /// The configuration.
-    pub fn config(&self) -> &Config {
-        &self.config
-    }
-
-    /// Reads one register.
-    pub fn read_reg(&mut self, reg: u8) -> Result<u8, Error<I2C::Error>> {
-        let mut b = [0u8; 1];
-        self.read_regs(reg, &mut b)?;
-        Ok(b[0])
-    }
-
     /// Burst-reads consecutive registers (needs IF_INC, set by `init_part` and at reset).
     pub fn read_regs(&mut self, reg: u8, buf: &mut [u8]) -> Result<(), Error<I2C::Error>> {
         self.i2c
@@ -284,12 +237,7 @@ impl<I2C: I2c> Lsm6dsox<I2C> {
 
     /// Reads WHO_AM_I and checks it.
     pub fn check_identity(&mut self) -> Result<(), Error<I2C::Error>> {
-        let id = self.read_reg(reg::WHO_AM_I)?;
-        if id == WHO_AM_I_VALUE {
-            Ok(())
-        } else {
-            Err(Error::WrongIdentity(id))
-        }
+        Error::check_identity(self.read_reg(reg::WHO_AM_I)?, WHO_AM_I_VALUE)
     }
 
     /// Identity check, software reset, configuration.
@@ -338,11 +286,8 @@ impl<I2C: I2c> Lsm6dsox<I2C> {
             acc: [w(3), w(4), w(5)],
         })
     }
-
-    /// Converts raw counts to SI units at the configured ranges.
-    pub fn convert(&self, raw: &RawSample) -> ImuSample {
-        raw.to_si(self.config.gyro_scale(), self.config.accel_scale())
-    }
 }
 
-impl_imu_for_driver!(Lsm6dsox, I2C: I2c);
+impl_imu_for_driver!(Lsm6dsox, I2C: I2c, |b| BusErrorKind::I2c(
+    embedded_hal::i2c::Error::kind(&b)
+));

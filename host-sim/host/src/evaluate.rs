@@ -277,7 +277,7 @@ fn evaluate_trial(
     for set in measurement_sets(model, trial) {
         let cfg = config_for(base, set);
         let mut events = None;
-        let given = run_with_progress(model, trial, &cfg, &opts, false, "", observer).map(|out| {
+        let given = run_with_progress(model, trial, &cfg, &opts, "", observer).map(|out| {
             events = Some(Events::of(&out));
             (RmsdSet::of(model, trial, &out), None)
         });
@@ -289,15 +289,8 @@ fn evaluate_trial(
                 let q0 = first_sample_pose(model, trial, &cfg);
                 let cal = crate::calibrate::calibrate(model, trial, &cfg, q0.as_deref())
                     .map_err(|e| Error::bad(format!("{}: calibrate: {e}", path.display())))?;
-                let out = run_with_progress(
-                    &cal.apply(model),
-                    trial,
-                    &cfg,
-                    &opts,
-                    false,
-                    "",
-                    &mut *observer,
-                )?;
+                let out =
+                    run_with_progress(&cal.apply(model), trial, &cfg, &opts, "", &mut *observer)?;
                 let tilt = cal.accepted_gravity().map(|g| g.tilt_deg);
                 cal_events = Some(Events::of(&out));
                 Ok((RmsdSet::of(model, trial, &out), tilt))

@@ -326,6 +326,29 @@ impl FaultKind {
     }
 }
 
+/// A mean q RMSD over one window, deg, of the faulted run and of the clean run over the
+/// same rows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Compared<T> {
+    /// The faulted run's.
+    pub faulted: T,
+    /// The clean run's.
+    pub clean: T,
+}
+
+/// The joints left out of a fault's means (the heading joints after a long blackout or a
+/// jump; a dead IMU's only-observed joints), and how they did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LeftOut {
+    /// Their names.
+    pub joints: Vec<String>,
+    /// Their smallest standard deviation at the start of the after window (a dead IMU: at
+    /// the end of the trial), rad.
+    pub std: Option<f64>,
+    /// Their mean q RMSD over the after window, deg.
+    pub after_deg: Option<f64>,
+}
+
 /// One fault's result.
 #[derive(Clone, Debug)]
 pub struct FaultResult {
@@ -333,23 +356,14 @@ pub struct FaultResult {
     pub fault: Fault,
     /// Every estimate finite.
     pub finite: bool,
-    /// Mean q RMSD over the fault's rows, deg (`None` for a fault without rows, e.g. a
-    /// spike's single sample scores as that row; missing rows have none).
-    pub during_deg: Option<f64>,
-    /// The clean run's over the same rows, deg.
-    pub clean_during_deg: Option<f64>,
-    /// Mean q RMSD from `settle` after the fault to the end, deg (whole trial for a dead IMU).
-    pub after_deg: f64,
-    /// The clean run's over the same rows, deg.
-    pub clean_after_deg: f64,
-    /// The bound on `after_deg`.
+    /// Over the fault's rows (`None` where a run has no rows there: missing rows).
+    pub during: Compared<Option<f64>>,
+    /// From `settle` after the fault to the end (whole trial for a dead IMU).
+    pub after: Compared<f64>,
+    /// The bound on `after.faulted`, deg.
     pub bound_deg: f64,
-    /// Joints left out of the means (the heading joints after a long blackout or a jump).
-    pub excluded: Vec<String>,
-    /// Smallest standard deviation of an excluded joint at the start of the after window, rad.
-    pub excluded_std: Option<f64>,
-    /// Mean q RMSD of the excluded joints over the after window, deg.
-    pub excluded_after_deg: Option<f64>,
+    /// The joints left out of the means.
+    pub left_out: LeftOut,
     /// The run's events.
     pub events: Events,
     /// The summary reports the fault.
@@ -357,17 +371,17 @@ pub struct FaultResult {
 }
 
 impl FaultResult {
-    /// Finite, reported, within the bound, and the excluded joints either within the bound
+    /// Finite, reported, within the bound, and the left-out joints either within the bound
     /// too or with a deviation that says they are lost.
     pub fn pass(&self) -> bool {
-        self.finite && self.reported && self.after_deg <= self.bound_deg && self.excluded_ok()
+        self.finite && self.reported && self.after.faulted <= self.bound_deg && self.excluded_ok()
     }
 
-    /// The excluded joints are estimated within the bound, or their deviation says they are
+    /// The left-out joints are estimated within the bound, or their deviation says they are
     /// lost (above [`HEADING_LOST_STD`]).
     pub fn excluded_ok(&self) -> bool {
-        self.excluded_after_deg.is_none_or(|e| e <= self.bound_deg)
-            || self.excluded_std.is_none_or(|s| s > HEADING_LOST_STD)
+        self.left_out.after_deg.is_none_or(|e| e <= self.bound_deg)
+            || self.left_out.std.is_none_or(|s| s > HEADING_LOST_STD)
     }
 }
 
@@ -585,7 +599,7 @@ pub fn fault_table(
         .map_err(|e| Error::bad(format!("faults need the ground truth: {e}")))?;
     let edge = trial.flag("ref_edge").ok().flatten();
     let scored = |k: usize| edge.as_ref().is_none_or(|e| !e[k]);
-    let clean = run_with_progress(model, trial, cfg, &opts, false, "", observer)?;
+    let clean = run_with_progress(model, trial, cfg, &opts, "", observer)?;
     let clean_events = Events::of(&clean);
     let t = trial.t();
     // mean over the joints not in `skip` of the q RMSD (deg) of `est` over the clean rows
@@ -615,7 +629,7 @@ pub fn fault_table(
     let mut results = Vec::new();
     for fault in faults {
         let ft = inject(trial, fault, &imus)?;
-        let out = run_with_progress(model, &ft.trial, cfg, &opts, false, "", observer)?;
+        let out = run_with_progress(model, &ft.trial, cfg, &opts, "", observer)?;
         let finite = out
             .estimates
             .q
@@ -682,14 +696,20 @@ pub fn fault_table(
         results.push(FaultResult {
             fault: fault.clone(),
             finite,
-            during_deg,
-            clean_during_deg,
-            after_deg,
-            clean_after_deg,
+            during: Compared {
+                faulted: during_deg,
+                clean: clean_during_deg,
+            },
+            after: Compared {
+                faulted: after_deg,
+                clean: clean_after_deg,
+            },
             bound_deg,
-            excluded: excluded.iter().map(|&j| names[j].clone()).collect(),
-            excluded_std,
-            excluded_after_deg,
+            left_out: LeftOut {
+                joints: excluded.iter().map(|&j| names[j].clone()).collect(),
+                std: excluded_std,
+                after_deg: excluded_after_deg,
+            },
             events,
             reported,
         });

@@ -237,15 +237,19 @@ pub struct RunOptions {
     /// them and each sample's reading is predicted from the state instead
     /// ([`RunOutput::held_out`]), a validation that needs no ground truth.
     pub hold_out: Vec<String>,
+    /// Follow the filter with the fixed-interval smoother ([`run_trial_with_progress`]):
+    /// offline analysis, every estimate then uses the whole trial.
+    pub smooth: bool,
 }
 
 impl Default for RunOptions {
-    /// f64, the configuration's start pose, nothing held out.
+    /// f64, the configuration's start pose, nothing held out, not smoothed.
     fn default() -> Self {
         RunOptions {
             precision: Precision::F64,
             q0: None,
             hold_out: Vec::new(),
+            smooth: false,
         }
     }
 }
@@ -262,6 +266,13 @@ pub fn run_trial(
 
 /// [`run_trial`], calling `progress(steps_done, steps_total)` every 256 steps and at the end
 /// (for the command line's progress bar).
+///
+/// With `opts.smooth` the filter is followed by a fixed-interval Rauch-Tung-Striebel
+/// smoother (offline analysis): every estimate then uses the whole trial. The smoother runs
+/// in f64 on the filter's recorded posteriors, priors and transition Jacobians. With
+/// registration states, the registration is taken as the filter had it at each step (the
+/// filter folds those states into it after every step), so only joint states and biases are
+/// smoothed; torque-rate states are refused (their transition is not recorded).
 pub fn run_trial_with_progress(
     model: &LoadedModel,
     trial: &Trial,
@@ -269,38 +280,10 @@ pub fn run_trial_with_progress(
     opts: &RunOptions,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunOutput, RunError> {
-    run_at_precision(model, trial, cfg, opts, progress, None)
-}
-
-/// The run in the scalar of `opts.precision`, recording for the smoother when `record` is
-/// given.
-fn run_at_precision(
-    model: &LoadedModel,
-    trial: &Trial,
-    cfg: &RunConfig,
-    opts: &RunOptions,
-    progress: &mut dyn FnMut(usize, usize),
-    record: Option<&mut SmootherRecord>,
-) -> Result<RunOutput, RunError> {
-    match opts.precision {
-        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, record),
-        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, record),
+    if !opts.smooth {
+        return run_at_precision(model, trial, cfg, opts, progress, None);
     }
-}
 
-/// Runs the trial through the filter and then a fixed-interval Rauch-Tung-Striebel smoother
-/// (offline analysis): every estimate then uses the whole trial. The smoother runs in f64
-/// on the filter's recorded posteriors, priors and transition Jacobians. With registration
-/// states, the registration is taken as the filter had it at each step (the filter folds
-/// those states into it after every step), so only joint states and biases are smoothed;
-/// torque-rate states are refused (their transition is not recorded).
-pub fn run_trial_smoothed(
-    model: &LoadedModel,
-    trial: &Trial,
-    cfg: &RunConfig,
-    opts: &RunOptions,
-    progress: &mut dyn FnMut(usize, usize),
-) -> Result<RunOutput, RunError> {
     let mut rec = SmootherRecord::default();
     let mut out = run_at_precision(model, trial, cfg, opts, progress, Some(&mut rec))?;
     rts_smooth(&mut rec)?;
@@ -320,6 +303,22 @@ pub fn run_trial_smoothed(
         }
     }
     Ok(out)
+}
+
+/// The run in the scalar of `opts.precision`, recording for the smoother when `record` is
+/// given.
+fn run_at_precision(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(usize, usize),
+    record: Option<&mut SmootherRecord>,
+) -> Result<RunOutput, RunError> {
+    match opts.precision {
+        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, record),
+        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, record),
+    }
 }
 
 /// The per-sample measurement buffers of a run in scalar `R`, filled from the trial's

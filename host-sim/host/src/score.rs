@@ -6,9 +6,7 @@ use crate::config::RunConfig;
 use crate::error::{Error, Result};
 use crate::io::{EstimatesTable, Trial};
 use crate::observer::Observer;
-use crate::pipeline::{
-    rmsd, run_trial_smoothed, run_trial_with_progress, JointRmsd, RunOptions, RunOutput,
-};
+use crate::pipeline::{rmsd, run_trial_with_progress, JointRmsd, RunOptions, RunOutput};
 use dynamocap_codegen::LoadedModel;
 
 /// RMSD per joint over the whole trial, without its first second, and over the
@@ -120,14 +118,13 @@ pub fn nan_cells_per_row(model: &LoadedModel, trial: &Trial, cfg: &RunConfig) ->
 /// Trials shorter than this (samples) report no progress: they take a moment.
 pub const RUN_PROGRESS_MIN_SAMPLES: usize = 20_000;
 
-/// Runs one trial (followed by the fixed-interval smoother with `smooth`), reporting the
+/// Runs one trial (followed by the fixed-interval smoother with `opts.smooth`), reporting the
 /// progress of a long trial to `observer` as the task `label`.
 pub fn run_with_progress(
     model: &LoadedModel,
     trial: &Trial,
     cfg: &RunConfig,
     opts: &RunOptions,
-    smooth: bool,
     label: &str,
     observer: &mut dyn Observer,
 ) -> Result<RunOutput> {
@@ -137,12 +134,7 @@ pub fn run_with_progress(
             observer.progress(label, done, total)
         }
     };
-    let run = if smooth {
-        run_trial_smoothed
-    } else {
-        run_trial_with_progress
-    };
-    run(model, trial, cfg, opts, &mut progress)
+    run_trial_with_progress(model, trial, cfg, opts, &mut progress)
         .map_err(|e| Error::bad(format!("{}: {e}", trial_label(trial))))
 }
 

@@ -1,5 +1,5 @@
 //! What a filter run records for the offline smoother (see
-//! [`crate::pipeline::run_trial_smoothed`]), and the call into the estimator's no_std
+//! `RunOptions::smooth` of [`crate::pipeline::run_trial_with_progress`]), and the call into the estimator's no_std
 //! Rauch-Tung-Striebel smoother ([`dynamocap_estimator::smoother`]).
 
 use crate::setup::RunError;

@@ -418,13 +418,11 @@ fn torque_rate_states_run_and_the_smoother_refuses_them_clearly() {
     let out = run_trial(&model, &trial, &cfg, &opts).unwrap();
     let e = q_rmsd_deg(&model, &trial, &out, 1.0);
     assert!(e.iter().all(|v| *v < 0.5), "{e:?}");
-    let err = match dynamocap_host::pipeline::run_trial_smoothed(
-        &model,
-        &trial,
-        &cfg,
-        &opts,
-        &mut |_, _| {},
-    ) {
+    let smooth = RunOptions {
+        smooth: true,
+        ..RunOptions::default()
+    };
+    let err = match run_trial(&model, &trial, &cfg, &smooth) {
         Ok(_) => panic!("the smoother must refuse torque-rate states"),
         Err(e) => e,
     };

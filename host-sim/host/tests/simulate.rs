@@ -328,8 +328,8 @@ fn constant_bias_equals_report() {
     };
     let out = simulate_noisy(Motion::Sines, 2.0, 11, noise);
     let mut drawn = Vec::new();
-    for (s, imu) in IMUS.iter().enumerate() {
-        let r = &out.report.imus[s];
+    assert_eq!(out.report.imus.len(), IMUS.len());
+    for (imu, r) in IMUS.iter().zip(&out.report.imus) {
         assert_eq!(r.name, *imu);
         for (f, field) in FIELDS.iter().enumerate() {
             let b = if f < 3 {
@@ -386,8 +386,8 @@ fn scale_and_misalignment_match_reported_matrices() {
         ..NoiseModel::none()
     };
     let out = simulate_noisy(Motion::Track, 2.0, 4, noise);
-    for (s, imu) in IMUS.iter().enumerate() {
-        let r = &out.report.imus[s];
+    assert_eq!(out.report.imus.len(), IMUS.len());
+    for (imu, r) in IMUS.iter().zip(&out.report.imus) {
         for (tri, m) in [(0usize, r.gyro_matrix), (3, r.acc_matrix)] {
             let c: Vec<&[f64]> = (0..3)
                 .map(|a| col(&out.clean, &format!("{imu}.{}", FIELDS[tri + a])))
@@ -708,7 +708,7 @@ fn track_follows_the_reference() {
     assert!(worst < 1e-3, "tracking error {worst} rad");
     let emax = out.report.tracking_error_max.clone().unwrap();
     assert!(emax.iter().all(|e| *e < 1e-3));
-    let span = out.report.q_max[0] - out.report.q_min[0];
+    let span = out.report.ranges.q_max[0] - out.report.ranges.q_min[0];
     assert!(span > 0.5, "the reference moves: span {span}");
     assert_eq!(out.report.gains.map(|g| g.0.round()), Some(158.0));
     // the motion of sines and track with the same seed follows the same reference
@@ -754,7 +754,9 @@ fn sines_truth_is_consistent() {
         }
     }
     // elbow stays within 90 % of its limits
-    assert!(out.report.q_max[1] <= 1.8 + 1e-12 && out.report.q_min[1] >= -1.8 - 1e-12);
+    assert!(
+        out.report.ranges.q_max[1] <= 1.8 + 1e-12 && out.report.ranges.q_min[1] >= -1.8 - 1e-12
+    );
 }
 
 #[test]

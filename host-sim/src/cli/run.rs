@@ -221,8 +221,9 @@ pub fn run(a: &RunArgs, stderr: &mut Stderr) -> Result {
         precision,
         q0: None,
         hold_out: a.hold_out.clone(),
+        smooth: a.smooth,
     };
-    let r = dynamocap_host::workflow::run::run(&inputs, &opts, a.smooth, stderr)?;
+    let r = dynamocap_host::workflow::run::run(&inputs, &opts, stderr)?;
     let (model, trial, out) = (&inputs.model, &inputs.trial, &r.out);
     let files = [a.out.as_deref(), a.mot.as_deref(), a.plot.as_deref()];
     write_outputs(&mut staged, &r.table, trial, files)?;

@@ -173,6 +173,25 @@ impl Default for ProcessSection {
     }
 }
 
+/// A value that the file writes as text: read through its `parse`, written through its
+/// `Display` (serde's `try_from = "String", into = "String"`).
+macro_rules! written_as_text {
+    ($t:ty) => {
+        impl TryFrom<String> for $t {
+            type Error = ConfigError;
+            fn try_from(s: String) -> Result<Self, ConfigError> {
+                <$t>::parse(&s)
+            }
+        }
+
+        impl From<$t> for String {
+            fn from(v: $t) -> String {
+                v.to_string()
+            }
+        }
+    };
+}
+
 /// How the initial pose is chosen (`initial.pose`: a name or a list of joint values).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(try_from = "PoseValue", into = "PoseValue")]
@@ -260,10 +279,10 @@ pub enum InitialVelocity {
     Zero,
 }
 
-impl TryFrom<String> for InitialVelocity {
-    type Error = ConfigError;
-    fn try_from(s: String) -> Result<Self, ConfigError> {
-        match s.as_str() {
+impl InitialVelocity {
+    /// Parses the name as written in the file.
+    pub fn parse(s: &str) -> Result<Self, ConfigError> {
+        match s {
             "gyros" => Ok(InitialVelocity::Gyros),
             "zero" => Ok(InitialVelocity::Zero),
             _ => Err(ConfigError(format!(
@@ -273,11 +292,7 @@ impl TryFrom<String> for InitialVelocity {
     }
 }
 
-impl From<InitialVelocity> for String {
-    fn from(v: InitialVelocity) -> String {
-        v.to_string()
-    }
-}
+written_as_text!(InitialVelocity);
 
 impl std::fmt::Display for InitialVelocity {
     /// The name as written in the file.
@@ -418,82 +433,71 @@ impl RunConfig {
     /// sub-steps), a forgetting factor 0..=1 (the named values, e.g. the zero-torque mode,
     /// are checked when read).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let pos = [
-            ("noise.gyro", self.noise.gyro),
-            ("noise.acc", self.noise.acc),
-            ("noise.marker", self.noise.marker),
-            ("noise.encoder", self.noise.encoder),
-            ("noise.zero_torque", self.noise.zero_torque),
-            ("filter.max_substep", self.filter.max_substep),
-            ("initial.q_std", self.initial.q_std),
-            ("initial.qd_std", self.initial.qd_std),
-            ("initial.tau_std", self.initial.tau_std),
-            ("initial.gyro_bias_std", self.initial.gyro_bias_std),
-            ("initial.acc_bias_std", self.initial.acc_bias_std),
-            ("initial.imu_rotation_std", self.initial.imu_rotation_std),
-            ("initial.torque_rate_std", self.initial.torque_rate_std),
-            ("initial.known_pose_std", self.initial.known_pose_std),
-            ("monitor.lost_q_std", self.monitor.lost_q_std),
-            ("monitor.lost_qd_std", self.monitor.lost_qd_std),
-            ("monitor.lost_tau_std", self.monitor.lost_tau_std),
-        ];
-        for (k, v) in pos {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(ConfigError(format!(
-                    "{k} must be a positive number, got {v}"
-                )));
-            }
-        }
-        let nonneg = [
-            ("process.q", self.process.q),
-            ("process.qd", self.process.qd),
-            ("process.tau", self.process.tau),
-            ("process.gyro_bias", self.process.gyro_bias),
-            ("process.acc_bias", self.process.acc_bias),
-            ("process.imu_rotation", self.process.imu_rotation),
-            ("process.torque_rate", self.process.torque_rate),
-            ("process.tau_accel", self.process.tau_accel),
-            ("process.tau_jerk", self.process.tau_jerk),
-            ("process.tau_pose", self.process.tau_pose),
-            ("process.tau_pose_rate", self.process.tau_pose_rate),
-            ("filter.gate_chi2_3", self.filter.gate_chi2_3),
-            ("filter.gate_chi2_1", self.filter.gate_chi2_1),
-            ("filter.adaptive_noise", self.filter.adaptive_noise),
-            ("monitor.hold", self.monitor.hold),
-            ("monitor.lost_accel", self.monitor.lost_accel),
-            ("monitor.stuck_sigma", self.monitor.stuck_sigma),
-            ("monitor.gate_ratio", self.monitor.gate_ratio),
+        // (key, value, strictly positive; else non-negative): NaN and infinities never pass
+        let numbers = [
+            ("noise.gyro", self.noise.gyro, true),
+            ("noise.acc", self.noise.acc, true),
+            ("noise.marker", self.noise.marker, true),
+            ("noise.encoder", self.noise.encoder, true),
+            ("noise.zero_torque", self.noise.zero_torque, true),
+            ("filter.max_substep", self.filter.max_substep, true),
+            ("initial.q_std", self.initial.q_std, true),
+            ("initial.qd_std", self.initial.qd_std, true),
+            ("initial.tau_std", self.initial.tau_std, true),
+            ("initial.gyro_bias_std", self.initial.gyro_bias_std, true),
+            ("initial.acc_bias_std", self.initial.acc_bias_std, true),
             (
-                "monitor.diverged_rejection",
-                self.monitor.diverged_rejection,
+                "initial.imu_rotation_std",
+                self.initial.imu_rotation_std,
+                true,
             ),
-            ("monitor.max_speed", self.monitor.max_speed),
-            ("monitor.limit_margin", self.monitor.limit_margin),
+            (
+                "initial.torque_rate_std",
+                self.initial.torque_rate_std,
+                true,
+            ),
+            ("initial.known_pose_std", self.initial.known_pose_std, true),
+            ("monitor.lost_q_std", self.monitor.lost_q_std, true),
+            ("monitor.lost_qd_std", self.monitor.lost_qd_std, true),
+            ("monitor.lost_tau_std", self.monitor.lost_tau_std, true),
+            ("process.q", self.process.q, false),
+            ("process.qd", self.process.qd, false),
+            ("process.tau", self.process.tau, false),
+            ("process.gyro_bias", self.process.gyro_bias, false),
+            ("process.acc_bias", self.process.acc_bias, false),
+            ("process.imu_rotation", self.process.imu_rotation, false),
+            ("process.torque_rate", self.process.torque_rate, false),
+            ("process.tau_accel", self.process.tau_accel, false),
+            ("process.tau_jerk", self.process.tau_jerk, false),
+            ("process.tau_pose", self.process.tau_pose, false),
+            ("process.tau_pose_rate", self.process.tau_pose_rate, false),
+            ("filter.gate_chi2_3", self.filter.gate_chi2_3, false),
+            ("filter.gate_chi2_1", self.filter.gate_chi2_1, false),
+            ("filter.adaptive_noise", self.filter.adaptive_noise, false),
+            ("monitor.hold", self.monitor.hold, false),
+            ("monitor.lost_accel", self.monitor.lost_accel, false),
+            ("monitor.stuck_sigma", self.monitor.stuck_sigma, false),
+            ("monitor.gate_ratio", self.monitor.gate_ratio, false),
+            ("monitor.max_speed", self.monitor.max_speed, false),
+            ("monitor.limit_margin", self.monitor.limit_margin, false),
+            ("filter.convergence", self.filter.convergence, false),
         ];
-        for (k, v) in nonneg {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(ConfigError(format!(
-                    "{k} must be a non-negative number, got {v}"
-                )));
+        for (k, v, strictly) in numbers {
+            if !(v.is_finite() && (v > 0.0 || !strictly && v == 0.0)) {
+                let what = if strictly { "positive" } else { "non-negative" };
+                return Err(ConfigError(format!("{k} must be a {what} number, got {v}")));
             }
         }
-        let positive = [
+        for (k, v) in [
             ("filter.gyro_range", self.filter.gyro_range),
             ("filter.acc_range", self.filter.acc_range),
-        ];
-        for (k, v) in positive {
+        ] {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(ConfigError(format!(
                     "{k} must be a positive number (the sensor's full-scale range; readings at \
                      or beyond it are skipped), got {v}"
                 )));
             }
-        }
-        if !(self.filter.convergence >= 0.0 && self.filter.convergence.is_finite()) {
-            return Err(ConfigError(format!(
-                "filter.convergence must be a non-negative number, got {}",
-                self.filter.convergence
-            )));
         }
         if self.filter.adaptive_noise > 1.0 {
             return Err(ConfigError(format!(
@@ -647,18 +651,7 @@ impl ZeroTorqueMode {
     }
 }
 
-impl TryFrom<String> for ZeroTorqueMode {
-    type Error = ConfigError;
-    fn try_from(s: String) -> Result<Self, ConfigError> {
-        ZeroTorqueMode::parse(&s)
-    }
-}
-
-impl From<ZeroTorqueMode> for String {
-    fn from(m: ZeroTorqueMode) -> String {
-        m.to_string()
-    }
-}
+written_as_text!(ZeroTorqueMode);
 
 impl std::fmt::Display for ZeroTorqueMode {
     /// The mode as written in the file (`window:<from>:<to>` in shortest form).

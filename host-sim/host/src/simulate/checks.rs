@@ -8,7 +8,7 @@ use dynamocap_estimator::{DynamicsError, DynamicsModel, Multibody};
 use super::error::{dyn_err, SimError};
 use super::integrate::Truth;
 use super::options::{SimOptions, ENERGY_DRIFT_WARN};
-use super::report::EnergyCheck;
+use super::report::{EnergyCheck, MotionRanges};
 
 /// Kinetic and gravitational potential energy at `(q, qd)`.
 fn energy(
@@ -126,18 +126,6 @@ pub(crate) fn energy_check(
     }
 
     Ok(energy_check)
-}
-
-/// The range of the true motion per joint.
-pub(crate) struct MotionRanges {
-    /// Minimum of q.
-    pub(crate) q_min: Vec<f64>,
-    /// Maximum of q.
-    pub(crate) q_max: Vec<f64>,
-    /// Maximum of |qd|.
-    pub(crate) qd_absmax: Vec<f64>,
-    /// Maximum of |tau|.
-    pub(crate) tau_absmax: Vec<f64>,
 }
 
 /// The range of the true motion; a joint that leaves its limits adds a warning.

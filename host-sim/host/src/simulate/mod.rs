@@ -63,7 +63,7 @@ pub use options::{
     ENERGY_DRIFT_WARN, MAX_SAMPLES,
 };
 pub use reference::SinesReference;
-pub use report::{EnergyCheck, ImuErrorReport, SimOutput, SimReport};
+pub use report::{EnergyCheck, ImuErrorReport, MotionRanges, SimOutput, SimReport};
 
 use dynamocap_codegen::{HostModel, LoadedModel};
 
@@ -125,10 +125,7 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
             .then_some((opts.torque_walk, opts.torque_walk_accel)),
         q0: truth.q[0].clone(),
         qd0: truth.qd[0].clone(),
-        q_min: ranges.q_min,
-        q_max: ranges.q_max,
-        qd_absmax: ranges.qd_absmax,
-        tau_absmax: ranges.tau_absmax,
+        ranges,
         noise: opts.noise.clone(),
         imus: imu_reports,
         energy: energy_check,

@@ -57,6 +57,19 @@ pub struct EnergyCheck {
     pub rel_drift: f64,
 }
 
+/// The range of the true motion per joint.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MotionRanges {
+    /// Minimum of q.
+    pub q_min: Vec<f64>,
+    /// Maximum of q.
+    pub q_max: Vec<f64>,
+    /// Maximum of |qd|.
+    pub qd_absmax: Vec<f64>,
+    /// Maximum of |tau|.
+    pub tau_absmax: Vec<f64>,
+}
+
 /// What was simulated and drawn: enough to reproduce and to score estimates (e.g. gyro biases).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SimReport {
@@ -105,14 +118,10 @@ pub struct SimReport {
     pub q0: Vec<f64>,
     /// Initial velocity.
     pub qd0: Vec<f64>,
-    /// Per-joint minimum of q.
-    pub q_min: Vec<f64>,
-    /// Per-joint maximum of q.
-    pub q_max: Vec<f64>,
-    /// Per-joint maximum of |qd|.
-    pub qd_absmax: Vec<f64>,
-    /// Per-joint maximum of |tau|.
-    pub tau_absmax: Vec<f64>,
+    /// The range of the true motion per joint (its fields stand in the JSON as the
+    /// report's own).
+    #[serde(flatten)]
+    pub ranges: MotionRanges,
     /// The sensor error model used.
     pub noise: NoiseModel,
     /// Per-IMU drawn parameters.

@@ -118,7 +118,7 @@ impl Demo {
         // the simulated IMUs are consumer MEMS parts with gyroscope biases: estimate them
         cfg.estimate.gyro_bias = true;
         let opts = RunOptions::default();
-        let out = run_with_progress(model, &trial, &cfg, &opts, false, "demo", observer)?;
+        let out = run_with_progress(model, &trial, &cfg, &opts, "demo", observer)?;
         let table = estimates_table(model, &trial, &cfg, &out);
         let (trial_path, estimates_path) =
             (out_dir.join("trial.csv"), out_dir.join("estimates.csv"));

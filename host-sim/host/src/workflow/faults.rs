@@ -62,20 +62,21 @@ impl FaultReport {
                 if !r.reported {
                     why.push("not reported in the summary".to_string());
                 }
-                if r.after_deg
+                if r.after
+                    .faulted
                     .partial_cmp(&r.bound_deg)
                     .is_none_or(|o| o.is_gt())
                 {
                     why.push(format!(
                         "after {:.3} deg > bound {:.3} deg",
-                        r.after_deg, r.bound_deg
+                        r.after.faulted, r.bound_deg
                     ));
                 }
                 if !r.excluded_ok() {
                     why.push(format!(
                         "left-out joints off by {:.3} deg with std {:.3} rad, which does not say they are lost",
-                        r.excluded_after_deg.unwrap_or(f64::NAN),
-                        r.excluded_std.unwrap_or(f64::NAN)
+                        r.left_out.after_deg.unwrap_or(f64::NAN),
+                        r.left_out.std.unwrap_or(f64::NAN)
                     ));
                 }
                 v.push(format!(
@@ -116,16 +117,16 @@ impl FaultReport {
                     let v: Vec<f64> = rs.iter().filter_map(|r| f(r)).collect();
                     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
                 };
-                let during = mean(&|r| r.during_deg);
-                let clean = mean(&|r| r.clean_during_deg);
+                let during = mean(&|r| r.during.faulted);
+                let clean = mean(&|r| r.during.clean);
                 let Some(w) = rs.iter().max_by(|a, b| {
-                    (a.after_deg - a.bound_deg).total_cmp(&(b.after_deg - b.bound_deg))
+                    (a.after.faulted - a.bound_deg).total_cmp(&(b.after.faulted - b.bound_deg))
                 }) else {
                     continue;
                 };
                 let mut left: Vec<&str> = rs
                     .iter()
-                    .flat_map(|r| r.excluded.iter())
+                    .flat_map(|r| r.left_out.joints.iter())
                     .map(|s| s.as_str())
                     .collect();
                 left.sort();
@@ -138,8 +139,8 @@ impl FaultReport {
                     passed,
                     if passed < rs.len() { " **!**" } else { "" },
                     during.map_or("-".into(), |d| format!("{d:.2} ({})", opt(clean))),
-                    w.after_deg,
-                    w.clean_after_deg,
+                    w.after.faulted,
+                    w.after.clean,
                     w.bound_deg,
                     w.events.words(),
                     if left.is_empty() {
@@ -185,8 +186,8 @@ impl FaultReport {
                         let e = &r.events;
                         json!({
                             "name": r.fault.name, "start": r.fault.start, "end": r.fault.end,
-                            "during_deg": r.during_deg, "clean_during_deg": r.clean_during_deg,
-                            "after_deg": r.after_deg, "clean_after_deg": r.clean_after_deg,
+                            "during_deg": r.during.faulted, "clean_during_deg": r.during.clean,
+                            "after_deg": r.after.faulted, "clean_after_deg": r.after.clean,
                             "bound_deg": r.bound_deg, "finite": r.finite, "reported": r.reported,
                             "events": {
                                 "time_gaps": e.time_gaps, "motion_lost": e.motion_lost,
@@ -196,7 +197,7 @@ impl FaultReport {
                                 "stuck_episodes": e.stuck_episodes,
                                 "time_anomalies": e.time_anomalies,
                             },
-                            "left_out": r.excluded, "left_out_std_rad": r.excluded_std,
+                            "left_out": r.left_out.joints, "left_out_std_rad": r.left_out.std,
                             "pass": r.pass(),
                         })
                     })

@@ -98,15 +98,14 @@ pub struct RunResult {
     pub nan_cells: f64,
 }
 
-/// Runs the trial of `inputs` (followed by the smoother with `smooth`), progress as the
-/// task `run`.
+/// Runs the trial of `inputs` (followed by the smoother with `opts.smooth`), progress as
+/// the task `run`.
 pub fn run(
     inputs: &RunInputs,
     opts: &RunOptions,
-    smooth: bool,
     observer: &mut dyn Observer,
 ) -> Result<RunResult> {
-    if smooth && !opts.hold_out.is_empty() {
+    if opts.smooth && !opts.hold_out.is_empty() {
         return Err(Error::bad(
             "--hold-out scores the filter's own estimates; it does not go with --smooth",
         ));
@@ -114,7 +113,7 @@ pub fn run(
     let RunInputs {
         model, trial, cfg, ..
     } = inputs;
-    let out = run_with_progress(model, trial, cfg, opts, smooth, "run", observer)?;
+    let out = run_with_progress(model, trial, cfg, opts, "run", observer)?;
     if let Some(w) = crate::report::run_warning(&out) {
         observer.warning(&w);
     }
