@@ -96,10 +96,12 @@ impl FilterDims {
 
     /// Scalars of the health monitor's storage: per IMU block the last reading, the
     /// prediction when it started to repeat and at the last step, the repeat count, the last
-    /// change and the moved and noisy flags (13 x 2 per IMU), the windowed NIS of every block, the windowed both-rejected rate per IMU and
-    /// the joint limits (2 per joint).
+    /// change and the moved and noisy flags (13 x 2 per IMU), the windowed NIS of every
+    /// block, the windowed both-rejected rate per IMU, the joint limits (2 per joint), the
+    /// joints whose angle a stuck accelerometer left undetermined (1 per joint) and the
+    /// stuck accelerometers they were found for (1 per IMU).
     pub const fn monitor_len(&self) -> usize {
-        27 * self.imus + self.block_count() + 2 * self.dof
+        29 * self.imus + self.block_count() + 3 * self.dof
     }
 
     /// The value of state `i`'s group out of `values` = `[q, qd, tau, gyro bias,

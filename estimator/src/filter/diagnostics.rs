@@ -34,6 +34,10 @@ pub mod health {
     /// The sample interval was longer than `monitor.hold`: not integrated (with
     /// [`MOTION_LOST`]).
     pub const TIME_GAP: u16 = 1 << 12;
+    /// A stuck or dead accelerometer leaves some joint angles undetermined: no other
+    /// accelerometer's gravity direction gives them ([`crate::filter::Iekf::angle_undetermined`]);
+    /// their reported standard deviation is at least `monitor.lost_q_std`.
+    pub const ANGLE_UNDETERMINED: u16 = 1 << 13;
 }
 
 /// What happened in one step.
@@ -74,6 +78,8 @@ pub struct FilterCounters {
     pub recoveries: u64,
     /// Sample intervals longer than `monitor.hold` (not integrated).
     pub time_gaps: u64,
+    /// Steps in which some joint angle was undetermined ([`health::ANGLE_UNDETERMINED`]).
+    pub undetermined_steps: u64,
     /// Times the motion was lost (blackout, gap or divergence).
     pub motion_lost: u64,
     /// Re-acquisitions of the lost motion from the measurements.

@@ -120,6 +120,8 @@ struct Bufs<'a, R> {
     nis_ema: &'a mut [R],
     imu_reject_ema: &'a mut [R],
     limits: &'a mut [R],
+    unobserved: &'a mut [R],
+    acc_stuck: &'a mut [R],
     status: &'a mut [BlockStatus],
 }
 
@@ -235,6 +237,8 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
             nis_ema: carve(&mut rest, nb),
             imu_reject_ema: carve(&mut rest, dims.imus),
             limits: carve(&mut rest, 2 * n),
+            unobserved: carve(&mut rest, n),
+            acc_stuck: carve(&mut rest, dims.imus),
             status: &mut blocks[..nb],
         };
         let mut f = Iekf {
@@ -314,13 +318,23 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
         Ok(())
     }
 
-    /// Standard deviation of state `i`.
+    /// Standard deviation of state `i`, from the covariance; an angle that a stuck
+    /// accelerometer left undetermined ([`Iekf::angle_undetermined`]) is reported with
+    /// `monitor.lost_q_std` at least (the covariance's own, believing the model's motion
+    /// terms, says less than a degree where the angle is off by several; the covariance
+    /// itself is left alone: flooring it let the estimates wander, 33 deg after a 1.5 s
+    /// stuck sensor on the pendulum).
     pub fn std(&self, i: usize) -> R {
         let nx = self.dims.state_len();
-        if i < nx {
-            self.b.p[i * nx + i].sqrt()
+        if i >= nx {
+            return R::from_f64(0.0);
+        }
+        let s = self.b.p[i * nx + i].sqrt();
+        let lost = self.cfg.monitor.lost_q_std;
+        if self.angle_undetermined(i) && !(s >= lost) {
+            lost
         } else {
-            R::from_f64(0.0)
+            s
         }
     }
 

@@ -23,6 +23,12 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         true
     }
 
+    /// Whether joint `j`'s angle is undetermined: a stuck or dead accelerometer's gravity
+    /// direction was what determined it (see [`health::ANGLE_UNDETERMINED`]).
+    pub fn angle_undetermined(&self, j: usize) -> bool {
+        j < self.dims.dof && self.b.unobserved[j] > R::from_f64(0.0)
+    }
+
     /// Whether the motion is lost and held, waiting for measurements to re-acquire it.
     pub fn motion_lost(&self) -> bool {
         self.lost
@@ -55,6 +61,8 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         self.b.stuck_noisy.fill(R::from_f64(0.0));
         self.b.nis_ema.fill(nan);
         self.b.imu_reject_ema.fill(R::from_f64(0.0));
+        self.b.unobserved.fill(R::from_f64(0.0));
+        self.b.acc_stuck.fill(R::from_f64(0.0));
         self.blind = 0.0;
         self.lost = false;
         self.reacquire_left = 0;
@@ -180,6 +188,10 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
                     *e + a * (nis - *e)
                 };
             }
+        }
+        if self.watch_unobserved() {
+            diag.health |= health::ANGLE_UNDETERMINED;
+            self.counters.undetermined_steps += 1;
         }
         if motion_used {
             self.blind = 0.0;
@@ -378,6 +390,138 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             self.b.stuck_moved[id ^ 1] = R::from_f64(1.0);
         }
     }
+}
+
+impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
+    /// When the set of stuck accelerometers changes: which joints' angles the gravity
+    /// directions of all the model's accelerometers determine and those still reading do
+    /// not (in a planar chain whose middle sensor died, the split of the two angles around
+    /// it): [`Iekf::angle_undetermined`]. Only the motion terms of the other
+    /// accelerometers then tell those angles apart, through the model, and the covariance
+    /// believes them (its deviation stays under a degree where the angle is off by 2 to 90);
+    /// [`Iekf::std`] reports such an angle with `lost_q_std` at least. Returns whether some
+    /// angle is undetermined. Uses the derivative buffers as scratch (every step refills
+    /// them before use).
+    fn watch_unobserved(&mut self) -> bool {
+        let d = self.dims;
+        let (one, zero) = (R::from_f64(1.0), R::from_f64(0.0));
+        let mut changed = false;
+        for k in 0..d.imus {
+            let s = if self.b.status[2 * k + 1] == BlockStatus::Stuck {
+                one
+            } else {
+                zero
+            };
+            changed |= s != self.b.acc_stuck[k];
+            self.b.acc_stuck[k] = s;
+        }
+        if !changed {
+            return self.b.unobserved.iter().any(|u| *u > zero);
+        }
+        self.b.unobserved.fill(zero);
+        if self.b.acc_stuck.iter().all(|s| *s == zero) {
+            return false;
+        }
+        let n = d.dof;
+        // tilts of all accelerometers in dqdd_dq, of the reading ones in dqdd_dqd, as
+        // information matrices J^T J
+        // a sensor model that fails leaves every angle as it was (determined)
+        if self.tilt_information(false).is_none() || self.tilt_information(true).is_none() {
+            return false;
+        }
+        let b = &mut self.b;
+        let all = tilt_determined(b.dqdd_dq, b.mass_chol, b.qdd_eval, n);
+        let live = tilt_determined(b.dqdd_dqd, b.mass_chol, b.qdd_eval, n);
+        let mut any = false;
+        for j in 0..n.min(64) {
+            if all & (1 << j) != 0 && live & (1 << j) == 0 {
+                b.unobserved[j] = one;
+                any = true;
+            }
+        }
+        any
+    }
+
+    /// The information `J^T J` of the accelerometers' gravity directions at the current
+    /// angles (at rest; finite differences), all of them or (`live_only`) those not stuck,
+    /// into `dqdd_dq` (all) or `dqdd_dqd` (live). `None` when the sensor model fails.
+    fn tilt_information(&mut self, live_only: bool) -> Option<()> {
+        let d = self.dims;
+        let n = d.dof;
+        let zero = R::from_f64(0.0);
+        let h = R::from_f64(TILT_STEP);
+        let b = &mut self.b;
+        let rows = 3 * d.imus;
+        b.step[..n].fill(zero);
+        b.tmpx[..n].copy_from_slice(&b.x[..n]);
+        self.model
+            .sensors(&b.tmpx[..n], &b.step[..n], &b.step[..n], b.y)
+            .ok()?;
+        for j in 0..n {
+            b.tmpx[j] = b.x[j] + h;
+            self.model
+                .sensors(&b.tmpx[..n], &b.step[..n], &b.step[..n], b.y_eval)
+                .ok()?;
+            b.tmpx[j] = b.x[j];
+            for k in 0..d.imus {
+                let off = 6 * k + 3;
+                let (a0, a1) = (&b.y[off..off + 3], &b.y_eval[off..off + 3]);
+                let (n0, n1) = (norm3(a0), norm3(a1));
+                let used = !(live_only && b.acc_stuck[k] > zero) && n0 > zero && n1 > zero;
+                for r in 0..3 {
+                    b.dy_dqd[(3 * k + r) * n + j] = if used {
+                        (a1[r] / n1 - a0[r] / n0) / h
+                    } else {
+                        zero
+                    };
+                }
+            }
+        }
+        let info = if live_only {
+            &mut *b.dqdd_dqd
+        } else {
+            &mut *b.dqdd_dq
+        };
+        for i in 0..n {
+            for c in 0..n {
+                let mut s = zero;
+                for r in 0..rows {
+                    s += b.dy_dqd[r * n + i] * b.dy_dqd[r * n + c];
+                }
+                info[i * n + c] = s;
+            }
+            info[i * n + i] += R::from_f64(TILT_EPS);
+        }
+        Some(())
+    }
+}
+
+/// Finite-difference step of the tilt Jacobian, rad (f32 keeps four digits of it).
+const TILT_STEP: f64 = 1e-3;
+/// Regularization of the tilt information (per unit tilt per radian, squared): a direction
+/// no tilt sees has a variance of about its inverse.
+const TILT_EPS: f64 = 1e-4;
+
+/// The joints (bit mask) whose marginal variance from the regularized tilt information
+/// `info` (`n x n`, overwritten by its factor) is small: under 100 (a determined angle has
+/// about 1 per unit tilt per radian, a null direction `1 / TILT_EPS`). `inv` (`n x n`) and
+/// `col` (`n`) are scratch.
+fn tilt_determined<R: Real>(info: &mut [R], inv: &mut [R], col: &mut [R], n: usize) -> u64 {
+    if crate::linalg::cholesky_in_place(&mut info[..n * n], n).is_err() {
+        return 0;
+    }
+    crate::linalg::cholesky_inverse(&info[..n * n], n, &mut inv[..n * n], &mut col[..n]);
+    let mut mask = 0u64;
+    for j in 0..n.min(64) {
+        if inv[j * n + j] < R::from_f64(1e2) {
+            mask |= 1 << j;
+        }
+    }
+    mask
+}
+
+fn norm3<R: Real>(v: &[R]) -> R {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
 /// Clears row and column `i` of the `nx x nx` covariance `p` and sets its variance to `v`.

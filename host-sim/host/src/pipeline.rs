@@ -297,7 +297,15 @@ pub fn run_trial_with_progress(
             e.q[j][k] = x[j];
             e.qd[j][k] = x[n + j];
             e.tau[j][k] = x[2 * n + j];
-            e.q_std[j][k] = p[j * nx + j].max(0.0).sqrt();
+            // an angle the filter reported undetermined keeps that (Iekf::std)
+            let undetermined = out.diagnostics[k].health
+                & dynamocap_estimator::filter::health::ANGLE_UNDETERMINED
+                != 0
+                && e.q_std[j][k] >= cfg.monitor.lost_q_std;
+            let smoothed = p[j * nx + j].max(0.0).sqrt();
+            if !undetermined {
+                e.q_std[j][k] = smoothed;
+            }
             e.qd_std[j][k] = p[(n + j) * nx + n + j].max(0.0).sqrt();
             e.tau_std[j][k] = p[(2 * n + j) * nx + 2 * n + j].max(0.0).sqrt();
         }

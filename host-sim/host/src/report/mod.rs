@@ -26,6 +26,9 @@ pub struct Events {
     pub rejected_blocks: u64,
     /// Stuck or dead episodes.
     pub stuck_episodes: u64,
+    /// Steps in which a stuck or dead accelerometer left some joint angles undetermined
+    /// (their standard deviation then reports `monitor.lost_q_std` at least).
+    pub undetermined_steps: u64,
     /// Steps whose time did not increase.
     pub time_anomalies: u64,
     /// Steps with a numerical repair (a boosted prior, a failed update or dynamics, a
@@ -45,6 +48,7 @@ impl Events {
             skipped_blocks: c.skipped_blocks,
             rejected_blocks: c.rejected_blocks,
             stuck_episodes: c.stuck_episodes,
+            undetermined_steps: c.undetermined_steps,
             time_anomalies: c.time_anomalies,
             recoveries: c.recoveries,
         }
@@ -63,6 +67,7 @@ impl Events {
         add(self.reacquisitions, "re-acquired");
         add(self.divergences, "diverged");
         add(self.stuck_episodes, "stuck/dead episodes");
+        add(self.undetermined_steps, "steps with undetermined angles");
         add(self.rejected_blocks, "rejected blocks");
         add(self.skipped_blocks, "skipped blocks");
         add(self.time_anomalies, "time anomalies");
@@ -91,7 +96,8 @@ impl Events {
             "time_gaps": self.time_gaps, "motion_lost": self.motion_lost,
             "reacquisitions": self.reacquisitions, "divergences": self.divergences,
             "skipped_blocks": self.skipped_blocks, "rejected_blocks": self.rejected_blocks,
-            "stuck_episodes": self.stuck_episodes, "time_anomalies": self.time_anomalies,
+            "stuck_episodes": self.stuck_episodes,
+            "undetermined_steps": self.undetermined_steps, "time_anomalies": self.time_anomalies,
             "recoveries": self.recoveries, "per_block": per_block,
         })
     }
@@ -119,27 +125,46 @@ pub fn block_events_words(out: &RunOutput) -> String {
     v.join("; ")
 }
 
-/// The warning of a run that lost its motion or diverged (`None` otherwise): how often and
-/// the first time, so nobody takes its table for a clean run's.
+/// The warning of a run that lost its motion, diverged, or had joint angles that a dead
+/// accelerometer left undetermined (`None` otherwise): how often and the first time, so
+/// nobody takes its table for a clean run's.
 pub fn run_warning(out: &RunOutput) -> Option<String> {
     use dynamocap_estimator::filter::health;
     let e = Events::of(out);
-    if e.motion_lost == 0 && e.divergences == 0 {
+    let first = |flags: u16| {
+        out.diagnostics
+            .iter()
+            .position(|d| d.health & flags != 0)
+            .and_then(|k| out.estimates.t.get(k).copied())
+            .unwrap_or(f64::NAN)
+    };
+    let mut parts = Vec::new();
+    if e.motion_lost > 0 || e.divergences > 0 {
+        parts.push(format!(
+            "the filter lost the motion {}x (blackout, time gap or divergence; first at t = {:.3} s), \
+             re-acquired it {}x, diverged {}x: the estimates around those times are re-acquired from \
+             the measurements",
+            e.motion_lost,
+            first(health::MOTION_LOST | health::DIVERGED),
+            e.reacquisitions,
+            e.divergences,
+        ));
+    }
+    if e.undetermined_steps > 0 {
+        parts.push(format!(
+            "a stuck or dead accelerometer left joint angles undetermined in {} steps (first at \
+             t = {:.3} s): no other sensor's gravity direction gives them, their estimates rest on \
+             the model alone and their standard deviation says so",
+            e.undetermined_steps,
+            first(health::ANGLE_UNDETERMINED),
+        ));
+    }
+    if parts.is_empty() {
         return None;
     }
-    let first = out
-        .diagnostics
-        .iter()
-        .position(|d| d.health & (health::MOTION_LOST | health::DIVERGED) != 0)
-        .and_then(|k| out.estimates.t.get(k).copied())
-        .unwrap_or(f64::NAN);
     Some(format!(
-        "the filter lost the motion {}x (blackout, time gap or divergence; first at t = {first:.3} s), \
-         re-acquired it {}x, diverged {}x: the estimates around those times are re-acquired from the \
-         measurements (health column of --out; events: {})",
-        e.motion_lost,
-        e.reacquisitions,
-        e.divergences,
+        "{} (health column of --out; events: {})",
+        parts.join("; "),
         e.words()
     ))
 }

@@ -195,6 +195,7 @@ impl FaultReport {
                                 "skipped_blocks": e.skipped_blocks,
                                 "rejected_blocks": e.rejected_blocks,
                                 "stuck_episodes": e.stuck_episodes,
+                                "undetermined_steps": e.undetermined_steps,
                                 "time_anomalies": e.time_anomalies,
                             },
                             "left_out": r.left_out.joints, "left_out_std_rad": r.left_out.std,
