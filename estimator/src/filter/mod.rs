@@ -456,9 +456,16 @@ impl<'a, R: Real, M: DynamicsModel<R>> Iekf<'a, R, M> {
                 if self.lost {
                     // held: nothing to integrate until measurements re-acquire the motion
                 } else if self.loses_motion_over(dt) {
-                    if dt > self.cfg.monitor.hold.to_f64() {
+                    let hold = self.cfg.monitor.hold.to_f64();
+                    if dt > hold {
                         diag.health |= health::TIME_GAP;
                         self.counters.time_gaps += 1;
+                    }
+                    // the dynamics carry the motion as far into the interval as they would
+                    // over a blind stretch (NaN readings) of `hold`; the rest is held
+                    let ahead = hold - self.blind;
+                    if ahead > 0.0 {
+                        self.predict(ahead, &mut diag);
                     }
                     self.lose_motion(false, &mut diag);
                 } else {
