@@ -17,20 +17,21 @@ const KNOWN_FAILURES: &[(&str, u32, &str, &str)] = &[
     (
         "kuka_iiwa7",
         3,
-        "blackout 0.3 s (rows)",
-        "re-acquired pose: joints 3 and 5 roll about nearly the same axis as joint 1 at \
-         this pose, so gravity barely tells them apart and they converge over seconds",
+        "blackout 3 s (NaN)",
+        "the heading (joint 1) is lost, as it should be, but the base stands 1.2 deg off \
+         level, so the wrong heading tilts gravity for the other joints: joint 5 stays 1.5 \
+         to 2 deg off for 8 s (longer pinning of the registrations at the re-acquisition \
+         halves it, not enough)",
     ),
-    ("kuka_iiwa7", 3, "blackout 3 s (NaN)", "as above"),
     ("kuka_iiwa7", 3, "blackout 3 s (rows)", "as above"),
     (
         "pendulum3",
         1,
         "dead imu_upper",
-        "a planar chain without its first IMU sees only q1 + q2; the filter's deviation of \
-         the pair stays small (overconfident)",
+        "a planar chain without its first IMU sees only q1 + q2 (both reported \
+         undetermined, with their deviation at 1 rad); their split drifts under the torque \
+         random walk to 90 deg and more, and the wrong geometry takes q3 off by 18 deg",
     ),
-    ("pendulum3", 1, "dead imu_middle", "as above, q2 + q3"),
     (
         "pendulum3",
         3,
@@ -38,39 +39,23 @@ const KNOWN_FAILURES: &[(&str, u32, &str, &str)] = &[
         "re-acquisition in the free swing lands in a local minimum (q2 and q3 off by \
          opposite angles) and converges over 3 s",
     ),
-    ("pendulum3", 3, "dead imu_upper", "as dead imu_upper above"),
     (
         "pendulum3",
         3,
-        "dead imu_middle",
-        "as dead imu_middle above",
+        "blackout 1 s (rows)",
+        "as above (the gap is now carried for \
+      monitor.hold like the NaN blackout, and fails with it)",
     ),
     (
         "pendulum3",
         3,
         "acc x3 1 s imu_lower",
-        "the scaled accelerometer passes the gate in the fast swing (large predicted \
-         innovation) and pulls q3",
+        "the adaptive noise takes the scaled readings in (a few are rejected) and raises \
+         that accelerometer's noise a hundredfold; after the fault it decays over seconds, \
+         and q3 drifts meanwhile (capping one sample's weight in the adaptation fixes this \
+         trial and costs others: measured, not shipped)",
     ),
-    (
-        "pendulum3",
-        5,
-        "blackout 0.3 s (rows)",
-        "as the pendulum's blackout above",
-    ),
-    ("pendulum3", 5, "dead imu_upper", "as dead imu_upper above"),
-    (
-        "pendulum3",
-        5,
-        "acc x3 1 s imu_middle",
-        "as acc x3 above (0.98 against 0.95 deg)",
-    ),
-    (
-        "pendulum3",
-        5,
-        "dead imu_middle",
-        "as dead imu_middle above",
-    ),
+    ("pendulum3", 5, "acc x3 1 s imu_middle", "as above"),
 ];
 
 #[test]

@@ -114,15 +114,28 @@ struct Run {
     counters: FilterCounters,
     /// Health flags per step.
     flags: Vec<u16>,
-    /// Largest angle error over the joints per step, deg.
+    /// Largest angle error over the joints per step, deg (NaN for a sample not given).
     err_deg: Vec<f64>,
+    /// Per step, each joint's reported angle standard deviation, rad, and whether the
+    /// filter called the angle undetermined.
+    q_std: Vec<Vec<(f64, bool)>>,
 }
 
 /// Runs the filter over the motion with `edit` applied to each sample's readings (and time).
 fn run_with(
     m: &LoadedModel,
     mo: &Motion,
+    edit: impl FnMut(usize, &mut f64, &mut Vec<[f64; 3]>, &mut Vec<[f64; 3]>),
+) -> Run {
+    run_skipping(m, mo, edit, 0..0)
+}
+
+/// [`run_with`], the samples in `skipped` not given to the filter at all (rows missing).
+fn run_skipping(
+    m: &LoadedModel,
+    mo: &Motion,
     mut edit: impl FnMut(usize, &mut f64, &mut Vec<[f64; 3]>, &mut Vec<[f64; 3]>),
+    skipped: std::ops::Range<usize>,
 ) -> Run {
     let n = m.dof();
     let dims = dims_of(m, false, false);
@@ -138,7 +151,14 @@ fn run_with(
     let mut cnt = 0;
     let mut flags = Vec::new();
     let mut err_deg = Vec::new();
+    let mut q_std = Vec::new();
     for k in 0..mo.t.len() {
+        if skipped.contains(&k) {
+            flags.push(0);
+            err_deg.push(f64::NAN);
+            q_std.push(Vec::new());
+            continue;
+        }
         let mut t = mo.t[k];
         let (mut g, mut a) = (mo.gyro[k].clone(), mo.acc[k].clone());
         edit(k, &mut t, &mut g, &mut a);
@@ -151,6 +171,11 @@ fn run_with(
         };
         let d = f.step(t, &meas).expect("step never fails on data");
         flags.push(d.health);
+        q_std.push(
+            (0..n)
+                .map(|j| (f.std(j), f.angle_undetermined(j)))
+                .collect(),
+        );
         let x = f.state();
         assert!(
             x.iter().all(|v| v.is_finite()),
@@ -175,6 +200,7 @@ fn run_with(
         counters: f.counters(),
         flags,
         err_deg,
+        q_std,
     }
 }
 
@@ -520,6 +546,75 @@ fn dead_accelerometer_is_dropped() {
         r.rmsd,
         clean.rmsd
     );
+}
+
+#[test]
+fn dead_middle_accelerometer_leaves_its_angles_undetermined_and_says_so() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    // a planar chain: the middle link's accelerometer is what splits the angles around it
+    // (the last link's tilt gives their sum); it reads zero from 2 s to 4 s
+    let r = run_with(&m, &mo, |k, _, _, a| {
+        if (200..400).contains(&k) {
+            a[1] = [0.0; 3];
+        }
+    });
+    let lost_q_std = MonitorConfig::<f64>::standard().lost_q_std;
+    let flagged: Vec<usize> = (0..600)
+        .filter(|&k| r.flags[k] & health::ANGLE_UNDETERMINED != 0)
+        .collect();
+    assert!(
+        flagged.first().is_some_and(|&k| (200..230).contains(&k))
+            && flagged.last().is_some_and(|&k| (390..410).contains(&k)),
+        "flagged from when the accelerometer is found dead until it reads again: {:?}..{:?}",
+        flagged.first(),
+        flagged.last()
+    );
+    assert_eq!(r.counters.undetermined_steps as usize, flagged.len());
+    let at = |k: usize| &r.q_std[k];
+    assert!(
+        !at(300)[0].1,
+        "the first angle has its own link's accelerometer"
+    );
+    for j in [1, 2] {
+        assert!(at(300)[j].1, "joint {j} undetermined: {:?}", at(300));
+        assert!(at(300)[j].0 >= lost_q_std, "its std says so: {:?}", at(300));
+    }
+    assert!(at(300)[0].0 < 0.05, "{:?}", at(300));
+    // reading again: determined, and the covariance's own deviation is reported again
+    for j in 0..3 {
+        assert!(!at(450)[j].1 && at(450)[j].0 < 0.1, "{:?}", at(450));
+    }
+}
+
+#[test]
+fn row_gap_is_predicted_for_hold_like_a_blackout_of_nan_readings() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    // 0.3 s of rows missing, and the same 0.3 s of NaN readings; sample 330 comes back
+    // without readings too, so that its state is the prediction over the gap
+    let blank = |k: usize, g: &mut Vec<[f64; 3]>, a: &mut Vec<[f64; 3]>| {
+        if (300..=330).contains(&k) {
+            *g = vec![[f64::NAN; 3]; g.len()];
+            *a = vec![[f64::NAN; 3]; a.len()];
+        }
+    };
+    let rows = run_skipping(&m, &mo, |k, _, g, a| blank(k, g, a), 300..330);
+    let nans = run_with(&m, &mo, |k, _, g, a| blank(k, g, a));
+    assert!(
+        rows.flags[330] & health::TIME_GAP != 0,
+        "{:#x}",
+        rows.flags[330]
+    );
+    assert_eq!(rows.counters.motion_lost, 1, "{:?}", rows.counters);
+    // both carried by the dynamics for monitor.hold (0.2 s), then held for 0.1 s: the same
+    // state (holding the whole gap, as before, gave the rows' run another one: off by 2.9
+    // deg against 3.5, measured)
+    let (a, b) = (rows.err_deg[330], nans.err_deg[330]);
+    eprintln!("state over the gap: off by {a:.3} deg (rows), {b:.3} deg (NaN)");
+    assert!((a - b).abs() < 0.1 * b, "{a:.3} vs {b:.3} deg");
+    let after = rows.err_deg[430..].iter().fold(0.0f64, |x, y| x.max(*y));
+    assert!(after < 0.25, "{after:.3} deg from 1 s after the gap");
 }
 
 #[test]
