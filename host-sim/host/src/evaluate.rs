@@ -102,6 +102,29 @@ impl Entry {
     }
 }
 
+/// The model directories under a data directory (the subdirectories holding a
+/// `model.toml`), sorted; none is bad input. A `data` that is itself a model directory is its
+/// only one (one system evaluated on its own, e.g. `--data ../shared/data/pendulum3`).
+pub fn model_dirs(data: &Path) -> Result<Vec<PathBuf>> {
+    if data.join("model.toml").is_file() {
+        return Ok(vec![data.to_path_buf()]);
+    }
+    let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
+    let mut dirs: Vec<PathBuf> = rd
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("model.toml").is_file())
+        .collect();
+    dirs.sort();
+    if dirs.is_empty() {
+        return Err(Error::bad(format!(
+            "{}: no model directory (<model>/model.toml) found",
+            data.display()
+        )));
+    }
+    Ok(dirs)
+}
+
 /// Trial files `trial_N.csv` of a directory, sorted by N.
 pub fn trial_files(dir: &Path) -> Result<Vec<(u32, PathBuf)>> {
     let rd = std::fs::read_dir(dir).map_err(|e| Error::bad(format!("{}: {e}", dir.display())))?;
@@ -178,29 +201,6 @@ pub fn evaluate_all(
     precision: Precision,
 ) -> Result<Vec<Entry>> {
     evaluate_all_reporting(data, config_dir, precision, &mut Quiet)
-}
-
-/// The model directories of a data directory (those holding a `model.toml`), sorted; an
-/// error when there is none. A `data` that is itself a model directory is its only one (one
-/// system evaluated on its own, e.g. `--data ../shared/data/pendulum3`).
-pub fn model_dirs(data: &Path) -> Result<Vec<PathBuf>> {
-    if data.join("model.toml").is_file() {
-        return Ok(vec![data.to_path_buf()]);
-    }
-    let rd = std::fs::read_dir(data).map_err(|e| Error::bad(format!("{}: {e}", data.display())))?;
-    let mut dirs: Vec<PathBuf> = rd
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.join("model.toml").is_file())
-        .collect();
-    dirs.sort();
-    if dirs.is_empty() {
-        return Err(Error::bad(format!(
-            "{}: no model directory (<model>/model.toml) found",
-            data.display()
-        )));
-    }
-    Ok(dirs)
 }
 
 /// [`evaluate_all`] with its warnings (a run that failed, a missing configuration or trial)
@@ -294,7 +294,7 @@ fn evaluate_trial(
     for set in measurement_sets(model, trial) {
         let cfg = config_for(base, set);
         let mut events = None;
-        let given = run_with_progress(model, trial, &cfg, &opts, false, "", observer).map(|out| {
+        let given = run_with_progress(model, trial, &cfg, &opts, "", observer).map(|out| {
             events = Some(Events::of(&out));
             (RmsdSet::of(model, trial, &out), None)
         });
@@ -306,15 +306,8 @@ fn evaluate_trial(
                 let q0 = first_sample_pose(model, trial, &cfg);
                 let cal = crate::calibrate::calibrate(model, trial, &cfg, q0.as_deref())
                     .map_err(|e| Error::bad(format!("{}: calibrate: {e}", path.display())))?;
-                let out = run_with_progress(
-                    &cal.apply(model),
-                    trial,
-                    &cfg,
-                    &opts,
-                    false,
-                    "",
-                    &mut *observer,
-                )?;
+                let out =
+                    run_with_progress(&cal.apply(model), trial, &cfg, &opts, "", &mut *observer)?;
                 let tilt = cal.accepted_gravity().map(|g| g.tilt_deg);
                 cal_events = Some(Events::of(&out));
                 Ok((RmsdSet::of(model, trial, &out), tilt))

@@ -136,7 +136,7 @@ impl Demo {
             .map_err(|e| Error::bad(format!("{}: {e}", out_dir.display())))?;
         let cfg = self.builtin.config()?;
         let opts = RunOptions::default();
-        let out = run_with_progress(model, &trial, &cfg, &opts, false, "demo", observer)?;
+        let out = run_with_progress(model, &trial, &cfg, &opts, "demo", observer)?;
         let table = estimates_table(model, &trial, &cfg, &out);
         let (trial_path, estimates_path) =
             (out_dir.join("trial.csv"), out_dir.join("estimates.csv"));
