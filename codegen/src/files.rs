@@ -12,6 +12,8 @@ pub const MODEL_TOML_LIMIT: u64 = 16 << 20;
 /// Largest URDF: 256 MiB (a detailed robot's URDF is well under 1 MiB; meshes are separate
 /// files, never read).
 pub const URDF_LIMIT: u64 = 256 << 20;
+/// Largest `.osim` model: 256 MiB, as a URDF (a full-body model with muscles is a few MiB).
+pub const OSIM_LIMIT: u64 = 256 << 20;
 
 /// `limit` bytes in words: `2 GiB`, `16 MiB`, `512 KiB`, `100 bytes`.
 pub fn limit_text(limit: u64) -> String {

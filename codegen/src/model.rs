@@ -7,13 +7,15 @@ use std::path::PathBuf;
 /// What the tool knows about one moving joint beyond the numbers the algorithms use.
 #[derive(Clone, Debug, PartialEq)]
 pub struct JointInfo {
-    /// URDF joint name.
+    /// URDF joint name (an `.osim`'s coordinate name).
     pub name: String,
-    /// URDF type (`revolute`, `continuous`, `prismatic`).
+    /// URDF type (`revolute`, `continuous`, `prismatic`; an `.osim`'s joint type, e.g.
+    /// `PinJoint`).
     pub urdf_type: String,
-    /// Parent URDF link.
+    /// Parent URDF link (OpenSim body, `ground`, or an intermediate frame
+    /// `<joint>:<coordinate>` of a joint with several coordinates).
     pub parent_link: String,
-    /// Child URDF link.
+    /// Child URDF link (as `parent_link`).
     pub child_link: String,
     /// Axis as written (before normalization).
     pub axis_urdf: [f64; 3],
@@ -38,15 +40,39 @@ pub struct SensorInfo {
     pub rotation_std: Option<f64>,
 }
 
+/// The format of a model's file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelFormat {
+    /// A URDF (`urdf = ..` in model.toml).
+    Urdf,
+    /// An OpenSim 4 model (`osim = ..` in model.toml).
+    Osim,
+}
+
+impl ModelFormat {
+    /// The model.toml key that names the file (`urdf`, `osim`).
+    pub fn key(self) -> &'static str {
+        match self {
+            ModelFormat::Urdf => "urdf",
+            ModelFormat::Osim => "osim",
+        }
+    }
+}
+
 /// A validated model, ready for the estimator (f64 description plus names).
 #[derive(Clone, Debug)]
 pub struct LoadedModel {
-    /// URDF robot name.
+    /// URDF robot name (an `.osim`'s model name).
     pub name: String,
     /// The model directory.
     pub dir: PathBuf,
-    /// The URDF file.
+    /// The model file: the URDF, or the `.osim` ([`LoadedModel::format`]).
     pub urdf_path: PathBuf,
+    /// The format of the model file.
+    pub format: ModelFormat,
+    /// What the model file has that the estimator does not model (an `.osim`'s forces,
+    /// controllers, geometry, ..), one line each; empty for a URDF.
+    pub ignored: Vec<String>,
     /// Root link (world frame).
     pub root_link: String,
     /// Moving joints, tool order.

@@ -100,7 +100,7 @@ pub fn describe(model: &LoadedModel) -> String {
     );
     let _ = writeln!(
         s,
-        "gravity: {} m/s^2 (world = root link frame)",
+        "gravity: {} m/s^2 (world = root link frame; an .osim's ground)",
         vec3(&model.gravity)
     );
     let _ = writeln!(
@@ -178,7 +178,8 @@ pub fn describe(model: &LoadedModel) -> String {
     } else {
         let _ = writeln!(
             s,
-            "locked joints ([locked] in model.toml, merged like fixed joints):"
+            "locked joints ([locked] in model.toml, or an .osim's locked or prescribed \
+             coordinates; merged like fixed joints):"
         );
         for (name, v) in &model.locked {
             let _ = writeln!(s, "  \"{name}\" = {}", num(*v));
@@ -209,6 +210,12 @@ pub fn describe(model: &LoadedModel) -> String {
             .zip(&model.markers)
             .map(|(info, m)| (info, m.body, format!("xyz {} m", vec3(&m.r_link_marker.0)))),
     );
+    if !model.ignored.is_empty() {
+        let _ = writeln!(s, "ignored (in the model file, not modelled):");
+        for i in &model.ignored {
+            let _ = writeln!(s, "  {i}");
+        }
+    }
     if model.warnings.is_empty() {
         let _ = writeln!(s, "warnings: none");
     } else {

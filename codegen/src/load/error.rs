@@ -80,6 +80,15 @@ pub enum LoadErrorKind {
         /// Joint name.
         joint: String,
     },
+    /// A problem in an OpenSim `.osim` file, at one element.
+    Osim {
+        /// The element, as `<PinJoint name="j1">`.
+        element: String,
+        /// Its line in the file (1-based).
+        line: u32,
+        /// What is wrong and what to do.
+        detail: String,
+    },
     /// A warning promoted by `--strict`.
     Strict(String),
 }
@@ -114,6 +123,7 @@ impl fmt::Display for LoadError {
                 f,
                 "degenerate model: the mass matrix is singular at joint \"{joint}\" (its subtree carries no mass or inertia about its axis)"
             ),
+            Osim { element, line, detail } => write!(f, "{element} (line {line}): {detail}"),
             Strict(w) => write!(f, "{w} (error because of --strict)"),
         }
     }

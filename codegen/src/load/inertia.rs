@@ -101,7 +101,7 @@ impl BodyInertia {
         }
     }
     /// Re-expresses an inertia given in frame `b` in frame `a` (`pose` maps b to a).
-    fn transformed(&self, pose: &Pose) -> BodyInertia {
+    pub(super) fn transformed(&self, pose: &Pose) -> BodyInertia {
         let r = pose.rot;
         let i = r.mul_mat(&self.inertia_com).mul_mat(&r.transpose());
         BodyInertia {
@@ -136,27 +136,33 @@ pub(super) fn link_inertia_in_body(link: &urdf_rs::Link, pose: &Pose) -> BodyIne
 /// Why a link's mass or inertia is physically implausible (negative mass, not positive
 /// semi-definite, violates the triangle inequality), if it is.
 pub(super) fn inertia_warnings(link: &urdf_rs::Link) -> Option<String> {
-    let m = inertia_matrix(link);
-    if link.inertial.mass.value < 0.0 {
-        return Some(format!(
-            "link \"{}\": negative mass {}",
-            link.name, link.inertial.mass.value
-        ));
+    inertia_problem(
+        &format!("link \"{}\"", link.name),
+        link.inertial.mass.value,
+        &inertia_matrix(link),
+    )
+}
+
+/// Why the mass `mass` and inertia `m` (about the centre of mass) of `what` (`link "x"`,
+/// `body "x"`) are physically implausible, if they are.
+pub(super) fn inertia_problem(what: &str, mass: f64, m: &[[f64; 3]; 3]) -> Option<String> {
+    if mass < 0.0 {
+        return Some(format!("{what}: negative mass {mass}"));
     }
     // principal moments via the characteristic polynomial (closed form for symmetric 3x3)
-    let ev = symmetric_eigenvalues(&m);
+    let ev = symmetric_eigenvalues(m);
     let tol = 1e-12 * (1.0 + ev.iter().fold(0.0f64, |a, b| a.max(b.abs())));
     if ev.iter().any(|&e| e < -tol) {
         return Some(format!(
-            "link \"{}\": inertia is not positive semi-definite: a negative principal moment is not physical (principal moments {:.3e}, {:.3e}, {:.3e})",
-            link.name, ev[0], ev[1], ev[2]
+            "{what}: inertia is not positive semi-definite: a negative principal moment is not physical (principal moments {:.3e}, {:.3e}, {:.3e})",
+            ev[0], ev[1], ev[2]
         ));
     }
     let (a, b, c) = (ev[0], ev[1], ev[2]);
     if a + b < c - tol || a + c < b - tol || b + c < a - tol {
         return Some(format!(
-            "link \"{}\": inertia violates the triangle inequality (principal moments {:.3e}, {:.3e}, {:.3e})",
-            link.name, a, b, c
+            "{what}: inertia violates the triangle inequality (principal moments {:.3e}, {:.3e}, {:.3e})",
+            a, b, c
         ));
     }
     None

@@ -5,9 +5,11 @@ use std::collections::BTreeMap;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-/// `model.toml` as written (format: `shared/data/README.md`).
+/// `model.toml` as written (format: `shared/data/README.md`; an OpenSim model names its
+/// `.osim` by `osim` in place of `urdf`).
 pub(super) struct ModelToml {
-    pub(super) urdf: String,
+    pub(super) urdf: Option<String>,
+    pub(super) osim: Option<String>,
     pub(super) gravity: Option<Vec<f64>>,
     #[serde(default)]
     pub(super) imu: Vec<ImuToml>,
@@ -19,11 +21,13 @@ pub(super) struct ModelToml {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-/// One `[[imu]]` table.
+/// One `[[imu]]` table: `link` + `xyz` (+ `rotation` or `rpy`) in the link frame, or
+/// `frame` naming a frame of an `.osim` (with `xyz`/`rotation` optional, in that frame).
 pub(super) struct ImuToml {
     pub(super) name: String,
-    pub(super) link: String,
-    pub(super) xyz: Vec<f64>,
+    pub(super) link: Option<String>,
+    pub(super) frame: Option<String>,
+    pub(super) xyz: Option<Vec<f64>>,
     pub(super) rotation: Option<Vec<Vec<f64>>>,
     pub(super) rpy: Option<Vec<f64>>,
     pub(super) rotation_std_deg: Option<f64>,
@@ -31,9 +35,10 @@ pub(super) struct ImuToml {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-/// One `[[marker]]` table.
+/// One `[[marker]]` table: `link` + `xyz`, or for an `.osim` model only `name`, a marker of
+/// its MarkerSet.
 pub(super) struct MarkerToml {
     pub(super) name: String,
-    pub(super) link: String,
-    pub(super) xyz: Vec<f64>,
+    pub(super) link: Option<String>,
+    pub(super) xyz: Option<Vec<f64>>,
 }

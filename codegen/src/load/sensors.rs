@@ -36,18 +36,16 @@ struct Placed {
 /// Places the sensors of `mt` (read from `toml_path`) on the bodies of `tree`.
 pub(super) fn place_sensors(
     mt: &ModelToml,
-    tree: &Tree<'_>,
+    tree: &Tree,
     toml_path: &Path,
 ) -> Result<Sensors, LoadError> {
     // IMUs and markers share one name space
     let mut names_seen = HashSet::new();
-    let mut place = |kind: &str, name: &str, link: &str, xyz: &[f64]| {
-        place_one(tree, toml_path, &mut names_seen, kind, name, link, xyz)
-    };
     let mut imus = Vec::new();
     let mut imu_info = Vec::new();
     for s in &mt.imu {
-        let p = place("imu", &s.name, &s.link, &s.xyz)?;
+        first_of_name(&mut names_seen, &s.name, toml_path)?;
+        let p = place_imu(tree, toml_path, s)?;
         let rot = imu_rotation(s, toml_path)?;
         imus.push(ImuMount {
             body: p.body,
@@ -74,7 +72,21 @@ pub(super) fn place_sensors(
     let mut markers = Vec::new();
     let mut marker_info = Vec::new();
     for s in &mt.marker {
-        let p = place("marker", &s.name, &s.link, &s.xyz)?;
+        first_of_name(&mut names_seen, &s.name, toml_path)?;
+        let p = match (&s.link, &s.xyz) {
+            (Some(link), Some(xyz)) => place_one(tree, toml_path, "marker", &s.name, link, xyz)?,
+            (None, None) => file_marker(tree, toml_path, &s.name)?,
+            _ => {
+                return Err(err(
+                    toml_path,
+                    LoadErrorKind::BadValue(format!(
+                        "marker \"{}\": give link and xyz together, or neither to take the \
+                         marker of that name from the .osim's MarkerSet",
+                        s.name
+                    )),
+                ))
+            }
+        };
         markers.push(MarkerMount {
             body: p.body,
             r_link_marker: p.position,
@@ -89,17 +101,12 @@ pub(super) fn place_sensors(
     })
 }
 
-/// Checks that the sensor `kind` `name` is the first of its name, finds its `link` in the
-/// tree and reads its position `xyz` on that link.
-fn place_one(
-    tree: &Tree<'_>,
-    toml_path: &Path,
+/// Checks that no sensor before has the name `name` (IMUs and markers share one name space).
+fn first_of_name(
     names_seen: &mut HashSet<String>,
-    kind: &str,
     name: &str,
-    link: &str,
-    xyz: &[f64],
-) -> Result<Placed, LoadError> {
+    toml_path: &Path,
+) -> Result<(), LoadError> {
     if !names_seen.insert(name.to_string()) {
         return Err(err(
             toml_path,
@@ -109,6 +116,108 @@ fn place_one(
             },
         ));
     }
+    Ok(())
+}
+
+/// Where the IMU `s` sits: on its `link` at `xyz`, or on its `frame` (an `.osim` frame) at
+/// `xyz` in that frame (default its origin); the frame's rotation goes into `link_pose`.
+fn place_imu(tree: &Tree, toml_path: &Path, s: &ImuToml) -> Result<Placed, LoadError> {
+    let bad = |d: String| {
+        err(
+            toml_path,
+            LoadErrorKind::BadValue(format!("imu \"{}\": {d}", s.name)),
+        )
+    };
+    match (&s.link, &s.frame, &s.xyz) {
+        (Some(link), None, Some(xyz)) => place_one(tree, toml_path, "imu", &s.name, link, xyz),
+        (Some(_), None, None) => Err(bad(
+            "link needs xyz (the sensor origin in the link frame, m)".into(),
+        )),
+        (None, Some(frame), xyz) => {
+            let f = tree.frames.get(frame.as_str()).ok_or_else(|| {
+                let similar: Vec<&str> = tree
+                    .frame_paths
+                    .iter()
+                    .filter(|p| p.rsplit('/').next() == Some(frame.as_str()))
+                    .map(String::as_str)
+                    .collect();
+                bad(if similar.len() > 1 {
+                    format!(
+                        "frame \"{frame}\" is ambiguous, name one by its path: {}",
+                        similar.join(", ")
+                    )
+                } else if tree.frame_paths.is_empty() {
+                    format!(
+                        "frame \"{frame}\": this model has no named frames (frames come from an \
+                         .osim's PhysicalOffsetFrames); give link and xyz"
+                    )
+                } else {
+                    format!("frame \"{frame}\" is not a frame of the model")
+                })
+            })?;
+            let xyz = match xyz {
+                Some(v) => vec3(toml_path, &format!("imu \"{}\" xyz", s.name), v)?,
+                None => [0.0; 3],
+            };
+            Ok(Placed {
+                body: f.body,
+                position: f.pose.trans + f.pose.rot.mul_vec(&Vec3(xyz)),
+                link_pose: f.pose,
+                info: SensorInfo {
+                    name: s.name.clone(),
+                    link: frame.clone(),
+                    body_link: body_link(tree, f.body),
+                    rotation_std: None,
+                },
+            })
+        }
+        (Some(_), Some(_), _) => Err(bad("give link or frame, not both".into())),
+        (None, None, _) => Err(bad("give link (with xyz) or frame".into())),
+    }
+}
+
+/// The marker `name` of the model file's own marker set (an `.osim`'s MarkerSet).
+fn file_marker(tree: &Tree, toml_path: &Path, name: &str) -> Result<Placed, LoadError> {
+    let m = tree.file_markers.get(name).ok_or_else(|| {
+        err(
+            toml_path,
+            LoadErrorKind::BadValue(if tree.frame_paths.is_empty() {
+                format!("marker \"{name}\": give link and xyz (only an .osim model has markers of its own)")
+            } else {
+                format!("marker \"{name}\": no link given and the .osim's MarkerSet has no marker of that name")
+            }),
+        )
+    })?;
+    Ok(Placed {
+        body: m.body,
+        position: m.pose.trans,
+        link_pose: m.pose,
+        info: SensorInfo {
+            name: name.to_string(),
+            link: m.on.clone(),
+            body_link: body_link(tree, m.body),
+            rotation_std: None,
+        },
+    })
+}
+
+/// The name of the link that is the frame of `body`.
+fn body_link(tree: &Tree, body: BodyRef) -> String {
+    match body {
+        BodyRef::Root => tree.root_link.clone(),
+        BodyRef::Joint(k) => tree.joint_info[k].child_link.clone(),
+    }
+}
+
+/// Finds the sensor's `link` in the tree and reads its position `xyz` on that link.
+fn place_one(
+    tree: &Tree,
+    toml_path: &Path,
+    kind: &str,
+    name: &str,
+    link: &str,
+    xyz: &[f64],
+) -> Result<Placed, LoadError> {
     let li = *tree.link_index.get(link).ok_or_else(|| {
         err(
             toml_path,
@@ -119,10 +228,7 @@ fn place_one(
         )
     })?;
     let (body, link_pose) = tree.link_place[li].expect("every link placed");
-    let body_link = match body {
-        BodyRef::Root => tree.root_link.clone(),
-        BodyRef::Joint(k) => tree.joint_info[k].child_link.clone(),
-    };
+    let body_link = body_link(tree, body);
     let xyz = vec3(toml_path, &format!("{kind} \"{name}\" xyz"), xyz)?;
     Ok(Placed {
         body,

@@ -10,11 +10,22 @@ use dynamocap_estimator::{BodyRef, Joint, JointKind, Mat3, Vec3};
 use std::collections::HashMap;
 use std::path::Path;
 
-/// The tree of moving joints (tool order) with their inertia, and where every URDF link
-/// ended up.
-pub(super) struct Tree<'a> {
-    /// Index of each URDF link by name.
-    pub(super) link_index: HashMap<&'a str, usize>,
+/// Where a named frame or a model file's marker ended up: its body, its pose in that body's
+/// frame, and the link (or OpenSim body) it is fixed on.
+pub(super) struct FramePlace {
+    /// The body it is part of.
+    pub(super) body: BodyRef,
+    /// Its pose in the body frame (a marker: its position as the translation).
+    pub(super) pose: Pose,
+    /// The link or OpenSim body it is fixed on.
+    pub(super) on: String,
+}
+
+/// The tree of moving joints (tool order) with their inertia, and where every link (URDF
+/// link or OpenSim body) ended up.
+pub(super) struct Tree {
+    /// Index of each link by name.
+    pub(super) link_index: HashMap<String, usize>,
     /// Per URDF link: the body it is part of and its pose in that body's frame.
     pub(super) link_place: Vec<Option<(BodyRef, Pose)>>,
     /// The root link's name.
@@ -25,8 +36,15 @@ pub(super) struct Tree<'a> {
     pub(super) joint_info: Vec<JointInfo>,
     /// Links merged into the fixed root.
     pub(super) root_merged: Vec<String>,
-    /// The `[locked]` joints and their values.
+    /// The `[locked]` joints (and an `.osim`'s locked coordinates) and their values.
     pub(super) locked: Vec<(String, f64)>,
+    /// Named frames besides the links (an `.osim`'s PhysicalOffsetFrames, by path and by
+    /// name where that is unique); empty for a URDF.
+    pub(super) frames: HashMap<String, FramePlace>,
+    /// The full path of every named frame (for messages).
+    pub(super) frame_paths: Vec<String>,
+    /// Markers of the model file itself (an `.osim`'s MarkerSet) by name.
+    pub(super) file_markers: HashMap<String, FramePlace>,
 }
 
 /// The links and joints of a URDF indexed by name, and its single root link.
@@ -174,14 +192,14 @@ fn locked_joints(
 /// Walks the tree of `robot` depth-first from the root (children in URDF joint order) and
 /// lumps every link's inertia into the body that carries it. Warnings (a normalized axis,
 /// an implausible inertia) go to `warnings`, or fail under `strict`.
-pub(super) fn walk_tree<'a>(
-    robot: &'a urdf_rs::Robot,
+pub(super) fn walk_tree(
+    robot: &urdf_rs::Robot,
     mt: &ModelToml,
     toml_path: &Path,
     up: &Path,
     strict: bool,
     warnings: &mut Vec<String>,
-) -> Result<Tree<'a>, LoadError> {
+) -> Result<Tree, LoadError> {
     let links = index_links(robot, up)?;
     let locked = locked_joints(robot, mt, &links, toml_path, up)?;
     let Links {
@@ -345,13 +363,19 @@ pub(super) fn walk_tree<'a>(
     }
     lump_inertia(robot, &link_place, &mut joints, up, strict, warnings)?;
     Ok(Tree {
-        link_index,
+        link_index: link_index
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
         link_place,
         root_link: robot.links[root].name.clone(),
         joints,
         joint_info,
         root_merged,
         locked,
+        frames: HashMap::new(),
+        frame_paths: Vec::new(),
+        file_markers: HashMap::new(),
     })
 }
 

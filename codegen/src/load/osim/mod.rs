@@ -1,0 +1,257 @@
+//! Reading an OpenSim model (`.osim`, the format of OpenSim 4) into the same tree the URDF
+//! path produces.
+//!
+//! - The world is OpenSim's ground; each joint's coordinates that move become 1-DoF joints
+//!   (`joints`: the elementary motions of its mobilizer), chained through massless
+//!   intermediate frames named `<joint>:<coordinate>`; a body's frame is placed in the frame
+//!   of the last of them (`build`). Locked coordinates, coordinates prescribed by a
+//!   `Constant` and `[locked]` ones are held at their values like `[locked]` URDF joints.
+//! - Joint order is the project's: depth-first from ground, children in JointSet order, each
+//!   joint's motions in mobilizer order (a CustomJoint's translations before its rotations).
+//!   This is the CoordinateSet order whenever the JointSet lists parents before children and
+//!   each joint lists its coordinates in that order (all the reference models); the joint
+//!   names are the coordinate names either way.
+//! - Frames (`frames`): every `PhysicalOffsetFrame` can carry an IMU (`frame = ..` in
+//!   model.toml, by its name where that is unique or by its path); markers come from the
+//!   MarkerSet by name.
+//! - Ignored, and listed in `model show`: forces (muscles, actuators), controllers, probes,
+//!   contact geometry, the model's other components, display geometry.
+//! - Refused with the element and its line: what the estimator's fixed-base tree of 1-DoF
+//!   joints cannot express (an unlocked FreeJoint, a non-linear or multi-coordinate axis, a
+//!   slope other than +-1, an enforced constraint, a reversed joint, massless bodies only).
+
+mod build;
+mod frames;
+mod joints;
+mod xml;
+
+use super::error::{err, LoadError, LoadErrorKind};
+use super::inertia::Pose;
+use super::tree::{FramePlace, Tree};
+use build::{build_tree, place_frame};
+use dynamocap_estimator::{Mat3, Vec3};
+use frames::Frames;
+use joints::read_joint;
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+use xml::{child, component_path, elements, objects, resolve_path, Doc};
+
+/// An `.osim` read into the project's tree.
+pub(super) struct OsimModel {
+    /// The model's name.
+    pub(super) name: String,
+    /// The model's gravity in ground.
+    pub(super) gravity: [f64; 3],
+    /// The tree, with the frames and the MarkerSet placed.
+    pub(super) tree: Tree,
+    /// What the file has that the estimator does not model, one line each.
+    pub(super) ignored: Vec<String>,
+}
+
+/// Reads the `.osim` text (from `path`); `locked` is model.toml's `[locked]` (from
+/// `toml_path`). Warnings go to `warnings` (errors under `strict`).
+pub(super) fn read_osim(
+    text: &str,
+    path: &Path,
+    locked: &BTreeMap<String, f64>,
+    toml_path: &Path,
+    strict: bool,
+    warnings: &mut Vec<String>,
+) -> Result<OsimModel, LoadError> {
+    let doc = roxmltree::Document::parse(text).map_err(|e| {
+        err(
+            path,
+            LoadErrorKind::Osim {
+                element: "the document".into(),
+                line: e.pos().row,
+                detail: format!("not a well-formed XML file: {e}"),
+            },
+        )
+    })?;
+    let d = Doc { doc: &doc, path };
+    let root = doc.root_element();
+    if root.tag_name().name() != "OpenSimDocument" {
+        return Err(d.fail(
+            root,
+            "not an OpenSim model: the root element must be <OpenSimDocument>",
+        ));
+    }
+    let version: u32 = root
+        .attribute("Version")
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    if version < 40000 {
+        return Err(d.fail(
+            root,
+            format!(
+                "Version {version}: only the OpenSim 4 format (Version 40000 and later) is read; \
+                 open the model in OpenSim 4 and save it again"
+            ),
+        ));
+    }
+    let model = child(root, "Model").ok_or_else(|| d.fail(root, "has no <Model>"))?;
+    let body_set = child(model, "BodySet").ok_or_else(|| d.fail(model, "has no <BodySet>"))?;
+    let frames = Frames::collect(&d, model, body_set)?;
+    if frames.bodies.is_empty() {
+        return Err(d.fail(body_set, "has no <Body>: the model has nothing that moves"));
+    }
+    let specs = match child(model, "JointSet") {
+        Some(js) => objects(js)
+            .into_iter()
+            .map(|j| read_joint(&d, j))
+            .collect::<Result<Vec<_>, _>>()?,
+        None => Vec::new(),
+    };
+    let mut ignored = Vec::new();
+    check_constraints(&d, model, &mut ignored)?;
+    let (mut tree, places) = build_tree(&d, &frames, &specs, locked, toml_path, strict, warnings)?;
+    let mut by_name: HashMap<String, Vec<String>> = HashMap::new();
+    for (p, node) in &frames.offsets {
+        let place = place_frame(&d, &frames, &places, p, *node)?;
+        let name = node.attribute("name").unwrap_or_default().to_string();
+        by_name.entry(name).or_default().push(p.clone());
+        tree.frame_paths.push(p.clone());
+        tree.frames.insert(p.clone(), place);
+    }
+    for (name, paths) in by_name {
+        if let ([p], false) = (paths.as_slice(), frames.contains(&name)) {
+            let place = &tree.frames[p];
+            let copy = FramePlace {
+                body: place.body,
+                pose: place.pose,
+                on: place.on.clone(),
+            };
+            tree.frames.insert(name, copy);
+        }
+    }
+    tree.file_markers = read_markers(&d, model, &frames, &places)?;
+    let g = match child(model, "gravity") {
+        Some(_) => d.numbers(model, "gravity", 3, None)?,
+        None => vec![0.0, -9.80665, 0.0],
+    };
+    list_ignored(model, &mut ignored);
+    Ok(OsimModel {
+        name: model.attribute("name").unwrap_or("model").to_string(),
+        gravity: [g[0], g[1], g[2]],
+        tree,
+        ignored,
+    })
+}
+
+/// The MarkerSet's markers, placed on their bodies.
+fn read_markers(
+    d: &Doc<'_, '_>,
+    model: roxmltree::Node<'_, '_>,
+    frames: &Frames<'_, '_>,
+    places: &[Option<(dynamocap_estimator::BodyRef, Pose)>],
+) -> Result<HashMap<String, FramePlace>, LoadError> {
+    let mut out = HashMap::new();
+    let Some(set) = child(model, "MarkerSet") else {
+        return Ok(out);
+    };
+    for m in objects(set) {
+        let name = d.name(m)?;
+        let socket = child(m, "socket_parent_frame")
+            .ok_or_else(|| d.fail(m, "has no <socket_parent_frame>"))?;
+        let path = resolve_path(&component_path(m), socket.text().unwrap_or("").trim());
+        let f = place_frame(d, frames, places, &path, socket)?;
+        let loc = d.numbers(m, "location", 3, Some(&[0.0; 3]))?;
+        let at = Pose {
+            rot: Mat3::identity(),
+            trans: Vec3([loc[0], loc[1], loc[2]]),
+        };
+        let placed = FramePlace {
+            body: f.body,
+            pose: f.pose.then(&at),
+            on: f.on,
+        };
+        if out.insert(name.to_string(), placed).is_some() {
+            return Err(d.fail(m, "a second marker of this name"));
+        }
+    }
+    Ok(out)
+}
+
+/// Refuses enforced constraints (the estimator's tree has no constraint forces), noting the
+/// disabled ones as ignored.
+fn check_constraints(
+    d: &Doc<'_, '_>,
+    model: roxmltree::Node<'_, '_>,
+    ignored: &mut Vec<String>,
+) -> Result<(), LoadError> {
+    let Some(set) = child(model, "ConstraintSet") else {
+        return Ok(());
+    };
+    for c in objects(set) {
+        let enforced = match d.text(c, "isEnforced") {
+            Some(_) => d.flag(c, "isEnforced")?,
+            None => !d.flag(c, "isDisabled")?,
+        };
+        if !enforced {
+            ignored.push(format!("constraint {} (not enforced)", xml::describe(c)));
+            continue;
+        }
+        let detail = if c.tag_name().name() == "CoordinateCouplerConstraint" {
+            let f = child(c, "coupled_coordinates_function").and_then(|f| elements(f).next());
+            let dep = d.text(c, "dependent_coordinate_name").unwrap_or("?");
+            let kind = f.map_or("no", |f| f.tag_name().name());
+            let what = if kind == "LinearFunction" {
+                "a linear coupler makes".to_string()
+            } else {
+                format!("a coupler with a {kind} function (non-linear) makes")
+            };
+            format!(
+                "{what} coordinate \"{dep}\" follow another, which needs a joint driven by \
+                 another joint's coordinate: the estimator's model has no such joint; lock \
+                 \"{dep}\" and set <isEnforced>false</isEnforced> on this constraint"
+            )
+        } else {
+            "an enforced constraint (a closed loop) is not supported by the estimator's tree; \
+             set <isEnforced>false</isEnforced> or remove it"
+                .to_string()
+        };
+        return Err(d.fail(c, detail));
+    }
+    Ok(())
+}
+
+/// One line per set or kind of component the estimator ignores.
+fn list_ignored(model: roxmltree::Node<'_, '_>, ignored: &mut Vec<String>) {
+    let classes = |nodes: Vec<roxmltree::Node>| {
+        let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+        for n in &nodes {
+            *count.entry(n.tag_name().name()).or_default() += 1;
+        }
+        let list: Vec<String> = count.iter().map(|(k, v)| format!("{v} {k}")).collect();
+        (nodes.len(), list.join(", "))
+    };
+    for (set, what) in [
+        ("ForceSet", "forces (muscles, actuators, springs)"),
+        ("ControllerSet", "controllers"),
+        ("ProbeSet", "probes"),
+        ("ContactGeometrySet", "contact geometry"),
+    ] {
+        if let Some(s) = child(model, set) {
+            let (n, list) = classes(objects(s));
+            if n > 0 {
+                ignored.push(format!("{set}: {n} {what}: {list}"));
+            }
+        }
+    }
+    if let Some(c) = child(model, "components") {
+        let (n, list) = classes(elements(c).collect());
+        if n > 0 {
+            ignored.push(format!("components: {n} ({list})"));
+        }
+    }
+    let geometry = model
+        .descendants()
+        .filter(|n| n.is_element() && n.tag_name().name() == "attached_geometry")
+        .flat_map(elements)
+        .count();
+    if geometry > 0 {
+        ignored.push(format!(
+            "display geometry: {geometry} attached_geometry elements"
+        ));
+    }
+}
