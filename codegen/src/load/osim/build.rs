@@ -39,6 +39,22 @@ pub(super) fn build_tree(
     warnings: &mut Vec<String>,
 ) -> Result<(Tree, Places), LoadError> {
     check_coordinate_names(d, specs, locked, toml_path)?;
+    for s in specs.iter().filter(|s| s.kind == "BallJoint") {
+        if s.coords
+            .iter()
+            .any(|c| c.held.is_none() && !locked.contains_key(c.name))
+        {
+            let w = format!(
+                "{} (line {}): mapped to body-fixed X-Y-Z rotations (as a GimbalJoint): its \
+                 coordinates are OpenSim's, but its speeds and generalized forces are the angles' \
+                 rates and their torques, not OpenSim's angular velocity (Simbody Ball), and it \
+                 is singular where the second angle is +-90 deg",
+                super::xml::describe(s.node),
+                d.line(s.node)
+            );
+            warn(strict, d.path, w, warnings)?;
+        }
+    }
     let nb = frames.bodies.len();
     let mut ends = Vec::with_capacity(specs.len());
     let mut moved_by: Vec<Option<usize>> = vec![None; nb];

@@ -96,11 +96,23 @@ impl<'a, 'input> Doc<'a, 'input> {
     }
 }
 
-/// `<Tag name="name">` (or `<Tag>`) for messages.
+/// `<Tag name="name">` (or `<tag>`) for messages, followed by `of` the component path of its
+/// nearest named ancestor unless that is a set: `<socket_parent_frame> of /jointset/pin2`,
+/// `<SimmSpline name="function"> of /jointset/knee/rotation1`, `<PinJoint name="pin2">`.
 pub(super) fn describe(node: Node<'_, '_>) -> String {
-    match node.attribute("name") {
-        Some(n) => format!("<{} name=\"{n}\">", node.tag_name().name()),
+    let own = match node.attribute("name") {
+        Some(name) => format!("<{} name=\"{name}\">", node.tag_name().name()),
         None => format!("<{}>", node.tag_name().name()),
+    };
+    let owner = node
+        .ancestors()
+        .skip(1)
+        .find(|a| a.is_element() && a.attribute("name").is_some());
+    match owner {
+        Some(a) if !a.tag_name().name().ends_with("Set") && a.tag_name().name() != "Model" => {
+            format!("{own} of {}", component_path(a))
+        }
+        _ => own,
     }
 }
 

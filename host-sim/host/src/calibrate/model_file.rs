@@ -33,7 +33,8 @@ pub fn write_calibrated_model(
     let table = doc
         .as_table_mut()
         .ok_or_else(|| RunError("model.toml is not a table".into()))?;
-    table.insert("urdf".into(), toml::Value::String(urdf_name));
+    // the key that names the model file: `urdf`, or `osim` for an OpenSim model
+    table.insert(model.format.key().into(), toml::Value::String(urdf_name));
     if let Some(g) = cal.accepted_gravity() {
         table.insert(
             "gravity".into(),

@@ -1,0 +1,614 @@
+//! The `.osim` reader on small inline models: each joint type against its CustomJoint
+//! equivalent, locked / prescribed / `[locked]` coordinates, frames and markers for sensors,
+//! and every refused feature with its message (element, line, what to do).
+
+mod common;
+
+use common::{
+    assert_close, assert_mentions, check_identities, eval, load, load_err, load_ok, load_strict,
+    state,
+};
+use dynamocap_codegen::HostModel;
+use dynamocap_estimator::{DynamicsModel, Mat3, Vec3};
+
+/// model.toml for an `.osim` model, with `rest` appended.
+fn toml(rest: &str) -> String {
+    format!("osim = \"m.osim\"\n{rest}\n")
+}
+
+/// An `.osim` document of the given bodies, joints and extra model elements.
+fn osim(bodies: &str, joints: &str, extra: &str) -> String {
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<OpenSimDocument Version=\"40000\">\n\
+         <Model name=\"mini\">\n<Ground name=\"ground\"/>\n<gravity>0 -9.81 0</gravity>\n\
+         <BodySet name=\"bodyset\"><objects>\n{bodies}</objects></BodySet>\n\
+         <JointSet name=\"jointset\"><objects>\n{joints}</objects></JointSet>\n{extra}\
+         </Model>\n</OpenSimDocument>\n"
+    )
+}
+
+/// A body with mass 1, its mass centre at (0.1, -0.3, 0.05) and a full inertia, and a
+/// PhysicalOffsetFrame `<name>_imu`.
+fn body(name: &str) -> String {
+    format!(
+        "<Body name=\"{name}\"><components><PhysicalOffsetFrame name=\"{name}_imu\">\
+         <socket_parent>..</socket_parent><translation>0.02 -0.1 0.03</translation>\
+         <orientation>0.3 -0.5 1.1</orientation></PhysicalOffsetFrame></components>\
+         <mass>1</mass><mass_center>0.1 -0.3 0.05</mass_center>\
+         <inertia>0.02 0.01 0.025 0.001 -0.002 0.0015</inertia></Body>\n"
+    )
+}
+
+/// Coordinates named `names`, each with `flags` (e.g. `<locked>true</locked>`).
+fn coords(names: &[&str], flags: &str) -> String {
+    let c: String = names
+        .iter()
+        .map(|n| {
+            format!(
+                "<Coordinate name=\"{n}\"><default_value>0.2</default_value>{flags}</Coordinate>"
+            )
+        })
+        .collect();
+    format!("<coordinates>{c}</coordinates>")
+}
+
+/// A joint of type `ty` from `parent` (a path) to body `child`, its parent frame offset and
+/// rotated, with `inner` (coordinates, SpatialTransform) inside.
+fn joint(ty: &str, name: &str, parent: &str, child: &str, inner: &str) -> String {
+    format!(
+        "<{ty} name=\"{name}\"><socket_parent_frame>p</socket_parent_frame>\
+         <socket_child_frame>c</socket_child_frame>{inner}<frames>\
+         <PhysicalOffsetFrame name=\"p\"><socket_parent>{parent}</socket_parent>\
+         <translation>0.1 0.4 -0.2</translation><orientation>0.2 0.1 -0.3</orientation></PhysicalOffsetFrame>\
+         <PhysicalOffsetFrame name=\"c\"><socket_parent>/bodyset/{child}</socket_parent>\
+         <translation>0 0.25 0</translation><orientation>0 0 0.1</orientation></PhysicalOffsetFrame>\
+         </frames></{ty}>\n"
+    )
+}
+
+/// A TransformAxis `name` about `axis` with `function` of `coord` (empty: none).
+fn axis(name: &str, coord: &str, axis: &str, function: &str) -> String {
+    format!(
+        "<TransformAxis name=\"{name}\"><coordinates>{coord}</coordinates><axis>{axis}</axis>{function}</TransformAxis>"
+    )
+}
+
+fn linear(slope: f64, intercept: f64) -> String {
+    format!("<LinearFunction name=\"function\"><coefficients>{slope} {intercept}</coefficients></LinearFunction>")
+}
+
+fn constant(v: f64) -> String {
+    format!("<Constant name=\"function\"><value>{v}</value></Constant>")
+}
+
+/// A CustomJoint whose six axes are `axes` (rotation1..3, translation1..3 as (coordinate,
+/// axis, function)).
+fn custom(
+    name: &str,
+    parent: &str,
+    child: &str,
+    coord_names: &[&str],
+    axes: [(&str, &str, String); 6],
+) -> String {
+    let names = [
+        "rotation1",
+        "rotation2",
+        "rotation3",
+        "translation1",
+        "translation2",
+        "translation3",
+    ];
+    let st: String = names
+        .iter()
+        .zip(axes)
+        .map(|(n, (c, a, f))| axis(n, c, a, &f))
+        .collect();
+    let inner = format!(
+        "{}<SpatialTransform>{st}</SpatialTransform>",
+        coords(coord_names, "")
+    );
+    joint("CustomJoint", name, parent, child, &inner)
+}
+
+/// The IMUs on both bodies' frames.
+const IMUS: &str =
+    "[[imu]]\nname = \"a\"\nframe = \"a_imu\"\n[[imu]]\nname = \"b\"\nframe = \"b_imu\"\n";
+
+/// Two bodies `a` (on ground) and `b` (on `a`) joined by `ja` and `jb`.
+fn two(ja: &str, jb: &str) -> String {
+    osim(&(body("a") + &body("b")), &(ja.to_string() + jb), "")
+}
+
+/// Asserts two models give the same dynamics and readings at a few states.
+fn same_dynamics(m1: &dynamocap_codegen::LoadedModel, m2: &dynamocap_codegen::LoadedModel) {
+    assert_eq!(m1.dof(), m2.dof());
+    for seed in 0..3 {
+        let (q, qd, tau) = state(m1.dof(), seed);
+        let (e1, e2) = (eval(m1, &q, &qd, &tau), eval(m2, &q, &qd, &tau));
+        assert_close("M", &e1.m, &e2.m, 1e-12);
+        assert_close("bias", &e1.bias, &e2.bias, 1e-12);
+        assert_close("qdd", &e1.qdd, &e2.qdd, 1e-12);
+        assert_close("y", &e1.y, &e2.y, 1e-12);
+        check_identities(m1, &q, &qd, &tau);
+    }
+}
+
+const X: &str = "1 0 0";
+const Y: &str = "0 1 0";
+const Z: &str = "0 0 1";
+
+fn none(a: &'static str) -> (&'static str, &'static str, String) {
+    ("", a, constant(0.0))
+}
+
+#[test]
+fn standard_joints_equal_their_custom_joint() {
+    let gimbal = joint(
+        "GimbalJoint",
+        "ja",
+        "/ground",
+        "a",
+        &coords(&["x", "y", "z"], ""),
+    );
+    let gimbal_c = custom(
+        "ja",
+        "/ground",
+        "a",
+        &["x", "y", "z"],
+        [
+            ("x", X, linear(1.0, 0.0)),
+            ("y", Y, linear(1.0, 0.0)),
+            ("z", Z, linear(1.0, 0.0)),
+            none(X),
+            none(Y),
+            none(Z),
+        ],
+    );
+    let universal = joint(
+        "UniversalJoint",
+        "jb",
+        "/bodyset/a",
+        "b",
+        &coords(&["u", "v"], ""),
+    );
+    let universal_c = custom(
+        "jb",
+        "/bodyset/a",
+        "b",
+        &["u", "v"],
+        [
+            ("u", X, linear(1.0, 0.0)),
+            ("v", Y, linear(1.0, 0.0)),
+            none(Z),
+            none(X),
+            none(Y),
+            none(Z),
+        ],
+    );
+    let slider = joint("SliderJoint", "jb", "/bodyset/a", "b", &coords(&["s"], ""));
+    let slider_c = custom(
+        "jb",
+        "/bodyset/a",
+        "b",
+        &["s"],
+        [
+            none(X),
+            none(Y),
+            none(Z),
+            ("s", X, linear(1.0, 0.0)),
+            none(Y),
+            none(Z),
+        ],
+    );
+    let pin = joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], ""));
+    let pin_c = custom(
+        "ja",
+        "/ground",
+        "a",
+        &["p"],
+        [
+            ("p", Z, linear(1.0, 0.0)),
+            none(Y),
+            none(X),
+            none(X),
+            none(Y),
+            none(Z),
+        ],
+    );
+    for (ja, jb, ja_c, jb_c) in [
+        (&gimbal, &universal, &gimbal_c, &universal_c),
+        (&pin, &slider, &pin_c, &slider_c),
+    ] {
+        let m1 = load_ok(&toml(IMUS), &two(ja, jb));
+        let m2 = load_ok(&toml(IMUS), &two(ja_c, jb_c));
+        same_dynamics(&m1, &m2);
+    }
+    let m = load_ok(&toml(IMUS), &two(&gimbal, &universal));
+    assert_eq!(m.joint_names(), ["x", "y", "z", "u", "v"]);
+    let links: Vec<&str> = m.joint_info.iter().map(|j| j.child_link.as_str()).collect();
+    assert_eq!(links, ["ja:x", "ja:y", "a", "jb:u", "b"]);
+}
+
+#[test]
+fn slope_minus_one_and_intercepts_are_fixed_rotations_and_flipped_axes() {
+    // rotation1 = 0.4 - p about z (written 0 0 2), rotation3 = 0.3 about x, translation2 = 0.05
+    let shifted = custom(
+        "ja",
+        "/ground",
+        "a",
+        &["p"],
+        [
+            ("p", "0 0 2", linear(-1.0, 0.4)),
+            none(Y),
+            ("", X, constant(0.3)),
+            none(X),
+            ("", Y, constant(0.05)),
+            none(Z),
+        ],
+    );
+    let imu = "[[imu]]\nname = \"o\"\nlink = \"a\"\nxyz = [0.0, 0.0, 0.0]\n";
+    let m = load_ok(&toml(imu), &osim(&body("a"), &shifted, ""));
+    assert_eq!(m.joints[0].axis.0, [0.0, 0.0, -1.0]);
+    // body a's rotation in ground: R_ground_p Rz(0.4 - p) Rx(0.3) R_a_c^T, read through a
+    // resting accelerometer at its origin: R^T (0, 9.81, 0)
+    let rot = |a: [f64; 3], t: f64| Mat3::axis_angle(&Vec3(a), t.sin(), t.cos());
+    let xyz = |a: f64, b: f64, c: f64| {
+        rot([1.0, 0.0, 0.0], a)
+            .mul_mat(&rot([0.0, 1.0, 0.0], b))
+            .mul_mat(&rot([0.0, 0.0, 1.0], c))
+    };
+    let mut h = HostModel::<f64>::from_loaded(&m);
+    for p in [-0.7, 0.0, 1.3] {
+        let r = xyz(0.2, 0.1, -0.3)
+            .mul_mat(&rot([0.0, 0.0, 1.0], 0.4 - p))
+            .mul_mat(&rot([1.0, 0.0, 0.0], 0.3))
+            .mul_mat(&xyz(0.0, 0.0, 0.1).transpose());
+        let want = r.transpose().mul_vec(&Vec3([0.0, 9.81, 0.0]));
+        let mut y = [0.0; 6];
+        h.sensors(&[p], &[0.0], &[0.0], &mut y).unwrap();
+        assert_close("acc at rest", &y[3..], &want.0, 1e-12);
+    }
+    let (q, qd, tau) = state(1, 7);
+    check_identities(&m, &q, &qd, &tau);
+}
+
+#[test]
+fn held_coordinates_merge_like_locked_joints() {
+    let ja = joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], ""));
+    let locked = joint(
+        "PinJoint",
+        "jb",
+        "/bodyset/a",
+        "b",
+        &coords(&["q"], "<locked>true</locked>"),
+    );
+    let prescribed = joint(
+        "PinJoint",
+        "jb",
+        "/bodyset/a",
+        "b",
+        &coords(&["q"], "<prescribed>true</prescribed><prescribed_function><Constant><value>0.2</value></Constant></prescribed_function>"),
+    );
+    let free = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let a = load_ok(&toml(IMUS), &two(&ja, &locked));
+    let b = load_ok(&toml(IMUS), &two(&ja, &prescribed));
+    let c = load_ok(
+        &toml(&format!("{IMUS}[locked]\nq = 0.2\n")),
+        &two(&ja, &free),
+    );
+    for m in [&a, &b, &c] {
+        assert_eq!(m.joint_names(), ["p"]);
+        assert_eq!(m.locked, [("q".to_string(), 0.2)]);
+        assert_eq!(m.joint_info[0].merged_links, ["b"]);
+    }
+    same_dynamics(&a, &b);
+    same_dynamics(&a, &c);
+    let e = load_err(&toml("[locked]\nnope = 0.0\n"), &two(&ja, &free));
+    assert_mentions(&e, &["[locked]", "\"nope\""]);
+    let timed = prescribed.replace(
+        "<Constant><value>0.2</value></Constant>",
+        "<Sine><amplitude>1</amplitude></Sine>",
+    );
+    let e = load_err(&toml(""), &two(&ja, &timed));
+    assert_mentions(
+        &e,
+        &[
+            "<Sine>",
+            "(line ",
+            "function of time is not supported",
+            "lock it",
+        ],
+    );
+}
+
+#[test]
+fn locked_free_joint_is_a_fixed_base_and_an_unlocked_one_is_refused() {
+    let locked = joint(
+        "FreeJoint",
+        "ja",
+        "/ground",
+        "a",
+        &coords(
+            &["r1", "r2", "r3", "t1", "t2", "t3"],
+            "<locked>true</locked>",
+        ),
+    );
+    let b = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let m = load_ok(&toml(IMUS), &two(&locked, &b));
+    assert_eq!(m.joint_names(), ["q"]);
+    assert_eq!(m.root_merged_links, ["a"]);
+    assert_eq!(m.locked.len(), 6);
+    let free = locked.replacen("<locked>true</locked>", "", 1);
+    let e = load_err(&toml(""), &two(&free, &b));
+    assert_mentions(
+        &e,
+        &[
+            "<Coordinate name=\"r1\"> of /jointset/ja",
+            "(line ",
+            "floating base is not supported",
+            "lock all six",
+        ],
+    );
+}
+
+#[test]
+fn ball_joint_is_euler_angles_with_a_warning() {
+    let ball = joint(
+        "BallJoint",
+        "ja",
+        "/ground",
+        "a",
+        &coords(&["x", "y", "z"], ""),
+    );
+    let gimbal = joint(
+        "GimbalJoint",
+        "ja",
+        "/ground",
+        "a",
+        &coords(&["x", "y", "z"], ""),
+    );
+    let b = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let m = load_ok(&toml(IMUS), &two(&ball, &b));
+    same_dynamics(&m, &load_ok(&toml(IMUS), &two(&gimbal, &b)));
+    assert!(
+        m.warnings
+            .iter()
+            .any(|w| w.contains("BallJoint") && w.contains("angular velocity")),
+        "{:?}",
+        m.warnings
+    );
+    let e = load_strict(&toml(IMUS), &two(&ball, &b))
+        .unwrap_err()
+        .to_string();
+    assert_mentions(&e, &["BallJoint", "--strict"]);
+}
+
+#[test]
+fn imus_on_frames_and_bodies_and_markers_from_the_marker_set() {
+    let ja = joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], ""));
+    let jb = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let markers = "<MarkerSet name=\"markerset\"><objects><Marker name=\"M1\">\
+        <socket_parent_frame>/bodyset/b</socket_parent_frame><location>0.01 0.02 0.03</location>\
+        </Marker></objects></MarkerSet>\n";
+    let text = osim(&(body("a") + &body("b")), &(ja.clone() + &jb), markers);
+    // the frame b_imu: translation (0.02, -0.1, 0.03), XYZ angles (0.3, -0.5, 1.1), as model.toml's link + xyz + rotation
+    let by_link = "[[imu]]\nname = \"b\"\nlink = \"b\"\nxyz = [0.02, -0.1, 0.03]\n\
+        rotation = [[0.39806804630419473, -0.7821080382182704, -0.479425538604203],\
+        [0.7871374417857042, 0.5596031262976837, -0.2593433800522308],\
+        [0.4711225724274083, -0.274137479364328, 0.8383866435942036]]\n\
+        [[marker]]\nname = \"M1\"\nlink = \"b\"\nxyz = [0.01, 0.02, 0.03]\n";
+    let by_frame =
+        "[[imu]]\nname = \"b\"\nframe = \"/bodyset/b/b_imu\"\n[[marker]]\nname = \"M1\"\n";
+    let m1 = load_ok(&toml(by_link), &text);
+    let m2 = load_ok(&toml(by_frame), &text);
+    same_dynamics(&m1, &m2);
+    assert_eq!(m2.imu_info[0].body_link, "b");
+    let e = load_err(&toml("[[imu]]\nname = \"x\"\nframe = \"nope\"\n"), &text);
+    assert_mentions(&e, &["imu \"x\"", "frame \"nope\" is not a frame"]);
+    let e = load_err(&toml("[[imu]]\nname = \"x\"\nframe = \"c\"\n"), &text);
+    assert_mentions(&e, &["ambiguous", "/jointset/ja/c", "/jointset/jb/c"]);
+    let e = load_err(&toml("[[marker]]\nname = \"M2\"\n"), &text);
+    assert_mentions(&e, &["marker \"M2\"", "MarkerSet has no marker"]);
+    let e = load_err(&toml("[[imu]]\nname = \"x\"\nlink = \"b\"\n"), &text);
+    assert_mentions(&e, &["imu \"x\"", "needs xyz"]);
+}
+
+#[test]
+fn gravity_comes_from_the_osim_and_model_toml_is_checked_against_it() {
+    let ja = joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], ""));
+    let text = osim(&body("a"), &ja, "");
+    assert_eq!(load_ok(&toml(""), &text).gravity, [0.0, -9.81, 0.0]);
+    let m = load_ok(&toml("gravity = [0.0, 0.0, -9.81]"), &text);
+    assert_eq!(m.gravity, [0.0, 0.0, -9.81]);
+    assert!(m
+        .warnings
+        .iter()
+        .any(|w| w.contains("differs from the .osim's <gravity>")));
+    assert!(load_ok(&toml("gravity = [0.0, -9.81, 0.0]"), &text)
+        .warnings
+        .is_empty());
+}
+
+#[test]
+fn model_toml_names_exactly_one_model_file() {
+    let text = osim(
+        &body("a"),
+        &joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], "")),
+        "",
+    );
+    assert_mentions(
+        &load_err("urdf = \"m.urdf\"\nosim = \"m.osim\"\n", &text),
+        &["urdf or osim, not both"],
+    );
+    assert_mentions(
+        &load_err("gravity = [0.0, 0.0, -9.81]\n", &text),
+        &["`osim = \"model.osim\"`"],
+    );
+}
+
+/// Asserts the `.osim` `text` is refused with a message mentioning `parts` and a line.
+fn refused(text: &str, parts: &[&str]) {
+    let e = load(&toml(""), text).map(|m| m.dof()).expect_err("refused");
+    let e = e.to_string();
+    assert_mentions(&e, parts);
+    assert_mentions(&e, &["m.osim", "(line "]);
+}
+
+#[test]
+fn refused_features_name_the_element_and_what_to_do() {
+    let jb = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let spline = "<SimmSpline name=\"function\"><x>0 1</x><y>0 1</y></SimmSpline>".to_string();
+    let with_a = |ja: String| two(&ja, &jb);
+    refused(
+        &with_a(custom(
+            "ja",
+            "/ground",
+            "a",
+            &["p"],
+            [
+                ("p", Z, linear(1.0, 0.0)),
+                none(Y),
+                none(X),
+                ("p2", X, spline.clone()),
+                none(Y),
+                none(Z),
+            ],
+        )),
+        &[
+            "<SimmSpline name=\"function\"> of /jointset/ja/translation1",
+            "SimmSpline transform function is not supported",
+            "Constant",
+        ],
+    );
+    refused(
+        &with_a(custom(
+            "ja",
+            "/ground",
+            "a",
+            &["p"],
+            [
+                ("p", Z, linear(0.5, 0.0)),
+                none(Y),
+                none(X),
+                none(X),
+                none(Y),
+                none(Z),
+            ],
+        )),
+        &[
+            "<TransformAxis name=\"rotation1\"> of /jointset/ja",
+            "slope 0.5",
+            "lock it",
+        ],
+    );
+    refused(
+        &with_a(custom(
+            "ja",
+            "/ground",
+            "a",
+            &["p"],
+            [
+                ("p", Z, linear(1.0, 0.0)),
+                ("p", Y, linear(1.0, 0.0)),
+                none(X),
+                none(X),
+                none(Y),
+                none(Z),
+            ],
+        )),
+        &["rotation2", "drives a second axis"],
+    );
+    refused(
+        &with_a(custom(
+            "ja",
+            "/ground",
+            "a",
+            &["p"],
+            [
+                ("p q", Z, linear(1.0, 0.0)),
+                none(Y),
+                none(X),
+                none(X),
+                none(Y),
+                none(Z),
+            ],
+        )),
+        &["rotation1", "function of 2 coordinates"],
+    );
+    let ja = joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], ""));
+    let coupler = |f: &str| {
+        osim(&(body("a") + &body("b")), &(ja.clone() + &jb), &format!(
+            "<ConstraintSet name=\"constraintset\"><objects><CoordinateCouplerConstraint name=\"cc\">\
+             <isEnforced>true</isEnforced><coupled_coordinates_function>{f}</coupled_coordinates_function>\
+             <independent_coordinate_names>p</independent_coordinate_names>\
+             <dependent_coordinate_name>q</dependent_coordinate_name></CoordinateCouplerConstraint>\
+             </objects></ConstraintSet>\n"
+        ))
+    };
+    refused(
+        &coupler(&linear(2.0, 0.0)),
+        &[
+            "<CoordinateCouplerConstraint name=\"cc\">",
+            "a linear coupler",
+            "lock \"q\"",
+        ],
+    );
+    refused(
+        &coupler(&spline),
+        &["non-linear", "SimmSpline", "lock \"q\""],
+    );
+    assert!(load(
+        &toml(""),
+        &coupler(&spline).replace("<isEnforced>true", "<isEnforced>false")
+    )
+    .is_ok());
+    let massless = |b: &str| {
+        body(b)
+            .replace("<mass>1</mass>", "<mass>0</mass>")
+            .replace("0.02 0.01 0.025 0.001 -0.002 0.0015", "0 0 0 0 0 0")
+    };
+    refused(
+        &osim(&(massless("a") + &massless("b")), &(ja.clone() + &jb), ""),
+        &["<BodySet", "massless", "give the bodies their mass"],
+    );
+    refused(
+        &two(
+            &joint(
+                "PlanarJoint",
+                "ja",
+                "/ground",
+                "a",
+                &coords(&["x", "y", "r"], ""),
+            ),
+            &jb,
+        ),
+        &["PlanarJoint is not supported"],
+    );
+    let reversed = ja.replace("<coordinates>", "<reverse>true</reverse><coordinates>");
+    refused(&two(&reversed, &jb), &["reversed joint", "swap"]);
+    let twice = joint("PinJoint", "jc", "/ground", "b", &coords(&["r"], ""));
+    refused(
+        &osim(&(body("a") + &body("b")), &(ja.clone() + &jb + &twice), ""),
+        &["<PinJoint name=\"jc\">", "closed loop"],
+    );
+}
+
+#[test]
+fn old_and_foreign_documents_are_refused() {
+    refused(
+        &osim(&body("a"), "", "").replace("Version=\"40000\"", "Version=\"30000\""),
+        &["Version 30000", "save it again"],
+    );
+    refused(
+        "<robot name=\"x\"/>",
+        &["<robot name=\"x\">", "not an OpenSim model"],
+    );
+    refused(
+        "<OpenSimDocument Version=\"40000\"><Model",
+        &["not a well-formed XML file"],
+    );
+    refused(
+        &osim(&body("a"), "", ""),
+        &["<Body name=\"a\">", "child of no joint"],
+    );
+}
