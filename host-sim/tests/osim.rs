@@ -4,8 +4,12 @@
 //! `Pendulum.osim` (`tests/osim/pendulum3`) against the URDF directory
 //! `../shared/data/pendulum3`.
 //!
-//! Needs `../shared`: without it each test prints `SKIPPED` and passes, under `CI=true` it
-//! fails.
+//! With the `opensim` Python package (`DYNAMOCAP_OPENSIM_PYTHON`, else `python3`; `.ci/run`
+//! installs it): the joint conventions against OpenSim's own dynamics, and a written `.mot`
+//! read by OpenSim against its model (`tests/osim/opensim_check.py`).
+//!
+//! Needs `../shared` (and those the package): without it each test prints `SKIPPED` and
+//! passes, under `CI=true` it fails.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -26,6 +30,35 @@ fn shared() -> Option<PathBuf> {
     }
     println!("SKIPPED: ../shared/reference/osim not found");
     None
+}
+
+/// The Python interpreter that has the `opensim` package, if any (under `CI=true` it must).
+fn opensim_python() -> Option<String> {
+    let py = std::env::var("DYNAMOCAP_OPENSIM_PYTHON").unwrap_or_else(|_| "python3".into());
+    let found = Command::new(&py)
+        .args(["-c", "import opensim"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if found {
+        return Some(py);
+    }
+    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
+        panic!("{py} has no opensim package (pip install opensim, or set DYNAMOCAP_OPENSIM_PYTHON), required when CI=true");
+    }
+    println!("SKIPPED: no opensim Python package ({py}; set DYNAMOCAP_OPENSIM_PYTHON)");
+    None
+}
+
+/// `tests/osim/opensim_check.py args..` under `py`: its last stdout line as JSON.
+fn opensim_check(py: &str, args: &[&str]) -> Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/osim/opensim_check.py");
+    let o = Command::new(py)
+        .arg(&script)
+        .args(args)
+        .output()
+        .expect("run python");
+    let out = ok(&o);
+    serde_json::from_str(out.lines().last().unwrap_or("")).unwrap_or_else(|e| panic!("{e}: {out}"))
 }
 
 fn run(args: &[&str]) -> Output {
@@ -273,4 +306,239 @@ fn osim_pendulum_runs_like_the_urdf_on_every_trial() {
             assert!(d < 0.01, "trial {k} joint {}: {d} deg", j + 1);
         }
     }
+}
+
+/// A chain of a GimbalJoint, a UniversalJoint (child frame offset), a SliderJoint and a
+/// CustomJoint (an oblique rotation with an intercept, constant rotations and a translation
+/// of slope -1 along an oblique axis), under an oblique gravity.
+const JOINTS_OSIM: &str = r#"<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000">
+<Model name="joints">
+<Ground name="ground"/>
+<gravity>0.3 -9.81 0.2</gravity>
+<BodySet name="bodyset"><objects>
+<Body name="a"><mass>1.3</mass><mass_center>0.1 -0.3 0.05</mass_center><inertia>0.02 0.01 0.025 0.001 -0.002 0.0015</inertia></Body>
+<Body name="b"><mass>0.9</mass><mass_center>-0.05 -0.2 0.1</mass_center><inertia>0.015 0.012 0.02 -0.001 0.001 0.002</inertia></Body>
+<Body name="c"><mass>0.7</mass><mass_center>0.02 -0.1 -0.04</mass_center><inertia>0.01 0.008 0.012 0.0005 0 -0.001</inertia></Body>
+<Body name="d"><mass>0.5</mass><mass_center>0.03 -0.15 0.02</mass_center><inertia>0.006 0.004 0.007 0 0.0004 0</inertia></Body>
+</objects></BodySet>
+<JointSet name="jointset"><objects>
+<GimbalJoint name="ja"><socket_parent_frame>p</socket_parent_frame><socket_child_frame>/bodyset/a</socket_child_frame>
+<coordinates><Coordinate name="ax"/><Coordinate name="ay"/><Coordinate name="az"/></coordinates>
+<frames><PhysicalOffsetFrame name="p"><socket_parent>/ground</socket_parent><translation>0.1 1.0 -0.2</translation><orientation>0.2 0.1 -0.3</orientation></PhysicalOffsetFrame></frames></GimbalJoint>
+<UniversalJoint name="jb"><socket_parent_frame>p</socket_parent_frame><socket_child_frame>c</socket_child_frame>
+<coordinates><Coordinate name="bu"/><Coordinate name="bv"/></coordinates>
+<frames><PhysicalOffsetFrame name="p"><socket_parent>/bodyset/a</socket_parent><translation>0 -0.6 0.05</translation><orientation>-0.1 0.3 0.2</orientation></PhysicalOffsetFrame>
+<PhysicalOffsetFrame name="c"><socket_parent>/bodyset/b</socket_parent><translation>0.02 0.1 0</translation><orientation>0 0.2 0.1</orientation></PhysicalOffsetFrame></frames></UniversalJoint>
+<SliderJoint name="jc"><socket_parent_frame>p</socket_parent_frame><socket_child_frame>/bodyset/c</socket_child_frame>
+<coordinates><Coordinate name="cs"/></coordinates>
+<frames><PhysicalOffsetFrame name="p"><socket_parent>/bodyset/b</socket_parent><translation>0 -0.4 0</translation><orientation>0.4 -0.2 0.6</orientation></PhysicalOffsetFrame></frames></SliderJoint>
+<CustomJoint name="jd"><socket_parent_frame>p</socket_parent_frame><socket_child_frame>/bodyset/d</socket_child_frame>
+<coordinates><Coordinate name="dr"/><Coordinate name="dt"/></coordinates>
+<frames><PhysicalOffsetFrame name="p"><socket_parent>/bodyset/c</socket_parent><translation>0.05 -0.2 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame></frames>
+<SpatialTransform>
+<TransformAxis name="rotation1"><coordinates>dr</coordinates><axis>0.2 0.1 0.97</axis><LinearFunction name="function"><coefficients>1 0.3</coefficients></LinearFunction></TransformAxis>
+<TransformAxis name="rotation2"><coordinates></coordinates><axis>0 1 0</axis><Constant name="function"><value>0.25</value></Constant></TransformAxis>
+<TransformAxis name="rotation3"><coordinates></coordinates><axis>1 0 0</axis><Constant name="function"><value>-0.4</value></Constant></TransformAxis>
+<TransformAxis name="translation1"><coordinates>dt</coordinates><axis>1 0 0.2</axis><LinearFunction name="function"><coefficients>-1 0.05</coefficients></LinearFunction></TransformAxis>
+<TransformAxis name="translation2"><coordinates></coordinates><axis>0 1 0</axis><Constant name="function"><value>0.1</value></Constant></TransformAxis>
+<TransformAxis name="translation3"><coordinates></coordinates><axis>0 0 1</axis><Constant name="function"><value>0</value></Constant></TransformAxis>
+</SpatialTransform></CustomJoint>
+</objects></JointSet>
+</Model>
+</OpenSimDocument>
+"#;
+
+#[test]
+fn osim_joint_conventions_match_opensim() {
+    let Some(py) = opensim_python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("joints.osim"), JOINTS_OSIM).unwrap();
+    std::fs::write(tmp.path().join("model.toml"), "osim = \"joints.osim\"\n").unwrap();
+    // states in the model's CoordinateSet order
+    let names = ["ax", "ay", "az", "bu", "bv", "cs", "dr", "dt"];
+    let state = |k: usize| -> (Vec<f64>, Vec<f64>) {
+        let f = |i: usize, a: f64| (a * (1.0 + i as f64 + 3.0 * k as f64)).sin();
+        (
+            (0..8).map(|i| f(i, 0.7)).collect(),
+            (0..8).map(|i| 2.0 * f(i, 1.3)).collect(),
+        )
+    };
+    let states: Vec<Value> = (0..3)
+        .map(|k| serde_json::json!({"q": state(k).0, "qd": state(k).1, "tau": vec![0.0; 8]}))
+        .collect();
+    let p = tmp.path().join("states.json");
+    std::fs::write(&p, serde_json::json!({ "states": states }).to_string()).unwrap();
+    let want = opensim_check(
+        &py,
+        &["dynamics", s(&tmp.path().join("joints.osim")), s(&p)],
+    );
+    assert_eq!(want["coordinates"], serde_json::json!(names));
+    // the project's order: a CustomJoint's translation before its rotation
+    let ours = ["ax", "ay", "az", "bu", "bv", "cs", "dt", "dr"];
+    let perm: Vec<usize> = ours
+        .iter()
+        .map(|n| names.iter().position(|m| m == n).unwrap())
+        .collect();
+    let permuted: Vec<Value> = (0..3)
+        .map(|k| {
+            let (q, qd) = state(k);
+            let q: Vec<f64> = perm.iter().map(|&i| q[i]).collect();
+            let qd: Vec<f64> = perm.iter().map(|&i| qd[i]).collect();
+            serde_json::json!({"q": q, "qd": qd, "tau": vec![0.0; 8]})
+        })
+        .collect();
+    std::fs::write(&p, serde_json::json!({ "states": permuted }).to_string()).unwrap();
+    let got: Value = serde_json::from_str(&ok(&run(&[
+        "model",
+        "eval",
+        "--model-dir",
+        s(tmp.path()),
+        "--states",
+        s(&p),
+    ])))
+    .unwrap();
+    assert_eq!(got["joint_names"], serde_json::json!(ours));
+    for (g, w) in got["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(want["samples"].as_array().unwrap())
+    {
+        let m = |i: usize, j: usize| w["M"][perm[i]][perm[j]].as_f64().unwrap();
+        let scale = (0..8).map(|i| m(i, i).abs()).fold(1.0, f64::max);
+        for i in 0..8 {
+            for j in 0..8 {
+                let x = g["M"][i][j].as_f64().unwrap();
+                assert!(
+                    (x - m(i, j)).abs() <= 1e-10 * scale,
+                    "M[{i}][{j}] {x} vs OpenSim {}",
+                    m(i, j)
+                );
+            }
+            let (x, y) = (
+                g["bias"][i].as_f64().unwrap(),
+                w["bias"][perm[i]].as_f64().unwrap(),
+            );
+            assert!(
+                (x - y).abs() <= 1e-10 * scale.max(y.abs()),
+                "bias[{i}] {x} vs OpenSim {y}"
+            );
+        }
+    }
+}
+
+/// A cart on a rail (SliderJoint, metres) carrying a pole (PinJoint), an IMU on each.
+const CART_OSIM: &str = r#"<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000">
+<Model name="cart_pole">
+<Ground name="ground"/>
+<gravity>0 -9.81 0</gravity>
+<BodySet name="bodyset"><objects>
+<Body name="cart"><mass>2</mass><mass_center>0 0 0</mass_center><inertia>0.02 0.02 0.02 0 0 0</inertia>
+<components><PhysicalOffsetFrame name="cart_imu"><socket_parent>..</socket_parent><translation>0.05 0.02 0</translation><orientation>0 0 0.2</orientation></PhysicalOffsetFrame></components></Body>
+<Body name="pole"><mass>1</mass><mass_center>0 -0.3 0</mass_center><inertia>0.03 0.002 0.03 0 0 0</inertia>
+<components><PhysicalOffsetFrame name="pole_imu"><socket_parent>..</socket_parent><translation>0.01 -0.4 0.02</translation><orientation>0.1 0 -0.3</orientation></PhysicalOffsetFrame></components></Body>
+</objects></BodySet>
+<JointSet name="jointset"><objects>
+<SliderJoint name="rail"><socket_parent_frame>/ground</socket_parent_frame><socket_child_frame>/bodyset/cart</socket_child_frame>
+<coordinates><Coordinate name="cart_x"><default_value>0</default_value></Coordinate></coordinates></SliderJoint>
+<PinJoint name="hinge"><socket_parent_frame>/bodyset/cart</socket_parent_frame><socket_child_frame>/bodyset/pole</socket_child_frame>
+<coordinates><Coordinate name="pole_angle"><default_value>0</default_value></Coordinate></coordinates></PinJoint>
+</objects></JointSet>
+</Model>
+</OpenSimDocument>
+"#;
+
+/// Runs `model` on `trial` writing `est.csv` and `est.mot` in `tmp`, and asks OpenSim what it
+/// reads from the .mot against `osim`: every coordinate in `moving` has its column and gets
+/// the estimate (SI) to 1e-8, the others (held) none.
+fn mot_in_opensim(
+    py: &str,
+    model: &Path,
+    osim: &Path,
+    trial: &Path,
+    tmp: &Path,
+    moving: &[(&str, &str)],
+) {
+    let (csv, mot) = (tmp.join("est.csv"), tmp.join("est.mot"));
+    ok(&run(&[
+        "run",
+        "--model-dir",
+        s(model),
+        "--trial",
+        s(trial),
+        "--out",
+        s(&csv),
+        "--mot",
+        s(&mot),
+    ]));
+    let v = opensim_check(py, &["mot", s(osim), s(&mot), s(&csv)]);
+    assert!(v["rows"].as_u64().unwrap() > 100, "{v}");
+    for (name, c) in v["coordinates"].as_object().unwrap() {
+        match moving.iter().find(|(n, _)| n == name) {
+            Some((_, motion)) => {
+                assert_eq!(c["in_mot"], true, "{name}: {v}");
+                assert_eq!(c["motion"], *motion, "{name}");
+                let d = c["max_diff"].as_f64().unwrap();
+                println!(
+                    "{}: {name} ({motion}) OpenSim's value vs the estimate: {d:.1e}",
+                    osim.display()
+                );
+                assert!(d < 1e-8, "{name}: {d}");
+            }
+            None => assert_eq!(c["in_mot"], false, "{name} is held, not in the .mot"),
+        }
+    }
+}
+
+#[test]
+fn osim_mot_loads_in_opensim_and_moves_the_coordinates() {
+    let Some(py) = opensim_python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let cart = tmp.path().join("cart");
+    std::fs::create_dir(&cart).unwrap();
+    std::fs::write(cart.join("cart.osim"), CART_OSIM).unwrap();
+    let toml = "osim = \"cart.osim\"\n[[imu]]\nname = \"imu_cart\"\nframe = \"cart_imu\"\n\
+                [[imu]]\nname = \"imu_pole\"\nframe = \"pole_imu\"\n";
+    std::fs::write(cart.join("model.toml"), toml).unwrap();
+    let trial = tmp.path().join("trial.csv");
+    ok(&run(&[
+        "simulate",
+        "--model-dir",
+        s(&cart),
+        "--duration",
+        "3",
+        "--out",
+        s(&trial),
+    ]));
+    let moving = [("cart_x", "translational"), ("pole_angle", "rotational")];
+    mot_in_opensim(
+        &py,
+        &cart,
+        &cart.join("cart.osim"),
+        &trial,
+        tmp.path(),
+        &moving,
+    );
+    // the authors' pendulum: q1..q3 move, the six locked FreeJoint coordinates are not written
+    let Some(sh) = shared() else { return };
+    let pendulum = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/osim/pendulum3");
+    let t = tmp.path().join("pendulum.csv");
+    ok(&run(&[
+        "simulate",
+        "--model-dir",
+        s(&pendulum),
+        "--duration",
+        "3",
+        "--out",
+        s(&t),
+    ]));
+    let osim = sh.join("reference/osim/tcma_pendulum3/Pendulum.osim");
+    let moving = [
+        ("q1", "rotational"),
+        ("q2", "rotational"),
+        ("q3", "rotational"),
+    ];
+    mot_in_opensim(&py, &pendulum, &osim, &t, tmp.path(), &moving);
 }

@@ -68,6 +68,7 @@ pub fn demo(a: &DemoArgs, stderr: &mut Stderr) -> Result {
         &run.table,
         &run.trial,
         [None, None, Some(&plot_p)],
+        &[],
     )?;
     run.staged.commit()?;
     print!("{}", rmsd_table_text(&run.rmsd));

@@ -173,15 +173,17 @@ pub fn speed_text(out: &RunOutput, precision: Precision) -> String {
     )
 }
 
-/// Stages the estimates (`out`, `mot`, see [`write_estimates`]) and the plot of `table`
+/// Stages the estimates (`out`, `mot` with the joints' `translational` flags, see
+/// [`write_estimates`]) and the plot of `table`
 /// against `trial`'s ground truth (`plot`, a checked file name) in `staged`.
 pub fn write_outputs(
     staged: &mut Staged,
     table: &EstimatesTable,
     trial: &Trial,
     [out, mot, plot]: [Option<&Path>; 3],
+    translational: &[bool],
 ) -> Result {
-    write_estimates(staged, table, out, mot)?;
+    write_estimates(staged, table, out, mot.map(|p| (p, translational)))?;
     if let Some(p) = plot {
         let tmp = staged.stage(p)?;
         let truth = crate::plot::Truth::from_trial(trial);
@@ -225,7 +227,8 @@ pub fn run(a: &RunArgs, stderr: &mut Stderr) -> Result {
     let r = dynamocap_host::workflow::run::run(&inputs, &opts, a.smooth, stderr)?;
     let (model, trial, out) = (&inputs.model, &inputs.trial, &r.out);
     let files = [a.out.as_deref(), a.mot.as_deref(), a.plot.as_deref()];
-    write_outputs(&mut staged, &r.table, trial, files)?;
+    let translational = dynamocap_host::workflow::run::translational_joints(model);
+    write_outputs(&mut staged, &r.table, trial, files, &translational)?;
     staged.commit()?;
     let (set, nan_cells) = (&r.rmsd, r.nan_cells);
     match a.format {

@@ -15,13 +15,13 @@
 //!
 //! What we write:
 //! - joint angles: `.mot`, name line `Coordinates` (as OpenSim's inverse kinematics writes),
-//!   `inDegrees=yes`, columns named by the joints, values in degrees
-//!   ([`OpenSimTable::joint_angles`], [`write_mot_angles`]);
+//!   `inDegrees=yes`, columns named by the joints (an `.osim` model's coordinate names),
+//!   rotational coordinates in degrees and translational ones in metres, as OpenSim reads
+//!   them ([`OpenSimTable::joint_angles`], [`write_mot_angles`]);
 //! - joint torques: `.sto`, name line `Inverse Dynamics Generalized Forces`, `inDegrees=no`,
 //!   columns `<joint>_moment` in N m, which is how OpenSim's inverse dynamics tool names the
-//!   generalized force of a rotational coordinate (a translational one would be `<coord>_force`;
-//!   all joints of our models are revolute) ([`OpenSimTable::joint_moments`],
-//!   [`write_sto_moments`]).
+//!   generalized force of a rotational coordinate, and `<joint>_force` in N for a
+//!   translational one ([`OpenSimTable::joint_moments`], [`write_sto_moments`]).
 //!
 //! Values are written with 10 significant digits (`%.10g` style). The reader accepts
 //! `version=1` and `version=3` headers (OpenSense's `DataRate=`, `DataType=`,
@@ -43,6 +43,8 @@ pub const MOT_NAME: &str = "Coordinates";
 pub const STO_MOMENTS_NAME: &str = "Inverse Dynamics Generalized Forces";
 /// Suffix of a rotational coordinate's generalized force column in OpenSim's ID output.
 pub const MOMENT_SUFFIX: &str = "_moment";
+/// Suffix of a translational coordinate's generalized force column in OpenSim's ID output.
+pub const FORCE_SUFFIX: &str = "_force";
 
 /// An OpenSim storage table: header, a time (first) column and data columns.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -67,9 +69,10 @@ pub struct OpenSimTable {
 }
 
 impl OpenSimTable {
-    /// Joint angles of `table` as a `.mot` table: degrees, `inDegrees=yes`, one column per joint
-    /// named after it.
-    pub fn joint_angles(table: &EstimatesTable) -> Self {
+    /// Joint angles of `table` as a `.mot` table: `inDegrees=yes`, one column per joint named
+    /// after it, in degrees, or in metres where `translational[joint]` (a prismatic joint;
+    /// joints past its end are rotational).
+    pub fn joint_angles(table: &EstimatesTable, translational: &[bool]) -> Self {
         OpenSimTable {
             name: Some(MOT_NAME.into()),
             version: Some(1),
@@ -81,14 +84,18 @@ impl OpenSimTable {
             columns: table
                 .q
                 .iter()
-                .map(|c| c.iter().map(|v| v.to_degrees()).collect())
+                .enumerate()
+                .map(|(j, c)| match translational.get(j) {
+                    Some(true) => c.clone(),
+                    _ => c.iter().map(|v| v.to_degrees()).collect(),
+                })
                 .collect(),
         }
     }
 
-    /// Joint torques of `table` as a `.sto` table: N m, `inDegrees=no`, columns
-    /// `<joint>_moment`.
-    pub fn joint_moments(table: &EstimatesTable) -> Self {
+    /// Joint torques of `table` as a `.sto` table: `inDegrees=no`, columns `<joint>_moment`
+    /// (N m), or `<joint>_force` (N) where `translational[joint]`.
+    pub fn joint_moments(table: &EstimatesTable, translational: &[bool]) -> Self {
         OpenSimTable {
             name: Some(STO_MOMENTS_NAME.into()),
             version: Some(1),
@@ -99,7 +106,11 @@ impl OpenSimTable {
             labels: table
                 .joint_names
                 .iter()
-                .map(|j| format!("{j}{MOMENT_SUFFIX}"))
+                .enumerate()
+                .map(|(k, j)| match translational.get(k) {
+                    Some(true) => format!("{j}{FORCE_SUFFIX}"),
+                    _ => format!("{j}{MOMENT_SUFFIX}"),
+                })
                 .collect(),
             columns: table.tau.clone(),
         }
@@ -400,15 +411,28 @@ fn trim_zeros(s: &str) -> &str {
     }
 }
 
-/// Writes the joint angles of `table` to a `.mot` file (degrees, `inDegrees=yes`).
-pub fn write_mot_angles(path: impl AsRef<Path>, table: &EstimatesTable) -> Result<(), TrialError> {
-    write_validated(path.as_ref(), table, OpenSimTable::joint_angles)
+/// Writes the joint angles of `table` to a `.mot` file (degrees, metres where
+/// `translational`, `inDegrees=yes`).
+pub fn write_mot_angles(
+    path: impl AsRef<Path>,
+    table: &EstimatesTable,
+    translational: &[bool],
+) -> Result<(), TrialError> {
+    write_validated(path.as_ref(), table, |t| {
+        OpenSimTable::joint_angles(t, translational)
+    })
 }
 
-/// Writes the joint torques of `table` to a `.sto` file (`<joint>_moment` columns, N m,
-/// `inDegrees=no`).
-pub fn write_sto_moments(path: impl AsRef<Path>, table: &EstimatesTable) -> Result<(), TrialError> {
-    write_validated(path.as_ref(), table, OpenSimTable::joint_moments)
+/// Writes the joint torques of `table` to a `.sto` file (`<joint>_moment` columns, N m, or
+/// `<joint>_force`, N, where `translational`; `inDegrees=no`).
+pub fn write_sto_moments(
+    path: impl AsRef<Path>,
+    table: &EstimatesTable,
+    translational: &[bool],
+) -> Result<(), TrialError> {
+    write_validated(path.as_ref(), table, |t| {
+        OpenSimTable::joint_moments(t, translational)
+    })
 }
 
 /// Writes `storage(table)` to `path` once `table` is valid (an invalid one is an error
@@ -416,7 +440,7 @@ pub fn write_sto_moments(path: impl AsRef<Path>, table: &EstimatesTable) -> Resu
 fn write_validated(
     path: &Path,
     table: &EstimatesTable,
-    storage: fn(&EstimatesTable) -> OpenSimTable,
+    storage: impl Fn(&EstimatesTable) -> OpenSimTable,
 ) -> Result<(), TrialError> {
     table.validate().map_err(|e| TrialError {
         path: path.to_path_buf(),
@@ -466,8 +490,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mot = dir.path().join("angles.mot");
         let sto = dir.path().join("moments.sto");
-        write_mot_angles(&mot, &tab).unwrap();
-        write_sto_moments(&sto, &tab).unwrap();
+        write_mot_angles(&mot, &tab, &[]).unwrap();
+        write_sto_moments(&sto, &tab, &[]).unwrap();
 
         let text = std::fs::read_to_string(&mot).unwrap();
         let head: Vec<&str> = text.lines().take(7).collect();
@@ -610,14 +634,14 @@ mod tests {
 
     #[test]
     fn write_errors() {
-        let mut t = OpenSimTable::joint_angles(&sample_table(3));
+        let mut t = OpenSimTable::joint_angles(&sample_table(3), &[]);
         t.columns[0].pop();
         let dir = tempfile::tempdir().unwrap();
         assert_eq!(
             t.write(dir.path().join("x.mot")).unwrap_err().kind,
             ErrorKind::InvalidTable
         );
-        let mut t = OpenSimTable::joint_angles(&sample_table(3));
+        let mut t = OpenSimTable::joint_angles(&sample_table(3), &[]);
         t.labels[0] = "has space".into();
         assert_eq!(
             t.write(dir.path().join("x.mot")).unwrap_err().kind,

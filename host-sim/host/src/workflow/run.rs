@@ -133,23 +133,33 @@ pub fn run(
 }
 
 /// Stages the estimates CSV (`out`) and the OpenSim angles (`mot`, with the torques next to
-/// it as `.sto`) of `table` in `staged` (committed by the caller).
+/// it as `.sto`; the flags say which joints are translational, see
+/// [`translational_joints`]) of `table` in `staged` (committed by the caller).
 pub fn write_estimates(
     staged: &mut Staged,
     table: &EstimatesTable,
     out: Option<&Path>,
-    mot: Option<&Path>,
+    mot: Option<(&Path, &[bool])>,
 ) -> Result {
     if let Some(p) = out {
         staged.write_file(p, |tmp| table.write_csv(tmp).map_err(|e| e.message))?;
     }
-    if let Some(p) = mot {
+    if let Some((p, tr)) = mot {
         staged.write_file(p, |tmp| {
-            crate::io::opensim::write_mot_angles(tmp, table).map_err(|e| e.message)
+            crate::io::opensim::write_mot_angles(tmp, table, tr).map_err(|e| e.message)
         })?;
         staged.write_file(&p.with_extension("sto"), |tmp| {
-            crate::io::opensim::write_sto_moments(tmp, table).map_err(|e| e.message)
+            crate::io::opensim::write_sto_moments(tmp, table, tr).map_err(|e| e.message)
         })?;
     }
     Ok(())
+}
+
+/// Per joint of `model`, whether it is translational (prismatic: metres in a `.mot`).
+pub fn translational_joints(model: &LoadedModel) -> Vec<bool> {
+    model
+        .joints
+        .iter()
+        .map(|j| j.kind == dynamocap_estimator::JointKind::Prismatic)
+        .collect()
 }
