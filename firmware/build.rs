@@ -313,11 +313,14 @@ fn replay(out: &Path, root: &Path) {
     let model_dir = var("DYNAMOCAP_REPLAY_MODEL_DIR")
         .map(|p| resolve(root, &p))
         .unwrap_or_else(|| root.join("models/arm6"));
-    for f in ["model.toml", "model.urdf"] {
-        println!("cargo:rerun-if-changed={}", model_dir.join(f).display());
-    }
+    println!(
+        "cargo:rerun-if-changed={}",
+        model_dir.join("model.toml").display()
+    );
     let model = load_model_dir(&model_dir, LoadOptions::default())
         .unwrap_or_else(|e| panic!("DYNAMOCAP_REPLAY_MODEL_DIR={}: {e}", model_dir.display()));
+    // the URDF, or the .osim model.toml names (anywhere)
+    println!("cargo:rerun-if-changed={}", model.urdf_path.display());
     let n = model.dof();
     let nimu = model.imus.len();
     assert!(

@@ -83,12 +83,17 @@ pub fn generate_file(
 }
 
 /// [`generate_file`] for a build script: first the `cargo:rerun-if-changed` lines of the
-/// model's `model.urdf` and `model.toml`, then the file, and a failure as a panic naming the
-/// directory (a build script reports errors no other way). Returns the type name.
+/// model's `model.toml` and the URDF or `.osim` it names, then the file, and a failure as a
+/// panic naming the directory (a build script reports errors no other way). Returns the
+/// type name.
 pub fn generate_for_build_script(model_dir: &Path, out: &Path, type_name: Option<&str>) -> String {
-    for file in ["model.urdf", "model.toml"] {
-        println!("cargo:rerun-if-changed={}", model_dir.join(file).display());
-    }
+    println!(
+        "cargo:rerun-if-changed={}",
+        model_dir.join("model.toml").display()
+    );
+    let model_file = load_model_dir(model_dir, LoadOptions::default())
+        .map_or_else(|_| model_dir.join("model.urdf"), |m| m.urdf_path);
+    println!("cargo:rerun-if-changed={}", model_file.display());
     generate_file(model_dir, out, type_name)
         .unwrap_or_else(|e| panic!("generating {}: {e}", model_dir.display()))
 }

@@ -5,7 +5,7 @@
 use super::hash::sha256_hex;
 use super::kernels::{kernels, Kernels};
 use super::names::module_name_for;
-use crate::model::{LoadedModel, SensorInfo};
+use crate::model::{LoadedModel, ModelFormat, SensorInfo};
 use dynamocap_estimator::BodyRef;
 use std::fmt::Write as _;
 
@@ -116,8 +116,12 @@ pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
     );
     let _ = writeln!(
         s,
-        "// Model: {:?} (URDF robot name), type {type_name}",
-        model.name
+        "// Model: {:?} ({}), type {type_name}",
+        model.name,
+        match model.format {
+            ModelFormat::Urdf => "URDF robot name",
+            ModelFormat::Osim => ".osim model name",
+        }
     );
     let _ = writeln!(s, "// Inputs (sha256):");
     for (f, h) in &files {
