@@ -181,18 +181,21 @@ fn edited_double_pendulum(sh: &Path, tmp: &Path, edit: impl Fn(&str) -> String) 
     tmp.to_path_buf()
 }
 
+/// A malformed case: what it is, the edit of the double pendulum's .osim, what the message says.
+type Case = (&'static str, fn(&str) -> String, &'static [&'static str]);
+
 #[test]
 fn osim_malformed_files_exit_2_naming_the_element() {
     let Some(sh) = shared() else { return };
-    let cases: [(&str, Box<dyn Fn(&str) -> String>, &[&str]); 4] = [
+    let cases: [Case; 4] = [
         (
             "not XML",
-            Box::new(|t: &str| t[..t.len() / 2].to_string()),
+            (|t: &str| t[..t.len() / 2].to_string()),
             &["not a well-formed XML file", "line"],
         ),
         (
             "a body missing",
-            Box::new(|t: &str| {
+            (|t: &str| {
                 t.replace(
                     "<socket_parent>/bodyset/rod2</socket_parent>",
                     "<socket_parent>/bodyset/rod3</socket_parent>",
@@ -206,7 +209,7 @@ fn osim_malformed_files_exit_2_naming_the_element() {
         ),
         (
             "a joint whose parent does not exist",
-            Box::new(|t: &str| {
+            (|t: &str| {
                 t.replace(
                     "<socket_parent_frame>/bodyset/rod1</socket_parent_frame>",
                     "<socket_parent_frame>/bodyset/nothing</socket_parent_frame>",
@@ -219,7 +222,7 @@ fn osim_malformed_files_exit_2_naming_the_element() {
         ),
         (
             "a cycle",
-            Box::new(|t: &str| {
+            (|t: &str| {
                 t.replacen(
                     "<socket_parent>/ground</socket_parent>",
                     "<socket_parent>/bodyset/rod2</socket_parent>",

@@ -327,7 +327,7 @@ impl Walk<'_, '_, '_> {
             return Ok(Some(a.scale(1.0 / n)));
         }
         match m.drive {
-            Drive::Constant(v) if v == 0.0 => Ok(None),
+            Drive::Constant(0.0) => Ok(None),
             _ => Err(self.d.fail(m.node, "has a zero axis")),
         }
     }

@@ -485,6 +485,23 @@ mod tests {
     }
 
     #[test]
+    fn translational_coordinates_are_metres_and_forces() {
+        let tab = sample_table(4);
+        let n = tab.joint_names.len();
+        let mut tr = vec![false; n];
+        tr[0] = true;
+        let a = OpenSimTable::joint_angles(&tab, &tr);
+        assert_eq!(a.columns[0], tab.q[0]);
+        assert_eq!(a.columns[1][2], tab.q[1][2].to_degrees());
+        let m = OpenSimTable::joint_moments(&tab, &tr);
+        assert_eq!(m.labels[0], format!("{}{FORCE_SUFFIX}", tab.joint_names[0]));
+        assert_eq!(
+            m.labels[1],
+            format!("{}{MOMENT_SUFFIX}", tab.joint_names[1])
+        );
+    }
+
+    #[test]
     fn mot_and_sto_round_trip() {
         let tab = sample_table(40);
         let dir = tempfile::tempdir().unwrap();
@@ -650,7 +667,7 @@ mod tests {
         let mut tab = sample_table(3);
         tab.q.pop();
         assert_eq!(
-            write_mot_angles(dir.path().join("y.mot"), &tab)
+            write_mot_angles(dir.path().join("y.mot"), &tab, &[])
                 .unwrap_err()
                 .kind,
             ErrorKind::InvalidTable
