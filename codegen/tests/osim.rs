@@ -110,6 +110,16 @@ fn custom(
     joint("CustomJoint", name, parent, child, &inner)
 }
 
+/// A joint of type `ty` (three coordinates x, y, z) from ground to body a.
+fn xyz_joint(ty: &str) -> String {
+    joint(ty, "ja", "/ground", "a", &coords(&["x", "y", "z"], ""))
+}
+
+/// A PinJoint (coordinate q, with `flags`) from body a to body b.
+fn pin_b(flags: &str) -> String {
+    joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], flags))
+}
+
 /// The IMUs on both bodies' frames.
 const IMUS: &str =
     "[[imu]]\nname = \"a\"\nframe = \"a_imu\"\n[[imu]]\nname = \"b\"\nframe = \"b_imu\"\n";
@@ -141,80 +151,41 @@ fn none(a: &'static str) -> (&'static str, &'static str, String) {
     ("", a, constant(0.0))
 }
 
+/// A standard joint (type, name, parent, child) and the axes of its CustomJoint equivalent
+/// (rotation1..3, translation1..3: the coordinate that moves it with slope 1, or `""`).
+type Equivalent = (
+    &'static str,
+    &'static str,
+    &'static str,
+    &'static str,
+    [(&'static str, &'static str); 6],
+);
+
+/// Gimbal and Universal, Pin and Slider, each on ground and on body a.
+#[rustfmt::skip]
+const EQUIVALENT: [Equivalent; 4] = [
+    ("GimbalJoint", "ja", "/ground", "a", [("x", X), ("y", Y), ("z", Z), ("", X), ("", Y), ("", Z)]),
+    ("UniversalJoint", "jb", "/bodyset/a", "b", [("u", X), ("v", Y), ("", Z), ("", X), ("", Y), ("", Z)]),
+    ("PinJoint", "ja", "/ground", "a", [("p", Z), ("", Y), ("", X), ("", X), ("", Y), ("", Z)]),
+    ("SliderJoint", "jb", "/bodyset/a", "b", [("", X), ("", Y), ("", Z), ("s", X), ("", Y), ("", Z)]),
+];
+
+/// [`EQUIVALENT`]`[k]` as the standard joint and as its CustomJoint.
+fn equivalent(k: usize) -> (String, String) {
+    let (ty, name, parent, child, axes) = EQUIVALENT[k];
+    let names: Vec<&str> = axes.iter().map(|a| a.0).filter(|c| !c.is_empty()).collect();
+    let functions = axes.map(|(c, a)| match c {
+        "" => none(a),
+        c => (c, a, linear(1.0, 0.0)),
+    });
+    let standard = joint(ty, name, parent, child, &coords(&names, ""));
+    (standard, custom(name, parent, child, &names, functions))
+}
+
 #[test]
 fn standard_joints_equal_their_custom_joint() {
-    let gimbal = joint(
-        "GimbalJoint",
-        "ja",
-        "/ground",
-        "a",
-        &coords(&["x", "y", "z"], ""),
-    );
-    let gimbal_c = custom(
-        "ja",
-        "/ground",
-        "a",
-        &["x", "y", "z"],
-        [
-            ("x", X, linear(1.0, 0.0)),
-            ("y", Y, linear(1.0, 0.0)),
-            ("z", Z, linear(1.0, 0.0)),
-            none(X),
-            none(Y),
-            none(Z),
-        ],
-    );
-    let universal = joint(
-        "UniversalJoint",
-        "jb",
-        "/bodyset/a",
-        "b",
-        &coords(&["u", "v"], ""),
-    );
-    let universal_c = custom(
-        "jb",
-        "/bodyset/a",
-        "b",
-        &["u", "v"],
-        [
-            ("u", X, linear(1.0, 0.0)),
-            ("v", Y, linear(1.0, 0.0)),
-            none(Z),
-            none(X),
-            none(Y),
-            none(Z),
-        ],
-    );
-    let slider = joint("SliderJoint", "jb", "/bodyset/a", "b", &coords(&["s"], ""));
-    let slider_c = custom(
-        "jb",
-        "/bodyset/a",
-        "b",
-        &["s"],
-        [
-            none(X),
-            none(Y),
-            none(Z),
-            ("s", X, linear(1.0, 0.0)),
-            none(Y),
-            none(Z),
-        ],
-    );
-    let pin = joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], ""));
-    let pin_c = custom(
-        "ja",
-        "/ground",
-        "a",
-        &["p"],
-        [
-            ("p", Z, linear(1.0, 0.0)),
-            none(Y),
-            none(X),
-            none(X),
-            none(Y),
-            none(Z),
-        ],
-    );
+    let [(gimbal, gimbal_c), (universal, universal_c), (pin, pin_c), (slider, slider_c)] =
+        [0, 1, 2, 3].map(equivalent);
     for (ja, jb, ja_c, jb_c) in [
         (&gimbal, &universal, &gimbal_c, &universal_c),
         (&pin, &slider, &pin_c, &slider_c),
@@ -275,21 +246,12 @@ fn slope_minus_one_and_intercepts_are_fixed_rotations_and_flipped_axes() {
 #[test]
 fn held_coordinates_merge_like_locked_joints() {
     let ja = joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], ""));
-    let locked = joint(
-        "PinJoint",
-        "jb",
-        "/bodyset/a",
-        "b",
-        &coords(&["q"], "<locked>true</locked>"),
+    let locked = pin_b("<locked>true</locked>");
+    let prescribed = pin_b(
+        "<prescribed>true</prescribed><prescribed_function><Constant><value>0.2</value>\
+         </Constant></prescribed_function>",
     );
-    let prescribed = joint(
-        "PinJoint",
-        "jb",
-        "/bodyset/a",
-        "b",
-        &coords(&["q"], "<prescribed>true</prescribed><prescribed_function><Constant><value>0.2</value></Constant></prescribed_function>"),
-    );
-    let free = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let free = pin_b("");
     let a = load_ok(&toml(IMUS), &two(&ja, &locked));
     let b = load_ok(&toml(IMUS), &two(&ja, &prescribed));
     let c = load_ok(
@@ -333,7 +295,7 @@ fn locked_free_joint_is_a_fixed_base_and_an_unlocked_one_is_refused() {
             "<locked>true</locked>",
         ),
     );
-    let b = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let b = pin_b("");
     let m = load_ok(&toml(IMUS), &two(&locked, &b));
     assert_eq!(m.joint_names(), ["q"]);
     assert_eq!(m.root_merged_links, ["a"]);
@@ -353,21 +315,9 @@ fn locked_free_joint_is_a_fixed_base_and_an_unlocked_one_is_refused() {
 
 #[test]
 fn ball_joint_is_euler_angles_with_a_warning() {
-    let ball = joint(
-        "BallJoint",
-        "ja",
-        "/ground",
-        "a",
-        &coords(&["x", "y", "z"], ""),
-    );
-    let gimbal = joint(
-        "GimbalJoint",
-        "ja",
-        "/ground",
-        "a",
-        &coords(&["x", "y", "z"], ""),
-    );
-    let b = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let ball = xyz_joint("BallJoint");
+    let gimbal = xyz_joint("GimbalJoint");
+    let b = pin_b("");
     let m = load_ok(&toml(IMUS), &two(&ball, &b));
     same_dynamics(&m, &load_ok(&toml(IMUS), &two(&gimbal, &b)));
     assert!(
@@ -386,7 +336,7 @@ fn ball_joint_is_euler_angles_with_a_warning() {
 #[test]
 fn imus_on_frames_and_bodies_and_markers_from_the_marker_set() {
     let ja = joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], ""));
-    let jb = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let jb = pin_b("");
     let markers = "<MarkerSet name=\"markerset\"><objects><Marker name=\"M1\">\
         <socket_parent_frame>/bodyset/b</socket_parent_frame><location>0.01 0.02 0.03</location>\
         </Marker></objects></MarkerSet>\n";
@@ -456,24 +406,23 @@ fn refused(text: &str, parts: &[&str]) {
 
 #[test]
 fn refused_features_name_the_element_and_what_to_do() {
-    let jb = joint("PinJoint", "jb", "/bodyset/a", "b", &coords(&["q"], ""));
+    let jb = pin_b("");
     let spline = "<SimmSpline name=\"function\"><x>0 1</x><y>0 1</y></SimmSpline>".to_string();
-    let with_a = |ja: String| two(&ja, &jb);
-    refused(
-        &with_a(custom(
+    // a CustomJoint of coordinate p on ground: rotation1, rotation2 and translation1 as given
+    type Axis = (&'static str, &'static str, String);
+    let custom_a = |r1: Axis, r2: Axis, t1: Axis| {
+        let ja = custom(
             "ja",
             "/ground",
             "a",
             &["p"],
-            [
-                ("p", Z, linear(1.0, 0.0)),
-                none(Y),
-                none(X),
-                ("p2", X, spline.clone()),
-                none(Y),
-                none(Z),
-            ],
-        )),
+            [r1, r2, none(X), t1, none(Y), none(Z)],
+        );
+        two(&ja, &jb)
+    };
+    let one = || linear(1.0, 0.0);
+    refused(
+        &custom_a(("p", Z, one()), none(Y), ("p2", X, spline.clone())),
         &[
             "<SimmSpline name=\"function\"> of /jointset/ja/translation1",
             "SimmSpline transform function is not supported",
@@ -481,20 +430,7 @@ fn refused_features_name_the_element_and_what_to_do() {
         ],
     );
     refused(
-        &with_a(custom(
-            "ja",
-            "/ground",
-            "a",
-            &["p"],
-            [
-                ("p", Z, linear(0.5, 0.0)),
-                none(Y),
-                none(X),
-                none(X),
-                none(Y),
-                none(Z),
-            ],
-        )),
+        &custom_a(("p", Z, linear(0.5, 0.0)), none(Y), none(X)),
         &[
             "<TransformAxis name=\"rotation1\"> of /jointset/ja",
             "slope 0.5",
@@ -502,37 +438,11 @@ fn refused_features_name_the_element_and_what_to_do() {
         ],
     );
     refused(
-        &with_a(custom(
-            "ja",
-            "/ground",
-            "a",
-            &["p"],
-            [
-                ("p", Z, linear(1.0, 0.0)),
-                ("p", Y, linear(1.0, 0.0)),
-                none(X),
-                none(X),
-                none(Y),
-                none(Z),
-            ],
-        )),
+        &custom_a(("p", Z, one()), ("p", Y, one()), none(X)),
         &["rotation2", "drives a second axis"],
     );
     refused(
-        &with_a(custom(
-            "ja",
-            "/ground",
-            "a",
-            &["p"],
-            [
-                ("p q", Z, linear(1.0, 0.0)),
-                none(Y),
-                none(X),
-                none(X),
-                none(Y),
-                none(Z),
-            ],
-        )),
+        &custom_a(("p q", Z, one()), none(Y), none(X)),
         &["rotation1", "function of 2 coordinates"],
     );
     let ja = joint("PinJoint", "ja", "/ground", "a", &coords(&["p"], ""));
@@ -572,16 +482,7 @@ fn refused_features_name_the_element_and_what_to_do() {
         &["<BodySet", "massless", "give the bodies their mass"],
     );
     refused(
-        &two(
-            &joint(
-                "PlanarJoint",
-                "ja",
-                "/ground",
-                "a",
-                &coords(&["x", "y", "r"], ""),
-            ),
-            &jb,
-        ),
+        &two(&xyz_joint("PlanarJoint"), &jb),
         &["PlanarJoint is not supported"],
     );
     let reversed = ja.replace("<coordinates>", "<reverse>true</reverse><coordinates>");

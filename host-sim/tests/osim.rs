@@ -256,7 +256,7 @@ fn rms_deg(a: &[f64], b: &[f64]) -> f64 {
 fn osim_pendulum_runs_like_the_urdf_on_every_trial() {
     let Some(sh) = shared() else { return };
     let urdf_dir = sh.join("data/pendulum3");
-    let osim_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/osim/pendulum3");
+    let osim_dir = test_model("pendulum3");
     let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/pendulum3.toml");
     let tmp = tempfile::tempdir().unwrap();
     for k in [1, 3, 5] {
@@ -311,53 +311,18 @@ fn osim_pendulum_runs_like_the_urdf_on_every_trial() {
     }
 }
 
-/// A chain of a GimbalJoint, a UniversalJoint (child frame offset), a SliderJoint and a
-/// CustomJoint (an oblique rotation with an intercept, constant rotations and a translation
-/// of slope -1 along an oblique axis), under an oblique gravity.
-const JOINTS_OSIM: &str = r#"<?xml version="1.0" encoding="UTF-8" ?>
-<OpenSimDocument Version="40000">
-<Model name="joints">
-<Ground name="ground"/>
-<gravity>0.3 -9.81 0.2</gravity>
-<BodySet name="bodyset"><objects>
-<Body name="a"><mass>1.3</mass><mass_center>0.1 -0.3 0.05</mass_center><inertia>0.02 0.01 0.025 0.001 -0.002 0.0015</inertia></Body>
-<Body name="b"><mass>0.9</mass><mass_center>-0.05 -0.2 0.1</mass_center><inertia>0.015 0.012 0.02 -0.001 0.001 0.002</inertia></Body>
-<Body name="c"><mass>0.7</mass><mass_center>0.02 -0.1 -0.04</mass_center><inertia>0.01 0.008 0.012 0.0005 0 -0.001</inertia></Body>
-<Body name="d"><mass>0.5</mass><mass_center>0.03 -0.15 0.02</mass_center><inertia>0.006 0.004 0.007 0 0.0004 0</inertia></Body>
-</objects></BodySet>
-<JointSet name="jointset"><objects>
-<GimbalJoint name="ja"><socket_parent_frame>p</socket_parent_frame><socket_child_frame>/bodyset/a</socket_child_frame>
-<coordinates><Coordinate name="ax"/><Coordinate name="ay"/><Coordinate name="az"/></coordinates>
-<frames><PhysicalOffsetFrame name="p"><socket_parent>/ground</socket_parent><translation>0.1 1.0 -0.2</translation><orientation>0.2 0.1 -0.3</orientation></PhysicalOffsetFrame></frames></GimbalJoint>
-<UniversalJoint name="jb"><socket_parent_frame>p</socket_parent_frame><socket_child_frame>c</socket_child_frame>
-<coordinates><Coordinate name="bu"/><Coordinate name="bv"/></coordinates>
-<frames><PhysicalOffsetFrame name="p"><socket_parent>/bodyset/a</socket_parent><translation>0 -0.6 0.05</translation><orientation>-0.1 0.3 0.2</orientation></PhysicalOffsetFrame>
-<PhysicalOffsetFrame name="c"><socket_parent>/bodyset/b</socket_parent><translation>0.02 0.1 0</translation><orientation>0 0.2 0.1</orientation></PhysicalOffsetFrame></frames></UniversalJoint>
-<SliderJoint name="jc"><socket_parent_frame>p</socket_parent_frame><socket_child_frame>/bodyset/c</socket_child_frame>
-<coordinates><Coordinate name="cs"/></coordinates>
-<frames><PhysicalOffsetFrame name="p"><socket_parent>/bodyset/b</socket_parent><translation>0 -0.4 0</translation><orientation>0.4 -0.2 0.6</orientation></PhysicalOffsetFrame></frames></SliderJoint>
-<CustomJoint name="jd"><socket_parent_frame>p</socket_parent_frame><socket_child_frame>/bodyset/d</socket_child_frame>
-<coordinates><Coordinate name="dr"/><Coordinate name="dt"/></coordinates>
-<frames><PhysicalOffsetFrame name="p"><socket_parent>/bodyset/c</socket_parent><translation>0.05 -0.2 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame></frames>
-<SpatialTransform>
-<TransformAxis name="rotation1"><coordinates>dr</coordinates><axis>0.2 0.1 0.97</axis><LinearFunction name="function"><coefficients>1 0.3</coefficients></LinearFunction></TransformAxis>
-<TransformAxis name="rotation2"><coordinates></coordinates><axis>0 1 0</axis><Constant name="function"><value>0.25</value></Constant></TransformAxis>
-<TransformAxis name="rotation3"><coordinates></coordinates><axis>1 0 0</axis><Constant name="function"><value>-0.4</value></Constant></TransformAxis>
-<TransformAxis name="translation1"><coordinates>dt</coordinates><axis>1 0 0.2</axis><LinearFunction name="function"><coefficients>-1 0.05</coefficients></LinearFunction></TransformAxis>
-<TransformAxis name="translation2"><coordinates></coordinates><axis>0 1 0</axis><Constant name="function"><value>0.1</value></Constant></TransformAxis>
-<TransformAxis name="translation3"><coordinates></coordinates><axis>0 0 1</axis><Constant name="function"><value>0</value></Constant></TransformAxis>
-</SpatialTransform></CustomJoint>
-</objects></JointSet>
-</Model>
-</OpenSimDocument>
-"#;
+/// A repository model directory of `tests/osim`.
+fn test_model(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/osim")
+        .join(name)
+}
 
 #[test]
 fn osim_joint_conventions_match_opensim() {
     let Some(py) = opensim_python() else { return };
     let tmp = tempfile::tempdir().unwrap();
-    std::fs::write(tmp.path().join("joints.osim"), JOINTS_OSIM).unwrap();
-    std::fs::write(tmp.path().join("model.toml"), "osim = \"joints.osim\"\n").unwrap();
+    let dir = test_model("joints");
     // states in the model's CoordinateSet order
     let names = ["ax", "ay", "az", "bu", "bv", "cs", "dr", "dt"];
     let state = |k: usize| -> (Vec<f64>, Vec<f64>) {
@@ -372,10 +337,7 @@ fn osim_joint_conventions_match_opensim() {
         .collect();
     let p = tmp.path().join("states.json");
     std::fs::write(&p, serde_json::json!({ "states": states }).to_string()).unwrap();
-    let want = opensim_check(
-        &py,
-        &["dynamics", s(&tmp.path().join("joints.osim")), s(&p)],
-    );
+    let want = opensim_check(&py, &["dynamics", s(&dir.join("joints.osim")), s(&p)]);
     assert_eq!(want["coordinates"], serde_json::json!(names));
     // the project's order: a CustomJoint's translation before its rotation
     let ours = ["ax", "ay", "az", "bu", "bv", "cs", "dt", "dr"];
@@ -396,7 +358,7 @@ fn osim_joint_conventions_match_opensim() {
         "model",
         "eval",
         "--model-dir",
-        s(tmp.path()),
+        s(&dir),
         "--states",
         s(&p),
     ])))
@@ -431,46 +393,31 @@ fn osim_joint_conventions_match_opensim() {
     }
 }
 
-/// A cart on a rail (SliderJoint, metres) carrying a pole (PinJoint), an IMU on each.
-const CART_OSIM: &str = r#"<?xml version="1.0" encoding="UTF-8" ?>
-<OpenSimDocument Version="40000">
-<Model name="cart_pole">
-<Ground name="ground"/>
-<gravity>0 -9.81 0</gravity>
-<BodySet name="bodyset"><objects>
-<Body name="cart"><mass>2</mass><mass_center>0 0 0</mass_center><inertia>0.02 0.02 0.02 0 0 0</inertia>
-<components><PhysicalOffsetFrame name="cart_imu"><socket_parent>..</socket_parent><translation>0.05 0.02 0</translation><orientation>0 0 0.2</orientation></PhysicalOffsetFrame></components></Body>
-<Body name="pole"><mass>1</mass><mass_center>0 -0.3 0</mass_center><inertia>0.03 0.002 0.03 0 0 0</inertia>
-<components><PhysicalOffsetFrame name="pole_imu"><socket_parent>..</socket_parent><translation>0.01 -0.4 0.02</translation><orientation>0.1 0 -0.3</orientation></PhysicalOffsetFrame></components></Body>
-</objects></BodySet>
-<JointSet name="jointset"><objects>
-<SliderJoint name="rail"><socket_parent_frame>/ground</socket_parent_frame><socket_child_frame>/bodyset/cart</socket_child_frame>
-<coordinates><Coordinate name="cart_x"><default_value>0</default_value></Coordinate></coordinates></SliderJoint>
-<PinJoint name="hinge"><socket_parent_frame>/bodyset/cart</socket_parent_frame><socket_child_frame>/bodyset/pole</socket_child_frame>
-<coordinates><Coordinate name="pole_angle"><default_value>0</default_value></Coordinate></coordinates></PinJoint>
-</objects></JointSet>
-</Model>
-</OpenSimDocument>
-"#;
-
-/// Runs `model` on `trial` writing `est.csv` and `est.mot` in `tmp`, and asks OpenSim what it
-/// reads from the .mot against `osim`: every coordinate in `moving` has its column and gets
-/// the estimate (SI) to 1e-8, the others (held) none.
-fn mot_in_opensim(
-    py: &str,
-    model: &Path,
-    osim: &Path,
-    trial: &Path,
-    tmp: &Path,
-    moving: &[(&str, &str)],
-) {
-    let (csv, mot) = (tmp.join("est.csv"), tmp.join("est.mot"));
+/// Simulates 3 s of `model`, runs it writing `est.csv` and `est.mot` in `tmp`, and asks
+/// OpenSim what it reads from the .mot against `osim`: every coordinate in `moving` has its
+/// column and gets the estimate (SI) to 1e-8, the others (held) none.
+fn mot_in_opensim(py: &str, model: &Path, osim: &Path, tmp: &Path, moving: &[(&str, &str)]) {
+    let (trial, csv, mot) = (
+        tmp.join("trial.csv"),
+        tmp.join("est.csv"),
+        tmp.join("est.mot"),
+    );
+    let m = s(model);
+    ok(&run(&[
+        "simulate",
+        "--model-dir",
+        m,
+        "--duration",
+        "3",
+        "--out",
+        s(&trial),
+    ]));
     ok(&run(&[
         "run",
         "--model-dir",
-        s(model),
+        m,
         "--trial",
-        s(trial),
+        s(&trial),
         "--out",
         s(&csv),
         "--mot",
@@ -499,49 +446,22 @@ fn mot_in_opensim(
 fn osim_mot_loads_in_opensim_and_moves_the_coordinates() {
     let Some(py) = opensim_python() else { return };
     let tmp = tempfile::tempdir().unwrap();
-    let cart = tmp.path().join("cart");
-    std::fs::create_dir(&cart).unwrap();
-    std::fs::write(cart.join("cart.osim"), CART_OSIM).unwrap();
-    let toml = "osim = \"cart.osim\"\n[[imu]]\nname = \"imu_cart\"\nframe = \"cart_imu\"\n\
-                [[imu]]\nname = \"imu_pole\"\nframe = \"pole_imu\"\n";
-    std::fs::write(cart.join("model.toml"), toml).unwrap();
-    let trial = tmp.path().join("trial.csv");
-    ok(&run(&[
-        "simulate",
-        "--model-dir",
-        s(&cart),
-        "--duration",
-        "3",
-        "--out",
-        s(&trial),
-    ]));
+    let cart = test_model("cart_pole");
     let moving = [("cart_x", "translational"), ("pole_angle", "rotational")];
     mot_in_opensim(
         &py,
         &cart,
-        &cart.join("cart.osim"),
-        &trial,
+        &cart.join("cart_pole.osim"),
         tmp.path(),
         &moving,
     );
     // the authors' pendulum: q1..q3 move, the six locked FreeJoint coordinates are not written
     let Some(sh) = shared() else { return };
-    let pendulum = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/osim/pendulum3");
-    let t = tmp.path().join("pendulum.csv");
-    ok(&run(&[
-        "simulate",
-        "--model-dir",
-        s(&pendulum),
-        "--duration",
-        "3",
-        "--out",
-        s(&t),
-    ]));
     let osim = sh.join("reference/osim/tcma_pendulum3/Pendulum.osim");
     let moving = [
         ("q1", "rotational"),
         ("q2", "rotational"),
         ("q3", "rotational"),
     ];
-    mot_in_opensim(&py, &pendulum, &osim, &t, tmp.path(), &moving);
+    mot_in_opensim(&py, &test_model("pendulum3"), &osim, tmp.path(), &moving);
 }

@@ -158,25 +158,10 @@ fn locked_joints(
     up: &Path,
 ) -> Result<Vec<(String, f64)>, LoadError> {
     let joint_index = &links.joint_index;
-    let mut locked: Vec<(String, f64)> = Vec::new();
-    for (name, v) in &mt.locked {
-        if !joint_index.contains_key(name.as_str()) {
-            return Err(err(
-                toml_path,
-                LoadErrorKind::UnknownName {
-                    context: "[locked]".into(),
-                    name: name.clone(),
-                },
-            ));
-        }
-        if !v.is_finite() {
-            return Err(err(
-                toml_path,
-                LoadErrorKind::BadValue(format!("[locked] {name}: value is not finite")),
-            ));
-        }
-        locked.push((name.clone(), *v));
-    }
+    check_locked(&mt.locked, "[locked]", toml_path, |n| {
+        joint_index.contains_key(n)
+    })?;
+    let locked: Vec<(String, f64)> = mt.locked.iter().map(|(n, v)| (n.clone(), *v)).collect();
     let mimics: Vec<String> = robot
         .joints
         .iter()
@@ -187,6 +172,34 @@ fn locked_joints(
         return Err(err(up, LoadErrorKind::Mimic { joints: mimics }));
     }
     Ok(locked)
+}
+
+/// Checks model.toml's `[locked]` table: every name one that `exists` (in the context
+/// `context`, for the message), every value finite.
+pub(super) fn check_locked(
+    locked: &std::collections::BTreeMap<String, f64>,
+    context: &str,
+    toml_path: &Path,
+    exists: impl Fn(&str) -> bool,
+) -> Result<(), LoadError> {
+    for (name, v) in locked {
+        if !exists(name) {
+            return Err(err(
+                toml_path,
+                LoadErrorKind::UnknownName {
+                    context: context.into(),
+                    name: name.clone(),
+                },
+            ));
+        }
+        if !v.is_finite() {
+            return Err(err(
+                toml_path,
+                LoadErrorKind::BadValue(format!("[locked] {name}: value is not finite")),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Walks the tree of `robot` depth-first from the root (children in URDF joint order) and

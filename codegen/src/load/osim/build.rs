@@ -4,9 +4,9 @@
 //! `[locked]` joints, re-expresses each body (inertia, frames, markers) in the frame of the
 //! joint that moves it, and places every frame and marker on its body.
 
-use super::super::error::{err, warn, LoadError, LoadErrorKind};
+use super::super::error::{warn, LoadError};
 use super::super::inertia::{inertia_problem, BodyInertia, Pose};
-use super::super::tree::{FramePlace, Tree};
+use super::super::tree::{check_locked, FramePlace, Tree};
 use super::frames::{inverse, Base, Frames};
 use super::joints::{Drive, JointSpec, Motion};
 use super::xml::{component_path, resolve_path, Doc};
@@ -141,23 +141,12 @@ fn check_coordinate_names(
             return Err(d.fail(c.node, "a second coordinate of this name"));
         }
     }
-    for (name, v) in locked {
-        if !seen.contains_key(name.as_str()) {
-            return Err(err(
-                toml_path,
-                LoadErrorKind::UnknownName {
-                    context: "[locked] (a coordinate of the .osim)".into(),
-                    name: name.clone(),
-                },
-            ));
-        }
-        if !v.is_finite() {
-            return Err(err(
-                toml_path,
-                LoadErrorKind::BadValue(format!("[locked] {name}: value is not finite")),
-            ));
-        }
-    }
+    check_locked(
+        locked,
+        "[locked] (a coordinate of the .osim)",
+        toml_path,
+        |n| seen.contains_key(n),
+    )?;
     Ok(())
 }
 
