@@ -513,3 +513,36 @@ fn old_and_foreign_documents_are_refused() {
         &["<Body name=\"a\">", "child of no joint"],
     );
 }
+
+#[test]
+fn world_is_a_body_fixed_to_ground() {
+    let weld = joint("WeldJoint", "ja", "/ground", "a", "");
+    let text = osim(&(body("a") + &body("b")), &(weld + &pin_b("")), "");
+    let imus = "[[imu]]\nname = \"b\"\nframe = \"b_imu\"\n";
+    let on_ground = load_ok(&toml(imus), &text);
+    let on_a = load_ok(&toml(&format!("world = \"a\"\n{imus}")), &text);
+    assert_eq!(on_a.root_link, "a");
+    assert_eq!(on_a.root_merged_links, ["ground"]);
+    // the same motion in another world frame: the same mass matrix, gravity turned with it
+    let (q, qd, tau) = state(1, 3);
+    let (g, a) = (eval(&on_ground, &q, &qd, &tau), eval(&on_a, &q, &qd, &tau));
+    assert_close("M", &a.m, &g.m, 1e-12);
+    assert_close("bias", &a.bias, &g.bias, 1e-12);
+    assert_close("imu", &a.y, &g.y, 1e-12);
+    // body a in ground: the weld's parent frame (XYZ angles 0.2, 0.1, -0.3) times the inverse
+    // of its child frame on a (z angle 0.1)
+    let rot = |a: [f64; 3], t: f64| Mat3::axis_angle(&Vec3(a), t.sin(), t.cos());
+    let r_ground_a = rot([1.0, 0.0, 0.0], 0.2)
+        .mul_mat(&rot([0.0, 1.0, 0.0], 0.1))
+        .mul_mat(&rot([0.0, 0.0, 1.0], -0.3))
+        .mul_mat(&rot([0.0, 0.0, 1.0], -0.1));
+    let g = r_ground_a.transpose().mul_vec(&Vec3([0.0, -9.81, 0.0]));
+    assert_close("gravity in a", &on_a.gravity, &g.0, 1e-14);
+    let e = load_err(&toml("world = \"b\""), &text);
+    assert_mentions(&e, &["world = \"b\"", "the body moves"]);
+    let e = load_err(&toml("world = \"nope\""), &text);
+    assert_mentions(&e, &["world = \"nope\"", "not a body"]);
+    let urdf = "<robot name=\"r\"><link name=\"l\"/></robot>";
+    let e = load_err("urdf = \"m.urdf\"\nworld = \"l\"\n", urdf);
+    assert_mentions(&e, &["world names an .osim body"]);
+}

@@ -257,9 +257,20 @@ fn osim_pendulum_runs_like_the_urdf_on_every_trial() {
     let Some(sh) = shared() else { return };
     let urdf_dir = sh.join("data/pendulum3");
     let osim_dir = test_model("pendulum3");
-    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/pendulum3.toml");
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/pendulum3.toml");
     let tmp = tempfile::tempdir().unwrap();
-    for k in [1, 3, 5] {
+    // the shipped configuration, and (trial 1) the same with the markers fused too
+    let text = std::fs::read_to_string(&shipped).unwrap();
+    let with_markers = tmp.path().join("markers.toml");
+    let markers_on = text.replace("\nmarkers = false", "\nmarkers = true");
+    assert_ne!(markers_on, text);
+    std::fs::write(&with_markers, markers_on).unwrap();
+    for (k, cfg) in [
+        (1, &shipped),
+        (3, &shipped),
+        (5, &shipped),
+        (1, &with_markers),
+    ] {
         let trial = urdf_dir.join(format!("trial_{k}.csv"));
         // the trials name the ground truth by the URDF's joints j1..j3, the .osim's
         // coordinates are q1..q3 (the start pose is the ground truth's first sample)
@@ -283,6 +294,7 @@ fn osim_pendulum_runs_like_the_urdf_on_every_trial() {
             (&osim_dir, &osim_trial, "osim"),
         ] {
             let out = tmp.path().join(format!("{name}_{k}.csv"));
+            let cfg: &Path = cfg;
             ok(&run(&[
                 "run",
                 "--model-dir",
@@ -302,8 +314,9 @@ fn osim_pendulum_runs_like_the_urdf_on_every_trial() {
         for j in 0..3 {
             let col = |e: &EstimatesTable| e.q.iter().map(|r| r[j]).collect::<Vec<f64>>();
             let d = rms_deg(&col(&est[0]), &col(&est[1]));
+            let c = cfg.file_name().unwrap().to_string_lossy();
             println!(
-                "trial {k} joint {}: q RMS difference .osim vs URDF {d:.2e} deg",
+                "trial {k} ({c}) joint {}: q RMS difference .osim vs URDF {d:.2e} deg",
                 j + 1
             );
             assert!(d < 0.01, "trial {k} joint {}: {d} deg", j + 1);

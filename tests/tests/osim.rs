@@ -131,3 +131,33 @@ fn osim_double_pendulum_matches_opensim() {
 fn osim_tcma_pendulum3_matches_opensim() {
     check("tcma_pendulum3");
 }
+
+#[test]
+fn osim_pendulum_places_the_sensors_as_the_urdf() {
+    let Some(shared) = shared_dir("osim pendulum placements") else {
+        return;
+    };
+    let osim_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("osim/pendulum3");
+    let o = load_model_dir(&osim_dir, LoadOptions::default()).expect("the .osim directory loads");
+    let u = load_model_dir(&shared.join("data/pendulum3"), LoadOptions::default()).expect("URDF");
+    assert_eq!(o.imu_names(), u.imu_names());
+    assert_eq!(o.marker_names(), u.marker_names());
+    assert_eq!(o.root_link, "static");
+    let mut worst = [0.0f64; 3];
+    for (a, b) in o.imus.iter().zip(&u.imus) {
+        assert_eq!(a.body, b.body);
+        worst[0] = worst[0].max(rel_err(&a.r_link_sensor.0, &b.r_link_sensor.0));
+        let (ra, rb) = (a.rot_link_sensor.0.concat(), b.rot_link_sensor.0.concat());
+        worst[1] = worst[1].max(rel_err(&ra, &rb));
+    }
+    for (a, b) in o.markers.iter().zip(&u.markers) {
+        assert_eq!(a.body, b.body);
+        worst[2] = worst[2].max(rel_err(&a.r_link_marker.0, &b.r_link_marker.0));
+    }
+    println!(
+        "pendulum .osim vs URDF: IMU positions {:.1e} m, rotations {:.1e}, markers {:.1e} m",
+        worst[0], worst[1], worst[2]
+    );
+    // the two files' placements: the URDF's numbers are the .osim's rounded to 12 digits
+    assert!(worst.iter().all(|&w| w < 1e-6), "{worst:?}");
+}

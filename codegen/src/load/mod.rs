@@ -117,6 +117,10 @@ fn read_model_file(
         .map(|g| vec3(toml_path, "gravity", g))
         .transpose()?;
     let (tree, name, file_gravity, ignored) = match format {
+        ModelFormat::Urdf if mt.world.is_some() => {
+            let d = "world names an .osim body fixed to ground; a URDF's world is its root link";
+            return Err(err(toml_path, LoadErrorKind::Toml(d.into())));
+        }
         ModelFormat::Urdf => {
             let robot = urdf_rs::read_from_string(text)
                 .map_err(|e| err(path, LoadErrorKind::Urdf(e.to_string())))?;
@@ -124,7 +128,7 @@ fn read_model_file(
             (tree, robot.name, None, Vec::new())
         }
         ModelFormat::Osim => {
-            let o = osim::read_osim(text, path, &mt.locked, toml_path, strict, &mut warnings)?;
+            let o = osim::read_osim(text, path, mt, toml_path, strict, &mut warnings)?;
             (o.tree, o.name, Some(o.gravity), o.ignored)
         }
     };

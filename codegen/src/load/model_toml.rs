@@ -10,6 +10,8 @@ use std::collections::BTreeMap;
 pub(super) struct ModelToml {
     pub(super) urdf: Option<String>,
     pub(super) osim: Option<String>,
+    /// An `.osim` body fixed to ground whose frame is the world (default: ground).
+    pub(super) world: Option<String>,
     pub(super) gravity: Option<Vec<f64>>,
     #[serde(default)]
     pub(super) imu: Vec<ImuToml>,
@@ -35,10 +37,11 @@ pub(super) struct ImuToml {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-/// One `[[marker]]` table: `link` + `xyz`, or for an `.osim` model only `name`, a marker of
-/// its MarkerSet.
+/// One `[[marker]]` table: `link` + `xyz`, or for an `.osim` model a marker of its MarkerSet,
+/// `marker` (default: `name`).
 pub(super) struct MarkerToml {
     pub(super) name: String,
+    pub(super) marker: Option<String>,
     pub(super) link: Option<String>,
     pub(super) xyz: Option<Vec<f64>>,
 }

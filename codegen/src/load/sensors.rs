@@ -74,14 +74,21 @@ pub(super) fn place_sensors(
     for s in &mt.marker {
         first_of_name(&mut names_seen, &s.name, toml_path)?;
         let p = match (&s.link, &s.xyz) {
-            (Some(link), Some(xyz)) => place_one(tree, toml_path, "marker", &s.name, link, xyz)?,
-            (None, None) => file_marker(tree, toml_path, &s.name)?,
+            (Some(link), Some(xyz)) if s.marker.is_none() => {
+                place_one(tree, toml_path, "marker", &s.name, link, xyz)?
+            }
+            (None, None) => {
+                let mut p = file_marker(tree, toml_path, s.marker.as_deref().unwrap_or(&s.name))?;
+                p.info.name = s.name.clone();
+                p
+            }
             _ => {
                 return Err(err(
                     toml_path,
                     LoadErrorKind::BadValue(format!(
                         "marker \"{}\": give link and xyz together, or neither to take the \
-                         marker of that name from the .osim's MarkerSet",
+                         marker of that name (or of the name `marker` gives) from the .osim's \
+                         MarkerSet",
                         s.name
                     )),
                 ))

@@ -27,9 +27,10 @@ mod xml;
 
 use super::error::{err, LoadError, LoadErrorKind};
 use super::inertia::Pose;
+use super::model_toml::ModelToml;
 use super::tree::{FramePlace, Tree};
 use build::{build_tree, place_frame};
-use dynamocap_estimator::{Mat3, Vec3};
+use dynamocap_estimator::{BodyRef, Mat3, Vec3};
 use frames::Frames;
 use joints::read_joint;
 use std::collections::{BTreeMap, HashMap};
@@ -48,12 +49,12 @@ pub(super) struct OsimModel {
     pub(super) ignored: Vec<String>,
 }
 
-/// Reads the `.osim` text (from `path`); `locked` is model.toml's `[locked]` (from
+/// Reads the `.osim` text (from `path`) with model.toml's `[locked]` and `world` (`mt`, from
 /// `toml_path`). Warnings go to `warnings` (errors under `strict`).
 pub(super) fn read_osim(
     text: &str,
     path: &Path,
-    locked: &BTreeMap<String, f64>,
+    mt: &ModelToml,
     toml_path: &Path,
     strict: bool,
     warnings: &mut Vec<String>,
@@ -104,7 +105,8 @@ pub(super) fn read_osim(
     };
     let mut ignored = Vec::new();
     check_constraints(&d, model, &mut ignored)?;
-    let (mut tree, places) = build_tree(&d, &frames, &specs, locked, toml_path, strict, warnings)?;
+    let (mut tree, places) =
+        build_tree(&d, &frames, &specs, &mt.locked, toml_path, strict, warnings)?;
     let mut by_name: HashMap<String, Vec<String>> = HashMap::new();
     for (p, node) in &frames.offsets {
         let place = place_frame(&d, &frames, &places, p, *node)?;
@@ -129,13 +131,66 @@ pub(super) fn read_osim(
         Some(_) => d.numbers(model, "gravity", 3, None)?,
         None => vec![0.0, -9.80665, 0.0],
     };
+    let mut gravity = Vec3([g[0], g[1], g[2]]);
+    if let Some(w) = &mt.world {
+        gravity = reroot(&mut tree, w, toml_path)?.mul_vec(&gravity);
+    }
     list_ignored(model, &mut ignored);
     Ok(OsimModel {
         name: model.attribute("name").unwrap_or("model").to_string(),
-        gravity: [g[0], g[1], g[2]],
+        gravity: gravity.0,
         tree,
         ignored,
     })
+}
+
+/// Makes the frame of body `world` (fixed to ground) the world: every placement on the
+/// root re-expressed in it. Returns `R_world_ground` (gravity's new coordinates).
+fn reroot(tree: &mut Tree, world: &str, toml_path: &Path) -> Result<Mat3<f64>, LoadError> {
+    let bad = |d: String| {
+        err(
+            toml_path,
+            LoadErrorKind::BadValue(format!("world = \"{world}\": {d}")),
+        )
+    };
+    let at = match tree.link_index.get(world).map(|&i| tree.link_place[i]) {
+        Some(Some((BodyRef::Root, pose))) => pose,
+        Some(_) => {
+            return Err(bad(
+                "the body moves: the world must be a body fixed to ground (a WeldJoint, or a \
+                 joint whose coordinates are locked)"
+                    .into(),
+            ))
+        }
+        None => return Err(bad("not a body of the .osim".into())),
+    };
+    let to_world = frames::inverse(&at);
+    let moved = |p: &Pose| to_world.then(p);
+    for (body, pose) in tree.link_place.iter_mut().flatten() {
+        if *body == BodyRef::Root {
+            *pose = moved(pose);
+        }
+    }
+    for f in tree
+        .frames
+        .values_mut()
+        .chain(tree.file_markers.values_mut())
+    {
+        if f.body == BodyRef::Root {
+            f.pose = moved(&f.pose);
+        }
+    }
+    for j in tree.joints.iter_mut().filter(|j| j.parent == BodyRef::Root) {
+        let p = moved(&Pose {
+            rot: j.rot_parent_joint,
+            trans: j.r_parent_joint,
+        });
+        (j.rot_parent_joint, j.r_parent_joint) = (p.rot, p.trans);
+    }
+    tree.root_merged.retain(|b| b != world);
+    tree.root_merged.push("ground".into());
+    tree.root_link = world.to_string();
+    Ok(to_world.rot)
 }
 
 /// The MarkerSet's markers, placed on their bodies.
