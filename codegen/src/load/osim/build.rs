@@ -99,7 +99,8 @@ pub(super) fn build_tree(
         let detail = match moved_by[b] {
             None => "is the child of no joint: connect it to the model by a joint".to_string(),
             Some(k) => format!(
-                "is not connected to ground: joint \"{}\" is part of a cycle of joints",
+                "is not connected to ground: joint \"{}\" hangs it on a body that ground does \
+                 not reach (a cycle of joints, or a body without a joint)",
                 specs[k].name
             ),
         };

@@ -27,11 +27,15 @@ impl InputFiles {
         self
     }
 
-    /// Adds the model directory's files: `model.toml`, the URDF it names, and its
+    /// Adds the model directory's files: `model.toml`, the URDF or `.osim` it names, and its
     /// `filter.toml` when there is one.
     pub fn add_model(&mut self, model: &dynamocap_codegen::LoadedModel) -> &mut Self {
         self.add("the model's model.toml", &model.dir.join("model.toml"));
-        self.add("the model's URDF", &model.urdf_path);
+        let file = match model.format {
+            dynamocap_codegen::model::ModelFormat::Urdf => "the model's URDF",
+            dynamocap_codegen::model::ModelFormat::Osim => "the model's .osim",
+        };
+        self.add(file, &model.urdf_path);
         let cfg = model.dir.join(crate::inputs::MODEL_DIR_CONFIG);
         if cfg.exists() {
             self.add("the model directory's filter.toml", &cfg);
