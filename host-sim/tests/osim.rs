@@ -302,7 +302,7 @@ fn osim_pendulum_runs_like_the_urdf_on_every_trial() {
                 "--trial",
                 s(t),
                 "--config",
-                s(&cfg),
+                s(cfg),
                 "--out",
                 s(&out),
             ]));
