@@ -18,6 +18,9 @@ import sys
 
 import opensim as osim
 
+# no opensim.log beside the models or in the working directory
+osim.Logger.removeFileSink()
+
 
 def mot(model_path, mot_path, csv_path):
     model = osim.Model(model_path)
