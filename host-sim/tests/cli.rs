@@ -396,14 +396,8 @@ fn model_eval_reproduces_reference() {
     )
     .unwrap();
     let samples = r["samples"].as_array().unwrap();
-    let states: Vec<Value> = samples
-        .iter()
-        .take(20)
-        .map(|s| serde_json::json!({"q": s["q"], "qd": s["qd"], "tau": s["tau"]}))
-        .collect();
     let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("states.json");
-    std::fs::write(&p, serde_json::json!({ "states": states }).to_string()).unwrap();
+    let p = support::reference_states(samples, 20, dir.path());
     let model = sh.join("reference/test_arm3");
     let out = ok(&run(
         &["model", "eval", "--model-dir", s(&model), "--states", s(&p)],

@@ -17,19 +17,17 @@ use std::process::{Command, Output};
 use dynamocap_host::io::EstimatesTable;
 use serde_json::Value;
 
+mod support;
+
+/// `../shared` (see [`support::shared`]), which must hold the OpenSim references.
 fn shared() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared");
-    if dir.join("reference/osim").is_dir() {
-        return Some(dir.canonicalize().unwrap());
-    }
-    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-        panic!(
-            "../shared/reference/osim not found at {} (required when CI=true)",
-            dir.display()
-        );
-    }
-    println!("SKIPPED: ../shared/reference/osim not found");
-    None
+    let dir = support::shared()?;
+    assert!(
+        dir.join("reference/osim").is_dir(),
+        "{}/reference/osim is missing",
+        dir.display()
+    );
+    Some(dir)
 }
 
 /// The Python interpreter that has the `opensim` package, if any (under `CI=true` it must).
@@ -113,13 +111,8 @@ fn osim_model_eval_reproduces_opensim() {
     )
     .unwrap();
     let samples = r["samples"].as_array().unwrap();
-    let states: Vec<Value> = samples
-        .iter()
-        .map(|s| serde_json::json!({"q": s["q"], "qd": s["qd"], "tau": s["tau"]}))
-        .collect();
     let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("states.json");
-    std::fs::write(&p, serde_json::json!({ "states": states }).to_string()).unwrap();
+    let p = support::reference_states(samples, samples.len(), tmp.path());
     let model = dir.join("tcma_pendulum3");
     let out = ok(&run(&[
         "model",

@@ -22,6 +22,20 @@ pub fn shared() -> Option<PathBuf> {
     None
 }
 
+/// Writes the states `(q, qd, tau)` of the first `take` samples of a reference file (the
+/// `samples` of `../shared/reference/*.json`) as `dir/states.json`, for `model eval
+/// --states`, and returns its path.
+pub fn reference_states(samples: &[serde_json::Value], take: usize, dir: &Path) -> PathBuf {
+    let states: Vec<serde_json::Value> = samples
+        .iter()
+        .take(take)
+        .map(|s| serde_json::json!({"q": s["q"], "qd": s["qd"], "tau": s["tau"]}))
+        .collect();
+    let p = dir.join("states.json");
+    std::fs::write(&p, serde_json::json!({ "states": states }).to_string()).unwrap();
+    p
+}
+
 /// The frames of the link capture `host-sim/tests/data/link_capture.bin` (the `decode`
 /// examples read it), each as `dynamocap_firmware::link` encodes it: 50 frames of three
 /// joints (j1, j2, j3), 10 ms apart, torques -1.5 j N m.
