@@ -5,6 +5,7 @@
 use super::blocks::Block;
 use super::{health, BlockStatus, Iekf, StepDiagnostics};
 use crate::dynamics::DynamicsModel;
+use crate::linalg::dot;
 use crate::scalar::Real;
 
 impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
@@ -423,13 +424,15 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             return false;
         }
         let n = d.dof;
-        // tilts of all accelerometers in dqdd_dq, of the reading ones in dqdd_dqd, as
-        // information matrices J^T J
         // a sensor model that fails leaves every angle as it was (determined)
-        if self.tilt_information(false).is_none() || self.tilt_information(true).is_none() {
+        if self.tilt_jacobian().is_none() {
             return false;
         }
+        // the tilt information J^T J of all accelerometers in dqdd_dq, of the reading ones
+        // in dqdd_dqd
         let b = &mut self.b;
+        tilt_information(b.dy_dqd, b.acc_stuck, false, b.dqdd_dq, n);
+        tilt_information(b.dy_dqd, b.acc_stuck, true, b.dqdd_dqd, n);
         let all = tilt_determined(b.dqdd_dq, b.mass_chol, b.qdd_eval, n);
         let live = tilt_determined(b.dqdd_dqd, b.mass_chol, b.qdd_eval, n);
         let mut any = false;
@@ -442,16 +445,16 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         any
     }
 
-    /// The information `J^T J` of the accelerometers' gravity directions at the current
-    /// angles (at rest; finite differences), all of them or (`live_only`) those not stuck,
-    /// into `dqdd_dq` (all) or `dqdd_dqd` (live). `None` when the sensor model fails.
-    fn tilt_information(&mut self, live_only: bool) -> Option<()> {
+    /// The Jacobian of every accelerometer's gravity direction (its reading at rest, unit
+    /// length) with respect to the angles at the current state, by forward differences, into
+    /// `dy_dqd` (`3 imus x n`, row `3 k + r` for IMU `k`); the rows of a reading of zero
+    /// length are zero. `None` when the sensor model fails.
+    fn tilt_jacobian(&mut self) -> Option<()> {
         let d = self.dims;
         let n = d.dof;
         let zero = R::from_f64(0.0);
         let h = R::from_f64(TILT_STEP);
         let b = &mut self.b;
-        let rows = 3 * d.imus;
         b.step[..n].fill(zero);
         b.tmpx[..n].copy_from_slice(&b.x[..n]);
         self.model
@@ -466,8 +469,8 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
             for k in 0..d.imus {
                 let off = 6 * k + 3;
                 let (a0, a1) = (&b.y[off..off + 3], &b.y_eval[off..off + 3]);
-                let (n0, n1) = (norm3(a0), norm3(a1));
-                let used = !(live_only && b.acc_stuck[k] > zero) && n0 > zero && n1 > zero;
+                let (n0, n1) = (dot(a0, a0).sqrt(), dot(a1, a1).sqrt());
+                let used = n0 > zero && n1 > zero;
                 for r in 0..3 {
                     b.dy_dqd[(3 * k + r) * n + j] = if used {
                         (a1[r] / n1 - a0[r] / n0) / h
@@ -477,22 +480,29 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
                 }
             }
         }
-        let info = if live_only {
-            &mut *b.dqdd_dqd
-        } else {
-            &mut *b.dqdd_dq
-        };
-        for i in 0..n {
-            for c in 0..n {
-                let mut s = zero;
-                for r in 0..rows {
-                    s += b.dy_dqd[r * n + i] * b.dy_dqd[r * n + c];
-                }
-                info[i * n + c] = s;
-            }
-            info[i * n + i] += R::from_f64(TILT_EPS);
-        }
         Some(())
+    }
+}
+
+/// The regularized information `J^T J + TILT_EPS I` (`n x n`, into `info`) of the tilt
+/// Jacobian `jac` ([`Iekf::tilt_jacobian`], `3 x stuck.len()` rows), over every IMU's rows
+/// or (`live_only`) over those whose `stuck` flag is zero.
+fn tilt_information<R: Real>(jac: &[R], stuck: &[R], live_only: bool, info: &mut [R], n: usize) {
+    let zero = R::from_f64(0.0);
+    for i in 0..n {
+        for c in 0..n {
+            let mut s = zero;
+            for (k, st) in stuck.iter().enumerate() {
+                if live_only && *st != zero {
+                    continue;
+                }
+                for r in 3 * k..3 * k + 3 {
+                    s += jac[r * n + i] * jac[r * n + c];
+                }
+            }
+            info[i * n + c] = s;
+        }
+        info[i * n + i] += R::from_f64(TILT_EPS);
     }
 }
 
@@ -518,10 +528,6 @@ fn tilt_determined<R: Real>(info: &mut [R], inv: &mut [R], col: &mut [R], n: usi
         }
     }
     mask
-}
-
-fn norm3<R: Real>(v: &[R]) -> R {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
 /// Clears row and column `i` of the `nx x nx` covariance `p` and sets its variance to `v`.
