@@ -108,7 +108,7 @@ fn replay_trial(model: &LoadedModel, source: &Trial, max_steps: usize) -> Trial 
         }
     }
     let truth: Option<Vec<(String, Vec<f64>)>> = model
-        .joint_info
+        .coordinates()
         .iter()
         .map(|j| {
             let name = format!("{}.q", j.name);
@@ -137,7 +137,7 @@ fn write_trial(t: &Trial, model: &LoadedModel, source: &str, out: &Path) {
     let names = model.imu_names();
     let imus = t.require_imus(&names).unwrap_or_else(|e| panic!("{e}"));
     let truth: Vec<&[f64]> = model
-        .joint_info
+        .coordinates()
         .iter()
         .filter_map(|j| t.column(&format!("{}.q", j.name)))
         .collect();
@@ -332,7 +332,8 @@ fn replay(out: &Path, root: &Path) {
         n <= 16,
         "the link frame carries at most 16 joints, the model has {n}"
     );
-    let code = dynamocap_codegen::emit::emit_rust(&model, TYPE_NAME);
+    let code =
+        dynamocap_codegen::emit::emit_rust(&model, TYPE_NAME).unwrap_or_else(|e| panic!("{e}"));
     let model_hash = fnv1a(code.as_bytes());
     let model_file = out.join("replay_model.rs");
     if fs::read_to_string(&model_file).ok().as_deref() != Some(code.as_str()) {

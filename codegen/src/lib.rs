@@ -3,6 +3,7 @@
 //! dynamics code with the model's constants folded in.
 #![warn(missing_docs)]
 
+mod coupled;
 pub mod emit;
 pub mod files;
 pub mod load;

@@ -59,6 +59,46 @@ impl ModelFormat {
     }
 }
 
+/// How the model's coordinates (the filter's state) drive the tree's joints when that is not
+/// one joint per coordinate at unit rate: an `.osim` whose `LinearFunction` moves an axis
+/// by `slope * q`, whose coordinate drives several axes, or whose linear
+/// `CoordinateCouplerConstraint` makes a dependent coordinate follow an independent one.
+/// The joint motions are then `theta = G q` (`G` has one entry per joint row:
+/// `gain[j]` in column `coordinate[j]`; constant offsets are in the joint frames), and the
+/// dynamics in the coordinates are `G^T M(theta) G qdd + G^T bias(theta, G qd) = tau`
+/// (the "reduced" coordinates OpenSim simulates). `None` on [`LoadedModel::coupling`] means
+/// `G = I`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coupling {
+    /// Per moving joint (tool order): the coordinate that drives it (index into
+    /// `coordinates`).
+    pub coordinate: Vec<usize>,
+    /// Per moving joint: its angle (rad) or displacement (m) per unit of that coordinate.
+    /// Positive: a negative slope is folded into the joint's axis.
+    pub gain: Vec<f64>,
+    /// The independent coordinates, in the order of the first joint each drives: the
+    /// state's joints (names, limits, and the links of that first joint).
+    pub coordinates: Vec<JointInfo>,
+}
+
+impl Coupling {
+    /// The joint motions `theta = G q` of the coordinates `q`.
+    pub fn joint_motions(&self, q: &[f64]) -> Vec<f64> {
+        self.coordinate
+            .iter()
+            .zip(&self.gain)
+            .map(|(&c, &g)| g * q[c])
+            .collect()
+    }
+    /// The first joint (tool order) that coordinate `i` drives.
+    pub fn first_joint(&self, i: usize) -> usize {
+        self.coordinate
+            .iter()
+            .position(|&c| c == i)
+            .expect("every coordinate drives a joint")
+    }
+}
+
 /// A validated model, ready for the estimator (f64 description plus names).
 #[derive(Clone, Debug)]
 pub struct LoadedModel {
@@ -95,12 +135,47 @@ pub struct LoadedModel {
     pub gravity: [f64; 3],
     /// Warnings (non-fatal problems), each naming the element.
     pub warnings: Vec<String>,
+    /// How the coordinates drive the joints when that is not one to one
+    /// (`joint_info` and `joints` are then the tree's joints, and the state's coordinates are
+    /// [`LoadedModel::coordinates`]); `None` for every URDF.
+    pub coupling: Option<Coupling>,
 }
 
 impl LoadedModel {
-    /// Joint names in tool order.
+    /// The state's joint names (the coordinates), tool order.
     pub fn joint_names(&self) -> Vec<String> {
-        self.joint_info.iter().map(|j| j.name.clone()).collect()
+        self.coordinates().iter().map(|j| j.name.clone()).collect()
+    }
+    /// The state's joints: the tree's moving joints, or with a [`Coupling`] its
+    /// independent coordinates. Everything indexed like `q` uses these.
+    pub fn coordinates(&self) -> &[JointInfo] {
+        match &self.coupling {
+            Some(c) => &c.coordinates,
+            None => &self.joint_info,
+        }
+    }
+    /// The tree joint (index into `joints`) that the state's coordinate `i` moves first:
+    /// `i` itself without a [`Coupling`].
+    pub fn coordinate_joint(&self, i: usize) -> usize {
+        match &self.coupling {
+            Some(c) => c.first_joint(i),
+            None => i,
+        }
+    }
+    /// The state coordinate (index into `q`) that moves tree joint `j`: `j` itself without a
+    /// [`Coupling`].
+    pub fn joint_coordinate(&self, j: usize) -> usize {
+        match &self.coupling {
+            Some(c) => c.coordinate[j],
+            None => j,
+        }
+    }
+    /// The tree's joint motions at coordinates `q` (`q` itself without a [`Coupling`]).
+    pub fn joint_motions(&self, q: &[f64]) -> Vec<f64> {
+        match &self.coupling {
+            Some(c) => c.joint_motions(q),
+            None => q.to_vec(),
+        }
     }
     /// IMU names in model.toml order.
     pub fn imu_names(&self) -> Vec<String> {
@@ -119,8 +194,8 @@ impl LoadedModel {
             gravity: Vec3(self.gravity),
         }
     }
-    /// Degrees of freedom.
+    /// Degrees of freedom: the number of state coordinates.
     pub fn dof(&self) -> usize {
-        self.joints.len()
+        self.coordinates().len()
     }
 }

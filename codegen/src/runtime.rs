@@ -1,12 +1,13 @@
 //! Host-side owner of a model description and the scratch storage of the generic
 //! algorithms, for models loaded at run time (any number of joints, no rebuild).
 
+use crate::coupled::{Coupled, Projection};
 use crate::model::LoadedModel;
 use dynamocap_estimator::dynamics::kinematics::LinkState;
 use dynamocap_estimator::Scalar;
 use dynamocap_estimator::{
-    Derivatives, Dual, DynamicsModel, GenericModel, GenericScratch, ImuMount, Joint, MarkerMount,
-    Multibody, Real, Vec3,
+    Derivatives, Dual, DynamicsError, DynamicsModel, GenericModel, GenericScratch, ImuMount, Joint,
+    MarkerMount, Multibody, Real, Vec3,
 };
 
 /// Directions per dual pass on the host.
@@ -27,11 +28,35 @@ pub struct HostModel<R: Real> {
     dual_vec: Vec<Dual<R, HOST_DUAL_WIDTH>>,
     vec: Vec<R>,
     mat: Vec<R>,
+    /// The coordinates' map onto the joints ([`crate::model::Coupling`]), when not one to one.
+    coupling: Option<Box<Projection<R>>>,
 }
 
 impl<R: Real> HostModel<R> {
-    /// Converts a loaded (f64) model to scalar `R` and allocates scratch.
+    /// Converts a loaded (f64) model to scalar `R` and allocates scratch. A model with a
+    /// [`Coupling`](crate::model::Coupling) computes in its coordinates ([`DynamicsModel::dof`]
+    /// is their number); [`HostModel::multibody`] stays the tree.
     pub fn from_loaded(m: &LoadedModel) -> Self {
+        let mut h = Self::new(
+            m.joints.iter().map(Joint::cast).collect(),
+            m.imus.iter().map(ImuMount::cast).collect(),
+            m.markers.iter().map(MarkerMount::cast).collect(),
+            Vec3(m.gravity).cast(),
+        );
+        if let Some(c) = &m.coupling {
+            let ny = 6 * h.imus.len() + 3 * h.markers.len();
+            h.coupling = Some(Box::new(Projection::new(
+                c.coordinate.clone(),
+                c.gain.iter().map(|&g| R::from_f64(g)).collect(),
+                c.coordinates.len(),
+                ny,
+            )));
+        }
+        h
+    }
+
+    /// The same model without its coupling: the tree's own joints as coordinates.
+    pub fn tree_of(m: &LoadedModel) -> Self {
         Self::new(
             m.joints.iter().map(Joint::cast).collect(),
             m.imus.iter().map(ImuMount::cast).collect(),
@@ -59,6 +84,7 @@ impl<R: Real> HostModel<R> {
             dual_vec: vec![Dual::cst(R::from_f64(0.0)); 4 * n + ny],
             vec: vec![R::from_f64(0.0); 3 * n],
             mat: vec![R::from_f64(0.0); n * n],
+            coupling: None,
         }
     }
 
@@ -72,7 +98,13 @@ impl<R: Real> HostModel<R> {
         }
     }
 
-    fn generic(&mut self) -> GenericModel<'_, R, HOST_DUAL_WIDTH> {
+    /// The tree's algorithms over the description and scratch, and the coupling's map.
+    fn parts(
+        &mut self,
+    ) -> (
+        GenericModel<'_, R, HOST_DUAL_WIDTH>,
+        Option<&mut Projection<R>>,
+    ) {
         // Destructured: the description is lent shared and the scratch mutably at once.
         let HostModel {
             joints,
@@ -84,6 +116,7 @@ impl<R: Real> HostModel<R> {
             dual_vec,
             vec,
             mat,
+            coupling,
         } = self;
         let mb = Multibody {
             joints,
@@ -98,13 +131,31 @@ impl<R: Real> HostModel<R> {
             vec,
             mat,
         };
-        GenericModel::new(mb, scratch).expect("HostModel scratch is sized for its description")
+        let g =
+            GenericModel::new(mb, scratch).expect("HostModel scratch is sized for its description");
+        (g, coupling.as_deref_mut())
     }
+}
+
+/// One [`DynamicsModel`] method of [`HostModel`]: on the tree's algorithms, or through the
+/// coupling's projection.
+macro_rules! host_method {
+    ($m:ident($($a:ident: $t:ty),*)) => {
+        fn $m(&mut self, $($a: $t),*) -> Result<(), DynamicsError> {
+            match self.parts() {
+                (mut g, None) => g.$m($($a),*),
+                (tree, Some(map)) => Coupled { tree, map }.$m($($a),*),
+            }
+        }
+    };
 }
 
 impl<R: Real> DynamicsModel<R> for HostModel<R> {
     fn dof(&self) -> usize {
-        self.joints.len()
+        match &self.coupling {
+            Some(c) => c.nc,
+            None => self.joints.len(),
+        }
     }
     fn imu_count(&self) -> usize {
         self.imus.len()
@@ -112,8 +163,17 @@ impl<R: Real> DynamicsModel<R> for HostModel<R> {
     fn marker_count(&self) -> usize {
         self.markers.len()
     }
-    // Each computation on the GenericModel over the description and scratch.
-    dynamocap_estimator::forward_dynamics_methods!(all R, |self| self.generic());
+    host_method!(mass_matrix(q: &[R], m: &mut [R]));
+    host_method!(inverse_dynamics(q: &[R], qd: &[R], qdd: &[R], tau: &mut [R]));
+    host_method!(forward_dynamics(q: &[R], qd: &[R], tau: &[R], qdd: &mut [R]));
+    host_method!(sensors(q: &[R], qd: &[R], qdd: &[R], y: &mut [R]));
+    host_method!(derivatives(q: &[R], qd: &[R], tau: &[R], out: &mut Derivatives<'_, R>));
+    host_method!(forward_dynamics_derivatives(
+        q: &[R],
+        qd: &[R],
+        tau: &[R],
+        out: &mut Derivatives<'_, R>
+    ));
 }
 
 /// Declares [`DerivativeBuffers`] from one list of the fields of [`Derivatives`], each with

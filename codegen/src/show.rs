@@ -113,7 +113,7 @@ pub fn describe(model: &LoadedModel) -> String {
     let _ = writeln!(
         s,
         "{} moving joints (tool order: depth-first from the root), moving mass {} kg:",
-        model.dof(),
+        model.joints.len(),
         num(total)
     );
     let mut depth = vec![0usize; model.joints.len()];
@@ -145,6 +145,14 @@ pub fn describe(model: &LoadedModel) -> String {
             "{ind}[{i}] joint \"{}\" {}: \"{}\" -> \"{}\", axis {axis}, {limits}",
             info.name, info.urdf_type, info.parent_link, info.child_link
         );
+        if let Some(c) = &model.coupling {
+            let by = &c.coordinates[c.coordinate[i]].name;
+            let _ = writeln!(
+                s,
+                "{ind}    moved by coordinate \"{by}\" x {} ({unit} per unit of it)",
+                num(c.gain[i])
+            );
+        }
         let _ = writeln!(
             s,
             "{ind}    origin xyz {} rpy {} (in the parent body frame)",
@@ -172,6 +180,18 @@ pub fn describe(model: &LoadedModel) -> String {
                 list(&info.merged_links)
             );
         }
+    }
+    if let Some(c) = &model.coupling {
+        let _ = writeln!(
+            s,
+            "{} coordinates (the state; slopes and couplers make them differ from the joints): {}",
+            c.coordinates.len(),
+            c.coordinates
+                .iter()
+                .map(|j| format!("\"{}\"", j.name))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     if model.locked.is_empty() {
         let _ = writeln!(s, "locked joints: none");

@@ -224,7 +224,7 @@ fn check(toml: &str, urdf: &str, x: &[f64]) -> Result<bool, TestCaseError> {
             prop_assert_eq!(m.joints.len(), m.dof());
             prop_assert_eq!(m.joint_info.len(), m.dof());
             let _ = describe(&m);
-            let code = emit_rust(&m, "FuzzModel");
+            let code = emit_rust(&m, "FuzzModel").expect("a URDF model has no coupling");
             prop_assert!(code.contains("FuzzModel"));
             evaluate::<f64>(&m, x)?;
             evaluate::<f32>(&m, x)?;

@@ -8,6 +8,7 @@ use common::{
     assert_close, assert_mentions, check_identities, eval, load, load_err, load_ok, load_strict,
     state,
 };
+use dynamocap_codegen::emit::emit_rust;
 use dynamocap_codegen::HostModel;
 use dynamocap_estimator::{DynamicsModel, Mat3, Vec3};
 
@@ -429,17 +430,21 @@ fn refused_features_name_the_element_and_what_to_do() {
             "Constant",
         ],
     );
-    refused(
-        &custom_a(("p", Z, linear(0.5, 0.0)), none(Y), none(X)),
-        &[
-            "<TransformAxis name=\"rotation1\"> of /jointset/ja",
-            "slope 0.5",
-            "lock it",
-        ],
-    );
-    refused(
-        &custom_a(("p", Z, one()), ("p", Y, one()), none(X)),
-        &["rotation2", "drives a second axis"],
+    // a slope other than +-1, and one coordinate on two axes: a coupling, not a refusal
+    let m = load(
+        &toml(""),
+        &custom_a(
+            ("p", Z, linear(0.5, 0.0)),
+            ("p", Y, linear(-2.0, 0.1)),
+            none(X),
+        ),
+    )
+    .expect("slopes load");
+    let c = m.coupling.as_ref().expect("a coupling");
+    assert_eq!(m.joint_names(), ["p", "q"]);
+    assert_eq!(
+        (c.coordinate.as_slice(), c.gain.as_slice()),
+        (&[0, 0, 1][..], &[0.5, 2.0, 1.0][..])
     );
     refused(
         &custom_a(("p q", Z, one()), none(Y), none(X)),
@@ -455,14 +460,56 @@ fn refused_features_name_the_element_and_what_to_do() {
              </objects></ConstraintSet>\n"
         ))
     };
+    // a linear coupler: q follows p, the state is p alone
+    let m = load(&toml(""), &coupler(&linear(2.0, 0.5))).expect("a linear coupler loads");
+    assert_eq!(m.joint_names(), ["p"]);
+    assert_eq!(
+        m.coupling.as_ref().map(|c| c.gain.clone()),
+        Some(vec![1.0, 2.0])
+    );
+    assert_eq!(m.joint_motions(&[0.25]), [0.25, 0.5]);
+    assert!(emit_rust(&m, "Coupled")
+        .unwrap_err()
+        .to_string()
+        .contains("run it on the host"));
     refused(
-        &coupler(&linear(2.0, 0.0)),
+        &coupler(&linear(2.0, 0.0)).replace(
+            "<independent_coordinate_names>p<",
+            "<independent_coordinate_names>p q2<",
+        ),
         &[
             "<CoordinateCouplerConstraint name=\"cc\">",
-            "a linear coupler",
+            "follows 2 coordinates",
             "lock \"q\"",
         ],
     );
+    refused(
+        &coupler(&linear(2.0, 0.0)).replace(
+            "<independent_coordinate_names>p<",
+            "<independent_coordinate_names>nothing<",
+        ),
+        &["\"nothing\" is not a coordinate of the model"],
+    );
+    refused(
+        &coupler(&linear(2.0, 0.0)).replace(
+            "<Coordinate name=\"q\">",
+            "<Coordinate name=\"q\"><locked>true</locked>",
+        ),
+        &[
+            "\"q\" is locked or prescribed",
+            "<isEnforced>false</isEnforced>",
+        ],
+    );
+    let cycle = coupler(&linear(2.0, 0.0)).replace(
+        "</objects></ConstraintSet>",
+        "<CoordinateCouplerConstraint name=\"back\"><isEnforced>true</isEnforced>\
+         <coupled_coordinates_function><LinearFunction><coefficients>1 0</coefficients>\
+         </LinearFunction></coupled_coordinates_function>\
+         <independent_coordinate_names>q</independent_coordinate_names>\
+         <dependent_coordinate_name>p</dependent_coordinate_name></CoordinateCouplerConstraint>\
+         </objects></ConstraintSet>",
+    );
+    refused(&cycle, &["follow itself", "cycle"]);
     refused(
         &coupler(&spline),
         &["non-linear", "SimmSpline", "lock \"q\""],

@@ -471,3 +471,170 @@ fn osim_mot_loads_in_opensim_and_moves_the_coordinates() {
     ];
     mot_in_opensim(&py, &test_model("pendulum3"), &osim, tmp.path(), &moving);
 }
+
+/// Finite-difference check of `model eval`'s exact derivatives at `states` (central steps of
+/// 1e-6 in q, qd and tau, each a `model eval` of its own).
+fn derivatives_match_differences(model: &Path, states: &[Value], tmp: &Path) {
+    let n = states[0]["q"].as_array().unwrap().len();
+    let h = 1e-6;
+    let mut probes = Vec::new();
+    for st in states {
+        for field in ["q", "qd", "tau"] {
+            for i in 0..n {
+                for sign in [1.0, -1.0] {
+                    let mut p = st.clone();
+                    let x = p[field][i].as_f64().unwrap();
+                    p[field][i] = serde_json::json!(x + sign * h);
+                    probes.push(p);
+                }
+            }
+        }
+    }
+    let all: Vec<Value> = states.iter().cloned().chain(probes).collect();
+    let p = tmp.join("fd_states.json");
+    std::fs::write(&p, serde_json::json!({ "states": all }).to_string()).unwrap();
+    let out: Value = serde_json::from_str(&ok(&run(&[
+        "model",
+        "eval",
+        "--model-dir",
+        s(model),
+        "--states",
+        s(&p),
+    ])))
+    .unwrap();
+    let got = out["samples"].as_array().unwrap();
+    let y = |v: &Value| -> Vec<f64> {
+        let mut imus: Vec<(&String, &Value)> = v["imu"].as_object().unwrap().iter().collect();
+        imus.sort_by_key(|(k, _)| k.as_str());
+        imus.iter()
+            .flat_map(|(_, r)| ["gyro", "acc"].map(|f| r[f].clone()))
+            .flat_map(|a| a.as_array().unwrap().clone())
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let ns = states.len();
+    for k in 0..ns {
+        let base = &got[k];
+        for (f, field) in ["q", "qd", "tau"].iter().enumerate() {
+            for i in 0..n {
+                let at = ns + ((k * 3 + f) * n + i) * 2;
+                let (plus, minus) = (&got[at], &got[at + 1]);
+                for r in 0..n {
+                    let d = (plus["qdd"][r].as_f64().unwrap() - minus["qdd"][r].as_f64().unwrap())
+                        / (2.0 * h);
+                    let exact = base[format!("dqdd_d{field}")][r][i].as_f64().unwrap();
+                    assert!(
+                        (d - exact).abs() <= 1e-5 * (1.0 + exact.abs()),
+                        "state {k}: dqdd[{r}]/d{field}[{i}] exact {exact} vs difference {d}"
+                    );
+                }
+                // the readings, rows in model.toml order (imu_a.. sorted is that order here)
+                let (yp, ym) = (y(plus), y(minus));
+                for r in 0..yp.len() {
+                    let d = (yp[r] - ym[r]) / (2.0 * h);
+                    let exact = base[format!("dy_d{field}")][r][i].as_f64().unwrap();
+                    assert!(
+                        (d - exact).abs() <= 1e-5 * (1.0 + exact.abs()),
+                        "state {k}: dy[{r}]/d{field}[{i}] exact {exact} vs difference {d}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn osim_coupled_coordinates_match_opensim() {
+    let dir = test_model("coupled");
+    let tmp = tempfile::tempdir().unwrap();
+    // states of the independent coordinates pa, sb, td
+    let states: Vec<Value> = (0..4)
+        .map(|k| {
+            let f = |i: usize, a: f64| (a * (1.0 + i as f64 + 3.0 * k as f64)).sin();
+            serde_json::json!({
+                "q": (0..3).map(|i| f(i, 0.7)).collect::<Vec<_>>(),
+                "qd": (0..3).map(|i| 2.0 * f(i, 1.3)).collect::<Vec<_>>(),
+                "tau": (0..3).map(|i| f(i, 2.1)).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    // the exact derivatives of the reduced dynamics and readings, without OpenSim
+    derivatives_match_differences(&dir, &states, tmp.path());
+    let p = tmp.path().join("states.json");
+    std::fs::write(&p, serde_json::json!({ "states": states }).to_string()).unwrap();
+    let got: Value = serde_json::from_str(&ok(&run(&[
+        "model",
+        "eval",
+        "--model-dir",
+        s(&dir),
+        "--states",
+        s(&p),
+    ])))
+    .unwrap();
+    assert_eq!(got["joint_names"], serde_json::json!(["pa", "sb", "td"]));
+    // the straight-line code generator refuses it, naming why
+    let o = run(&[
+        "codegen",
+        "--model-dir",
+        s(&dir),
+        "--out",
+        s(&tmp.path().join("m.rs")),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("slopes or couplers") && err.contains("run it on the host"),
+        "{err}"
+    );
+    let Some(py) = opensim_python() else { return };
+    let imus = ["a_imu", "b_imu", "d_imu", "e_imu"];
+    std::fs::write(
+        &p,
+        serde_json::json!({ "names": ["pa", "sb", "td"], "imus": imus, "states": states })
+            .to_string(),
+    )
+    .unwrap();
+    let want = opensim_check(&py, &["reduced", s(&dir.join("coupled.osim")), s(&p)]);
+    for (g, w) in got["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(want["samples"].as_array().unwrap())
+    {
+        let mut pairs: Vec<(Value, Value, String)> = ["M", "bias", "qdd"]
+            .iter()
+            .map(|k| (g[*k].clone(), w[*k].clone(), k.to_string()))
+            .collect();
+        for (ours, theirs) in ["imu_a", "imu_b", "imu_d", "imu_e"].iter().zip(imus) {
+            for f in ["gyro", "acc"] {
+                pairs.push((
+                    g["imu"][ours][f].clone(),
+                    w["imu"][theirs][f].clone(),
+                    format!("{ours}.{f}"),
+                ));
+            }
+        }
+        for (a, b, what) in pairs {
+            let flat = |v: &Value| -> Vec<f64> {
+                match v {
+                    Value::Array(a) if a.first().is_some_and(Value::is_array) => a
+                        .iter()
+                        .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+                        .collect(),
+                    Value::Array(a) => a.iter().map(|x| x.as_f64().unwrap()).collect(),
+                    _ => panic!("{what}: {v}"),
+                }
+            };
+            let (a, b) = (flat(&a), flat(&b));
+            assert_eq!(a.len(), b.len(), "{what}");
+            let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= 1e-10 * scale, "{what}: {x} vs OpenSim {y}");
+            }
+        }
+    }
+    // simulate, run and export: OpenSim reads the .mot's independent coordinates (sb and td
+    // are "coupled" to OpenSim: several axes, a slope; their values are not converted)
+    let moving = [("pa", "rotational"), ("sb", "coupled"), ("td", "coupled")];
+    mot_in_opensim(&py, &dir, &dir.join("coupled.osim"), tmp.path(), &moving);
+}

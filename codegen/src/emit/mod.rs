@@ -52,7 +52,7 @@ mod template;
 pub use hash::sha256_hex;
 pub use names::{module_name_for, type_name_for};
 pub use symbolic::Sym;
-pub use template::emit_rust;
+pub use template::{emit_rust, UnsupportedModel};
 
 use crate::load::{load_model_dir, LoadOptions};
 use std::path::Path;
@@ -75,7 +75,7 @@ pub fn generate_file(
                 .unwrap_or_else(|| model.name.clone()),
         ),
     };
-    let code = emit_rust(&model, &ty);
+    let code = emit_rust(&model, &ty)?;
     if std::fs::read_to_string(out).ok().as_deref() != Some(code.as_str()) {
         std::fs::write(out, code)?;
     }

@@ -91,7 +91,41 @@ fn derivatives_call(arrays: &str, fields: &[&str], kernel: &str, n: usize) -> St
 /// [`dynamocap_estimator::DynamicsModel`] for `pub struct <type_name>;` with the model's
 /// constants folded in. The result is meant for `include!` (or as a module file) in a
 /// crate that depends on `dynamocap-estimator`.
-pub fn emit_rust(model: &LoadedModel, type_name: &str) -> String {
+///
+/// Refuses a model whose coordinates drive its joints through a
+/// [`crate::model::Coupling`] (an `.osim`'s slopes and couplers): the generated kernels are
+/// one joint per coordinate; such a model runs on the host's run-time path.
+pub fn emit_rust(model: &LoadedModel, type_name: &str) -> Result<String, UnsupportedModel> {
+    if let Some(c) = &model.coupling {
+        let names: Vec<&str> = c.coordinates.iter().map(|j| j.name.as_str()).collect();
+        return Err(UnsupportedModel(format!(
+            "{}: its {} coordinates ({}) drive {} joints through slopes or couplers, and \
+             generated code is one joint per coordinate at unit rate; run it on the host \
+             (dynamocap run loads it at run time), or re-parameterize the .osim (slope 1, no \
+             CoordinateCouplerConstraint)",
+            model.urdf_path.display(),
+            names.len(),
+            names.join(", "),
+            model.joints.len()
+        )));
+    }
+    Ok(emit_checked(model, type_name))
+}
+
+/// Why a model cannot be generated as straight-line code.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct UnsupportedModel(pub String);
+
+impl std::fmt::Display for UnsupportedModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UnsupportedModel {}
+
+/// [`emit_rust`] for a model with one joint per coordinate.
+fn emit_checked(model: &LoadedModel, type_name: &str) -> String {
     let n = model.dof();
     let ny = model.multibody().sensor_len();
     let nn = n * n;

@@ -40,7 +40,7 @@ pub(super) fn check_degenerate(model: &LoadedModel, file: &Path) -> Result<(), L
             return Err(err(
                 file,
                 LoadErrorKind::Degenerate {
-                    joint: model.joint_info[p].name.clone(),
+                    joint: model.coordinates()[p].name.clone(),
                 },
             ));
         }

@@ -195,6 +195,7 @@ fn load_from_strings(
         markers: sensors.markers,
         gravity,
         warnings,
+        coupling: tree.coupling,
     };
     magnitude::check_magnitudes(&model, toml_path, urdf_path)?;
     if let Err(e) = degenerate::check_degenerate(&model, urdf_path) {

@@ -5,7 +5,7 @@
 use super::error::{err, warn, LoadError, LoadErrorKind};
 use super::inertia::{inertia_warnings, link_inertia_in_body, BodyInertia, Pose};
 use super::model_toml::ModelToml;
-use crate::model::JointInfo;
+use crate::model::{Coupling, JointInfo};
 use dynamocap_estimator::{BodyRef, Joint, JointKind, Mat3, Vec3};
 use std::collections::HashMap;
 use std::path::Path;
@@ -45,6 +45,9 @@ pub(super) struct Tree {
     pub(super) frame_paths: Vec<String>,
     /// Markers of the model file itself (an `.osim`'s MarkerSet) by name.
     pub(super) file_markers: HashMap<String, FramePlace>,
+    /// How the coordinates drive the joints when not one to one (an `.osim`'s slopes and
+    /// couplers); `None` for a URDF.
+    pub(super) coupling: Option<Coupling>,
 }
 
 /// The links and joints of a URDF indexed by name, and its single root link.
@@ -389,6 +392,7 @@ pub(super) fn walk_tree(
         frames: HashMap::new(),
         frame_paths: Vec::new(),
         file_markers: HashMap::new(),
+        coupling: None,
     })
 }
 

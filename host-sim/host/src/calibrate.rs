@@ -139,7 +139,7 @@ pub fn calibrate(
                     let precise = cfg.initial.known_pose_std <= MAX_POSE_STD_FOR_REGISTRATION;
                     let from_pose = q0.is_some() && (precise || statics.is_some());
                     undetermined.push(Undetermined::JointAxisTwist {
-                        joint: model.joint_info[tw.joint].name.clone(),
+                        joint: model.coordinates()[tw.joint].name.clone(),
                         from_start_pose: from_pose,
                     });
                     if !precise {
@@ -154,7 +154,7 @@ pub fn calibrate(
                 }
                 TwistKind::VerticalAxis => {
                     undetermined.push(Undetermined::VerticalAxisTwist {
-                        joint: model.joint_info[tw.joint].name.clone(),
+                        joint: model.coordinates()[tw.joint].name.clone(),
                     });
                     removed.push(tw.axis_sensor);
                 }

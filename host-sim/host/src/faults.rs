@@ -425,7 +425,7 @@ pub fn heading_joints(model: &LoadedModel, q: &[f64]) -> Vec<usize> {
         .chain(model.root_merged_links.iter().map(|s| s.as_str()))
         .collect();
     let mut out = Vec::new();
-    for (j, info) in model.joint_info.iter().enumerate() {
+    for (j, info) in model.coordinates().iter().enumerate() {
         if !root_links.contains(&info.parent_link.as_str()) {
             continue;
         }
@@ -457,7 +457,8 @@ pub fn heading_joints(model: &LoadedModel, q: &[f64]) -> Vec<usize> {
     out
 }
 
-/// The joints between the fixed base and `link` (a link of the URDF), tip first.
+/// The joints (state coordinates) between the fixed base and `link` (a link of the URDF),
+/// tip first.
 pub fn joints_above(model: &LoadedModel, link: &str) -> Vec<usize> {
     let body_of = |l: &str| {
         model
@@ -474,7 +475,14 @@ pub fn joints_above(model: &LoadedModel, link: &str) -> Vec<usize> {
         out.push(j);
         cur = body_of(&model.joint_info[j].parent_link);
     }
-    out
+    // tree joints to the state coordinates that move them
+    let mut coords: Vec<usize> = Vec::new();
+    for c in out.into_iter().map(|j| model.joint_coordinate(j)) {
+        if !coords.contains(&c) {
+            coords.push(c);
+        }
+    }
+    coords
 }
 
 /// Per joint, whether the tilts of the IMUs in `used` (their accelerometers at rest: the

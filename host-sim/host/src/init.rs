@@ -140,9 +140,9 @@ pub fn static_pose(model: &LoadedModel, trial: &Trial) -> Result<Vec<f64>, Strin
     let undetermined: Vec<String> = (0..n)
         .filter(|&j| {
             inv[j * n + j].sqrt() > MAX_STATIC_POSE_STD
-                && !crate::registration::is_vertical_root_joint(model, j)
+                && !crate::registration::is_vertical_root_joint(model, model.coordinate_joint(j))
         })
-        .map(|j| model.joint_info[j].name.clone())
+        .map(|j| model.coordinates()[j].name.clone())
         .collect();
     if !undetermined.is_empty() {
         return Err(format!(

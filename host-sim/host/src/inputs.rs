@@ -183,7 +183,7 @@ pub fn check_model_matches_trial(
         }
     }
     if cfg.measurements.encoders {
-        for j in &model.joint_info {
+        for j in model.coordinates() {
             let c = format!("{}.q", j.name);
             if !trial.has_column(&c) {
                 return Err(Error::bad(format!(

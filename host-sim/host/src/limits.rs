@@ -78,7 +78,7 @@ pub fn mass_pivot(model: &LoadedModel, q: &[f64]) -> Result<MassPivot, RunError>
             if d.is_nan() || d <= 0.0 {
                 return Err(RunError(format!(
                     "the mass matrix at the start pose is not positive definite (pivot {d:e} at joint \"{}\")",
-                    model.joint_info[i].name
+                    model.coordinates()[i].name
                 )));
             }
             if d / dmax < min.ratio {
@@ -141,7 +141,7 @@ pub fn check_mass_matrix(
          {cond:.2e}), and {precision}'s forward dynamics need at least {need:.2e} ({PIVOT_MARGIN} \
          x {n} joints x epsilon {eps:.2e}): the distal links are too light next to the whole \
          chain's inertia about its first joint. {}",
-        model.joint_info[p.joint].name,
+        model.coordinates()[p.joint].name,
         p.ratio,
         if eps > f64::EPSILON {
             "Run with --precision f64, or lock joints ([locked] in model.toml)"

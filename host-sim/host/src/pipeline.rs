@@ -195,7 +195,7 @@ impl<'a> TrialColumns<'a> {
         }
         let mut encoders = Vec::new();
         if cfg.measurements.encoders {
-            for j in &model.joint_info {
+            for j in model.coordinates() {
                 encoders.push(required(trial, &format!("{}.q", j.name))?);
             }
         }
@@ -548,8 +548,8 @@ fn finish<R: Real, M: DynamicsModel<R>>(
             BlockKind::Gyro => format!("{}.gyro", model.imu_info[i].name),
             BlockKind::Acc => format!("{}.acc", model.imu_info[i].name),
             BlockKind::Marker => format!("{}.marker", model.marker_info[i].name),
-            BlockKind::Encoder => format!("{}.encoder", model.joint_info[i].name),
-            BlockKind::ZeroTorque => format!("{}.zero_torque", model.joint_info[i].name),
+            BlockKind::Encoder => format!("{}.encoder", model.coordinates()[i].name),
+            BlockKind::ZeroTorque => format!("{}.zero_torque", model.coordinates()[i].name),
         };
         let mean = if nis.count[b] > 0 {
             nis.sum[b] / nis.count[b] as f64
@@ -743,7 +743,7 @@ pub fn rmsd(
     mask: Option<&[f64]>,
 ) -> Option<Vec<JointRmsd>> {
     let mut res = Vec::new();
-    for (j, info) in model.joint_info.iter().enumerate() {
+    for (j, info) in model.coordinates().iter().enumerate() {
         let q = trial.column(&format!("{}.q", info.name))?;
         let qd = trial.column(&format!("{}.qd", info.name));
         let tau = trial.column(&format!("{}.tau", info.name));

@@ -173,24 +173,26 @@ pub fn structural_twists(model: &LoadedModel, k: usize) -> Vec<StructuralTwist> 
                 nonparallel
             }
     });
+    // reported by the state coordinate that moves tree joint j
+    let coordinate = model.joint_coordinate(j);
     if !disambiguated {
         out.push(StructuralTwist {
             kind: TwistKind::JointAxis,
-            joint: j,
+            joint: coordinate,
             axis_sensor: axis_s.0,
         });
     }
     if is_vertical_root_joint(model, j) {
         out.push(StructuralTwist {
             kind: TwistKind::VerticalAxis,
-            joint: j,
+            joint: coordinate,
             axis_sensor: axis_s.0,
         });
     }
     out
 }
 
-/// Whether joint `j` sits at the fixed base with its axis along gravity (within 2.6 deg):
+/// Whether tree joint `j` (index into `model.joints`) sits at the fixed base with its axis along gravity (within 2.6 deg):
 /// gravity never observes its angle, which is a choice of heading.
 pub fn is_vertical_root_joint(model: &LoadedModel, j: usize) -> bool {
     let joint = &model.joints[j];

@@ -54,7 +54,7 @@ impl FilterSetup {
             config: cfg.filter_config(),
             x0,
             imu_noise: imu_noise(model, cfg)?,
-            joint_limits: model.joint_info.iter().map(|j| j.limits).collect(),
+            joint_limits: model.coordinates().iter().map(|j| j.limits).collect(),
         })
     }
 
@@ -188,7 +188,7 @@ pub fn initial_pose(
         InitialPose::Static => crate::init::static_pose(model, trial).map_err(RunError),
         InitialPose::FirstSample => {
             let mut q = Vec::with_capacity(n);
-            for j in &model.joint_info {
+            for j in model.coordinates() {
                 let c = trial.column(&format!("{}.q", j.name)).ok_or_else(|| {
                     RunError(format!(
                         "initial.pose = \"first_sample\" needs the column \"{}.q\"; give initial.pose as values or \"static\"",

@@ -63,6 +63,7 @@ pub fn demo(a: &DemoArgs, stderr: &mut Stderr) -> Result {
         demo.sim.motion,
         a.seed
     );
+    let units = dynamocap_host::workflow::run::coordinate_units(&demo.model);
     let mut run = demo.run(&a.out_dir, stderr)?;
     let plot_p: PathBuf = a.out_dir.join("estimates.png");
     write_outputs(
@@ -70,7 +71,7 @@ pub fn demo(a: &DemoArgs, stderr: &mut Stderr) -> Result {
         &run.table,
         &run.trial,
         [None, None, Some(&plot_p)],
-        &[],
+        &units,
     )?;
     run.staged.commit()?;
     print!("{}", rmsd_table_text(&run.rmsd));

@@ -13,6 +13,7 @@ use dynamocap_host::io::{EstimatesTable, Trial};
 use dynamocap_host::pipeline::{JointRmsd, Precision, RunOptions, RunOutput};
 use dynamocap_host::report::{block_events_words, held_out_json, rmsd_json, Events};
 use dynamocap_host::score::{duration, RmsdSet};
+use dynamocap_host::workflow::run::CoordinateUnits;
 use dynamocap_host::workflow::run::{write_estimates, RunInputs};
 
 /// Shown at the end of `dynamocap run --help`.
@@ -182,9 +183,9 @@ pub fn write_outputs(
     table: &EstimatesTable,
     trial: &Trial,
     [out, mot, plot]: [Option<&Path>; 3],
-    translational: &[bool],
+    units: &CoordinateUnits,
 ) -> Result {
-    write_estimates(staged, table, out, mot.map(|p| (p, translational)))?;
+    write_estimates(staged, table, out, mot.map(|p| (p, units)))?;
     if let Some(p) = plot {
         let tmp = staged.stage(p)?;
         let truth = crate::plot::Truth::from_trial(trial);
@@ -229,8 +230,8 @@ pub fn run(a: &RunArgs, stderr: &mut Stderr) -> Result {
     let r = dynamocap_host::workflow::run::run(&inputs, &opts, stderr)?;
     let (model, trial, out) = (&inputs.model, &inputs.trial, &r.out);
     let files = [a.out.as_deref(), a.mot.as_deref(), a.plot.as_deref()];
-    let translational = dynamocap_host::workflow::run::translational_joints(model);
-    write_outputs(&mut staged, &r.table, trial, files, &translational)?;
+    let units = dynamocap_host::workflow::run::coordinate_units(model);
+    write_outputs(&mut staged, &r.table, trial, files, &units)?;
     staged.commit()?;
     let (set, nan_cells) = (&r.rmsd, r.nan_cells);
     match a.format {

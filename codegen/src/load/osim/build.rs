@@ -7,6 +7,7 @@
 use super::super::error::{warn, LoadError};
 use super::super::inertia::{inertia_problem, BodyInertia, Pose};
 use super::super::tree::{check_locked, FramePlace, Tree};
+use super::constraints::{coupling, resolve_couplers, Coupler};
 use super::frames::{inverse, Base, Frames};
 use super::joints::{Drive, JointSpec, Motion};
 use super::xml::{component_path, resolve_path, Doc};
@@ -29,16 +30,19 @@ struct Ends {
 
 /// The tree of `specs` (JointSet order) over the bodies of `frames`; `locked` is
 /// model.toml's `[locked]` (read from `toml_path`), which holds coordinates like `<locked>`.
+#[allow(clippy::too_many_arguments)] // the reader's parts, each used once
 pub(super) fn build_tree(
     d: &Doc<'_, '_>,
     frames: &Frames<'_, '_>,
     specs: &[JointSpec<'_, '_>],
+    couplers: &[Coupler<'_, '_>],
     locked: &BTreeMap<String, f64>,
     toml_path: &Path,
     strict: bool,
     warnings: &mut Vec<String>,
 ) -> Result<(Tree, Places), LoadError> {
     check_coordinate_names(d, specs, locked, toml_path)?;
+    let follows = resolve_couplers(d, specs, couplers, locked)?;
     for s in specs.iter().filter(|s| s.kind == "BallJoint") {
         if s.coords
             .iter()
@@ -81,6 +85,13 @@ pub(super) fn build_tree(
         root_merged: Vec::new(),
         held: Vec::new(),
         body_names: &frames.body_names,
+        follows: &follows,
+        held_value: specs
+            .iter()
+            .flat_map(|s| &s.coords)
+            .map(|c| (c.name, locked.get(c.name).copied().or(c.held)))
+            .collect(),
+        drives: Vec::new(),
     };
     let mut stack: Vec<usize> = (0..specs.len())
         .rev()
@@ -114,7 +125,9 @@ pub(super) fn build_tree(
         link_index.insert(name.to_string(), link_place.len());
         link_place.push(w.places[b]);
     }
+    let coupling = coupling(specs, &w.drives, &w.info);
     let tree = Tree {
+        coupling,
         link_index,
         link_place,
         root_link: "ground".into(),
@@ -196,6 +209,12 @@ struct Walk<'w, 'a, 'i> {
     root_merged: Vec<String>,
     held: Vec<(String, f64)>,
     body_names: &'w [&'a str],
+    /// Per dependent coordinate: `(independent, slope, intercept)`, chains resolved.
+    follows: &'w HashMap<&'a str, (&'a str, f64, f64)>,
+    /// Per coordinate: the value it is held at (locked, prescribed, `[locked]`).
+    held_value: HashMap<&'a str, Option<f64>>,
+    /// Per moving joint pushed: the independent coordinate that drives it and the gain.
+    drives: Vec<(&'a str, f64)>,
 }
 
 /// The rigid transform of an elementary motion by `v` about or along the unit `axis`.
@@ -212,12 +231,12 @@ fn motion_pose(kind: JointKind, axis: &Vec3<f64>, v: f64) -> Pose {
     }
 }
 
-impl Walk<'_, '_, '_> {
+impl<'a, 'i> Walk<'_, 'a, 'i> {
     /// Adds joint `s` (its parent already placed): its free coordinates as moving joints,
     /// everything else as fixed transforms, and places its child body.
     fn add_joint(
         &mut self,
-        s: &JointSpec<'_, '_>,
+        s: &JointSpec<'a, 'i>,
         e: &Ends,
         locked: &BTreeMap<String, f64>,
     ) -> Result<(), LoadError> {
@@ -233,6 +252,12 @@ impl Walk<'_, '_, '_> {
         let first = self.joints.len();
         for c in &s.coords {
             if let Some(v) = locked.get(c.name).copied().or(c.held) {
+                self.held.push((c.name.to_string(), v));
+            } else if let Some(v) = self.follows.get(c.name).and_then(|&(ind, a, b)| {
+                let held = self.held_value.get(ind).copied().flatten();
+                held.map(|x| a * x + b)
+            }) {
+                // a dependent coordinate of a held one is held too
                 self.held.push((c.name.to_string(), v));
             }
         }
@@ -252,24 +277,24 @@ impl Walk<'_, '_, '_> {
                 } => (index, scale, offset),
             };
             let c = &s.coords[index];
-            if let Some(v) = locked.get(c.name).copied().or(c.held) {
+            // a dependent coordinate moves the axis by its independent one
+            let (by, scale, offset) = match self.follows.get(c.name) {
+                Some(&(ind, a, b)) => (ind, scale * a, scale * b + offset),
+                None => (c.name, scale, offset),
+            };
+            if let Some(v) = self.held_value.get(by).copied().flatten() {
                 pose = pose.then(&motion_pose(m.kind, &axis, scale * v + offset));
                 continue;
             }
-            if (scale.abs() - 1.0).abs() > 1e-12 {
-                return Err(self.d.fail(
-                    m.node,
-                    format!(
-                        "coordinate \"{}\" moves this axis with slope {scale}: the estimator's \
-                         joints move by their coordinate itself (slope 1 or -1); re-parameterize \
-                         the coordinate (slope 1) or lock it",
-                        c.name
-                    ),
-                ));
+            if scale == 0.0 {
+                pose = pose.then(&motion_pose(m.kind, &axis, offset));
+                continue;
             }
             if offset != 0.0 {
                 pose = pose.then(&motion_pose(m.kind, &axis, offset));
             }
+            // a negative slope turns the axis: the joint's gain is positive
+            self.drives.push((by, scale.abs()));
             let axis = axis.scale(scale.signum());
             self.joints.push(Joint {
                 parent: body,

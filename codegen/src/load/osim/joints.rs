@@ -251,20 +251,8 @@ fn custom_motions<'a, 'i>(
         let Some(a) = find(axis_name) else { continue };
         let axis = d.numbers(a, "axis", 3, None)?;
         let drive = axis_drive(d, a, coords)?;
+        // a coordinate may drive several axes: the model's coupling then maps it
         if let Drive::Coordinate { index, .. } = drive {
-            if used[index] {
-                return Err(d.fail(
-                    a,
-                    format!(
-                        "coordinate \"{}\" drives a second axis of CustomJoint \"{}\": one \
-                         coordinate moving several axes is not supported (the estimator's \
-                         joints move one axis each); lock it or give each axis its own \
-                         coordinate",
-                        coords[index].name,
-                        j.attribute("name").unwrap_or("")
-                    ),
-                ));
-            }
             used[index] = true;
         }
         motions.push(Motion {
@@ -327,7 +315,10 @@ fn axis_drive(
 
 /// `(scale, offset, constant)` of a function element `f`: `Constant` (value as offset),
 /// `LinearFunction` (slope, intercept) or a `MultiplierFunction` of one of these.
-fn function_coefficients(d: &Doc<'_, '_>, f: Node<'_, '_>) -> Result<(f64, f64, bool), LoadError> {
+pub(super) fn function_coefficients(
+    d: &Doc<'_, '_>,
+    f: Node<'_, '_>,
+) -> Result<(f64, f64, bool), LoadError> {
     match f.tag_name().name() {
         "Constant" => Ok((0.0, d.number(f, "value", None)?, true)),
         "LinearFunction" => {

@@ -16,11 +16,17 @@
 //!   MarkerSet by name.
 //! - Ignored, and listed in `model show`: forces (muscles, actuators), controllers, probes,
 //!   contact geometry, the model's other components, display geometry.
+//! - Coupled coordinates: an axis moved by `slope * q` (slope other than +-1), a coordinate
+//!   that moves several axes, and an enforced linear `CoordinateCouplerConstraint` (its
+//!   dependent coordinate follows the independent one) make the state's coordinates differ
+//!   from the tree's joints: the model then carries a [`crate::model::Coupling`], and the
+//!   dynamics are those of the independent coordinates (OpenSim's "reduced" ones).
 //! - Refused with the element and its line: what the estimator's fixed-base tree of 1-DoF
-//!   joints cannot express (an unlocked FreeJoint, a non-linear or multi-coordinate axis, a
-//!   slope other than +-1, an enforced constraint, a reversed joint, massless bodies only).
+//!   joints cannot express (an unlocked FreeJoint, a non-linear or multi-coordinate axis or
+//!   coupler, any other enforced constraint, a reversed joint, massless bodies only).
 
 mod build;
+mod constraints;
 mod frames;
 mod joints;
 mod xml;
@@ -30,6 +36,7 @@ use super::inertia::Pose;
 use super::model_toml::ModelToml;
 use super::tree::{FramePlace, Tree};
 use build::{build_tree, place_frame};
+use constraints::read_constraints;
 use dynamocap_estimator::{BodyRef, Mat3, Vec3};
 use frames::Frames;
 use joints::read_joint;
@@ -104,9 +111,10 @@ pub(super) fn read_osim(
         None => Vec::new(),
     };
     let mut ignored = Vec::new();
-    check_constraints(&d, model, &mut ignored)?;
-    let (mut tree, places) =
-        build_tree(&d, &frames, &specs, &mt.locked, toml_path, strict, warnings)?;
+    let couplers = read_constraints(&d, model, &mut ignored)?;
+    let (mut tree, places) = build_tree(
+        &d, &frames, &specs, &couplers, &mt.locked, toml_path, strict, warnings,
+    )?;
     let mut by_name: HashMap<String, Vec<String>> = HashMap::new();
     for (p, node) in &frames.offsets {
         let place = place_frame(&d, &frames, &places, p, *node)?;
@@ -225,49 +233,6 @@ fn read_markers(
         }
     }
     Ok(out)
-}
-
-/// Refuses enforced constraints (the estimator's tree has no constraint forces), noting the
-/// disabled ones as ignored.
-fn check_constraints(
-    d: &Doc<'_, '_>,
-    model: roxmltree::Node<'_, '_>,
-    ignored: &mut Vec<String>,
-) -> Result<(), LoadError> {
-    let Some(set) = child(model, "ConstraintSet") else {
-        return Ok(());
-    };
-    for c in objects(set) {
-        let enforced = match d.text(c, "isEnforced") {
-            Some(_) => d.flag(c, "isEnforced")?,
-            None => !d.flag(c, "isDisabled")?,
-        };
-        if !enforced {
-            ignored.push(format!("constraint {} (not enforced)", xml::describe(c)));
-            continue;
-        }
-        let detail = if c.tag_name().name() == "CoordinateCouplerConstraint" {
-            let f = child(c, "coupled_coordinates_function").and_then(|f| elements(f).next());
-            let dep = d.text(c, "dependent_coordinate_name").unwrap_or("?");
-            let kind = f.map_or("no", |f| f.tag_name().name());
-            let what = if kind == "LinearFunction" {
-                "a linear coupler makes".to_string()
-            } else {
-                format!("a coupler with a {kind} function (non-linear) makes")
-            };
-            format!(
-                "{what} coordinate \"{dep}\" follow another, which needs a joint driven by \
-                 another joint's coordinate: the estimator's model has no such joint; lock \
-                 \"{dep}\" and set <isEnforced>false</isEnforced> on this constraint"
-            )
-        } else {
-            "an enforced constraint (a closed loop) is not supported by the estimator's tree; \
-             set <isEnforced>false</isEnforced> or remove it"
-                .to_string()
-        };
-        return Err(d.fail(c, detail));
-    }
-    Ok(())
 }
 
 /// One line per set or kind of component the estimator ignores.

@@ -411,8 +411,9 @@ fn trim_zeros(s: &str) -> &str {
     }
 }
 
-/// Writes the joint angles of `table` to a `.mot` file (degrees, metres where
-/// `translational`, `inDegrees=yes`).
+/// Writes the joint angles of `table` to a `.mot` file (`inDegrees=yes`: degrees, except
+/// where `translational`, which is written as is: metres, or a coordinate OpenSim does not
+/// convert).
 pub fn write_mot_angles(
     path: impl AsRef<Path>,
     table: &EstimatesTable,

@@ -28,7 +28,8 @@ fn energy(
         }
     }
     let mb: Multibody<'_, f64> = model.multibody();
-    positions(&mb, q, links);
+    // the tree's joint motions (the coordinates themselves unless the model couples them)
+    positions(&mb, &model.joint_motions(q), links);
     let g = model.gravity;
     let mut pot = 0.0;
     for (j, l) in model.joints.iter().zip(links.iter()) {
@@ -80,7 +81,7 @@ pub(crate) fn energy_check(
     let samples = t_true.len();
     let mut energy_check = None;
     if let Some(free) = &truth.free_swing {
-        let mut links = vec![LinkState::<f64>::new(); n];
+        let mut links = vec![LinkState::<f64>::new(); model.joints.len()];
         let mut mass = vec![0.0; n * n];
         let mut e0 = None;
         let (mut max_drift, mut max_kin, mut last) = (0.0f64, 0.0f64, 0.0);
@@ -148,7 +149,7 @@ pub(crate) fn motion_ranges(
             tau_absmax[i] = tau_absmax[i].max(truth.tau[k][i].abs());
         }
     }
-    for (i, j) in model.joint_info.iter().enumerate() {
+    for (i, j) in model.coordinates().iter().enumerate() {
         if let Some((lo, hi)) = j.limits {
             if q_min[i] < lo || q_max[i] > hi {
                 warnings.push(format!(

@@ -137,7 +137,7 @@ pub(crate) fn check_finite(
         if !(q[i].is_finite() && qd[i].is_finite()) {
             return Err(SimError::Diverged {
                 t,
-                joint: model.joint_info[i].name.clone(),
+                joint: model.coordinates()[i].name.clone(),
             });
         }
     }

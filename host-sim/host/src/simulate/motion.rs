@@ -23,8 +23,8 @@ fn draw_reference(model: &LoadedModel, opts: &SimOptions, rng: &mut Rng) -> Sine
         phase: vec![vec![0.0; k]; n],
     };
     let ln_ratio = (opts.freq_max / opts.freq_min).ln();
-    for (i, j) in model.joint_info.iter().enumerate() {
-        let prismatic = model.joints[i].kind == JointKind::Prismatic;
+    for (i, j) in model.coordinates().iter().enumerate() {
+        let prismatic = model.joints[model.coordinate_joint(i)].kind == JointKind::Prismatic;
         let mut a = opts.amplitude * if prismatic { 0.1 } else { 1.0 };
         if let Some((lo, hi)) = j.limits {
             r.center[i] = 0.5 * (lo + hi);
@@ -49,11 +49,11 @@ fn draw_reference(model: &LoadedModel, opts: &SimOptions, rng: &mut Rng) -> Sine
 /// `+-0.05` m) and the inner 80 % of the joint limits.
 fn draw_release_pose(model: &LoadedModel, rng: &mut Rng, span: f64) -> Vec<f64> {
     model
-        .joint_info
+        .coordinates()
         .iter()
         .enumerate()
         .map(|(i, j)| {
-            let prismatic = model.joints[i].kind == JointKind::Prismatic;
+            let prismatic = model.joints[model.coordinate_joint(i)].kind == JointKind::Prismatic;
             let span = if prismatic { 0.05 } else { span };
             let mut v = rng.uniform_in(-span, span);
             if let Some((lo, hi)) = j.limits {

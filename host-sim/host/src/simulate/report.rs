@@ -186,7 +186,7 @@ pub(crate) fn trial_table(
         (JointField::Tau, &truth.tau),
     ];
     for (field, data) in series {
-        for (i, j) in model.joint_info.iter().enumerate() {
+        for (i, j) in model.coordinates().iter().enumerate() {
             cols.push((field.column(&j.name), data.iter().map(|r| r[i]).collect()));
         }
     }

@@ -265,7 +265,7 @@ pub(crate) fn check_options(model: &LoadedModel, opts: &SimOptions) -> Result<Ti
                         model.joint_names().join(", ")
                     )));
                 }
-                for (v, j) in p.iter().zip(&model.joint_info) {
+                for (v, j) in p.iter().zip(model.coordinates()) {
                     if !v.is_finite() {
                         return Err(SimError::ReleasePose(format!(
                             "joint \"{}\": {v} is not finite",

@@ -29,7 +29,8 @@ pub fn emit_to_file(
         }
         None => dynamocap_codegen::emit::type_name_for(&dir_name(model_dir)),
     };
-    let code = dynamocap_codegen::emit::emit_rust(&model, &type_name);
+    let code = dynamocap_codegen::emit::emit_rust(&model, &type_name)
+        .map_err(|e| Error::bad(e.to_string()))?;
     staged.write_file(out, |tmp| {
         std::fs::write(tmp, code).map_err(|e| e.to_string())
     })?;

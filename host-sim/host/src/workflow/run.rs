@@ -138,33 +138,64 @@ pub fn run(
 }
 
 /// Stages the estimates CSV (`out`) and the OpenSim angles (`mot`, with the torques next to
-/// it as `.sto`; the flags say which joints are translational, see
-/// [`translational_joints`]) of `table` in `staged` (committed by the caller).
+/// it as `.sto`; in the units of [`coordinate_units`]) of `table` in `staged` (committed by the caller).
 pub fn write_estimates(
     staged: &mut Staged,
     table: &EstimatesTable,
     out: Option<&Path>,
-    mot: Option<(&Path, &[bool])>,
+    mot: Option<(&Path, &CoordinateUnits)>,
 ) -> Result {
     if let Some(p) = out {
         staged.write_file(p, |tmp| table.write_csv(tmp).map_err(|e| e.message))?;
     }
-    if let Some((p, tr)) = mot {
+    if let Some((p, units)) = mot {
         staged.write_file(p, |tmp| {
-            crate::io::opensim::write_mot_angles(tmp, table, tr).map_err(|e| e.message)
+            crate::io::opensim::write_mot_angles(tmp, table, &units.as_is).map_err(|e| e.message)
         })?;
         staged.write_file(&p.with_extension("sto"), |tmp| {
-            crate::io::opensim::write_sto_moments(tmp, table, tr).map_err(|e| e.message)
+            crate::io::opensim::write_sto_moments(tmp, table, &units.translational)
+                .map_err(|e| e.message)
         })?;
     }
     Ok(())
 }
 
-/// Per joint of `model`, whether it is translational (prismatic: metres in a `.mot`).
-pub fn translational_joints(model: &LoadedModel) -> Vec<bool> {
-    model
-        .joints
+/// How the state's coordinates go into OpenSim files.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CoordinateUnits {
+    /// Per coordinate: translational (metres in a `.mot`, a force in a `.sto`).
+    pub translational: Vec<bool>,
+    /// Per coordinate: written in its own unit, not degrees: translational, or what OpenSim
+    /// calls a "coupled" coordinate (one that moves several axes of its joint, or one axis
+    /// with a slope other than +-1), whose `.mot` values OpenSim does not convert from
+    /// degrees.
+    pub as_is: Vec<bool>,
+}
+
+/// [`CoordinateUnits`] of `model`'s coordinates.
+pub fn coordinate_units(model: &LoadedModel) -> CoordinateUnits {
+    let translational: Vec<bool> = (0..model.dof())
+        .map(|i| {
+            model.joints[model.coordinate_joint(i)].kind
+                == dynamocap_estimator::JointKind::Prismatic
+        })
+        .collect();
+    let as_is = model
+        .coordinates()
         .iter()
-        .map(|j| j.kind == dynamocap_estimator::JointKind::Prismatic)
-        .collect()
+        .zip(&translational)
+        .map(|(c, &t)| {
+            t || model.coupling.as_ref().is_some_and(|k| {
+                // the coordinate's own axes: the tree joints of its name
+                let own: Vec<usize> = (0..model.joints.len())
+                    .filter(|&j| model.joint_info[j].name == c.name)
+                    .collect();
+                own.len() != 1 || own.iter().any(|&j| k.gain[j] != 1.0)
+            })
+        })
+        .collect();
+    CoordinateUnits {
+        translational,
+        as_is,
+    }
 }
