@@ -5,7 +5,8 @@
 //! described (`model show`), generated as code, and evaluated (mass matrix, inverse and
 //! forward dynamics, sensors, derivatives, in f64 and f32) without a panic, and its finite
 //! results at rest are what the dynamics says (a forward-dynamics result that is `Ok` is
-//! finite). The runner and its environment variables: `tests/fuzz/runner.rs`.
+//! finite). `fuzz_osim_loader` does the same with the `.osim` test models (`tests/osim`:
+//! `coupled`, `cart_pole`). The runner and its environment variables: `tests/fuzz/runner.rs`.
 
 #[path = "../../tests/fuzz/runner.rs"]
 mod runner;
@@ -255,4 +256,63 @@ fn fuzz_model_loader() {
         Ok(())
     });
     println!("fuzz model_loader: {} models loaded", loaded.get());
+}
+
+/// The `.osim` test models (`tests/osim/<name>`): model.toml and the `.osim` text.
+fn osim_files(name: &str) -> (String, String) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/osim")
+        .join(name);
+    let read = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap();
+    (read("model.toml"), read(&format!("{name}.osim")))
+}
+
+/// The property on one (model.toml, `.osim`) pair: as [`check`], except that a model with
+/// coupled coordinates is refused by the code generator (naming why) instead of generated.
+fn check_osim(toml: &str, osim: &str, x: &[f64]) -> Result<bool, TestCaseError> {
+    let dir = Path::new("fuzz");
+    match load_from_text(dir, toml, osim, Default::default()) {
+        Err(e) => {
+            let msg = e.to_string();
+            prop_assert!(msg.contains("model.toml") || msg.contains("fuzz"), "{msg}");
+            Ok(false)
+        }
+        Ok(m) => {
+            prop_assert_eq!(m.coordinates().len(), m.dof());
+            prop_assert_eq!(m.joint_info.len(), m.joints.len());
+            let _ = describe(&m);
+            match (emit_rust(&m, "FuzzModel"), &m.coupling) {
+                (Ok(code), None) => prop_assert!(code.contains("FuzzModel")),
+                (Err(e), Some(_)) => prop_assert!(e.to_string().contains("couplers")),
+                (r, c) => prop_assert!(false, "emit {:?} with coupling {:?}", r.is_ok(), c),
+            }
+            evaluate::<f64>(&m, x)?;
+            evaluate::<f32>(&m, x)?;
+            Ok(true)
+        }
+    }
+}
+
+#[test]
+fn fuzz_osim_loader() {
+    let seeds = [osim_files("coupled"), osim_files("cart_pole")];
+    let state = proptest::collection::vec(-3.0f64..3.0, 0..30);
+    let input = prop_oneof![
+        1 => (0..2usize, "[ -~\n]{0,300}").prop_map({
+            let t = [seeds[0].0.clone(), seeds[1].0.clone()];
+            move |(k, u)| (t[k].clone(), u)
+        }),
+        8 => (0..2usize, edits()).prop_map(move |(k, e)| {
+            let (t, u) = &seeds[k];
+            (t.clone(), apply(u, &e))
+        }),
+    ];
+    let loaded = std::cell::Cell::new(0u64);
+    fuzz("osim_loader", 300, (input, state), |((toml, osim), x)| {
+        if check_osim(&toml, &osim, &x)? {
+            loaded.set(loaded.get() + 1);
+        }
+        Ok(())
+    });
+    println!("fuzz osim_loader: {} models loaded", loaded.get());
 }

@@ -337,7 +337,16 @@ impl<'a, 'i> Walk<'_, 'a, 'i> {
     /// motion); an error for a zero axis that would move.
     fn unit_axis(&self, m: &Motion<'_, '_>) -> Result<Option<Vec3<f64>>, LoadError> {
         let a = Vec3(m.axis);
+        // scaled by its largest component first: a huge axis has a norm that overflows
+        let big = m.axis.iter().fold(0.0f64, |b, x| b.max(x.abs()));
+        if !big.is_finite() {
+            return Err(self.d.fail(m.node, "has an axis that is not finite"));
+        }
         let n = a.norm();
+        if n.is_infinite() {
+            let s = a.scale(1.0 / big);
+            return Ok(Some(s.scale(1.0 / s.norm())));
+        }
         if n > 1e-12 {
             return Ok(Some(a.scale(1.0 / n)));
         }
