@@ -120,7 +120,17 @@ fn check_shipped<M: DynamicsModel<f64> + DynamicsModel<f32>>(name: &str, generat
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../models")
         .join(name);
-    let model = load_model_dir(&dir, LoadOptions::default()).expect("shipped model loads");
+    check_against_generic(&dir, name, generated);
+}
+
+/// The code generated for the model directory `dir` against the generic core on the same
+/// loaded description, in f64 (1e-10) and f32.
+fn check_against_generic<M: DynamicsModel<f64> + DynamicsModel<f32>>(
+    dir: &std::path::Path,
+    name: &str,
+    generated: &mut M,
+) {
+    let model = load_model_dir(dir, LoadOptions::default()).expect("the model loads");
     let mut generic = HostModel::<f64>::from_loaded(&model);
     let n = model.dof();
     assert_eq!(DynamicsModel::<f64>::dof(generated), n);
@@ -161,6 +171,41 @@ fn check_shipped<M: DynamicsModel<f64> + DynamicsModel<f32>>(name: &str, generat
         DynamicsModel::<f32>::forward_dynamics(generated, &q32, &qd32, &tau32, &mut qdd32).unwrap();
         let qdd64: Vec<f64> = qdd32.iter().map(|v| *v as f64).collect();
         assert_close(&format!("{name} sample {k} f32 qdd"), &qdd64, &a[2], 2e-3);
+    }
+}
+
+include!(concat!(env!("OUT_DIR"), "/cart_pole.rs"));
+
+/// Code generated from an `.osim` directory (the firmware's path for OpenSim models): the
+/// repository's cart-pole test model.
+#[test]
+fn osim_cart_pole_generated_matches_generic() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("osim/cart_pole");
+    check_against_generic(&dir, "cart_pole.osim", &mut cart_pole_osim::CartPoleOsim);
+}
+
+/// Code generated from the `.osim` models of ../shared/reference/osim (arm26, the double
+/// pendulum, the authors' Pendulum.osim) against the generic core, which
+/// host-sim/tests/osim.rs checks against OpenSim itself.
+#[test]
+fn osim_shared_generated_match_generic() {
+    let Some(_shared) = shared_or_skip("osim_shared_generated_match_generic") else {
+        return;
+    };
+    #[cfg(shared_models)]
+    {
+        let dir = _shared.join("reference/osim");
+        check_against_generic(&dir.join("arm26"), "arm26", &mut arm26_osim::Arm26Osim);
+        check_against_generic(
+            &dir.join("double_pendulum"),
+            "double_pendulum",
+            &mut double_pendulum_osim::DoublePendulumOsim,
+        );
+        check_against_generic(
+            &dir.join("tcma_pendulum3"),
+            "Pendulum.osim",
+            &mut pendulum_osim::PendulumOsim,
+        );
     }
 }
 
