@@ -177,7 +177,7 @@ pub(super) fn resolve_couplers<'a>(
 
 /// The [`Coupling`] of the tree's joints `info` driven as `drives` says (per joint: its
 /// independent coordinate and gain); `None` when that is one joint per coordinate at gain 1
-/// under the coordinate's own name.
+/// under the coordinate's own name. The coordinates are ordered by their own joints.
 pub(super) fn coupling(
     specs: &[JointSpec<'_, '_>],
     drives: &[(&str, f64)],
@@ -189,6 +189,15 @@ pub(super) fn coupling(
             names.push(by);
         }
     }
+    // in the order of each coordinate's own joint (the tree joint of its name; else the
+    // first it drives): the tree's depth-first order, as OpenSim orders its mobilities
+    let own = |n: &str| {
+        (0..drives.len())
+            .find(|&j| info[j].name == n)
+            .or_else(|| drives.iter().position(|(by, _)| *by == n))
+            .expect("every name drives a joint")
+    };
+    names.sort_by_key(|n| own(n));
     let one_to_one = names.len() == drives.len()
         && drives
             .iter()
@@ -207,11 +216,7 @@ pub(super) fn coupling(
     let coordinates = names
         .iter()
         .map(|&n| {
-            // the coordinate's own joint where it has one, else the first it drives
-            let j = (0..drives.len())
-                .find(|&j| info[j].name == n)
-                .or_else(|| drives.iter().position(|(by, _)| *by == n))
-                .expect("every name drives a joint");
+            let j = own(n);
             JointInfo {
                 name: n.to_string(),
                 limits: range(n),
