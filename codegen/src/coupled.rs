@@ -246,6 +246,10 @@ impl<R: Real, const W: usize> DynamicsModel<R> for Coupled<'_, '_, R, W> {
         let mt = &m.mass_tree;
         let a = &mut m.work[..ny * nj];
         product(t.dy_dtau, mt, a, ny, nj, nj);
+        // A G (ny x nc): the readings' response to the coordinates' accelerations
+        let mut ag = vec![zero; ny * nc];
+        let (coordinate, gain) = (&m.coordinate, &m.gain);
+        right_multiply_into(coordinate, gain, &m.work[..ny * nj], ny, nj, nc, &mut ag);
         // Per (dqdd, dy) pair of q and qd: d tau_q / d(.) at fixed qdd = -G^T (M F) G, so
         // dqdd = M_q^-1 G^T M F G; dy = (Y - A F) G + A G dqdd.
         for (f, yv, dqdd, dy) in [
@@ -278,32 +282,12 @@ impl<R: Real, const W: usize> DynamicsModel<R> for Coupled<'_, '_, R, W> {
                 *p = *y - *p;
             }
             right_multiply_into(&m.coordinate, &m.gain, part, ny, nj, nc, dy);
-            let mut ag = vec![zero; ny * nc];
-            right_multiply_into(
-                &m.coordinate,
-                &m.gain,
-                &m.work[..ny * nj],
-                ny,
-                nj,
-                nc,
-                &mut ag,
-            );
             let mut add = vec![zero; ny * nc];
             product(&ag, dqdd, &mut add, ny, nc, nc);
             for (d, x) in dy.iter_mut().zip(&add) {
                 *d += *x;
             }
         }
-        let mut ag = vec![zero; ny * nc];
-        right_multiply_into(
-            &m.coordinate,
-            &m.gain,
-            &m.work[..ny * nj],
-            ny,
-            nj,
-            nc,
-            &mut ag,
-        );
         product(&ag, out.dqdd_dtau, out.dy_dtau, ny, nc, nc);
         Ok(())
     }
