@@ -10,14 +10,15 @@
 //! 3. The replay trial, `OUT_DIR/trial.rs`: `DYNAMOCAP_REPLAY_TRIAL=trial.csv`, read with
 //!    the host library's trial reader (the model's IMUs looked up by name; optional
 //!    `<joint>.q` ground truth), or, unset, a trial of the model simulated by the host
-//!    library (`dynamocap_host::simulate`: sines of 0.4 rad, white sensor noise of gyro
-//!    0.005 rad/s, acc 0.05 m/s^2). `DYNAMOCAP_REPLAY_MAX_STEPS` (default 300) limits the
+//!    library (`dynamocap_host::simulate`: for the repository's `models/arm6` and
+//!    `models/pendulum3` the trial `dynamocap demo` simulates, which their `filter.toml` is
+//!    for; else `dynamocap simulate`'s defaults). `DYNAMOCAP_REPLAY_MAX_STEPS` (default 300) limits the
 //!    samples embedded; the IMU readings are embedded in f32. The IMUs get, per IMU, the
 //!    finest ICM-42688-P ranges that hold the trial's readings with 25 % margin.
 //! 4. The filter configuration, `OUT_DIR/replay_config.rs`: the TOML file
-//!    `DYNAMOCAP_REPLAY_CONFIG` (default `host-sim/configs/<model dir name>.toml` when it
-//!    exists, else the defaults with noise gyro 0.02 rad/s, acc 0.3 m/s^2, process qd 0,
-//!    tau 5), optionally `DYNAMOCAP_REPLAY_ITERATIONS`; the filter's setup (start pose,
+//!    `DYNAMOCAP_REPLAY_CONFIG`, else what `dynamocap run` takes for the directory and trial
+//!    (its `filter.toml`, else the shipped `host-sim/configs/<model dir name>.toml`, else one
+//!    derived from the trial), optionally `DYNAMOCAP_REPLAY_ITERATIONS`; the filter's setup (start pose,
 //!    velocity and torque, per-IMU noise, the f32 configuration) is the host library's
 //!    `dynamocap_host::setup` on the embedded trial, so the firmware starts exactly where
 //!    `dynamocap run` on that trial does.
@@ -71,21 +72,53 @@ fn source_trial(model: &LoadedModel, path: Option<PathBuf>, max_steps: usize) ->
             (trial, path.display().to_string())
         }
         None => {
-            let opts = dynamocap_host::simulate::SimOptions {
-                duration: max_steps as f64 / SIM_RATE_HZ,
-                rate: SIM_RATE_HZ,
-                amplitude: 0.4,
-                noise: dynamocap_host::simulate::NoiseModel::white(0.005, 0.05, 0.0),
-                ..Default::default()
+            // the trial `dynamocap demo` simulates for a built-in model (what its filter.toml
+            // is for), else `dynamocap simulate`'s default, cut to the replayed samples
+            let duration = max_steps as f64 / SIM_RATE_HZ;
+            let builtin = dynamocap_host::workflow::demo::BuiltinModel::ALL
+                .into_iter()
+                .find(|b| is_builtin_dir(&model.dir, b.name()));
+            let opts = match builtin {
+                Some(b) => {
+                    dynamocap_host::workflow::demo::Demo::new(b, duration, DEMO_SEED)
+                        .unwrap_or_else(|e| panic!("the demo of {}: {e}", b.name()))
+                        .sim
+                }
+                None => dynamocap_host::simulate::SimOptions {
+                    duration,
+                    rate: SIM_RATE_HZ,
+                    ..Default::default()
+                },
             };
             let trial = dynamocap_host::simulate::simulate(model, &opts)
                 .unwrap_or_else(|e| panic!("simulating the replay trial: {e}"));
+            let what = match builtin {
+                Some(b) => format!("dynamocap demo --model {} --seed {DEMO_SEED}", b.name()),
+                None => "dynamocap simulate, defaults".into(),
+            };
             let source = format!(
-                "simulated trial of {} (dynamocap_host::simulate, {max_steps} samples at 100 Hz)",
+                "simulated trial of {} ({what}, {max_steps} samples at 100 Hz)",
                 model.dir.display()
             );
             (trial, source)
         }
+    }
+}
+
+/// The seed of `dynamocap demo` (its default), for the built-in models' replay trial.
+#[cfg(feature = "replay")]
+const DEMO_SEED: u64 = 1;
+
+/// Whether `dir` is the repository's `models/<name>`.
+#[cfg(feature = "replay")]
+fn is_builtin_dir(dir: &Path, name: &str) -> bool {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    match (
+        dir.canonicalize(),
+        root.join("models").join(name).canonicalize(),
+    ) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
     }
 }
 
@@ -362,7 +395,7 @@ fn replay(out: &Path, root: &Path) {
     write_trial(&trial, &model, &trial_source, out);
 
     // 4. filter configuration and initial state
-    let (cfg, cfg_source) = replay_config(root, &model_name, var);
+    let (cfg, cfg_source) = replay_config(root, &model, &model_name, (&source, &trial_source), var);
     let setup = FilterSetup::new(&model, &trial, &cfg, None)
         .unwrap_or_else(|e| panic!("replay filter setup ({cfg_source}): {e}"));
     write_config(
@@ -382,11 +415,19 @@ fn replay(out: &Path, root: &Path) {
 #[cfg(feature = "replay")]
 fn replay_config(
     root: &Path,
+    model: &LoadedModel,
     model_name: &str,
+    (trial, trial_source): (&Trial, &str),
     var: impl Fn(&str) -> Option<String>,
 ) -> (RunConfig, String) {
-    let default_cfg = root.join(format!("host-sim/configs/{model_name}.toml"));
-    println!("cargo:rerun-if-changed={}", default_cfg.display());
+    // without DYNAMOCAP_REPLAY_CONFIG, what `dynamocap run --model-dir DIR --trial T` takes:
+    // DIR/filter.toml, else the shipped file for DIR's name, else one derived from the trial
+    for f in [
+        model.dir.join(dynamocap_host::inputs::MODEL_DIR_CONFIG),
+        root.join(format!("host-sim/configs/{model_name}.toml")),
+    ] {
+        println!("cargo:rerun-if-changed={}", f.display());
+    }
     let (mut cfg, cfg_source) = match var("DYNAMOCAP_REPLAY_CONFIG") {
         Some(p) => {
             let path = resolve(root, &p);
@@ -395,20 +436,27 @@ fn replay_config(
                 RunConfig::read(&path).unwrap_or_else(|e| panic!("DYNAMOCAP_REPLAY_CONFIG: {e}"));
             (c, path.display().to_string())
         }
-        None if default_cfg.is_file() => {
-            let c = RunConfig::read(&default_cfg).unwrap_or_else(|e| panic!("{e}"));
-            (c, default_cfg.display().to_string())
+        None if dynamocap_host::workflow::derive_config::derives_for(&model.dir) => {
+            let mut quiet = dynamocap_host::observer::Quiet;
+            let c = dynamocap_host::workflow::derive_config::derived_for_trial(
+                model,
+                trial,
+                Path::new(trial_source),
+                &mut quiet,
+            )
+            .unwrap_or_else(|e| panic!("deriving the replay configuration: {e}"));
+            (c, format!("derived from {trial_source} (dynamocap config)"))
         }
         None => {
-            let mut c = RunConfig::default();
-            c.noise.gyro = 0.02;
-            c.noise.acc = 0.3;
-            c.process.qd = 0.0;
-            c.process.tau = 5.0;
-            (
-                c,
-                "RunConfig::default() with noise gyro 0.02, acc 0.3, process qd 0, tau 5".into(),
-            )
+            let own = model.dir.join(dynamocap_host::inputs::MODEL_DIR_CONFIG);
+            let c = dynamocap_host::inputs::default_config(&model.dir)
+                .unwrap_or_else(|e| panic!("the configuration of {}: {e}", model.dir.display()));
+            let from = if own.is_file() {
+                own.display().to_string()
+            } else {
+                format!("the shipped configuration for {model_name}")
+            };
+            (c, from)
         }
     };
     if let Some(s) = var("DYNAMOCAP_REPLAY_ITERATIONS") {

@@ -25,6 +25,9 @@ pub enum BuiltinModel {
 }
 
 impl BuiltinModel {
+    /// Every built-in model.
+    pub const ALL: [BuiltinModel; 2] = [BuiltinModel::Arm6, BuiltinModel::Pendulum3];
+
     /// Directory name in `models/`.
     pub fn name(self) -> &'static str {
         match self {
