@@ -518,7 +518,7 @@ fn write_config(
         ZeroTorqueMode::Window(a, b) => format!("ZeroTorque::Window({a:?}, {b:?})"),
     };
     // The per-block NIS is a host diagnostic; the hub does not report it.
-    let mut fc = setup.config.clone();
+    let mut fc = setup.config;
     fc.block_nis = false;
     let fc32 = convert_config::<f32>(&fc);
     let mut s = String::new();
