@@ -1,4 +1,4 @@
-//! `dynamocap model show`, `dynamocap model eval` and `dynamocap model torque-floor`.
+//! `dynamocap model show`, `eval`, `torque-floor` and `human-arm`.
 
 use std::path::PathBuf;
 
@@ -7,8 +7,10 @@ use serde_json::json;
 use super::terminal::Stderr;
 use dynamocap_codegen::describe;
 use dynamocap_host::error::{Error, Result};
+use dynamocap_host::human::{Person, Sex, Side};
 use dynamocap_host::inputs::{load_model, read_trial};
 use dynamocap_host::torque_floor::{torque_errors, DEFAULT_WINDOW};
+use dynamocap_host::workflow::human_arm::{write_human_arm, HumanArmRequest};
 use dynamocap_host::workflow::model_eval::eval_states_file;
 
 const SHOW_HELP: &str = "\
@@ -40,6 +42,17 @@ can be expected to do much better on a joint. Output: {\"joint_names\": [..],
 --per-sample also \"per_sample\": {\"index\": [sample indices], \"error_nm\": [[per sample] per
 joint], \"gravity_nm\": [[the model's gravity torque G(q) per sample] per joint]}.";
 
+const HUMAN_ARM_HELP: &str = "\
+Example:
+  dynamocap model human-arm --height 1.68 --mass 61 --sex female --side left --out /tmp/arm_left
+  dynamocap model show --model-dir /tmp/arm_left
+
+Pelvis fixed (the chair); trunk, shoulder (flexion, abduction, internal rotation: singular only
+at abduction +-90 deg), elbow, forearm, wrist: 10 joints; IMUs on sternum, upper arm, forearm,
+hand. de Leva 1996 segments, AAOS joint limits (README.md, \"A person's arm\"). Refused (exit 2):
+height outside 1.40-2.10 m, mass outside 35-150 kg, BMI outside 15-50; an --out holding files
+without --force (which replaces its model.toml and model.urdf).";
+
 /// `dynamocap model ...`.
 #[derive(clap::Subcommand, Debug, Clone)]
 pub enum ModelCommand {
@@ -52,6 +65,9 @@ pub enum ModelCommand {
     /// The model's own torque error along a trial's ground-truth motion, per joint (JSON).
     #[command(after_help = TORQUE_FLOOR_HELP)]
     TorqueFloor(TorqueFloorArgs),
+    /// Write the model directory of a seated person's trunk and one arm.
+    #[command(after_help = HUMAN_ARM_HELP)]
+    HumanArm(HumanArmArgs),
 }
 
 /// Flags of `model show`.
@@ -96,6 +112,29 @@ pub struct TorqueFloorArgs {
     pub per_sample: bool,
 }
 
+/// Flags of `model human-arm`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct HumanArmArgs {
+    /// Standing height, m.
+    #[arg(long, value_name = "M")]
+    pub height: f64,
+    /// Body mass, kg.
+    #[arg(long, value_name = "KG")]
+    pub mass: f64,
+    /// Which of de Leva's tables.
+    #[arg(long, default_value = "male", value_parser = ["male", "female"])]
+    pub sex: String,
+    /// Which arm.
+    #[arg(long, default_value = "right", value_parser = ["right", "left"])]
+    pub side: String,
+    /// The model directory to write.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Replace model.toml and model.urdf in an --out that holds files.
+    #[arg(long)]
+    pub force: bool,
+}
+
 /// `dynamocap model ...`.
 pub fn model(cmd: &ModelCommand, stderr: &mut Stderr) -> Result {
     match cmd {
@@ -112,6 +151,23 @@ pub fn model(cmd: &ModelCommand, stderr: &mut Stderr) -> Result {
             );
         }
         ModelCommand::TorqueFloor(a) => torque_floor(a, stderr)?,
+        ModelCommand::HumanArm(a) => {
+            let (sex, side) = (Sex::parse(&a.sex)?, Side::parse(&a.side)?);
+            let person = Person {
+                height: a.height,
+                mass: a.mass,
+                sex,
+                side,
+            };
+            let (out, force) = (&a.out, a.force);
+            let w = write_human_arm(&HumanArmRequest { person, out, force })?;
+            let (n, kg) = (w.model.dof(), w.files.link_mass);
+            println!(
+                "wrote {}: {n} joints, {kg:.2} kg of {} kg",
+                out.display(),
+                a.mass
+            );
+        }
     }
     Ok(())
 }

@@ -9,6 +9,7 @@
 //!   borrowed blocks that [`Trial`]'s typed accessors return.
 //! - [`staged`], [`guard`]: outputs written all or none, never over one of the command's inputs
 //!   nor twice.
+//! - [`truth`]: a trial's joint ground truth as plots draw it.
 //! - [`opensim`]: OpenSim `.mot` (joint angles, degrees) and `.sto` (joint moments) writer and
 //!   reader.
 //!
@@ -34,6 +35,7 @@ pub mod guard;
 pub mod opensim;
 pub mod staged;
 pub mod trial;
+pub mod truth;
 
 pub use columns::{
     column_name, BlockField, ImuField, JointField, MarkerField, MissingColumn, FREE_SWING_FLAG,

@@ -189,6 +189,35 @@ impl Drop for Staged {
     }
 }
 
+/// A temporary directory in the parent of a destination directory (so on its file system),
+/// removed when dropped unless renamed away: a directory of outputs is written here first
+/// and then renamed into place (a new directory) or its files committed as one [`Staged`]
+/// set (an existing one).
+pub struct StagingDir(pub PathBuf);
+
+impl StagingDir {
+    /// `.<dest name>.<what>.<pid>.tmp` beside `dest` (`what`: the command, for whoever
+    /// finds one left by a killed process); `dest`'s parent must exist (bad input naming
+    /// `--out`).
+    pub fn beside(dest: &Path, what: &str) -> Result<Self> {
+        let name = dest
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_else(|| what.into());
+        let parent =
+            existing_parent(dest).map_err(|e| Error::bad(format!("--out {}", e.message())))?;
+        let dir = parent.join(format!(".{name}.{what}.{}.tmp", std::process::id()));
+        std::fs::create_dir_all(&dir).map_err(|e| Error::bad(format!("{}: {e}", dir.display())))?;
+        Ok(StagingDir(dir))
+    }
+}
+
+impl Drop for StagingDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,7 +8,7 @@ use super::run::RunInputs;
 use crate::calibrate::{calibrate, imu_only, write_calibrated_model, Calibration};
 use crate::error::{Error, Result};
 use crate::io::guard::{same_file, InputFiles};
-use crate::io::staged::{existing_parent, Staged};
+use crate::io::staged::{Staged, StagingDir};
 use crate::observer::Observer;
 use crate::shipped::commented_config;
 
@@ -85,7 +85,7 @@ pub fn calibrate_to_dir(req: &CalibrateRequest, observer: &mut dyn Observer) -> 
         }
     );
     let text = commented_config(&cfg, &model.imu_names(), &header);
-    let staging = StagingDir::beside(req.out)?;
+    let staging = StagingDir::beside(req.out, "calibrate")?;
     write_calibrated_model(&model, &cal, &staging.0).map_err(|e| Error::bad(e.to_string()))?;
     let dst = staging.0.join(crate::inputs::MODEL_DIR_CONFIG);
     std::fs::write(&dst, text).map_err(|e| Error::bad(format!("{}: {e}", dst.display())))?;
@@ -166,28 +166,4 @@ fn output_files(
         )));
     }
     Ok(names)
-}
-
-/// A temporary directory in the parent of a destination directory (so on its file
-/// system), removed when dropped unless renamed away.
-struct StagingDir(std::path::PathBuf);
-
-impl StagingDir {
-    fn beside(dest: &Path) -> Result<Self> {
-        let name = dest
-            .file_name()
-            .map(|s| s.to_string_lossy().to_string())
-            .unwrap_or_else(|| "calibrated".into());
-        let parent =
-            existing_parent(dest).map_err(|e| Error::bad(format!("--out {}", e.message())))?;
-        let dir = parent.join(format!(".{name}.calibrate.{}.tmp", std::process::id()));
-        std::fs::create_dir_all(&dir).map_err(|e| Error::bad(format!("{}: {e}", dir.display())))?;
-        Ok(StagingDir(dir))
-    }
-}
-
-impl Drop for StagingDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }

@@ -9,6 +9,7 @@ pub mod demo;
 pub mod derive_config;
 pub mod emit;
 pub mod faults;
+pub mod human_arm;
 pub mod model_eval;
 pub mod run;
 pub mod simulate;
