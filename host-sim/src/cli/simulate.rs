@@ -25,7 +25,10 @@ process.tau_accel = 0.5, process.qd = 0, filter.jerk_step = true):
   dynamocap simulate --model-dir models/pendulum3 --motion walk --torque-walk-accel 0.5 --seed 1 \
       --gyro-bias 0 --acc-bias 0 --gyro-bias-walk 0 --acc-bias-walk 0 --scale-error 0 \
       --misalignment 0 --gyro-lsb 0 --acc-lsb 0 --gyro-range 0 --acc-range 0 --out /tmp/walk.csv
-A chain under a torque walk can pick up energy and spin; the report's qd_absmax tells.";
+A chain under a torque walk can pick up energy and spin; the report's qd_absmax tells.
+A person drinking from a cup:
+  dynamocap model human-arm --height 1.75 --mass 72 --out /tmp/person
+  dynamocap simulate --model-dir /tmp/person --motion drink --duration 8 --out /tmp/drink.csv";
 
 /// Flags of `dynamocap simulate`.
 #[derive(clap::Args, Debug, Clone)]
@@ -82,7 +85,8 @@ fn parse_motion(s: &str) -> std::result::Result<Motion, String> {
 pub struct SimulateArgs {
     /// Motion: sines (prescribed, exact), track (computed-torque tracking, RK4), release
     /// (hold, then passive swing, RK4) or walk (a torque random walk from rest, RK4: the
-    /// filter's own process model).
+    /// filter's own process model); on a `model human-arm` model also the daily tasks reach,
+    /// drink, comb and rom (shoulder range of motion): minimum-jerk moves between key poses.
     #[arg(long, value_parser = parse_motion, default_value_t = Motion::Sines)]
     pub motion: Motion,
     /// Trial length, s (samples at 0, 1/rate, ..., duration).

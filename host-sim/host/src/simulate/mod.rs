@@ -52,6 +52,7 @@ mod reference;
 mod report;
 mod rng;
 mod sensors;
+mod tasks;
 mod validate;
 
 pub use error::SimError;
@@ -108,7 +109,9 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
         sim_rate: timing.sim_rate,
         samples,
         integrator: match opts.motion {
-            Motion::Sines => "none (analytic prescribed motion, inverse dynamics)".to_string(),
+            Motion::Sines | Motion::Reach | Motion::Drink | Motion::Comb | Motion::Rom => {
+                "none (analytic prescribed motion, inverse dynamics)".to_string()
+            }
             _ => "RK4, fixed step, torque held per step".to_string(),
         },
         joint_names: model.joint_names(),

@@ -1,6 +1,6 @@
 //! The true motion of each kind ([`Motion`]): prescribed sines, computed-torque tracking,
-//! release from a held pose, and the torque random walk; and the draws of their reference
-//! and poses from the motion stream.
+//! release from a held pose, the torque random walk and the person's daily tasks
+//! ([`super::tasks`]); and the draws of their reference and poses from the motion stream.
 
 use dynamocap_codegen::{HostModel, LoadedModel};
 use dynamocap_estimator::{DynamicsModel, JointKind};
@@ -10,6 +10,7 @@ use super::integrate::{check_finite, integrate_under_torque, Rk4, Truth};
 use super::options::{Motion, SimOptions};
 use super::reference::SinesReference;
 use super::rng::{Rng, Stream};
+use super::tasks;
 use super::validate::Timing;
 
 /// Draws the sums-of-sines reference (motion stream).
@@ -65,20 +66,20 @@ fn draw_release_pose(model: &LoadedModel, rng: &mut Rng, span: f64) -> Vec<f64> 
         .collect()
 }
 
-/// Prescribed motion: exact truth.
-fn run_sines(
+/// Prescribed motion (`eval(t, q, qd, qdd)` on `n` joints): exact truth.
+fn run_prescribed(
     host: &mut HostModel<f64>,
-    reference: &SinesReference,
+    n: usize,
+    eval: impl Fn(f64, &mut [f64], &mut [f64], &mut [f64]),
     opts: &SimOptions,
     samples: usize,
 ) -> Result<Truth, SimError> {
-    let n = reference.center.len();
     let (mut q, mut qd, mut qdd, mut tau) =
         (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut truth = Truth::with_capacity(samples);
     for k in 0..samples {
         let t = k as f64 / opts.rate;
-        reference.eval(t, &mut q, &mut qd, &mut qdd);
+        eval(t, &mut q, &mut qd, &mut qdd);
         host.inverse_dynamics(&q, &qd, &qdd, &mut tau)
             .map_err(dyn_err(t))?;
         for i in 0..n {
@@ -262,7 +263,14 @@ pub(crate) fn simulate_motion(
         Motion::Sines => {
             let drawn = draw_reference(model, opts, &mut motion_rng);
             let r = opts.reference.clone().unwrap_or(drawn);
-            let tr = run_sines(host, &r, opts, samples)?;
+            let n = r.center.len();
+            let tr = run_prescribed(
+                host,
+                n,
+                |t, q, qd, qdd| r.eval(t, q, qd, qdd),
+                opts,
+                samples,
+            )?;
             reference = Some(r);
             tr
         }
@@ -300,6 +308,11 @@ pub(crate) fn simulate_motion(
             let tr = run_walk(model, host, &pose, opts, timing, &mut motion_rng)?;
             release_pose = Some(pose);
             tr
+        }
+        Motion::Reach | Motion::Drink | Motion::Comb | Motion::Rom => {
+            let plan = tasks::plan(model, opts.motion)?;
+            let eval = |t, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]| plan.eval(t, q, qd, qdd);
+            run_prescribed(host, model.dof(), eval, opts, samples)?
         }
     };
     Ok(SimulatedMotion {

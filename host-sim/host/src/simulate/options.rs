@@ -57,11 +57,38 @@ pub enum Motion {
     /// that holds that pose (RK4). For testing the filter's consistency: the truth then is
     /// what the filter assumes.
     Walk,
+    /// The seated person's arm (`dynamocap model human-arm`) reaching to three targets:
+    /// minimum-jerk moves between key poses, torque by inverse dynamics (prescribed, exact).
+    Reach,
+    /// The person's arm drinking from a cup (as [`Motion::Reach`]).
+    Drink,
+    /// The person's arm combing the hair (as [`Motion::Reach`]).
+    Comb,
+    /// A shoulder range-of-motion test of the person's arm, passing 2 deg from the shoulder
+    /// sequence's singular configuration (abduction 88 deg; as [`Motion::Reach`]).
+    Rom,
 }
 
 impl Motion {
     /// Every motion, in the order the command line lists them.
-    pub const ALL: [Motion; 4] = [Motion::Sines, Motion::Track, Motion::Release, Motion::Walk];
+    pub const ALL: [Motion; 8] = [
+        Motion::Sines,
+        Motion::Track,
+        Motion::Release,
+        Motion::Walk,
+        Motion::Reach,
+        Motion::Drink,
+        Motion::Comb,
+        Motion::Rom,
+    ];
+
+    /// A daily task of the person's arm (key poses by the human-arm model's joint names).
+    pub fn is_task(self) -> bool {
+        matches!(
+            self,
+            Motion::Reach | Motion::Drink | Motion::Comb | Motion::Rom
+        )
+    }
 }
 
 impl std::str::FromStr for Motion {
@@ -70,7 +97,10 @@ impl std::str::FromStr for Motion {
         Motion::ALL
             .into_iter()
             .find(|m| m.to_string() == s)
-            .ok_or_else(|| format!("unknown motion '{s}' (sines, track, release, walk)"))
+            .ok_or_else(|| {
+                let names: Vec<String> = Motion::ALL.iter().map(|m| m.to_string()).collect();
+                format!("unknown motion '{s}' ({})", names.join(", "))
+            })
     }
 }
 
@@ -81,6 +111,10 @@ impl fmt::Display for Motion {
             Motion::Track => "track",
             Motion::Release => "release",
             Motion::Walk => "walk",
+            Motion::Reach => "reach",
+            Motion::Drink => "drink",
+            Motion::Comb => "comb",
+            Motion::Rom => "rom",
         })
     }
 }

@@ -239,6 +239,9 @@ pub(crate) fn check_options(model: &LoadedModel, opts: &SimOptions) -> Result<Ti
                 }
             }
         }
+        Motion::Reach | Motion::Drink | Motion::Comb | Motion::Rom => {
+            super::tasks::plan(model, opts.motion)?;
+        }
         Motion::Release | Motion::Walk => {
             if opts.motion == Motion::Walk {
                 for (name, v) in [
