@@ -12,10 +12,13 @@ use super::Side;
 /// One URDF link: its mass and its centre of mass and principal inertia in the link frame.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Link {
+    /// Its URDF name.
     pub(crate) name: &'static str,
     /// What it is (a URDF comment).
     pub(crate) what: &'static str,
+    /// Mass, kg.
     pub(crate) mass: f64,
+    /// Centre of mass in the link frame, m.
     pub(crate) com: [f64; 3],
     /// Principal moments about the centre of mass along the link's x, y, z, kg m^2.
     pub(crate) inertia: [f64; 3],
@@ -24,10 +27,15 @@ pub(crate) struct Link {
 /// One URDF joint (`limits: None`: fixed).
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Joint {
+    /// Its URDF name.
     pub(crate) name: &'static str,
+    /// Parent link.
     pub(crate) parent: &'static str,
+    /// Child link.
     pub(crate) child: &'static str,
+    /// Origin in the parent link frame, m (every origin's rotation is the identity).
     pub(crate) xyz: [f64; 3],
+    /// Axis in the joint frame (unit).
     pub(crate) axis: [f64; 3],
     /// Lower and upper limit, rad, effort N m and velocity rad/s.
     pub(crate) limits: Option<[f64; 4]>,
@@ -36,17 +44,24 @@ pub(crate) struct Joint {
 /// One IMU: its link, its position there and `R_link_sensor`.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Imu {
+    /// Its model.toml name.
     pub(crate) name: &'static str,
+    /// The link it is strapped to.
     pub(crate) link: &'static str,
+    /// Position in the link frame, m.
     pub(crate) xyz: [f64; 3],
+    /// `R_link_sensor`.
     pub(crate) rot: [[f64; 3]; 3],
 }
 
 /// The whole model.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Body {
+    /// Links, the root first.
     pub(crate) links: Vec<Link>,
+    /// Joints, parents before children.
     pub(crate) joints: Vec<Joint>,
+    /// IMUs, model.toml order.
     pub(crate) imus: Vec<Imu>,
 }
 
@@ -140,6 +155,7 @@ fn frame(name: &'static str) -> Link {
     }
 }
 
+/// A revolute joint with its [`LIMITS`].
 fn moving(
     name: &'static str,
     parent: &'static str,
@@ -157,6 +173,7 @@ fn moving(
     }
 }
 
+/// A fixed joint (a link rigidly part of its parent's body).
 fn fixed(name: &'static str, parent: &'static str, child: &'static str, xyz: [f64; 3]) -> Joint {
     Joint {
         name,

@@ -6,7 +6,10 @@
 //! * **motion** ([`Motion`]): `sines` (prescribed joint motion, analytic `q, qd, qdd`, torque by
 //!   inverse dynamics: exact truth, no integration), `track` (computed-torque tracking of the same
 //!   kind of reference, integrated with fixed-step RK4 at the simulation rate, torque held per
-//!   step) or `release` (a pose held still, then passive motion under gravity, RK4);
+//!   step), `release` (a pose held still, then passive motion under gravity, RK4), `walk` (a
+//!   torque random walk from rest, RK4), or on the seated person of `model human-arm` the daily
+//!   tasks `reach`, `drink`, `comb` and `rom` (minimum-jerk moves between key poses, prescribed
+//!   like `sines`; `tasks`);
 //! * **sensors**: the noise-free readings of [`DynamicsModel::sensors`] at the true
 //!   `(q, qd, qdd)` of each sample, then a sensor error model a hardware engineer expects
 //!   ([`NoiseModel`]): per-triad scale error and axis misalignment (fixed per sensor), constant
