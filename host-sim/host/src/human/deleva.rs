@@ -101,3 +101,24 @@ impl Table {
             + self.hand.mass
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The three trunk parts add up to de Leva's whole trunk (suprasternale to mid-hip) of
+    /// the same table: length 531.9 / 529.3 mm, mass 43.46 / 42.57 % (male / female); a typo
+    /// in a part's row breaks the sum.
+    #[test]
+    fn trunk_parts_add_up_to_the_whole_trunk() {
+        for (t, length, mass) in [(&MALE, 0.5319, 0.4346), (&FEMALE, 0.5293, 0.4257)] {
+            let parts = [t.upper_trunk, t.middle_trunk, t.lower_trunk];
+            let l: f64 = parts.iter().map(|s| s.length).sum();
+            let m: f64 = parts.iter().map(|s| s.mass).sum();
+            assert!((l - length).abs() < 1e-9, "{l}");
+            assert!((m - mass).abs() < 1e-9, "{m}");
+        }
+        assert!((MALE.modelled_mass_fraction() - 0.5534).abs() < 1e-9);
+        assert!((FEMALE.modelled_mass_fraction() - 0.5374).abs() < 1e-9);
+    }
+}
