@@ -666,3 +666,75 @@ fn configuration_out_of_range_is_refused_naming_the_field() {
     assert_eq!(bad(&|c| c.acc_range = f64::INFINITY), "accepted");
     assert_eq!(bad(&|c| c.monitor = MonitorConfig::off()), "accepted");
 }
+
+/// A filter restored from [`Iekf::save`] repeats the saved filter's steps bit for bit,
+/// with the health monitor mid-episode (a stuck accelerometer, NaN readings, a blackout)
+/// and the optional states on: what the checkpointed smoother's re-runs rely on.
+#[test]
+fn restored_filter_repeats_its_steps_bit_for_bit() {
+    let m = model();
+    let mo = motion(&m, 600, 0.01);
+    let n = m.dof();
+    let dims = dims_of(&m, true, true);
+    let (mut buf, mut blocks) = storage(&dims);
+    let mut f = filter(&m, dims, &mut buf, &mut blocks, &rest_start(&mo, n)).unwrap();
+    let readings = |k: usize| {
+        let (mut g, mut a) = (mo.gyro[k].clone(), mo.acc[k].clone());
+        if (100..250).contains(&k) {
+            a[1] = mo.acc[100][1]; // stuck
+        }
+        if (300..320).contains(&k) {
+            g[0] = [f64::NAN; 3];
+        }
+        if (400..480).contains(&k) {
+            g.iter_mut()
+                .chain(a.iter_mut())
+                .for_each(|r| *r = [f64::NAN; 3]);
+        }
+        (g, a)
+    };
+    let step = |f: &mut Iekf<'_, f64, HostModel<f64>>, k: usize| {
+        let (g, a) = readings(k);
+        let meas = Measurements {
+            gyro: &g,
+            acc: &a,
+            markers: &[],
+            encoders: &[],
+            zero_torque: &[],
+        };
+        f.step(mo.t[k], &meas).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        (bits(f.state()), bits(f.covariance()))
+    };
+    let at = [0, 137, 240, 310, 450];
+    let mut saved = Vec::new();
+    let mut first = Vec::new();
+    for k in 0..mo.t.len() {
+        if at.contains(&k) {
+            let mut s = vec![0.0; dims.buffer_len()];
+            let mut st = vec![BlockStatus::Absent; dims.block_count()];
+            let resume = f.save(&mut s, &mut st).unwrap();
+            saved.push((k, s, st, resume));
+        }
+        first.push(step(&mut f, k));
+    }
+    assert!(f.counters().stuck_episodes >= 1, "{:?}", f.counters());
+    let end_counters = f.counters();
+    for (k0, s, st, resume) in &saved {
+        f.restore(s, st, resume).unwrap();
+        for k in *k0..mo.t.len() {
+            assert!(
+                step(&mut f, k) == first[k],
+                "step {k} after a restore at {k0}"
+            );
+        }
+        assert_eq!(f.counters(), end_counters);
+    }
+    // a copy of the wrong length is an error, not a panic
+    let mut short = vec![0.0; dims.buffer_len() - 1];
+    let mut st = vec![BlockStatus::Absent; dims.block_count()];
+    assert!(matches!(
+        f.save(&mut short, &mut st),
+        Err(FilterError::Storage { .. })
+    ));
+}

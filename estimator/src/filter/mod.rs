@@ -44,8 +44,8 @@
 //! what each kind measures), `predict` and `process_noise` (the prediction), `update`,
 //! `jacobian`, `gate` and `adaptive` (the update, the block Jacobians and their
 //! accumulation, the chi-square gate, the adaptive IMU noise), `registration` and
-//! `sensor_frame` (the IMU registrations, the registered sensor frame), [`diagnostics`]
-//! (flags, counters, errors). `Iekf` is defined here and its methods live in the
+//! `sensor_frame` (the IMU registrations, the registered sensor frame), `checkpoint` (a
+//! copy of the filter to restart from), [`diagnostics`] (flags, counters, errors). `Iekf` is defined here and its methods live in the
 //! concern's module; the modules this one re-exports from ([`blocks`], [`config`],
 //! [`diagnostics`]) never name `Iekf`, so no module imports another in a circle.
 
@@ -54,6 +54,7 @@ pub mod config;
 pub mod diagnostics;
 
 mod adaptive;
+mod checkpoint;
 mod gate;
 mod jacobian;
 mod monitor;
@@ -130,6 +131,23 @@ fn carve<'a, R>(buf: &mut &'a mut [R], len: usize) -> &'a mut [R] {
     let (head, tail) = b.split_at_mut(len);
     *buf = tail;
     head
+}
+
+/// What an [`Iekf`] carries from one step to the next besides its storage slices, so that
+/// with a copy of those ([`Iekf::save`]) the filter restarts at that point and repeats its
+/// steps bit for bit ([`Iekf::restore`]); for offline passes that revisit a stretch of a
+/// run (the checkpointed smoother).
+#[derive(Clone, Copy, Debug)]
+pub struct FilterResume<R> {
+    cfg: FilterConfig<R>,
+    t_prev: Option<f64>,
+    counters: FilterCounters,
+    last: StepDiagnostics<R>,
+    blind: f64,
+    lost: bool,
+    reacquire_left: usize,
+    reject_ema: R,
+    diverged: bool,
 }
 
 /// The iterated EKF over a [`DynamicsModel`].
