@@ -150,6 +150,13 @@ pub struct FilterResume<R> {
     diverged: bool,
 }
 
+impl<R> FilterResume<R> {
+    /// The filter's totals at the copy.
+    pub fn counters(&self) -> FilterCounters {
+        self.counters
+    }
+}
+
 /// The iterated EKF over a [`DynamicsModel`].
 pub struct Iekf<'a, R: Real, M: DynamicsModel<R>> {
     model: M,

@@ -33,6 +33,7 @@ pub mod config;
 pub mod error;
 pub mod evaluate;
 pub mod faults;
+pub(crate) mod held_out;
 pub mod init;
 pub mod inputs;
 pub mod io;

@@ -3,12 +3,16 @@
 //! deviations and per-step diagnostics.
 
 use crate::config::{RunConfig, ZeroTorqueMode};
+use crate::held_out::{held_out_blocks, push_held_out};
 use crate::io::{EstimatesTable, Trial};
 use crate::setup::{required_column, setup_registration, FilterSetup};
-use crate::smoother::{rts_smooth, SmootherRecord};
+use crate::smoother::ForwardKeep;
 use dynamocap_codegen::{HostModel, LoadedModel};
 use dynamocap_estimator::filter::{BlockKind, BlockStatus, FilterCounters, StepDiagnostics};
 use dynamocap_estimator::{DynamicsModel, FilterDims, Iekf, Mat3, Measurements, Real};
+
+pub use crate::held_out::HeldOutBlock;
+pub use crate::smoother::{SmootherMemory, SmootherReport};
 
 pub use crate::setup::{
     convert_config, first_sample_pose, initial_pose, initial_velocity, registration_prior,
@@ -47,8 +51,11 @@ pub struct RunOutput {
     /// Posterior covariance of each IMU's registration error at the end (rad^2, sensor
     /// frame), when estimated.
     pub rotation_cov: Vec<[[f64; 3]; 3]>,
-    /// Wall-clock seconds spent in the filter loop.
+    /// Wall-clock seconds spent in the filter loop (the forward pass; with the smoother,
+    /// its checkpoints too).
     pub filter_seconds: f64,
+    /// With the smoother: its backward pass (time, memory); `None` without.
+    pub smoother: Option<SmootherReport>,
     /// Per measurement block (filter block order): its name, the number of steps it was
     /// used, and the mean normalized innovation squared over those steps.
     pub block_nis: Vec<(String, usize, f64)>,
@@ -67,6 +74,14 @@ pub struct RunOutput {
     pub block_events: Vec<BlockEvents>,
 }
 
+impl RunOutput {
+    /// Wall-clock seconds of the whole run: the filter and, with the smoother, its
+    /// backward pass.
+    pub fn total_seconds(&self) -> f64 {
+        self.filter_seconds + self.smoother.map_or(0.0, |s| s.backward_seconds)
+    }
+}
+
 /// How often one measurement block was skipped, rejected by the gate, or stuck.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct BlockEvents {
@@ -79,74 +94,6 @@ pub struct BlockEvents {
     pub rejected: u64,
     /// Steps skipped as stuck or dead.
     pub stuck: u64,
-}
-
-/// An IMU block held out of the filter's update and predicted from its state.
-#[derive(Clone, Debug)]
-pub struct HeldOutBlock {
-    /// `<imu>.gyro` or `<imu>.acc`.
-    pub name: String,
-    /// Measured minus predicted per sample (rad/s or m/s^2, sensor frame), the prediction
-    /// at the state after the sample's update with the other blocks; NaN where the reading
-    /// is missing or saturated, or the state's dynamics failed.
-    pub residual: Vec<[f64; 3]>,
-}
-
-impl HeldOutBlock {
-    /// The residual's RMS over the whole run and from one second after its first sample at
-    /// times `t` (see [`Self::rms_from`]).
-    pub fn rms_whole_and_after_1s(&self, t: &[f64]) -> (f64, f64) {
-        let t0 = t.first().copied().unwrap_or(0.0);
-        (
-            self.rms_from(t, f64::NEG_INFINITY),
-            self.rms_from(t, t0 + 1.0),
-        )
-    }
-
-    /// Root mean square of the residual's norm over the samples at or after `t_from` (s)
-    /// with a finite residual; NaN if there are none.
-    pub fn rms_from(&self, t: &[f64], t_from: f64) -> f64 {
-        let (mut sum, mut cnt) = (0.0, 0usize);
-        for (r, tk) in self.residual.iter().zip(t) {
-            if *tk >= t_from && r.iter().all(|v| v.is_finite()) {
-                sum += r.iter().map(|v| v * v).sum::<f64>();
-                cnt += 1;
-            }
-        }
-        if cnt == 0 {
-            f64::NAN
-        } else {
-            (sum / cnt as f64).sqrt()
-        }
-    }
-}
-
-/// The (IMU index, is accelerometer) of each held-out block name; an error naming a name
-/// that is not `<imu>.gyro` or `<imu>.acc` of one of the model's IMUs, or one given twice.
-fn held_out_blocks(model: &LoadedModel, names: &[String]) -> Result<Vec<(usize, bool)>, RunError> {
-    let mut out: Vec<(usize, bool)> = Vec::new();
-    for name in names {
-        let parsed = name.rsplit_once('.').and_then(|(imu, kind)| {
-            let k = model.imu_info.iter().position(|s| s.name == imu)?;
-            match kind {
-                "gyro" => Some((k, false)),
-                "acc" => Some((k, true)),
-                _ => None,
-            }
-        });
-        let Some(b) = parsed else {
-            let imus: Vec<&str> = model.imu_info.iter().map(|s| s.name.as_str()).collect();
-            return Err(RunError(format!(
-                "held-out block \"{name}\": expected <imu>.gyro or <imu>.acc with an IMU of the model ({})",
-                imus.join(", ")
-            )));
-        };
-        if out.contains(&b) {
-            return Err(RunError(format!("held-out block \"{name}\" given twice")));
-        }
-        out.push(b);
-    }
-    Ok(out)
 }
 
 /// The measurement columns of a trial for a model, resolved once.
@@ -265,14 +212,16 @@ pub fn run_trial(
 }
 
 /// [`run_trial`], calling `progress(steps_done, steps_total)` every 256 steps and at the end
-/// (for the command line's progress bar).
+/// (for the command line's progress bar; with the smoother the total counts the forward
+/// pass and the backward pass's re-runs, `2 x` the steps).
 ///
 /// With `opts.smooth` the filter is followed by a fixed-interval Rauch-Tung-Striebel
 /// smoother (offline analysis): every estimate then uses the whole trial. The smoother runs
-/// in f64 on the filter's recorded posteriors, priors and transition Jacobians. With
-/// registration states, the registration is taken as the filter had it at each step (the
-/// filter folds those states into it after every step), so only joint states and biases are
-/// smoothed; torque-rate states are refused (their transition is not recorded).
+/// in f64 on the filter's posteriors, priors and transition Jacobians, kept in bounded
+/// memory ([`SmootherMemory::Checkpointed`], see [`crate::smoother`]). With registration
+/// states, the registration is taken as the filter had it at each step (the filter folds
+/// those states into it after every step), so only joint states and biases are smoothed;
+/// torque-rate states are refused (their transition is not recorded).
 pub fn run_trial_with_progress(
     model: &LoadedModel,
     trial: &Trial,
@@ -280,52 +229,58 @@ pub fn run_trial_with_progress(
     opts: &RunOptions,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RunOutput, RunError> {
-    if !opts.smooth {
-        return run_at_precision(model, trial, cfg, opts, progress, None);
-    }
-
-    let mut rec = SmootherRecord::default();
-    let mut out = run_at_precision(model, trial, cfg, opts, progress, Some(&mut rec))?;
-    rts_smooth(&mut rec)?;
-    let n = model.dof();
-    let nx = rec.nx;
-    let e = &mut out.estimates;
-    for k in 0..e.t.len() {
-        let x = &rec.x[k * nx..(k + 1) * nx];
-        let p = &rec.p[k * nx * nx..(k + 1) * nx * nx];
-        for j in 0..n {
-            e.q[j][k] = x[j];
-            e.qd[j][k] = x[n + j];
-            e.tau[j][k] = x[2 * n + j];
-            // an angle the filter reported undetermined keeps that (Iekf::std)
-            let undetermined = out.diagnostics[k].health
-                & dynamocap_estimator::filter::health::ANGLE_UNDETERMINED
-                != 0
-                && e.q_std[j][k] >= cfg.monitor.lost_q_std;
-            let smoothed = p[j * nx + j].max(0.0).sqrt();
-            if !undetermined {
-                e.q_std[j][k] = smoothed;
-            }
-            e.qd_std[j][k] = p[(n + j) * nx + n + j].max(0.0).sqrt();
-            e.tau_std[j][k] = p[(2 * n + j) * nx + 2 * n + j].max(0.0).sqrt();
-        }
-    }
-    Ok(out)
+    let memory = opts.smooth.then_some(SmootherMemory::Checkpointed);
+    run_at_precision(model, trial, cfg, opts, progress, memory)
 }
 
-/// The run in the scalar of `opts.precision`, recording for the smoother when `record` is
-/// given.
+/// [`run_trial_with_progress`] with the smoother (whatever `opts.smooth` says) keeping what
+/// its backward pass needs as `memory` says: every way gives the same estimates, bit for
+/// bit; the ways differ in memory and time ([`RunOutput::smoother`]).
+pub fn run_trial_smoothed(
+    model: &LoadedModel,
+    trial: &Trial,
+    cfg: &RunConfig,
+    opts: &RunOptions,
+    memory: SmootherMemory,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunOutput, RunError> {
+    run_at_precision(model, trial, cfg, opts, progress, Some(memory))
+}
+
+/// Writes the smoothed state `x` and covariance `p` (f64, `nx` states) of step `k` into the
+/// estimates; an angle the filter reported undetermined keeps its standard deviation
+/// ([`Iekf::std`]).
+fn put_smoothed(out: &mut RunOutput, lost_q_std: f64, k: usize, x: &[f64], p: &[f64]) {
+    let nx = x.len();
+    let e = &mut out.estimates;
+    let n = e.joint_names.len();
+    let undetermined_flag =
+        out.diagnostics[k].health & dynamocap_estimator::filter::health::ANGLE_UNDETERMINED != 0;
+    for j in 0..n {
+        e.q[j][k] = x[j];
+        e.qd[j][k] = x[n + j];
+        e.tau[j][k] = x[2 * n + j];
+        let undetermined = undetermined_flag && e.q_std[j][k] >= lost_q_std;
+        if !undetermined {
+            e.q_std[j][k] = p[j * nx + j].max(0.0).sqrt();
+        }
+        e.qd_std[j][k] = p[(n + j) * nx + n + j].max(0.0).sqrt();
+        e.tau_std[j][k] = p[(2 * n + j) * nx + 2 * n + j].max(0.0).sqrt();
+    }
+}
+
+/// The run in the scalar of `opts.precision`, smoothed when `smoother` is given.
 fn run_at_precision(
     model: &LoadedModel,
     trial: &Trial,
     cfg: &RunConfig,
     opts: &RunOptions,
     progress: &mut dyn FnMut(usize, usize),
-    record: Option<&mut SmootherRecord>,
+    smoother: Option<SmootherMemory>,
 ) -> Result<RunOutput, RunError> {
     match opts.precision {
-        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, record),
-        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, record),
+        Precision::F64 => run_generic::<f64>(model, trial, cfg, opts, progress, smoother),
+        Precision::F32 => run_generic::<f32>(model, trial, cfg, opts, progress, smoother),
     }
 }
 
@@ -455,52 +410,6 @@ impl NisTotals {
     }
 }
 
-/// Appends each held-out block's residual of the loaded sample: measured minus predicted
-/// at the state after the update, NaN where the filter's own test rejects the reading.
-fn push_held_out<R: Real, M: DynamicsModel<R>>(
-    f: &mut Iekf<'_, R, M>,
-    dims: &FilterDims,
-    cfg: &RunConfig,
-    hold: &[(usize, bool)],
-    held: &[[f64; 3]],
-    out: &mut [HeldOutBlock],
-) {
-    for ((h, &(i, is_acc)), o) in held.iter().zip(hold).zip(out.iter_mut()) {
-        let range = if is_acc {
-            cfg.filter.acc_range
-        } else {
-            cfg.filter.gyro_range
-        };
-        // the filter's own test of a reading: a missing or saturated one is not compared
-        let mut p = [R::from_f64(0.0); 3];
-        let predicted = dynamocap_estimator::filter::reading_usable(h, range)
-            && f.predicted_block(dims.imu_block(i, is_acc), &mut p)
-                .is_some();
-        o.residual.push(if predicted {
-            [0, 1, 2].map(|a| h[a] - p[a].to_f64())
-        } else {
-            [f64::NAN; 3]
-        });
-    }
-}
-
-/// Appends the filter's state after a step to the smoother's record.
-fn record_for_smoother<R: Real, M: DynamicsModel<R>>(
-    f: &Iekf<'_, R, M>,
-    dims: &FilterDims,
-    rec: &mut SmootherRecord,
-) {
-    let to64 = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
-    rec.nx = dims.state_len();
-    rec.n2 = 2 * dims.dof;
-    rec.x.extend(to64(f.state()));
-    rec.p.extend(to64(f.covariance()));
-    let (xp, pp) = f.prior();
-    rec.xp.extend(to64(xp));
-    rec.pp.extend(to64(pp));
-    rec.tr.extend(to64(f.transition()));
-}
-
 /// Appends the estimates and diagnostics of the step at time `t`.
 fn push_estimates<R: Real, M: DynamicsModel<R>>(
     f: &Iekf<'_, R, M>,
@@ -615,6 +524,7 @@ fn empty_output(
         acc_bias: Vec::new(),
         rotation_cov: Vec::new(),
         filter_seconds: 0.0,
+        smoother: None,
         block_nis: Vec::new(),
         step_nis: Vec::with_capacity(rows),
         step_log_det_s: Vec::with_capacity(rows),
@@ -658,18 +568,50 @@ fn build_filter<'s, R: Real>(
     Ok(f)
 }
 
+/// A run's per-sample input: the trial's columns and held-out blocks, loaded into the
+/// filter's measurement buffers one sample at a time.
+struct Sampler<'c, R> {
+    cols: TrialColumns<'c>,
+    hold: Vec<(usize, bool)>,
+    inputs: SampleInputs<R>,
+    cfg: &'c RunConfig,
+    dims: FilterDims,
+    t: &'c [f64],
+}
+
+impl<R: Real> Sampler<'_, R> {
+    /// Step `k` of the run: the sample into the filter, then the held-out blocks'
+    /// predictions appended to `held_out`. The smoother's re-runs call it exactly as the
+    /// forward pass did, so that the filter repeats its steps.
+    fn step<M: DynamicsModel<R>>(
+        &mut self,
+        f: &mut Iekf<'_, R, M>,
+        k: usize,
+        held_out: &mut [HeldOutBlock],
+    ) -> Result<StepDiagnostics<R>, RunError> {
+        self.inputs.load(&self.cols, &self.hold, k);
+        let d = f
+            .step(self.t[k], &self.inputs.measurements(self.cfg))
+            .map_err(|e| RunError(e.to_string()))?;
+        let (dims, cfg) = (&self.dims, self.cfg);
+        push_held_out(f, dims, cfg, &self.hold, &self.inputs.held, held_out);
+        Ok(d)
+    }
+}
+
 /// One run in scalar `R`: the columns and the setup, then per sample the update, its NIS,
-/// the held-out residuals, the smoother's record and the estimates.
+/// the held-out residuals, what the smoother keeps and the estimates; then the smoother's
+/// backward pass when `smoother` is given.
 fn run_generic<R: Real>(
     model: &LoadedModel,
     trial: &Trial,
     cfg: &RunConfig,
     opts: &RunOptions,
     progress: &mut dyn FnMut(usize, usize),
-    mut record: Option<&mut SmootherRecord>,
+    smoother: Option<SmootherMemory>,
 ) -> Result<RunOutput, RunError> {
     cfg.validate().map_err(|e| RunError(e.0))?;
-    if record.is_some() && cfg.estimate.torque_rate {
+    if smoother.is_some() && cfg.estimate.torque_rate {
         return Err(RunError(
             "the smoother (--smooth) does not support estimate.torque_rate yet: turn one off"
                 .into(),
@@ -682,40 +624,73 @@ fn run_generic<R: Real>(
     let mut setup = FilterSetup::new(model, trial, cfg, opts.q0.as_deref())?;
     let eps = R::EPSILON.to_f64();
     crate::limits::check_mass_matrix(model, setup.q0(), eps, core::any::type_name::<R>())?;
-    setup.config.record_transition = record.is_some();
+    setup.config.record_transition = smoother.is_some();
     let dims = setup.dims;
     let mut storage = vec![R::from_f64(0.0); dims.buffer_len()];
     let mut blocks = vec![BlockStatus::Absent; dims.block_count()];
     let mut f = build_filter(model, trial, cfg, &setup, &mut storage, &mut blocks)?;
     let t = trial.t();
     let steps = t.len();
-    let mut inputs = SampleInputs::<R>::new(&cols, dims.dof, hold.len());
+    let inputs = SampleInputs::<R>::new(&cols, dims.dof, hold.len());
     let mut out = empty_output(model, cfg, opts, steps, cols.nan_cells);
+    let mut sampler = Sampler {
+        cols,
+        hold,
+        inputs,
+        cfg,
+        dims,
+        t,
+    };
     let nb = dims.block_count();
     let mut nis = NisTotals {
         sum: vec![0.0; nb],
         count: vec![0; nb],
         events: vec![[0; 3]; nb],
     };
+    let mut keep = smoother.map(|m| ForwardKeep::<R>::new(&dims, steps, m));
+    let total = if keep.is_some() { 2 * steps } else { steps };
     let start = std::time::Instant::now();
     for k in 0..steps {
         if k % 256 == 0 {
-            progress(k, steps);
+            progress(k, total);
         }
-        inputs.load(&cols, &hold, k);
-        let d = f
-            .step(t[k], &inputs.measurements(cfg))
-            .map_err(|e| RunError(e.to_string()))?;
+        if let Some(keep) = keep.as_mut() {
+            keep.before_step(&f, k)?;
+        }
+        let d = sampler.step(&mut f, k, &mut out.held_out)?;
         nis.add(&f, k, cfg.filter.block_nis, &mut out);
-        push_held_out(&mut f, &dims, cfg, &hold, &inputs.held, &mut out.held_out);
-        if let Some(rec) = record.as_deref_mut() {
-            record_for_smoother(&f, &dims, rec);
+        if let Some(keep) = keep.as_mut() {
+            keep.after_step(&f);
         }
         push_estimates(&f, t[k], &d, &mut out);
     }
     out.filter_seconds = start.elapsed().as_secs_f64();
-    progress(steps, steps);
+    progress(steps, total);
     finish(&f, model, &dims, &nis, &mut out);
+    if let Some(keep) = keep {
+        // the re-runs' held-out predictions are the forward pass's again: thrown away
+        let mut held_scratch = out.held_out.clone();
+        held_scratch
+            .iter_mut()
+            .for_each(|h| h.residual = Vec::new());
+        let mut rerun_steps = 0;
+        let mut rerun = |f: &mut Iekf<'_, R, HostModel<R>>, k: usize| {
+            held_scratch.iter_mut().for_each(|h| h.residual.clear());
+            sampler.step(f, k, &mut held_scratch)?;
+            // the re-runs go from the last segment back: counted, not by step number
+            rerun_steps += 1;
+            if rerun_steps % 256 == 0 {
+                progress(steps + rerun_steps, total);
+            }
+            Ok(())
+        };
+        let lost_q_std = cfg.monitor.lost_q_std;
+        let report = keep.smooth(&mut f, &mut rerun, &mut |k, x, p| {
+            put_smoothed(&mut out, lost_q_std, k, x, p)
+        })?;
+        out.smoother = Some(report);
+        progress(total, total);
+    }
     Ok(out)
 }
 

@@ -3,10 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-use super::run::{rmsd_table_text, speed_text, write_outputs};
+use super::run::{rmsd_table_text, write_outputs};
 use super::terminal::Stderr;
 use dynamocap_host::error::Result;
 use dynamocap_host::pipeline::Precision;
+use dynamocap_host::report::speed_text;
 use dynamocap_host::workflow::demo::{BuiltinModel, Demo};
 
 /// Shown at the end of `dynamocap demo --help`.

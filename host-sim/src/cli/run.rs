@@ -10,8 +10,10 @@ use super::Format;
 use dynamocap_host::error::{Error, Result};
 use dynamocap_host::io::staged::Staged;
 use dynamocap_host::io::{EstimatesTable, Trial};
-use dynamocap_host::pipeline::{JointRmsd, Precision, RunOptions, RunOutput};
-use dynamocap_host::report::{block_events_words, held_out_json, rmsd_json, Events};
+use dynamocap_host::pipeline::{JointRmsd, Precision, RunOptions};
+use dynamocap_host::report::{
+    block_events_words, held_out_json, rmsd_json, speed_json, speed_text, Events,
+};
 use dynamocap_host::score::{duration, RmsdSet};
 use dynamocap_host::workflow::run::{write_estimates, RunInputs};
 
@@ -33,8 +35,11 @@ configuration, model.toml, URDF; also via a symlink or hard link) or another out
 with --mot est.mot); a state over 512 values or a mass matrix too ill-conditioned for --precision.
 
 --format json prints {\"rmsd\": {\"<joint>\": {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..},
-\"steps\", \"seconds\" (wall-clock time in the filter), \"realtime_factor\" (trial duration /
-seconds), \"skipped_blocks\", \"rejected_blocks\", \"held_out\": {\"<block>\": {\"rms\", \"rms_after_1s\"}}};
+\"steps\", \"seconds\" (wall-clock time of the run, with --smooth its backward pass too),
+\"realtime_factor\" (trial duration / seconds), \"filter_seconds\" and \"filter_realtime_factor\"
+(the forward filter alone), \"smoother\" (null without --smooth: \"backward_seconds\", \"rerun_seconds\",
+\"peak_bytes\", \"checkpoints\", \"segment_steps\"), \"skipped_blocks\", \"rejected_blocks\",
+\"held_out\": {\"<block>\": {\"rms\", \"rms_after_1s\"}}};
 rmsd objects are empty without ground truth.
 
 --hold-out <imu>.gyro | <imu>.acc (repeatable) keeps that block out of the update and predicts
@@ -161,19 +166,6 @@ pub fn rmsd_table_text(set: &RmsdSet) -> String {
     s
 }
 
-/// The speed line: steps per second and times real time.
-pub fn speed_text(out: &RunOutput, precision: Precision) -> String {
-    let steps = out.estimates.len();
-    let secs = out.filter_seconds.max(1e-12);
-    format!(
-        "speed: {steps} steps in {:.3} s ({:?}): {:.0} steps/s, {:.1}x real time",
-        out.filter_seconds,
-        precision,
-        steps as f64 / secs,
-        duration(out) / secs
-    )
-}
-
 /// Stages the estimates (`out`, `mot` with the joints' `translational` flags, see
 /// [`write_estimates`]) and the plot of `table`
 /// against `trial`'s ground truth (`plot`, a checked file name) in `staged`.
@@ -235,18 +227,18 @@ pub fn run(a: &RunArgs, stderr: &mut Stderr) -> Result {
     let (set, nan_cells) = (&r.rmsd, r.nan_cells);
     match a.format {
         Format::Json => {
-            let secs = out.filter_seconds;
-            let v = json!({
+            let mut v = json!({
                 "rmsd": rmsd_json(&set.whole),
                 "rmsd_after_1s": rmsd_json(&set.after_1s),
                 "steps": out.estimates.len(),
-                "seconds": secs,
-                "realtime_factor": if secs > 0.0 { duration(out) / secs } else { 0.0 },
                 "skipped_blocks": out.counters.skipped_blocks,
                 "rejected_blocks": out.counters.rejected_blocks,
                 "events": Events::of(out).json(Some(out)),
                 "held_out": held_out_json(out),
             });
+            if let Some(m) = v.as_object_mut() {
+                m.extend(speed_json(out));
+            }
             println!("{}", super::to_json_pretty(&v));
             if nan_cells > 0.0 {
                 eprintln!(

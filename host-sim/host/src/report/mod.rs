@@ -1,13 +1,15 @@
 //! What a run says about itself, for the summaries of `run` and `evaluate`: the health
 //! events counted over the run (gaps, lost and re-acquired motion, divergences, skipped,
 //! rejected and stuck blocks per sensor) in words and JSON, the warning a run that lost its
-//! motion or diverged gives, and the JSON of the RMSD and held-out blocks.
+//! motion or diverged gives, the JSON of the RMSD and held-out blocks, and the speed (the
+//! smoother's backward pass included).
 
 use serde_json::{json, Map, Value};
 
 pub mod evaluation;
 
-use crate::pipeline::{JointRmsd, RunOutput};
+use crate::pipeline::{JointRmsd, Precision, RunOutput};
+use crate::score::duration;
 
 /// What the run's summary reported, counted over the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -194,4 +196,69 @@ pub fn held_out_json(out: &RunOutput) -> Value {
         );
     }
     Value::Object(m)
+}
+
+/// The speed line of a run's summary: steps per second and times real time over all the
+/// run's wall-clock time; with the smoother that includes its backward pass (the filter's
+/// re-runs and the recursion), and the forward filter and the backward pass follow apart,
+/// with the smoother's memory.
+pub fn speed_text(out: &RunOutput, precision: Precision) -> String {
+    let steps = out.estimates.len();
+    let dur = duration(out);
+    let total = out.total_seconds();
+    let rate = |secs: f64| dur / secs.max(1e-12);
+    let mut s =
+        format!(
+        "speed: {steps} steps in {total:.3} s ({precision:?}{}): {:.0} steps/s, {:.1}x real time",
+        if out.smoother.is_some() { ", smoothed" } else { "" },
+        steps as f64 / total.max(1e-12),
+        rate(total)
+    );
+    if let Some(sm) = &out.smoother {
+        let recursion = sm.backward_seconds - sm.rerun_seconds;
+        s.push_str(&format!(
+            "\n  forward filter {:.3} s ({:.1}x); backward pass {:.3} s ({:.1}x: filter re-runs \
+             {:.3} s, recursion {recursion:.3} s); smoother memory {:.1} MB ({} checkpoints, \
+             segments of {} steps)",
+            out.filter_seconds,
+            rate(out.filter_seconds),
+            sm.backward_seconds,
+            rate(sm.backward_seconds),
+            sm.rerun_seconds,
+            sm.peak_bytes as f64 / 1e6,
+            sm.checkpoints,
+            sm.segment_steps
+        ));
+    }
+    s
+}
+
+/// The speed fields of a run's JSON summary: `seconds` and `realtime_factor` over all the
+/// run's wall-clock time (with the smoother, its backward pass too), `filter_seconds` and
+/// `filter_realtime_factor` of the forward filter alone, and `smoother` (null without):
+/// `backward_seconds`, `rerun_seconds`, `peak_bytes`, `checkpoints`, `segment_steps`.
+pub fn speed_json(out: &RunOutput) -> Map<String, Value> {
+    let dur = duration(out);
+    let rate = |secs: f64| if secs > 0.0 { dur / secs } else { 0.0 };
+    let total = out.total_seconds();
+    let smoother = out.smoother.map_or(Value::Null, |sm| {
+        json!({
+            "backward_seconds": sm.backward_seconds,
+            "rerun_seconds": sm.rerun_seconds,
+            "peak_bytes": sm.peak_bytes,
+            "checkpoints": sm.checkpoints,
+            "segment_steps": sm.segment_steps,
+        })
+    });
+    let v = json!({
+        "seconds": total,
+        "realtime_factor": rate(total),
+        "filter_seconds": out.filter_seconds,
+        "filter_realtime_factor": rate(out.filter_seconds),
+        "smoother": smoother,
+    });
+    match v {
+        Value::Object(m) => m,
+        _ => Map::new(),
+    }
 }
