@@ -722,9 +722,9 @@ fn restored_filter_repeats_its_steps_bit_for_bit() {
     let end_counters = f.counters();
     for (k0, s, st, resume) in &saved {
         f.restore(s, st, resume).unwrap();
-        for k in *k0..mo.t.len() {
+        for (k, first_pass) in first.iter().enumerate().skip(*k0) {
             assert!(
-                step(&mut f, k) == first[k],
+                step(&mut f, k) == *first_pass,
                 "step {k} after a restore at {k0}"
             );
         }

@@ -21,6 +21,12 @@ use dynamocap_estimator::filter::FilterResume;
 use dynamocap_estimator::smoother::{self, FilterRecord};
 use dynamocap_estimator::{BlockStatus, DynamicsModel, FilterDims, Iekf, Real};
 
+/// Takes step `k` of the run again on the filter, as the forward pass took it.
+type Rerun<'f, 's, R, M> = dyn FnMut(&mut Iekf<'s, R, M>, usize) -> Result<(), RunError> + 'f;
+
+/// Receives step `k`'s smoothed state and covariance (f64).
+type Emit<'f> = dyn FnMut(usize, &[f64], &[f64]) + 'f;
+
 /// How the smoother keeps what its backward pass needs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SmootherMemory {
@@ -283,7 +289,7 @@ impl<R: Real> ForwardKeep<R> {
         k: usize,
     ) -> Result<(), RunError> {
         match &mut self.checkpoints {
-            Some(c) if k % c.every == 0 => c.push(f),
+            Some(c) if k.is_multiple_of(c.every) => c.push(f),
             _ => Ok(()),
         }
     }
@@ -302,8 +308,8 @@ impl<R: Real> ForwardKeep<R> {
     pub(crate) fn smooth<'s, M: DynamicsModel<R>>(
         self,
         f: &mut Iekf<'s, R, M>,
-        rerun: &mut dyn FnMut(&mut Iekf<'s, R, M>, usize) -> Result<(), RunError>,
-        emit: &mut dyn FnMut(usize, &[f64], &[f64]),
+        rerun: &mut Rerun<'_, 's, R, M>,
+        emit: &mut Emit<'_>,
     ) -> Result<SmootherReport, RunError> {
         let start = std::time::Instant::now();
         let mut scratch = vec![0.0; smoother::scratch_len(self.dims.state_len())];
@@ -351,8 +357,8 @@ fn smooth_segments<'s, R: Real, M: DynamicsModel<R>>(
     ck: &Checkpoints<R>,
     steps: usize,
     dims: &FilterDims,
-    rerun: &mut dyn FnMut(&mut Iekf<'s, R, M>, usize) -> Result<(), RunError>,
-    emit: &mut dyn FnMut(usize, &[f64], &[f64]),
+    rerun: &mut Rerun<'_, 's, R, M>,
+    emit: &mut Emit<'_>,
     scratch: &mut [f64],
     report: &mut SmootherReport,
 ) -> Result<f64, RunError> {

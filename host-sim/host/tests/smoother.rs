@@ -94,7 +94,13 @@ fn checkpointed_smoother_equals_the_whole_record_bit_for_bit() {
     let filtered = run_trial(&model, &trial, &cfg, &RunOptions::default()).expect("run");
     let c = filtered.counters;
     assert!(c.stuck_episodes >= 1 && c.skipped_blocks > 0, "{c:?}");
-    let whole = smoothed(&model, &trial, &cfg, Precision::F64, SmootherMemory::WholeRecord);
+    let whole = smoothed(
+        &model,
+        &trial,
+        &cfg,
+        Precision::F64,
+        SmootherMemory::WholeRecord,
+    );
     let reference = bits(&whole.estimates);
     assert_ne!(
         reference,
@@ -136,7 +142,19 @@ fn checkpointed_smoother_equals_the_whole_record_in_f32() {
     let model = arm6();
     let trial = faulted_trial(&model);
     let cfg = config();
-    let whole = smoothed(&model, &trial, &cfg, Precision::F32, SmootherMemory::WholeRecord);
-    let out = smoothed(&model, &trial, &cfg, Precision::F32, SmootherMemory::Segments(64));
+    let whole = smoothed(
+        &model,
+        &trial,
+        &cfg,
+        Precision::F32,
+        SmootherMemory::WholeRecord,
+    );
+    let out = smoothed(
+        &model,
+        &trial,
+        &cfg,
+        Precision::F32,
+        SmootherMemory::Segments(64),
+    );
     assert!(bits(&out.estimates) == bits(&whole.estimates));
 }
