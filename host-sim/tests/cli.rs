@@ -83,6 +83,8 @@ fn check_run_json(text: &str, joints: &[&str]) -> Value {
         keys,
         [
             "events",
+            "filter_realtime_factor",
+            "filter_seconds",
             "held_out",
             "realtime_factor",
             "rejected_blocks",
@@ -90,15 +92,32 @@ fn check_run_json(text: &str, joints: &[&str]) -> Value {
             "rmsd_after_1s",
             "seconds",
             "skipped_blocks",
+            "smoother",
             "steps"
         ]
     );
     check_rmsd(&v["rmsd"], joints);
     check_rmsd(&v["rmsd_after_1s"], joints);
     assert!(v["steps"].as_u64().unwrap() > 0);
-    for k in ["seconds", "realtime_factor"] {
+    for k in [
+        "seconds",
+        "realtime_factor",
+        "filter_seconds",
+        "filter_realtime_factor",
+    ] {
         let x = v[k].as_f64().unwrap();
         assert!(x.is_finite() && x > 0.0, "{k} {x}");
+    }
+    // the whole run's time includes the smoother's backward pass
+    let (total, forward) = (v["seconds"].as_f64(), v["filter_seconds"].as_f64());
+    assert!(total >= forward, "{total:?} < {forward:?}");
+    match &v["smoother"] {
+        Value::Null => assert_eq!(total, forward),
+        sm => {
+            let backward = sm["backward_seconds"].as_f64().unwrap();
+            assert!(backward > 0.0 && sm["rerun_seconds"].as_f64().unwrap() <= backward);
+            assert!(sm["peak_bytes"].as_u64().unwrap() > 0, "{sm}");
+        }
     }
     for k in ["skipped_blocks", "rejected_blocks"] {
         assert!(v[k].as_u64().is_some(), "{k}");
@@ -732,6 +751,17 @@ fn simulate_then_run_builtin_model() {
     let out = ok(&run_on(&model, &trial, &["--plot", s(&plot)]));
     assert!(out.contains("free swing"), "{out}");
     assert!(plot.is_file());
+    // smoothed: the speed counts the backward pass, and says so
+    let v = check_run_json(
+        &ok(&run_on(&model, &trial, &["--smooth", "--format", "json"])),
+        &["pin1", "pin2", "pin3"],
+    );
+    assert!(v["smoother"]["checkpoints"].as_u64().unwrap() > 1, "{v}");
+    let out = ok(&run_on(&model, &trial, &["--smooth"]));
+    assert!(
+        out.contains("smoothed") && out.contains("backward pass"),
+        "{out}"
+    );
     // an invalid option is bad input
     let o = run(
         &[

@@ -37,9 +37,9 @@ with --mot est.mot); a state over 512 values or a mass matrix too ill-conditione
 --format json prints {\"rmsd\": {\"<joint>\": {\"q_deg\", \"qd_rad_s\", \"tau_nm\"}}, \"rmsd_after_1s\": {..},
 \"steps\", \"seconds\" (wall-clock time of the run, with --smooth its backward pass too),
 \"realtime_factor\" (trial duration / seconds), \"filter_seconds\" and \"filter_realtime_factor\"
-(the forward filter alone), \"smoother\" (null without --smooth: \"backward_seconds\", \"rerun_seconds\",
-\"peak_bytes\", \"checkpoints\", \"segment_steps\"), \"skipped_blocks\", \"rejected_blocks\",
-\"held_out\": {\"<block>\": {\"rms\", \"rms_after_1s\"}}};
+(the forward filter alone), \"smoother\" (null without --smooth: \"backward_seconds\",
+\"rerun_seconds\", \"peak_bytes\", \"checkpoints\", \"segment_steps\", \"record_step_bytes\",
+\"checkpoint_bytes\"), \"skipped_blocks\", \"rejected_blocks\", \"held_out\": {\"<block>\": {\"rms\", \"rms_after_1s\"}}};
 rmsd objects are empty without ground truth.
 
 --hold-out <imu>.gyro | <imu>.acc (repeatable) keeps that block out of the update and predicts
@@ -99,7 +99,8 @@ pub struct RunArgs {
     #[arg(long)]
     pub strict_time: bool,
     /// Offline analysis: follow the filter with a fixed-interval (Rauch-Tung-Striebel)
-    /// smoother, so every estimate uses the whole trial (not real time).
+    /// smoother, so every estimate uses the whole trial (not real time); memory grows with
+    /// the square root of the trial's length (checkpoints, one more filter pass).
     #[arg(long)]
     pub smooth: bool,
     /// Hold an IMU block out of the update and predict it from the state instead

@@ -236,7 +236,8 @@ pub fn speed_text(out: &RunOutput, precision: Precision) -> String {
 /// The speed fields of a run's JSON summary: `seconds` and `realtime_factor` over all the
 /// run's wall-clock time (with the smoother, its backward pass too), `filter_seconds` and
 /// `filter_realtime_factor` of the forward filter alone, and `smoother` (null without):
-/// `backward_seconds`, `rerun_seconds`, `peak_bytes`, `checkpoints`, `segment_steps`.
+/// `backward_seconds`, `rerun_seconds`, `peak_bytes`, `checkpoints`, `segment_steps`,
+/// `record_step_bytes`, `checkpoint_bytes`.
 pub fn speed_json(out: &RunOutput) -> Map<String, Value> {
     let dur = duration(out);
     let rate = |secs: f64| if secs > 0.0 { dur / secs } else { 0.0 };
@@ -248,6 +249,8 @@ pub fn speed_json(out: &RunOutput) -> Map<String, Value> {
             "peak_bytes": sm.peak_bytes,
             "checkpoints": sm.checkpoints,
             "segment_steps": sm.segment_steps,
+            "record_step_bytes": sm.record_step_bytes,
+            "checkpoint_bytes": sm.checkpoint_bytes,
         })
     });
     let v = json!({
