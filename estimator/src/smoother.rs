@@ -12,7 +12,10 @@
 //! `P_k += C (Ps_{k+1} - Pp_{k+1}) C^T` (then symmetrized),
 //!
 //! where `xs`, `Ps` are the smoothed values of the next step. A step whose next prior does
-//! not factor keeps its filtered estimate.
+//! not factor keeps its filtered estimate. Step `k` reads only its own record and step
+//! `k + 1`'s, so a stretch of the record whose last step already holds the smoothed values
+//! smooths to the same bits as the whole record would: the host smooths segment by
+//! segment that way, in bounded memory.
 
 use crate::dynamics::{check_len, DynamicsError};
 use crate::linalg::{factor_equilibrated, solve_equilibrated, symmetrize};
