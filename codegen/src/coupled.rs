@@ -10,7 +10,7 @@
 //! Y_tau M` (the tree's readings are linear in `theta_dd`). The reduced ones follow by the
 //! chain rule. Host only (heap scratch); the generated code refuses coupled models.
 
-use crate::runtime::DerivativeBuffers;
+use crate::derivative_buffers::DerivativeBuffers;
 use dynamocap_estimator::linalg::{cholesky_in_place, cholesky_inverse, cholesky_solve};
 use dynamocap_estimator::{Derivatives, DynamicsError, DynamicsModel, GenericModel, Real};
 

@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 mod coupled;
+mod derivative_buffers;
 pub mod emit;
 pub mod files;
 pub mod load;
