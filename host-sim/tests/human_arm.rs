@@ -579,7 +579,7 @@ fn an_existing_directory_is_replaced_only_with_force() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("already holds model.toml, model.urdf, notes.txt; use --force"),
+        err.contains("already holds filter.toml, model.toml, model.urdf, notes.txt; use --force"),
         "{err}"
     );
     assert_eq!(

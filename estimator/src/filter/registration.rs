@@ -30,6 +30,21 @@ impl<R: Real, M: DynamicsModel<R>> Iekf<'_, R, M> {
         }
     }
 
+    /// Sets the mean of IMU `imu`'s gyroscope-bias states, rad/s (e.g. its mean reading over
+    /// an interval at rest; [`Self::reset`] starts them at zero). Call it before the first
+    /// step. `Err(BadInitialState)` when the biases are not estimated, `imu` is out of range
+    /// or `b` is not finite.
+    pub fn set_gyro_bias(&mut self, imu: usize, b: &[R; 3]) -> Result<(), FilterError> {
+        let Some(o) = self.dims.imu_bias_offset(imu, false) else {
+            return Err(FilterError::BadInitialState);
+        };
+        if imu >= self.dims.imus || b.iter().any(|v| !v.is_finite()) {
+            return Err(FilterError::BadInitialState);
+        }
+        self.b.x[o..o + 3].copy_from_slice(b);
+        Ok(())
+    }
+
     /// Sets the prior covariance (rad^2, sensor frame) of IMU `imu`'s registration error,
     /// replacing `initial.imu_rotation^2 I`: e.g. a small variance along a direction the
     /// data cannot determine (it would otherwise trade with a joint angle offset). Takes

@@ -5,7 +5,7 @@
 use crate::config::{RunConfig, ZeroTorqueMode};
 use crate::held_out::{held_out_blocks, push_held_out};
 use crate::io::{EstimatesTable, Trial};
-use crate::setup::{required_column, setup_registration, FilterSetup};
+use crate::setup::{required_column, setup_registration, start_static_gyro_bias, FilterSetup};
 use crate::smoother::ForwardKeep;
 use dynamocap_codegen::{HostModel, LoadedModel};
 use dynamocap_estimator::filter::{BlockKind, BlockStatus, FilterCounters, StepDiagnostics};
@@ -562,6 +562,9 @@ fn build_filter<'s, R: Real>(
     .map_err(|e| RunError(e.to_string()))?;
     setup.apply_imu_noise(&mut f);
     setup.apply_joint_limits(&mut f);
+    if cfg.initial.static_gyro_bias {
+        start_static_gyro_bias(&mut f, model, trial)?;
+    }
     if setup.dims.imu_rotation {
         setup_registration(&mut f, model, trial, cfg, setup.q0())?;
     }

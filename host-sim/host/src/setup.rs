@@ -475,3 +475,42 @@ fn prior_pinning(
     }
     c
 }
+
+/// Starts IMU k's gyroscope-bias states at its mean reading over the trial's still
+/// intervals (`initial.static_gyro_bias`): at rest a gyroscope reads its bias (and the
+/// earth's 7.3e-5 rad/s). Without a still interval of `derive::MIN_STATIC` s in all, an
+/// error naming the trial's need, not a silent zero.
+pub fn start_static_gyro_bias<R: Real, M: DynamicsModel<R>>(
+    f: &mut Iekf<'_, R, M>,
+    model: &LoadedModel,
+    trial: &Trial,
+) -> Result<(), RunError> {
+    let mut chans = Vec::new();
+    for imu in &model.imu_info {
+        let b = trial
+            .imu_block(&imu.name)
+            .map_err(|e| RunError(e.to_string()))?
+            .ok_or_else(|| RunError(format!("no columns of IMU {}", imu.name)))?;
+        chans.push((
+            b.name,
+            [b.gyr[0], b.gyr[1], b.gyr[2], b.acc[0], b.acc[1], b.acc[2]],
+        ));
+    }
+    let noise = crate::config::derive::imu_noise(trial.t(), &chans);
+    for (k, n) in noise.iter().enumerate() {
+        let Some(m) = n.static_gyro_mean else {
+            return Err(RunError(format!(
+                "initial.static_gyro_bias: the trial has under {} s at rest (every IMU \
+                 within its noise) to take the gyroscope biases from: start the recording with the \
+                 person still, or set initial.static_gyro_bias = false",
+                crate::config::derive::MIN_STATIC
+            )));
+        };
+        f.set_gyro_bias(k, &m.map(R::from_f64)).map_err(|e| {
+            RunError(format!(
+                "initial.static_gyro_bias (needs estimate.gyro_bias): {e}"
+            ))
+        })?;
+    }
+    Ok(())
+}

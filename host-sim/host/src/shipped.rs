@@ -177,6 +177,9 @@ qd_std = {}
 tau_std = {}
 # Gyro biases, rad/s.
 gyro_bias_std = {}
+# Start the gyro biases (estimate.gyro_bias = true) at each IMU's mean reading over the trial's
+# still intervals (every IMU within its noise) instead of zero; an error without one. Host only.
+static_gyro_bias = {}
 # IMU registration errors, rad.
 imu_rotation_std = {}
 # Torque rates, N m/s (when estimate.torque_rate = true).
@@ -236,6 +239,7 @@ gravity_tilt = {}
         f(i.qd_std),
         f(i.tau_std),
         f(i.gyro_bias_std),
+        i.static_gyro_bias,
         f(i.imu_rotation_std),
         f(i.torque_rate_std),
         f(i.acc_bias_std),

@@ -51,7 +51,7 @@ Pelvis fixed (the chair); trunk, shoulder (flexion, abduction, internal rotation
 at abduction +-90 deg), elbow, forearm, wrist: 10 joints; IMUs on sternum, upper arm, forearm,
 hand. de Leva 1996 segments, AAOS joint limits (README.md, \"A person's arm\"). Refused (exit 2):
 height outside 1.40-2.10 m, mass outside 35-150 kg, BMI outside 15-50; an --out holding files
-without --force (which replaces its model.toml and model.urdf).";
+without --force (which replaces its model.toml, model.urdf and filter.toml).";
 
 /// `dynamocap model ...`.
 #[derive(clap::Subcommand, Debug, Clone)]
@@ -130,7 +130,7 @@ pub struct HumanArmArgs {
     /// The model directory to write.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// Replace model.toml and model.urdf in an --out that holds files.
+    /// Replace model.toml, model.urdf and filter.toml in an --out that holds files.
     #[arg(long)]
     pub force: bool,
 }

@@ -321,6 +321,10 @@ pub struct InitialSection {
     pub tau_std: f64,
     /// Std of the gyro biases, rad/s.
     pub gyro_bias_std: f64,
+    /// Start the gyro-bias states (`estimate.gyro_bias`) at each IMU's mean reading over the
+    /// trial's still intervals (every axis of every IMU within its noise, as `dynamocap
+    /// config` finds them) instead of zero; a trial without one is an error. Host runs only.
+    pub static_gyro_bias: bool,
     /// Std of the registration errors, rad.
     pub imu_rotation_std: f64,
     /// Std of the torque rates, N m/s (when `estimate.torque_rate`).
@@ -343,6 +347,7 @@ impl Default for InitialSection {
             qd_std: 0.3,
             tau_std: 10.0,
             gyro_bias_std: 0.02,
+            static_gyro_bias: false,
             imu_rotation_std: 0.3,
             torque_rate_std: 5.0,
             acc_bias_std: 0.1,

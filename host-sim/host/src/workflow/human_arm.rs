@@ -10,7 +10,11 @@ use crate::io::staged::{Staged, StagingDir};
 use dynamocap_codegen::{load_from_text, LoadOptions, LoadedModel};
 
 /// The files the generator writes into its directory.
-pub const FILES: [&str; 2] = ["model.toml", "model.urdf"];
+pub const FILES: [&str; 3] = ["model.toml", "model.urdf", "filter.toml"];
+
+/// The filter configuration written as the model directory's filter.toml: what `run` takes
+/// without --config (its comments say where each value came from).
+pub const FILTER_TOML: &str = include_str!("../../../configs/human_arm.toml");
 
 /// What `model human-arm` is asked to do.
 pub struct HumanArmRequest<'a> {
@@ -18,7 +22,8 @@ pub struct HumanArmRequest<'a> {
     pub person: Person,
     /// The model directory to write (created if needed).
     pub out: &'a Path,
-    /// Replace model.toml and model.urdf in an existing directory that holds files.
+    /// Replace model.toml, model.urdf and filter.toml in an existing directory that holds
+    /// files.
     pub force: bool,
 }
 
@@ -33,8 +38,8 @@ pub struct HumanArm {
 /// Generates the model of `req.person` (refused outside the adult ranges, see
 /// [`Person::check`]), checks that it loads (strictly: no warning), and writes `req.out`:
 /// a new directory appears whole (written beside it and renamed); in an existing empty one
-/// both files are renamed in as one set; an existing directory holding any file is refused
-/// unless `req.force`, and then only model.toml and model.urdf are replaced, as one set.
+/// the files are renamed in as one set; an existing directory holding any file is refused
+/// unless `req.force`, and then only the three [`FILES`] are replaced, as one set.
 pub fn write_human_arm(req: &HumanArmRequest) -> Result<HumanArm> {
     let files = human_arm_files(&req.person)?;
     let model = load_from_text(
@@ -48,14 +53,15 @@ pub fn write_human_arm(req: &HumanArmRequest) -> Result<HumanArm> {
     let existing = existing_entries(out)?;
     if !existing.is_empty() && !req.force {
         return Err(Error::bad(format!(
-            "--out {} already holds {}; use --force to replace its model.toml and model.urdf, \
+            "--out {} already holds {}; use --force to replace its model.toml, model.urdf and filter.toml, \
              or choose a new directory",
             out.display(),
             existing.join(", ")
         )));
     }
     let staging = StagingDir::beside(out, "human-arm")?;
-    for (name, text) in FILES.iter().zip([&files.model_toml, &files.urdf]) {
+    let texts = [files.model_toml.as_str(), files.urdf.as_str(), FILTER_TOML];
+    for (name, text) in FILES.iter().zip(texts) {
         let p = staging.0.join(name);
         std::fs::write(&p, text).map_err(|e| Error::bad(format!("{}: {e}", p.display())))?;
     }
