@@ -15,6 +15,7 @@ pub const AFTER_HELP: &str = "\
 Example:
   dynamocap demo
   dynamocap demo --model pendulum3 --out-dir /tmp/demo --seed 3
+  dynamocap demo --model human-arm --out-dir /tmp/demo-human-arm
 
 Writes OUT_DIR/trial.csv (simulated IMU readings and ground truth), OUT_DIR/estimates.csv and
 OUT_DIR/estimates.png (estimates, +-2 sigma, and the truth), and prints the RMSD table. The
@@ -28,6 +29,8 @@ pub enum DemoModel {
     Arm6,
     /// A 3-link pendulum; held, then released to swing freely.
     Pendulum3,
+    /// A seated person's trunk and right arm (1.75 m, 75 kg); reaching for a cup, drinking.
+    HumanArm,
 }
 
 /// Flags of `dynamocap demo`.
@@ -52,6 +55,7 @@ pub fn demo(a: &DemoArgs, stderr: &mut Stderr) -> Result {
     let builtin = match a.model {
         DemoModel::Arm6 => BuiltinModel::Arm6,
         DemoModel::Pendulum3 => BuiltinModel::Pendulum3,
+        DemoModel::HumanArm => BuiltinModel::HumanArm,
     };
     let demo = Demo::new(builtin, a.duration, a.seed)?;
     let model = &demo.model;

@@ -22,17 +22,25 @@ pub enum BuiltinModel {
     Arm6,
     /// A 3-link pendulum; held, then released to swing freely.
     Pendulum3,
+    /// A seated person's trunk and right arm (`dynamocap model human-arm --height 1.75
+    /// --mass 75`, committed as `models/human_arm`); reaching for a cup and drinking.
+    HumanArm,
 }
 
 impl BuiltinModel {
     /// Every built-in model.
-    pub const ALL: [BuiltinModel; 2] = [BuiltinModel::Arm6, BuiltinModel::Pendulum3];
+    pub const ALL: [BuiltinModel; 3] = [
+        BuiltinModel::Arm6,
+        BuiltinModel::Pendulum3,
+        BuiltinModel::HumanArm,
+    ];
 
     /// Directory name in `models/`.
     pub fn name(self) -> &'static str {
         match self {
             BuiltinModel::Arm6 => "arm6",
             BuiltinModel::Pendulum3 => "pendulum3",
+            BuiltinModel::HumanArm => "human_arm",
         }
     }
 
@@ -47,6 +55,10 @@ impl BuiltinModel {
                 include_str!("../../../../models/pendulum3/model.toml"),
                 include_str!("../../../../models/pendulum3/model.urdf"),
             ),
+            BuiltinModel::HumanArm => (
+                include_str!("../../../../models/human_arm/model.toml"),
+                include_str!("../../../../models/human_arm/model.urdf"),
+            ),
         }
     }
 
@@ -56,6 +68,8 @@ impl BuiltinModel {
         match self {
             BuiltinModel::Arm6 => include_str!("../../../../models/arm6/filter.toml"),
             BuiltinModel::Pendulum3 => include_str!("../../../../models/pendulum3/filter.toml"),
+            // the generator's filter.toml (host-sim/configs/human_arm.toml)
+            BuiltinModel::HumanArm => include_str!("../../../../models/human_arm/filter.toml"),
         }
     }
 
@@ -82,6 +96,8 @@ impl BuiltinModel {
         match self {
             BuiltinModel::Arm6 => Motion::Track,
             BuiltinModel::Pendulum3 => Motion::Release,
+            // grasp the cup on the table (a reach), to the mouth, sip, put it back
+            BuiltinModel::HumanArm => Motion::Drink,
         }
     }
 }
@@ -178,5 +194,27 @@ mod tests {
             c.noise.imu.clear();
             assert_eq!(c, shipped, "{}", b.name());
         }
+    }
+
+    /// The committed models/human_arm is what the generator writes today (model and
+    /// filter.toml), so the demo runs the configuration `model human-arm` ships.
+    #[test]
+    fn builtin_human_arm_is_the_generated_one() {
+        use crate::human::{human_arm_files, Person, Sex, Side};
+        let p = Person {
+            height: 1.75,
+            mass: 75.0,
+            sex: Sex::Male,
+            side: Side::Right,
+        };
+        let files = human_arm_files(&p).unwrap();
+        let (toml, urdf) = BuiltinModel::HumanArm.texts();
+        assert_eq!(files.model_toml, toml);
+        assert_eq!(files.urdf, urdf);
+        assert_eq!(
+            crate::workflow::human_arm::FILTER_TOML,
+            BuiltinModel::HumanArm.filter_toml()
+        );
+        BuiltinModel::HumanArm.config().unwrap();
     }
 }
