@@ -478,6 +478,13 @@ fn replay_config(
         );
         cfg.estimate.imu_rotation = false;
     }
+    if cfg.initial.static_gyro_bias {
+        // the replay does not look for the trial's still intervals
+        println!(
+            "cargo:warning=replay: initial.static_gyro_bias is a host option; the firmware starts its gyroscope biases at zero"
+        );
+        cfg.initial.static_gyro_bias = false;
+    }
     if let ZeroTorqueMode::Flag(c) = &cfg.measurements.zero_torque {
         println!("cargo:warning=replay: zero_torque = flag:{c} is not replayed (never applied)");
     }
