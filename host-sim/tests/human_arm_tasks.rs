@@ -129,8 +129,8 @@ fn a_trial_without_rest_is_refused_with_what_to_do() {
 fn comb_and_rom_near_the_singular_pose_track_within_3_deg() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = model(tmp.path());
-    for (motion, duration) in [("comb", "10"), ("rom", "14")] {
-        // rom has no still second: its biases start at zero
+    for (motion, duration) in [("comb", "20"), ("rom", "14")] {
+        // comb: 20 s for a still second; rom has none: its biases start at zero
         let trial = simulate(&dir, motion, duration);
         let cfg = std::fs::read_to_string(dir.join("filter.toml")).unwrap();
         let cfg = match motion {
