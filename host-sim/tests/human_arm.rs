@@ -13,6 +13,7 @@
 // Index loops mirror the matrix algebra they check.
 #![allow(clippy::needless_range_loop)]
 
+mod support;
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -346,19 +347,7 @@ fn model_eval_is_consistent_over_random_states_within_limits() {
 
 /// The Python interpreter with `pinocchio`, if any (under `CI=true` it must exist).
 fn pinocchio_python() -> Option<String> {
-    let py = std::env::var("DYNAMOCAP_PINOCCHIO_PYTHON").unwrap_or_else(|_| "python3".into());
-    let found = Command::new(&py)
-        .args(["-c", "import pinocchio"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if found {
-        return Some(py);
-    }
-    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-        panic!("{py} has no pinocchio package (pip install pin, or set DYNAMOCAP_PINOCCHIO_PYTHON), required when CI=true");
-    }
-    println!("SKIPPED: no pinocchio Python package ({py}; set DYNAMOCAP_PINOCCHIO_PYTHON)");
-    None
+    support::python_with("pinocchio", "DYNAMOCAP_PINOCCHIO_PYTHON", "pip install pin")
 }
 
 /// Pinocchio's CRBA (full symmetric M) and RNEA(q, qd, qdd) per state of a JSON file.

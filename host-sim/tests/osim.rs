@@ -32,19 +32,20 @@ fn shared() -> Option<PathBuf> {
 
 /// The Python interpreter that has the `opensim` package, if any (under `CI=true` it must).
 fn opensim_python() -> Option<String> {
-    let py = std::env::var("DYNAMOCAP_OPENSIM_PYTHON").unwrap_or_else(|_| "python3".into());
-    let found = Command::new(&py)
-        .args(["-c", "import opensim"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if found {
-        return Some(py);
-    }
-    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-        panic!("{py} has no opensim package (pip install opensim, or set DYNAMOCAP_OPENSIM_PYTHON), required when CI=true");
-    }
-    println!("SKIPPED: no opensim Python package ({py}; set DYNAMOCAP_OPENSIM_PYTHON)");
-    None
+    support::python_with("opensim", "DYNAMOCAP_OPENSIM_PYTHON", "pip install opensim")
+}
+
+/// `dynamocap model eval` of `model` at the states file `states`, parsed.
+fn model_eval(model: &Path, states: &Path) -> Value {
+    let args = [
+        "model",
+        "eval",
+        "--model-dir",
+        s(model),
+        "--states",
+        s(states),
+    ];
+    serde_json::from_str(&ok(&run(&args))).unwrap()
 }
 
 /// `tests/osim/opensim_check.py args..` under `py`: its last stdout line as JSON.
@@ -360,15 +361,7 @@ fn osim_joint_conventions_match_opensim() {
         })
         .collect();
     std::fs::write(&p, serde_json::json!({ "states": permuted }).to_string()).unwrap();
-    let got: Value = serde_json::from_str(&ok(&run(&[
-        "model",
-        "eval",
-        "--model-dir",
-        s(&dir),
-        "--states",
-        s(&p),
-    ])))
-    .unwrap();
+    let got = model_eval(&dir, &p);
     assert_eq!(got["joint_names"], serde_json::json!(ours));
     for (g, w) in got["samples"]
         .as_array()
@@ -493,15 +486,7 @@ fn derivatives_match_differences(model: &Path, states: &[Value], tmp: &Path) {
     let all: Vec<Value> = states.iter().cloned().chain(probes).collect();
     let p = tmp.join("fd_states.json");
     std::fs::write(&p, serde_json::json!({ "states": all }).to_string()).unwrap();
-    let out: Value = serde_json::from_str(&ok(&run(&[
-        "model",
-        "eval",
-        "--model-dir",
-        s(model),
-        "--states",
-        s(&p),
-    ])))
-    .unwrap();
+    let out = model_eval(model, &p);
     let got = out["samples"].as_array().unwrap();
     let y = |v: &Value| -> Vec<f64> {
         let mut imus: Vec<(&String, &Value)> = v["imu"].as_object().unwrap().iter().collect();
@@ -562,15 +547,7 @@ fn osim_coupled_coordinates_match_opensim() {
     derivatives_match_differences(&dir, &states, tmp.path());
     let p = tmp.path().join("states.json");
     std::fs::write(&p, serde_json::json!({ "states": states }).to_string()).unwrap();
-    let got: Value = serde_json::from_str(&ok(&run(&[
-        "model",
-        "eval",
-        "--model-dir",
-        s(&dir),
-        "--states",
-        s(&p),
-    ])))
-    .unwrap();
+    let got = model_eval(&dir, &p);
     assert_eq!(got["joint_names"], serde_json::json!(["pa", "sb", "td"]));
     // the straight-line code generator refuses it, naming why
     let o = run(&[

@@ -65,3 +65,21 @@ pub fn link_capture_frames() -> Vec<Vec<u8>> {
         })
         .collect()
 }
+
+/// The Python interpreter with `package` (env `var`, else `python3`), if any; under
+/// `CI=true` it must exist (`install` says how). Prints `SKIPPED` when it is missing.
+pub fn python_with(package: &str, var: &str, install: &str) -> Option<String> {
+    let py = std::env::var(var).unwrap_or_else(|_| "python3".into());
+    let found = std::process::Command::new(&py)
+        .args(["-c", &format!("import {package}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if found {
+        return Some(py);
+    }
+    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
+        panic!("{py} has no {package} package ({install}, or set {var}), required when CI=true");
+    }
+    println!("SKIPPED: no {package} Python package ({py}; set {var})");
+    None
+}
