@@ -163,29 +163,29 @@ pub fn write_estimates(
 /// How the state's coordinates go into OpenSim files.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct CoordinateUnits {
-    /// Per coordinate: translational (metres in a `.mot`, a force in a `.sto`).
+    /// Per coordinate: what OpenSim calls translational (a prismatic axis at unit slope):
+    /// metres in a `.mot`, a `<coord>_force` in a `.sto` (else `<coord>_moment`).
     pub translational: Vec<bool>,
-    /// Per coordinate: written in its own unit, not degrees: translational, or what OpenSim
-    /// calls a "coupled" coordinate (one that moves several axes of its joint, or one axis
-    /// with a slope other than +-1), whose `.mot` values OpenSim does not convert from
+    /// Per coordinate: written in its own unit, not degrees: a prismatic one, or what
+    /// OpenSim calls a "coupled" coordinate (one that moves several axes of its joint, or one
+    /// axis with a slope other than +-1), whose `.mot` values OpenSim does not convert from
     /// degrees.
     pub as_is: Vec<bool>,
 }
 
 /// [`CoordinateUnits`] of `model`'s coordinates.
 pub fn coordinate_units(model: &LoadedModel) -> CoordinateUnits {
-    let translational: Vec<bool> = (0..model.dof())
+    let prismatic: Vec<bool> = (0..model.dof())
         .map(|i| {
             model.joints[model.coordinate_joint(i)].kind
                 == dynamocap_estimator::JointKind::Prismatic
         })
         .collect();
-    let as_is = model
+    let coupled: Vec<bool> = model
         .coordinates()
         .iter()
-        .zip(&translational)
-        .map(|(c, &t)| {
-            t || model.coupling.as_ref().is_some_and(|k| {
+        .map(|c| {
+            model.coupling.as_ref().is_some_and(|k| {
                 // the coordinate's own axes: the tree joints of its name
                 let own: Vec<usize> = (0..model.joints.len())
                     .filter(|&j| model.joint_info[j].name == c.name)
@@ -195,7 +195,15 @@ pub fn coordinate_units(model: &LoadedModel) -> CoordinateUnits {
         })
         .collect();
     CoordinateUnits {
-        translational,
-        as_is,
+        translational: prismatic
+            .iter()
+            .zip(&coupled)
+            .map(|(p, c)| *p && !c)
+            .collect(),
+        as_is: prismatic
+            .iter()
+            .zip(&coupled)
+            .map(|(p, c)| *p || *c)
+            .collect(),
     }
 }
