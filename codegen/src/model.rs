@@ -38,6 +38,24 @@ pub struct SensorInfo {
     /// model.toml's `rotation_std_deg` (written by `dynamocap calibrate`); `None` when not
     /// given (the filter then uses its configured `initial.imu_rotation_std`). Markers: `None`.
     pub rotation_std: Option<f64>,
+    /// An IMU's soft-tissue artefact, from model.toml's optional `[imu.soft_tissue]` table
+    /// (only the simulator reads it; the filter ignores it). Markers: `None`.
+    pub soft_tissue: Option<SoftTissue>,
+}
+
+/// How the skin under an IMU moves on the bone (`[imu.soft_tissue]` of model.toml): the
+/// sensor turns about the segment's long axis by `fraction` times the angle of the joint it
+/// `follows` (plus a wobble the simulator adds), `R_link_sensor(t) = R0 Rot(axis, phi(t))`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SoftTissue {
+    /// The segment's long axis, unit, in the frame of the body that carries the IMU (written
+    /// in the IMU's link frame in model.toml).
+    pub long_axis: [f64; 3],
+    /// The joint (state coordinate) whose angle the artefact follows, e.g. the axial rotation
+    /// of the segment.
+    pub follows: String,
+    /// Artefact rotation per unit of that joint's angle (rad/rad; negative: the skin lags).
+    pub fraction: f64,
 }
 
 /// The format of a model's file.

@@ -33,6 +33,18 @@ pub(super) struct ImuToml {
     pub(super) rotation: Option<Vec<Vec<f64>>>,
     pub(super) rpy: Option<Vec<f64>>,
     pub(super) rotation_std_deg: Option<f64>,
+    /// `[imu.soft_tissue]`: the skin's motion under the IMU (for the simulator).
+    pub(super) soft_tissue: Option<SoftTissueToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+/// One IMU's `[imu.soft_tissue]` table: `long_axis` (link frame), `follows` (a joint name)
+/// and `fraction` (rad of artefact per rad of that joint).
+pub(super) struct SoftTissueToml {
+    pub(super) long_axis: Vec<f64>,
+    pub(super) follows: String,
+    pub(super) fraction: f64,
 }
 
 #[derive(Deserialize)]

@@ -4,7 +4,7 @@ use super::error::{err, vec3, LoadError, LoadErrorKind};
 use super::inertia::Pose;
 use super::model_toml::{ImuToml, ModelToml};
 use super::tree::Tree;
-use crate::model::SensorInfo;
+use crate::model::{SensorInfo, SoftTissue};
 use dynamocap_estimator::{BodyRef, ImuMount, MarkerMount, Mat3, Vec3};
 use std::collections::HashSet;
 use std::path::Path;
@@ -64,8 +64,10 @@ pub(super) fn place_sensors(
             }
             v => v.map(f64::to_radians),
         };
+        let soft_tissue = soft_tissue(s, &p.link_pose, toml_path)?;
         imu_info.push(SensorInfo {
             rotation_std,
+            soft_tissue,
             ..p.info
         });
     }
@@ -175,6 +177,7 @@ fn place_imu(tree: &Tree, toml_path: &Path, s: &ImuToml) -> Result<Placed, LoadE
                     link: frame.clone(),
                     body_link: body_link(tree, f.body),
                     rotation_std: None,
+                    soft_tissue: None,
                 },
             })
         }
@@ -204,6 +207,7 @@ fn file_marker(tree: &Tree, toml_path: &Path, name: &str) -> Result<Placed, Load
             link: m.on.clone(),
             body_link: body_link(tree, m.body),
             rotation_std: None,
+            soft_tissue: None,
         },
     })
 }
@@ -246,8 +250,48 @@ fn place_one(
             link: link.to_string(),
             body_link,
             rotation_std: None,
+            soft_tissue: None,
         },
     })
+}
+
+/// An IMU's `[imu.soft_tissue]`, its long axis turned from the link into the body frame.
+fn soft_tissue(
+    s: &ImuToml,
+    link_pose: &Pose,
+    toml_path: &Path,
+) -> Result<Option<SoftTissue>, LoadError> {
+    let Some(st) = &s.soft_tissue else {
+        return Ok(None);
+    };
+    let bad = |m: String| {
+        err(
+            toml_path,
+            LoadErrorKind::BadValue(format!("imu \"{}\": soft_tissue.{m}", s.name)),
+        )
+    };
+    let a = vec3(
+        toml_path,
+        &format!("imu \"{}\" soft_tissue.long_axis", s.name),
+        &st.long_axis,
+    )?;
+    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    if !(n.is_finite() && n > 1e-9) {
+        return Err(bad("long_axis must be a non-zero vector".into()));
+    }
+    // a rotation of the skin by more than the joint itself is not an artefact
+    if !(st.fraction.is_finite() && st.fraction.abs() <= 1.0) {
+        return Err(bad(format!(
+            "fraction must be within [-1, 1], got {}",
+            st.fraction
+        )));
+    }
+    let b = link_pose.rot.mul_vec(&Vec3([a[0] / n, a[1] / n, a[2] / n]));
+    Ok(Some(SoftTissue {
+        long_axis: b.0,
+        follows: st.follows.clone(),
+        fraction: st.fraction,
+    }))
 }
 
 /// An IMU's rotation on its link: `rotation` (checked to be a rotation), `rpy`, or none.

@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use super::terminal::Stderr;
 use dynamocap_host::error::Result;
 use dynamocap_host::simulate::{
-    Motion, NoiseModel, SimOptions, DEFAULT_ACC_BIAS, DEFAULT_ACC_BIAS_WALK, DEFAULT_ACC_LSB,
-    DEFAULT_ACC_NOISE, DEFAULT_ACC_RANGE, DEFAULT_GYRO_BIAS, DEFAULT_GYRO_BIAS_WALK,
-    DEFAULT_GYRO_LSB, DEFAULT_GYRO_NOISE, DEFAULT_GYRO_RANGE, DEFAULT_MARKER_NOISE,
-    DEFAULT_MISALIGNMENT, DEFAULT_SCALE_ERROR,
+    parse_skin, Motion, NoiseModel, SimOptions, SkinOptions, DEFAULT_ACC_BIAS,
+    DEFAULT_ACC_BIAS_WALK, DEFAULT_ACC_LSB, DEFAULT_ACC_NOISE, DEFAULT_ACC_RANGE,
+    DEFAULT_GYRO_BIAS, DEFAULT_GYRO_BIAS_WALK, DEFAULT_GYRO_LSB, DEFAULT_GYRO_NOISE,
+    DEFAULT_GYRO_RANGE, DEFAULT_MARKER_NOISE, DEFAULT_MISALIGNMENT, DEFAULT_SCALE_ERROR,
 };
 use dynamocap_host::workflow::simulate::{simulate_to_files, SimFiles};
 
@@ -186,6 +186,9 @@ pub struct SimulateArgs {
     /// every joint whatever its inertia (the filter's process.tau_accel).
     #[arg(long, default_value_t = 0.5)]
     pub torque_walk_accel: f64,
+    /// On a person's skin, comma separated: soft-tissue, random-mount, icm42688 (README).
+    #[arg(long, value_parser = parse_skin, default_value = "none", value_name = "LIST")]
+    pub skin: SkinOptions,
 }
 
 /// Converts the command-line flags (no validation here: `simulate` checks everything).
@@ -229,6 +232,7 @@ pub fn sim_options(a: &SimulateArgs) -> SimOptions {
         damping: a.damping,
         torque_walk: a.torque_walk,
         torque_walk_accel: a.torque_walk_accel,
+        skin: a.skin,
     }
 }
 

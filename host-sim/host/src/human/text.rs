@@ -118,6 +118,34 @@ pub(super) fn model_toml(b: &Body, p: &Person) -> String {
             vec(&imu.xyz, ", "),
             rows.join(", ")
         );
+        let joint = SOFT_TISSUE.iter().find(|t| t.0 == imu.name).and_then(|t| {
+            let j = b.joints.iter().find(|j| j.name == t.1)?;
+            Some((j, t.2))
+        });
+        if let Some((j, fraction)) = joint {
+            // the long axis is the axial joint's axis (child link frame = joint frame)
+            let _ = write!(
+                s,
+                "[imu.soft_tissue]\nlong_axis = [{}]\nfollows = \"{}\"\nfraction = {}\n",
+                vec(&j.axis, ", "),
+                j.name,
+                num(fraction)
+            );
+        }
     }
     s
 }
+
+/// The soft-tissue artefact the generator writes (`[imu.soft_tissue]`; only `dynamocap
+/// simulate --skin soft-tissue` reads it): IMU, the axial joint it follows, and rad of
+/// sensor rotation on the bone per rad of that joint (negative: the skin lags the bone).
+/// Upper arm: skin sensors see only part of the humerus's axial rotation; errors approaching
+/// 30 deg at the end of a ~90 deg internal/external rotation were measured against bone pins
+/// (Hamming et al. 2012, J Biomech 45:1161, surface humeral cuff; Cutti et al. 2005, Gait
+/// Posture 21:341, report the same kind of underestimation), i.e. about a third: -0.3.
+/// Forearm: -0.15, an assumption (the strap sits near the wrist, where the skin is thin over
+/// the radius and ulna), not a measured value.
+const SOFT_TISSUE: [(&str, &str, f64); 2] = [
+    ("imu_upper_arm", "shoulder_rotation", -0.3),
+    ("imu_forearm", "forearm_pronation", -0.15),
+];

@@ -55,6 +55,7 @@ mod reference;
 mod report;
 mod rng;
 mod sensors;
+mod skin;
 mod tasks;
 mod validate;
 
@@ -68,6 +69,11 @@ pub use options::{
 };
 pub use reference::SinesReference;
 pub use report::{EnergyCheck, ImuErrorReport, MotionRanges, SimOutput, SimReport};
+pub use skin::{
+    parse_skin, MountReport, SensorModel, SkinOptions, SkinReport, SoftTissueReport,
+    ICM42688_ACC_DENSITY, ICM42688_GYRO_DENSITY, MOUNT_ANGLE_MAX, MOUNT_ANGLE_MIN,
+    MOUNT_OFFSET_MAX, MOUNT_OFFSET_MIN, WOBBLE_DAMPING, WOBBLE_FREQ,
+};
 
 use dynamocap_codegen::{HostModel, LoadedModel};
 
@@ -85,6 +91,17 @@ pub fn simulate(model: &LoadedModel, opts: &SimOptions) -> Result<Trial, SimErro
 /// a model without IMUs or joints, a failing dynamics evaluation or a diverging integration.
 pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput, SimError> {
     let timing = validate::check_options(model, opts)?;
+    // the preset replaces the error flags (check_options refused both at once)
+    let preset;
+    let opts = if opts.skin.sensor_model == SensorModel::Icm42688 {
+        preset = SimOptions {
+            noise: NoiseModel::icm42688(opts.rate),
+            ..opts.clone()
+        };
+        &preset
+    } else {
+        opts
+    };
     let samples = timing.samples;
     let mut host = HostModel::<f64>::from_loaded(model);
     let mut warnings = Vec::new();
@@ -92,10 +109,23 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
     // and the warnings come out in the order of the stages
     let motion = motion::simulate_motion(model, &mut host, opts, &timing, &mut warnings)?;
     let truth = &motion.truth;
-    let clean = sensors::clean_readings(model, &mut host, truth, opts)?;
-    let (noisy, imu_reports) = sensors::with_sensor_errors(model, &clean, opts, &mut warnings);
+    // the sensors where they truly sit (the filter reads `model`)
+    let (true_model, mounts) = if opts.skin.random_mount {
+        skin::random_mounts(model, opts.seed)
+    } else {
+        (model.clone(), Vec::new())
+    };
+    let mut true_host = HostModel::<f64>::from_loaded(&true_model);
+    let mut clean = sensors::clean_readings(model, &mut true_host, truth, opts)?;
     let (t_true, t_meas) = sensors::time_stamps(samples, opts);
-    let clean_check_max_err = checks::clean_check(&mut host, truth, &clean, &t_true)?;
+    // the re-prediction check on the rigid mounts, before the skin moves them
+    let clean_check_max_err = checks::clean_check(&mut true_host, truth, &clean, &t_true)?;
+    let (sta_reports, soft_tissue_phi) = if opts.skin.soft_tissue {
+        skin::apply_soft_tissue(model, &true_model, truth, &mut clean, opts)?
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    let (noisy, imu_reports) = sensors::with_sensor_errors(model, &clean, opts, &mut warnings);
     let energy_check = checks::energy_check(model, &mut host, truth, &t_true, opts, &mut warnings)?;
     let ranges = checks::motion_ranges(model, truth, &mut warnings);
     let jittered = (opts.noise.jitter > 0.0).then_some(t_true.as_slice());
@@ -136,11 +166,18 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
         imus: imu_reports,
         energy: energy_check,
         clean_check_max_err,
+        skin: (opts.skin != SkinOptions::default()).then(|| SkinReport {
+            options: opts.skin,
+            wobble: (WOBBLE_FREQ, WOBBLE_DAMPING),
+            mounts,
+            soft_tissue: sta_reports,
+        }),
         warnings,
     };
     Ok(SimOutput {
         trial,
         clean: clean_trial,
         report,
+        soft_tissue_phi,
     })
 }

@@ -6,6 +6,7 @@ use std::fmt;
 use serde::Serialize;
 
 use super::reference::SinesReference;
+use super::skin::SkinOptions;
 
 /// Default white gyroscope noise, rad/s (standard deviation per sample).
 pub const DEFAULT_GYRO_NOISE: f64 = 0.005;
@@ -254,6 +255,9 @@ pub struct SimOptions {
     pub torque_walk: f64,
     /// walk: inertia-shaped torque random-walk intensity, rad/s^2/sqrt(s).
     pub torque_walk_accel: f64,
+    /// Sensors on a person's skin: soft-tissue artefact, random mounting, sensor preset
+    /// (default: none of them).
+    pub skin: SkinOptions,
 }
 
 impl SimOptions {
@@ -316,6 +320,7 @@ impl Default for SimOptions {
             damping: 0.0,
             torque_walk: 0.0,
             torque_walk_accel: 0.5,
+            skin: SkinOptions::default(),
         }
     }
 }

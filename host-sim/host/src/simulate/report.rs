@@ -9,6 +9,7 @@ use super::error::SimError;
 use super::integrate::Truth;
 use super::options::{Motion, NoiseModel};
 use super::reference::SinesReference;
+use super::skin::SkinReport;
 use crate::io::{
     BlockField, ImuField, JointField, MarkerField, Trial, FREE_SWING_FLAG, TRUE_TIME_COLUMN,
 };
@@ -131,6 +132,9 @@ pub struct SimReport {
     /// Largest difference between the clean readings and `sensors()` re-evaluated from the
     /// truth columns as stored (0 unless something is inconsistent).
     pub clean_check_max_err: f64,
+    /// What `--skin` did (true mountings, soft-tissue artefacts); absent when it was off.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub skin: Option<SkinReport>,
     /// Non-fatal problems (energy drift, joint limits exceeded, saturation).
     pub warnings: Vec<String>,
 }
@@ -152,6 +156,9 @@ pub struct SimOutput {
     pub clean: Trial,
     /// Drawn parameters and checks.
     pub report: SimReport,
+    /// Per IMU (model.toml order), the soft-tissue rotation `phi` about its long axis per
+    /// sample, rad; empty for an IMU without one or when the artefact is off.
+    pub soft_tissue_phi: Vec<Vec<f64>>,
 }
 
 /// The trial table of `readings` (`[sample][6 per IMU, 3 per marker]`) at times `t`, with

@@ -31,6 +31,8 @@ pub(crate) enum Stream {
     Marker = 5,
     /// The time-stamp jitter.
     Time = 6,
+    /// Per IMU: its random true mounting (`--skin random-mount`).
+    Mount = 7,
 }
 
 impl Rng {

@@ -6,6 +6,7 @@ use dynamocap_codegen::LoadedModel;
 use super::error::SimError;
 use super::options::{suggested_sim_rate, Motion, NoiseModel, SimOptions, MAX_SAMPLES};
 use super::reference::SinesReference;
+use super::skin::SensorModel;
 
 impl NoiseModel {
     /// Every value finite and non-negative, the drop rate a probability, the scale and
@@ -131,6 +132,15 @@ pub(crate) fn check_options(model: &LoadedModel, opts: &SimOptions) -> Result<Ti
         return bad(
             "rate",
             format!("must be a positive rate in Hz, got {}", opts.rate),
+        );
+    }
+    if opts.skin.sensor_model == SensorModel::Icm42688 && opts.noise != NoiseModel::default() {
+        return bad(
+            "skin",
+            "icm42688 sets every sensor error itself: leave the error flags (--gyro-noise, \
+             --acc-noise, biases, scale, misalignment, lsb, range, drops, jitter, marker noise, \
+             --no-noise) at their defaults"
+                .into(),
         );
     }
     let samples_f = (opts.duration * opts.rate + 1e-9).floor() + 1.0;
