@@ -166,7 +166,7 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
         imus: imu_reports,
         energy: energy_check,
         clean_check_max_err,
-        skin: (opts.skin != SkinOptions::default()).then(|| SkinReport {
+        skin: (opts.skin != SkinOptions::default()).then_some(SkinReport {
             options: opts.skin,
             wobble: (WOBBLE_FREQ, WOBBLE_DAMPING),
             mounts,
