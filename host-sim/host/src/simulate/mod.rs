@@ -15,6 +15,9 @@
 //!   ([`NoiseModel`]): per-triad scale error and axis misalignment (fixed per sensor), constant
 //!   and random-walk bias, white noise, quantization, saturation, dropped samples, timestamp
 //!   jitter; optical markers get white noise;
+//! * **skin** ([`SkinOptions`], `--skin`; off by default): the soft-tissue artefact of the IMUs
+//!   with an `[imu.soft_tissue]` table, a random true mounting per IMU (in the report), the
+//!   ICM-42688-P error preset ([`NoiseModel::icm42688`]);
 //! * **truth**: `<joint>.q/.qd/.qdd/.tau` columns (and `free_swing` for `release`, `t_true`
 //!   when timestamps are jittered), and a [`SimReport`] with everything that was drawn (biases,
 //!   scale factors, misalignment matrices, reference motion) and the internal checks (energy
