@@ -6,7 +6,6 @@ use std::fmt;
 use serde::Serialize;
 
 use super::reference::SinesReference;
-use super::skin::SkinOptions;
 
 /// Default white gyroscope noise, rad/s (standard deviation per sample).
 pub const DEFAULT_GYRO_NOISE: f64 = 0.005;
@@ -212,6 +211,49 @@ impl Default for NoiseModel {
             marker_noise: DEFAULT_MARKER_NOISE,
         }
     }
+}
+
+/// The sensor error model behind the readings.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SensorModel {
+    /// [`SimOptions::noise`] as given (the command line's error flags).
+    #[default]
+    Flags,
+    /// [`NoiseModel::icm42688`] at the trial's rate (replaces [`SimOptions::noise`], which
+    /// must then be left at its default).
+    Icm42688,
+}
+
+/// What `--skin` turns on; `Default`: nothing (the trial is bit-identical to one without).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct SkinOptions {
+    /// The soft-tissue artefact of the IMUs with an `[imu.soft_tissue]` table.
+    pub soft_tissue: bool,
+    /// Each IMU mounted off its model.toml placement by a random rotation and offset.
+    pub random_mount: bool,
+    /// The sensor error model.
+    pub sensor_model: SensorModel,
+}
+
+/// Parses `--skin`: a comma-separated list of `soft-tissue`, `random-mount`, `icm42688`, or
+/// `none`.
+pub fn parse_skin(s: &str) -> Result<SkinOptions, String> {
+    let mut o = SkinOptions::default();
+    for item in s.split(',').map(str::trim) {
+        match item {
+            "none" | "" => {}
+            "soft-tissue" => o.soft_tissue = true,
+            "random-mount" => o.random_mount = true,
+            "icm42688" => o.sensor_model = SensorModel::Icm42688,
+            _ => {
+                return Err(format!(
+                    "unknown item '{item}' (soft-tissue, random-mount, icm42688, none)"
+                ))
+            }
+        }
+    }
+    Ok(o)
 }
 
 /// Everything [`simulate`](crate::simulate::simulate) needs besides the model. `Default` equals the command-line defaults

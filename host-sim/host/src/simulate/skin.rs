@@ -25,7 +25,7 @@ use dynamocap_estimator::{Mat3, Vec3};
 
 use super::error::SimError;
 use super::integrate::Truth;
-use super::options::{NoiseModel, SimOptions};
+use super::options::{NoiseModel, SimOptions, SkinOptions};
 use super::rng::{Rng, Stream};
 
 /// Natural frequency of the soft-tissue wobble, Hz (wobbling-mass responses of limb soft
@@ -47,49 +47,6 @@ pub const ICM42688_GYRO_DENSITY: f64 = 0.0028 * PI / 180.0;
 /// ICM-42688-P accelerometer noise spectral density, m/s^2/sqrt(Hz) (datasheet: 70
 /// ug/sqrt(Hz)).
 pub const ICM42688_ACC_DENSITY: f64 = 70e-6 * 9.80665;
-
-/// The sensor error model behind the readings.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SensorModel {
-    /// [`SimOptions::noise`] as given (the command line's error flags).
-    #[default]
-    Flags,
-    /// [`NoiseModel::icm42688`] at the trial's rate (replaces [`SimOptions::noise`], which
-    /// must then be left at its default).
-    Icm42688,
-}
-
-/// What `--skin` turns on; `Default`: nothing (the trial is bit-identical to one without).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
-pub struct SkinOptions {
-    /// The soft-tissue artefact of the IMUs with an `[imu.soft_tissue]` table.
-    pub soft_tissue: bool,
-    /// Each IMU mounted off its model.toml placement by a random rotation and offset.
-    pub random_mount: bool,
-    /// The sensor error model.
-    pub sensor_model: SensorModel,
-}
-
-/// Parses `--skin`: a comma-separated list of `soft-tissue`, `random-mount`, `icm42688`, or
-/// `none`.
-pub fn parse_skin(s: &str) -> Result<SkinOptions, String> {
-    let mut o = SkinOptions::default();
-    for item in s.split(',').map(str::trim) {
-        match item {
-            "none" | "" => {}
-            "soft-tissue" => o.soft_tissue = true,
-            "random-mount" => o.random_mount = true,
-            "icm42688" => o.sensor_model = SensorModel::Icm42688,
-            _ => {
-                return Err(format!(
-                    "unknown item '{item}' (soft-tissue, random-mount, icm42688, none)"
-                ))
-            }
-        }
-    }
-    Ok(o)
-}
 
 impl NoiseModel {
     /// ICM-42688-P class errors at the output rate `rate` (Hz). White noise: the datasheet's
@@ -336,6 +293,7 @@ fn wobble(alpha: &[f64], dt: f64) -> (Vec<f64>, Vec<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::simulate::{parse_skin, SensorModel};
 
     #[test]
     fn skin_items_parse() {

@@ -4,9 +4,10 @@
 use dynamocap_codegen::LoadedModel;
 
 use super::error::SimError;
-use super::options::{suggested_sim_rate, Motion, NoiseModel, SimOptions, MAX_SAMPLES};
+use super::options::{
+    suggested_sim_rate, Motion, NoiseModel, SensorModel, SimOptions, MAX_SAMPLES,
+};
 use super::reference::SinesReference;
-use super::skin::SensorModel;
 
 impl NoiseModel {
     /// Every value finite and non-negative, the drop rate a probability, the scale and
