@@ -15,6 +15,9 @@
 //!   ([`NoiseModel`]): per-triad scale error and axis misalignment (fixed per sensor), constant
 //!   and random-walk bias, white noise, quantization, saturation, dropped samples, timestamp
 //!   jitter; optical markers get white noise;
+//! * **skin** ([`SkinOptions`], `--skin`; off by default): the soft-tissue artefact of the IMUs
+//!   with an `[imu.soft_tissue]` table, a random true mounting per IMU (in the report), the
+//!   ICM-42688-P error preset ([`NoiseModel::icm42688`]);
 //! * **truth**: `<joint>.q/.qd/.qdd/.tau` columns (and `free_swing` for `release`, `t_true`
 //!   when timestamps are jittered), and a [`SimReport`] with everything that was drawn (biases,
 //!   scale factors, misalignment matrices, reference motion) and the internal checks (energy
@@ -55,19 +58,25 @@ mod reference;
 mod report;
 mod rng;
 mod sensors;
+mod skin;
 mod tasks;
 mod validate;
 
 pub use error::SimError;
 pub use options::{
-    suggested_sim_rate, Motion, NoiseModel, SimOptions, DEFAULT_ACC_BIAS, DEFAULT_ACC_BIAS_WALK,
-    DEFAULT_ACC_LSB, DEFAULT_ACC_NOISE, DEFAULT_ACC_RANGE, DEFAULT_GYRO_BIAS,
-    DEFAULT_GYRO_BIAS_WALK, DEFAULT_GYRO_LSB, DEFAULT_GYRO_NOISE, DEFAULT_GYRO_RANGE,
-    DEFAULT_MARKER_NOISE, DEFAULT_MISALIGNMENT, DEFAULT_SCALE_ERROR, DEFAULT_SIM_RATE,
-    ENERGY_DRIFT_WARN, MAX_SAMPLES,
+    parse_skin, suggested_sim_rate, Motion, NoiseModel, SensorModel, SimOptions, SkinOptions,
+    DEFAULT_ACC_BIAS, DEFAULT_ACC_BIAS_WALK, DEFAULT_ACC_LSB, DEFAULT_ACC_NOISE, DEFAULT_ACC_RANGE,
+    DEFAULT_GYRO_BIAS, DEFAULT_GYRO_BIAS_WALK, DEFAULT_GYRO_LSB, DEFAULT_GYRO_NOISE,
+    DEFAULT_GYRO_RANGE, DEFAULT_MARKER_NOISE, DEFAULT_MISALIGNMENT, DEFAULT_SCALE_ERROR,
+    DEFAULT_SIM_RATE, ENERGY_DRIFT_WARN, MAX_SAMPLES,
 };
 pub use reference::SinesReference;
 pub use report::{EnergyCheck, ImuErrorReport, MotionRanges, SimOutput, SimReport};
+pub use skin::{
+    MountReport, SkinReport, SoftTissueReport, ICM42688_ACC_DENSITY, ICM42688_GYRO_DENSITY,
+    MOUNT_ANGLE_MAX, MOUNT_ANGLE_MIN, MOUNT_OFFSET_MAX, MOUNT_OFFSET_MIN, WOBBLE_DAMPING,
+    WOBBLE_FREQ,
+};
 
 use dynamocap_codegen::{HostModel, LoadedModel};
 
@@ -85,6 +94,17 @@ pub fn simulate(model: &LoadedModel, opts: &SimOptions) -> Result<Trial, SimErro
 /// a model without IMUs or joints, a failing dynamics evaluation or a diverging integration.
 pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput, SimError> {
     let timing = validate::check_options(model, opts)?;
+    // the preset replaces the error flags (check_options refused both at once)
+    let preset;
+    let opts = if opts.skin.sensor_model == SensorModel::Icm42688 {
+        preset = SimOptions {
+            noise: NoiseModel::icm42688(opts.rate),
+            ..opts.clone()
+        };
+        &preset
+    } else {
+        opts
+    };
     let samples = timing.samples;
     let mut host = HostModel::<f64>::from_loaded(model);
     let mut warnings = Vec::new();
@@ -92,10 +112,23 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
     // and the warnings come out in the order of the stages
     let motion = motion::simulate_motion(model, &mut host, opts, &timing, &mut warnings)?;
     let truth = &motion.truth;
-    let clean = sensors::clean_readings(model, &mut host, truth, opts)?;
-    let (noisy, imu_reports) = sensors::with_sensor_errors(model, &clean, opts, &mut warnings);
+    // the sensors where they truly sit (the filter reads `model`)
+    let (true_model, mounts) = if opts.skin.random_mount {
+        skin::random_mounts(model, opts.seed)
+    } else {
+        (model.clone(), Vec::new())
+    };
+    let mut true_host = HostModel::<f64>::from_loaded(&true_model);
+    let mut clean = sensors::clean_readings(model, &mut true_host, truth, opts)?;
     let (t_true, t_meas) = sensors::time_stamps(samples, opts);
-    let clean_check_max_err = checks::clean_check(&mut host, truth, &clean, &t_true)?;
+    // the re-prediction check on the rigid mounts, before the skin moves them
+    let clean_check_max_err = checks::clean_check(&mut true_host, truth, &clean, &t_true)?;
+    let (sta_reports, soft_tissue_phi) = if opts.skin.soft_tissue {
+        skin::apply_soft_tissue(model, &true_model, truth, &mut clean, opts)?
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    let (noisy, imu_reports) = sensors::with_sensor_errors(model, &clean, opts, &mut warnings);
     let energy_check = checks::energy_check(model, &mut host, truth, &t_true, opts, &mut warnings)?;
     let ranges = checks::motion_ranges(model, truth, &mut warnings);
     let jittered = (opts.noise.jitter > 0.0).then_some(t_true.as_slice());
@@ -136,11 +169,18 @@ pub fn simulate_full(model: &LoadedModel, opts: &SimOptions) -> Result<SimOutput
         imus: imu_reports,
         energy: energy_check,
         clean_check_max_err,
+        skin: (opts.skin != SkinOptions::default()).then_some(SkinReport {
+            options: opts.skin,
+            wobble: (WOBBLE_FREQ, WOBBLE_DAMPING),
+            mounts,
+            soft_tissue: sta_reports,
+        }),
         warnings,
     };
     Ok(SimOutput {
         trial,
         clean: clean_trial,
         report,
+        soft_tissue_phi,
     })
 }
