@@ -50,12 +50,7 @@ const MASSIVE_LINKS: [&str; 7] = [
     "hand",
 ];
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dynamocap"))
-        .args(args)
-        .output()
-        .expect("run dynamocap")
-}
+use support::run;
 
 fn ok(o: &Output) -> String {
     let err = String::from_utf8_lossy(&o.stderr);

@@ -60,12 +60,7 @@ fn opensim_check(py: &str, args: &[&str]) -> Value {
     serde_json::from_str(out.lines().last().unwrap_or("")).unwrap_or_else(|e| panic!("{e}: {out}"))
 }
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dynamocap"))
-        .args(args)
-        .output()
-        .expect("run dynamocap")
-}
+use support::run;
 
 fn ok(o: &Output) -> String {
     assert!(

@@ -83,3 +83,11 @@ pub fn python_with(package: &str, var: &str, install: &str) -> Option<String> {
     println!("SKIPPED: no {package} Python package ({py}; set {var})");
     None
 }
+
+/// The `dynamocap` binary of this build on `args`, its output collected.
+pub fn run(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_dynamocap"))
+        .args(args)
+        .output()
+        .expect("run dynamocap")
+}
