@@ -11,7 +11,9 @@
 //! chain rule. Host only (heap scratch); the generated code refuses coupled models.
 
 use crate::derivative_buffers::DerivativeBuffers;
-use dynamocap_estimator::linalg::{cholesky_in_place, cholesky_inverse, cholesky_solve};
+use dynamocap_estimator::linalg::{
+    cholesky_in_place, cholesky_inverse, cholesky_solve, cholesky_solve_columns,
+};
 use dynamocap_estimator::{Derivatives, DynamicsError, DynamicsModel, GenericModel, Real};
 
 /// The map `G` and the scratch the projection needs.
@@ -32,6 +34,11 @@ pub(crate) struct Projection<R: Real> {
     /// ny x nj (and nj x nj) products.
     work: Vec<R>,
     work2: Vec<R>,
+    /// The factor of `M_q` for [`DynamicsModel::forward_dynamics`] (nc x nc).
+    chol: Vec<R>,
+    /// `A G` and a product with it (ny x nc each).
+    ag: Vec<R>,
+    add: Vec<R>,
 }
 
 impl<R: Real> Projection<R> {
@@ -53,6 +60,9 @@ impl<R: Real> Projection<R> {
             col: vec![z; nj.max(nc)],
             work: vec![z; big],
             work2: vec![z; big],
+            chol: vec![z; nc * nc],
+            ag: vec![z; ny * nc],
+            add: vec![z; ny * nc],
         }
     }
 
@@ -207,9 +217,11 @@ impl<R: Real, const W: usize> DynamicsModel<R> for Coupled<'_, '_, R, W> {
         tau: &[R],
         qdd: &mut [R],
     ) -> Result<(), DynamicsError> {
-        let nc = self.map.nc;
-        let mut chol = vec![R::from_f64(0.0); nc * nc];
-        self.map.forward(&mut self.tree, q, qd, tau, qdd, &mut chol)
+        // the factor's scratch, lent out while `forward` borrows the map
+        let mut chol = core::mem::take(&mut self.map.chol);
+        let r = self.map.forward(&mut self.tree, q, qd, tau, qdd, &mut chol);
+        self.map.chol = chol;
+        r
     }
     fn sensors(&mut self, q: &[R], qd: &[R], qdd: &[R], y: &mut [R]) -> Result<(), DynamicsError> {
         let nc = self.map.nc;
@@ -240,16 +252,14 @@ impl<R: Real, const W: usize> DynamicsModel<R> for Coupled<'_, '_, R, W> {
         self.tree
             .derivatives(&m.theta, &m.theta_d, &m.tau_tree, &mut t)?;
         out.y.copy_from_slice(t.y);
-        let zero = R::from_f64(0.0);
         cholesky_inverse(out.mass_chol, nc, out.dqdd_dtau, &mut m.col);
         // A = d y / d theta_dd = Y_tau M (ny x nj), kept in `work`.
         let mt = &m.mass_tree;
         let a = &mut m.work[..ny * nj];
         product(t.dy_dtau, mt, a, ny, nj, nj);
         // A G (ny x nc): the readings' response to the coordinates' accelerations
-        let mut ag = vec![zero; ny * nc];
         let (coordinate, gain) = (&m.coordinate, &m.gain);
-        right_multiply_into(coordinate, gain, &m.work[..ny * nj], ny, nj, nc, &mut ag);
+        right_multiply_into(coordinate, gain, &m.work[..ny * nj], ny, nj, nc, &mut m.ag);
         // Per (dqdd, dy) pair of q and qd: d tau_q / d(.) at fixed qdd = -G^T (M F) G, so
         // dqdd = M_q^-1 G^T M F G; dy = (Y - A F) G + A G dqdd.
         for (f, yv, dqdd, dy) in [
@@ -263,18 +273,8 @@ impl<R: Real, const W: usize> DynamicsModel<R> for Coupled<'_, '_, R, W> {
         ] {
             let mf = &mut m.work2[..nj * nj];
             product(mt, f, mf, nj, nj, nj);
-            let mut h = vec![zero; nc * nc];
-            project_matrix_into(&m.coordinate, &m.gain, mf, nj, nc, &mut h);
-            dqdd.copy_from_slice(&h);
-            for c in 0..nc {
-                for i in 0..nc {
-                    m.col[i] = dqdd[i * nc + c];
-                }
-                cholesky_solve(out.mass_chol, nc, &mut m.col[..nc]);
-                for i in 0..nc {
-                    dqdd[i * nc + c] = m.col[i];
-                }
-            }
+            project_matrix_into(&m.coordinate, &m.gain, mf, nj, nc, dqdd);
+            cholesky_solve_columns(out.mass_chol, nc, dqdd, nc, &mut m.col);
             // partial = Y - A F (ny x nj), into work2
             let part = &mut m.work2[..ny * nj];
             product(&m.work[..ny * nj], f, part, ny, nj, nj);
@@ -282,13 +282,12 @@ impl<R: Real, const W: usize> DynamicsModel<R> for Coupled<'_, '_, R, W> {
                 *p = *y - *p;
             }
             right_multiply_into(&m.coordinate, &m.gain, part, ny, nj, nc, dy);
-            let mut add = vec![zero; ny * nc];
-            product(&ag, dqdd, &mut add, ny, nc, nc);
-            for (d, x) in dy.iter_mut().zip(&add) {
+            product(&m.ag, dqdd, &mut m.add, ny, nc, nc);
+            for (d, x) in dy.iter_mut().zip(&m.add) {
                 *d += *x;
             }
         }
-        product(&ag, out.dqdd_dtau, out.dy_dtau, ny, nc, nc);
+        product(&m.ag, out.dqdd_dtau, out.dy_dtau, ny, nc, nc);
         Ok(())
     }
 }

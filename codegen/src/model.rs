@@ -172,11 +172,17 @@ impl LoadedModel {
             None => &self.joint_info,
         }
     }
-    /// The tree joint (index into `joints`) that the state's coordinate `i` moves first:
-    /// `i` itself without a [`Coupling`].
+    /// The tree joint (index into `joints`) that carries the state's coordinate `i`: the
+    /// joint of its own name (whose links [`LoadedModel::coordinates`] reports), else the
+    /// first it drives; `i` itself without a [`Coupling`].
     pub fn coordinate_joint(&self, i: usize) -> usize {
         match &self.coupling {
-            Some(c) => c.first_joint(i),
+            Some(c) => {
+                let name = &c.coordinates[i].name;
+                (0..self.joints.len())
+                    .find(|&j| c.coordinate[j] == i && self.joint_info[j].name == *name)
+                    .unwrap_or_else(|| c.first_joint(i))
+            }
             None => i,
         }
     }

@@ -59,6 +59,15 @@ def mot(model_path, mot_path, csv_path):
     return out
 
 
+def residual_forces(solver, state, udot):
+    """OpenSim's inverse dynamics at the accelerations `udot` (constraints ignored)."""
+    v = osim.Vector(len(udot), 0.0)
+    for i, x in enumerate(udot):
+        v.set(i, x)
+    f = solver.solve(state, v)
+    return [f.get(i) for i in range(len(udot))]
+
+
 def dynamics(model_path, states_path):
     model = osim.Model(model_path)
     state = model.initSystem()
@@ -74,11 +83,7 @@ def dynamics(model_path, states_path):
         model.realizeVelocity(state)
 
         def inverse(udot):
-            v = osim.Vector(n, 0.0)
-            for i, x in enumerate(udot):
-                v.set(i, x)
-            f = solver.solve(state, v)
-            return [f.get(i) for i in range(n)]
+            return residual_forces(solver, state, udot)
 
         g = inverse([0.0] * n)
         m = [[0.0] * n for _ in range(n)]
@@ -146,11 +151,7 @@ def reduced(model_path, states_path):
         model.realizeVelocity(state)
 
         def inverse(udot):
-            v = osim.Vector(nall, 0.0)
-            for i, x in enumerate(udot):
-                v.set(i, x)
-            f = solver.solve(state, v)
-            return [f.get(i) for i in range(nall)]
+            return residual_forces(solver, state, udot)
 
         def project(f):
             return [sum(G[j][i] * f[i] for i in range(nall)) for j in range(len(names))]

@@ -78,13 +78,7 @@ fn csv_hash(t: &Trial) -> u64 {
 
 fn rot(a: [f64; 3], angle: f64) -> Mat3<f64> {
     let (s, c) = angle.sin_cos();
-    let v = 1.0 - c;
-    let [x, y, z] = a;
-    Mat3([
-        [c + x * x * v, x * y * v - z * s, x * z * v + y * s],
-        [y * x * v + z * s, c + y * y * v, y * z * v - x * s],
-        [z * x * v - y * s, z * y * v + x * s, c + z * z * v],
-    ])
+    Mat3::axis_angle(&dynamocap_estimator::Vec3(a), s, c)
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {

@@ -98,7 +98,7 @@ pub(super) fn build_tree(
         .filter(|&k| ends[k].parent.0 == Base::Ground)
         .collect();
     while let Some(k) = stack.pop() {
-        w.add_joint(&specs[k], &ends[k], locked)?;
+        w.add_joint(&specs[k], &ends[k])?;
         let c = ends[k].child;
         stack.extend(
             (0..specs.len())
@@ -234,12 +234,7 @@ fn motion_pose(kind: JointKind, axis: &Vec3<f64>, v: f64) -> Pose {
 impl<'a, 'i> Walk<'_, 'a, 'i> {
     /// Adds joint `s` (its parent already placed): its free coordinates as moving joints,
     /// everything else as fixed transforms, and places its child body.
-    fn add_joint(
-        &mut self,
-        s: &JointSpec<'a, 'i>,
-        e: &Ends,
-        locked: &BTreeMap<String, f64>,
-    ) -> Result<(), LoadError> {
+    fn add_joint(&mut self, s: &JointSpec<'a, 'i>, e: &Ends) -> Result<(), LoadError> {
         let (mut body, mut pose) = match e.parent.0 {
             Base::Ground => (BodyRef::Root, Pose::identity()),
             Base::Body(p) => self.places[p].expect("parent placed first"),
@@ -250,13 +245,15 @@ impl<'a, 'i> Walk<'_, 'a, 'i> {
             BodyRef::Joint(b) => self.info[b].child_link.clone(),
         };
         let first = self.joints.len();
+        let held = |n: &str| self.held_value.get(n).copied().flatten();
         for c in &s.coords {
-            if let Some(v) = locked.get(c.name).copied().or(c.held) {
+            if let Some(v) = held(c.name) {
                 self.held.push((c.name.to_string(), v));
-            } else if let Some(v) = self.follows.get(c.name).and_then(|&(ind, a, b)| {
-                let held = self.held_value.get(ind).copied().flatten();
-                held.map(|x| a * x + b)
-            }) {
+            } else if let Some(v) = self
+                .follows
+                .get(c.name)
+                .and_then(|&(ind, a, b)| held(ind).map(|x| a * x + b))
+            {
                 // a dependent coordinate of a held one is held too
                 self.held.push((c.name.to_string(), v));
             }

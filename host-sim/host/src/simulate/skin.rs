@@ -119,16 +119,10 @@ pub struct SkinReport {
     pub soft_tissue: Vec<SoftTissueReport>,
 }
 
-/// `Rot(axis, angle)` (Rodrigues; `axis` unit).
+/// `Rot(axis, angle)` (`axis` unit): the estimator's Rodrigues formula.
 pub(crate) fn rot_axis(a: [f64; 3], angle: f64) -> Mat3<f64> {
     let (s, c) = angle.sin_cos();
-    let v = 1.0 - c;
-    let [x, y, z] = a;
-    Mat3([
-        [c + x * x * v, x * y * v - z * s, x * z * v + y * s],
-        [y * x * v + z * s, c + y * y * v, y * z * v - x * s],
-        [z * x * v - y * s, z * y * v + x * s, c + z * z * v],
-    ])
+    Mat3::axis_angle(&Vec3(a), s, c)
 }
 
 fn unit_vector(rng: &mut Rng) -> [f64; 3] {
